@@ -1,0 +1,71 @@
+"""The ``forcestate`` command line: one console script, a verb per subcommand.
+
+Verbs live beside the code they drive, in modules named ``cli_<verb>.py`` in the packages
+``joints``, ``structure``, ``export`` and ``cases``; each defines
+``register(subparsers) -> None`` that adds its parser with ``set_defaults(func=...)``;
+``func(args) -> int`` returns the exit code.  Any error becomes one line on stderr and a
+non-zero exit, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import os
+import pkgutil
+import sys
+from collections.abc import Sequence
+
+PACKAGES = ("joints", "structure", "export", "cases")
+EXIT_INPUT = 2
+EXIT_INTERNAL = 3
+
+
+def _use_headless_matplotlib() -> None:
+    # without a display, pick the non-interactive backend before anything imports pyplot
+    if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        os.environ.setdefault("MPLBACKEND", "Agg")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser with every verb found in the packages."""
+    parser = argparse.ArgumentParser(
+        prog="forcestate",
+        description="Force-state mapping of nonlinear joints, and what they do in a structure.")
+    sub = parser.add_subparsers(dest="verb", metavar="VERB")
+    sub.required = True
+    for pkg_name in PACKAGES:
+        pkg = importlib.import_module(pkg_name)
+        for info in sorted(pkgutil.iter_modules(pkg.__path__), key=lambda m: m.name):
+            if info.name.startswith("cli_"):
+                importlib.import_module(f"{pkg_name}.{info.name}").register(sub)
+    return parser
+
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``forcestate`` console script; returns the exit code."""
+    _use_headless_matplotlib()
+    from joints.errors import ForcestateError
+
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except KeyboardInterrupt:
+        print("forcestate: interrupted", file=sys.stderr)
+        return 130
+    except (ForcestateError, ValueError, TypeError, OSError, KeyError) as exc:
+        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        if isinstance(exc, OSError) and exc.filename and str(exc.filename) not in msg:
+            msg = f"{exc.filename}: {msg}"
+        print(f"forcestate {args.verb}: error: {msg}", file=sys.stderr)
+        return EXIT_INPUT
+    except Exception as exc:  # noqa: BLE001 - the CLI promises no traceback
+        print(f"forcestate {args.verb}: internal error: {type(exc).__name__}: {exc}".splitlines()[0],
+              file=sys.stderr)
+        return EXIT_INTERNAL
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,97 @@
+/*
+ * boom_core.h -- the hand-written physics core of a lumped boom (the paper's Fig. 1).
+ *
+ * Shared, not duplicated: structure/ loads it through ctypes for its compiled
+ * simulation path, and export/ wraps the same files in FMI 2.0 / 3.0 FMUs.
+ * The boom is *data* (see fs_model); no boom-specific C is generated except a data
+ * header of arrays that export/ writes.  Physics only here; FMI plumbing elsewhere.
+ *
+ * Model (SI units throughout)
+ * ---------------------------
+ * Nodes i = 1..N with masses mass[i-1] [kg].  A free base is node 0 with base_mass
+ * [kg]; a fixed base is x_0 = v_0 = 0.  Link j = 1..N joins node j-1 to node j; its
+ * state is the relative motion  d_j = x_j - x_{j-1},  w_j = v_j - v_{j-1},  and it
+ * carries the force  f_j = sum of its terms (d_j, w_j) + its table (d_j, w_j)  [N],
+ * the joint law's restoring force (rig: m a = F - f(x, v)): f_j acts -f_j on node j
+ * and +f_j on node j-1.  Every node i >= 1 also carries  mass * g_eff  (gravity along
+ * the boom axis reduced by the off-loading suspension, g_eff = g (1 - offload)) and the
+ * external force  f_ext[i-1]  (FMU input force[i]).  A free base carries g_eff too.
+ *
+ * State vector (n_state = 2 * n_dof, n_dof = N + base_free):
+ *     [x_0 (free base only), x_1 .. x_N, v_0 (free base only), v_1 .. v_N]
+ *
+ * Term types and their params[FS_NPARAM] (as in the joint file):
+ *     FS_LINEAR     k, c                 f = k d + c w
+ *     FS_CUBIC      k3                   f = k3 d^3
+ *     FS_COULOMB    fc, v_slip           f = fc sign(w)  (v_slip = 0)
+ *                                        f = fc clip(w / v_slip, -1, 1)  (v_slip > 0)
+ *     FS_DEADBAND   gap, k, c            f = k (d -+ gap) + c w  for |d| > gap, else 0
+ *     FS_QUADDAMP   c2                   f = c2 w |w|
+ *     FS_CONSTANT   f0                   f = f0
+ * Tables: bilinear interpolation over cell centres xc[nx], vc[nv] of f[nx*nv]
+ * (row-major, f[i*nv + j] at xc[i], vc[j]); outside [x_lo, x_hi] x [v_lo, v_hi]
+ * per extrap: FS_CLAMP, FS_LINEAR_EXTRAP, FS_ERROR (status FS_OUT_OF_RANGE).
+ *
+ * Integration: classical fixed-step RK4; the external force is interpolated linearly
+ * between f_ext0 (start of step) and f_ext1 (end of step); pass the same array twice
+ * for a zero-order hold.  Non-smooth laws are integrated as they are (accuracy shown
+ * by a convergence study in the tests).
+ */
+#ifndef FS_BOOM_CORE_H
+#define FS_BOOM_CORE_H
+
+#include <stddef.h>
+
+#define FS_NPARAM 3
+
+enum fs_term_type {
+    FS_LINEAR = 1, FS_CUBIC = 2, FS_COULOMB = 3, FS_DEADBAND = 4, FS_QUADDAMP = 5, FS_CONSTANT = 6
+};
+enum fs_extrap { FS_CLAMP = 0, FS_LINEAR_EXTRAP = 1, FS_ERROR = 2 };
+enum fs_status {
+    FS_OK = 0,            /* all well */
+    FS_OUT_OF_RANGE = 1,  /* a link state left a table's range under FS_ERROR */
+    FS_NONFINITE = 2,     /* a non-finite state, input or force appeared */
+    FS_BAD_MODEL = 3      /* a parameter is invalid (see fs_check) */
+};
+
+typedef struct {
+    int nx, nv;
+    const double *xc, *vc, *f;   /* centres and forces, see above */
+    double x_lo, x_hi, v_lo, v_hi;
+    int extrap;                  /* enum fs_extrap */
+} fs_table;
+
+typedef struct {
+    int n_nodes;          /* N >= 1 */
+    int base_free;        /* 0: fixed base, 1: free base of base_mass */
+    double base_mass;     /* [kg], used when base_free */
+    double g_eff;         /* [m/s^2] g * (1 - offload) along the boom axis */
+    double *mass;         /* [N] node masses [kg] (tunable) */
+    int n_terms;
+    const int *term_link; /* [n_terms] link index 0..N-1 (link j+1 in the text) */
+    const int *term_type; /* [n_terms] enum fs_term_type */
+    double *term_param;   /* [n_terms * FS_NPARAM] (tunable) */
+    int n_tables;
+    const fs_table *tables;
+    const int *link_table;/* [N] table index or -1 */
+} fs_model;
+
+/* Number of state variables, 2 * (N + base_free). */
+int fs_n_state(const fs_model *m);
+
+/* Validate parameters; on failure writes a message naming the parameter into msg. */
+int fs_check(const fs_model *m, char *msg, size_t msg_len);
+
+/* Link forces f_link[N] at a state; returns an fs_status. */
+int fs_link_forces(const fs_model *m, const double *state, double *f_link);
+
+/* State derivative dstate[n_state] for external forces f_ext[N]; f_link[N] may be NULL. */
+int fs_derivatives(const fs_model *m, const double *state, const double *f_ext,
+                   double *dstate, double *f_link);
+
+/* One RK4 step of size h [s], in place; work holds at least 5 * n_state doubles. */
+int fs_step(const fs_model *m, double h, const double *f_ext0, const double *f_ext1,
+            double *state, double *work);
+
+#endif
