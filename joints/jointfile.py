@@ -107,7 +107,8 @@ class Joint:
             try:
                 tm = TestMass(float(m["value"]), float(m.get("std", 0.0)))
             except (TypeError, KeyError, ValueError):
-                raise InputError(f"{where}: test_mass must be {{'value': kg, 'std': kg}}, got {m!r}") from None
+                raise InputError(
+                    f"{where}: test_mass must be {{'value': kg, 'std': kg}}, got {m!r}") from None
             if not (math.isfinite(tm.value) and tm.value > 0):
                 raise InputError(f"{where}: test_mass value must be > 0, got {tm.value!r}")
         if surface is None and table is None:

@@ -35,7 +35,8 @@ def _check_range(valid: Any, where: str) -> Range | None:
         (x0, x1), (v0, v1) = valid
         out = ((float(x0), float(x1)), (float(v0), float(v1)))
     except (TypeError, ValueError):
-        raise InputError(f"{where}: valid range must be ((xmin, xmax), (vmin, vmax)), got {valid!r}") from None
+        raise InputError(
+            f"{where}: valid range must be ((xmin, xmax), (vmin, vmax)), got {valid!r}") from None
     for name, (lo, hi) in zip(("x", "v"), out, strict=True):
         if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
             raise InputError(f"{where}: valid range of {name} must be finite with min < max, got {(lo, hi)}")
