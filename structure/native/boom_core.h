@@ -52,7 +52,8 @@ enum fs_status {
     FS_OK = 0,            /* all well */
     FS_OUT_OF_RANGE = 1,  /* a link state left a table's range under FS_ERROR */
     FS_NONFINITE = 2,     /* a non-finite state, input or force appeared */
-    FS_BAD_MODEL = 3      /* a parameter is invalid (see fs_check) */
+    FS_BAD_MODEL = 3,     /* a parameter is invalid (see fs_check) */
+    FS_NO_MEMORY = 4      /* fs_run could not allocate its work space */
 };
 
 typedef struct {
@@ -93,5 +94,54 @@ int fs_derivatives(const fs_model *m, const double *state, const double *f_ext,
 /* One RK4 step of size h [s], in place; work holds at least 5 * n_state doubles. */
 int fs_step(const fs_model *m, double h, const double *f_ext0, const double *f_ext1,
             double *state, double *work);
+
+/*
+ * Extensions (energy balance and a multi-step driver; the functions above are unchanged).
+ *
+ * Energy accumulators (n_energy = 2 + 3 N), integrated in the same RK4 as the state:
+ *     [W_ext, W_grav, S_1 .. S_N, D_1 .. D_N, T_1 .. T_N]          [J]
+ *     W_ext  = int sum_i f_ext_i v_i dt      work of the external forces
+ *     W_grav = int g_eff sum_i m_i v_i dt    work of gravity (free base included)
+ *     S_j    = int f_cons_j w_j dt           conservative surface terms of link j:
+ *                                            k of linear and deadband, k3, f0
+ *     D_j    = int f_diss_j w_j dt           dissipative surface terms of link j:
+ *                                            c of linear and deadband, fc, c2
+ *     T_j    = int f_table_j w_j dt          table of link j (total only)
+ * so that  W_ext + W_grav = KE(t) - KE(0) + sum_j (S_j + D_j + T_j)  up to the
+ * integration error (the kinetic energy KE comes from the state, not an accumulator).
+ * A state's rate is not changed by accumulating energy: with and without energy the
+ * trajectory is bit for bit the same.
+ */
+
+/* Number of energy accumulators, 2 + 3 N. */
+int fs_n_energy(const fs_model *m);
+
+/* State derivative and energy rates erate[n_energy]; f_link[N] may be NULL. */
+int fs_energy_rates(const fs_model *m, const double *state, const double *f_ext,
+                    double *dstate, double *erate, double *f_link);
+
+/* One RK4 step of state and energy together; work holds at least 5 * n_state + 2 * n_energy
+ * doubles.  On failure state and energy are left as they were. */
+int fs_step_energy(const fs_model *m, double h, const double *f_ext0, const double *f_ext1,
+                   double *state, double *energy, double *work);
+
+/* Run n_steps RK4 steps of size h [s] in one call.
+ *   driven[n_driven]       node indices 0..N-1 that carry external forces (others: none)
+ *   f_drv[(n_steps + 1) * n_driven]  their forces [N] at the step boundaries t_k = k h,
+ *                          row k = time; interpolated linearly across each step
+ *   out_every              write an output every out_every steps (n_steps a multiple of it)
+ *   state[n_state]         in: initial state; out: state after the last completed step
+ *   energy[n_energy]       in/out accumulators, or NULL to skip the energy balance
+ *   out_state[n_out * n_state], out_flink[n_out * N], out_energy[n_out * n_energy] (NULL
+ *                          when energy is NULL): outputs at steps 0, out_every, 2 out_every..,
+ *                          n_out = n_steps / out_every + 1; out_flink holds the link forces
+ *   n_done                 completed steps; outputs 0 .. floor(n_done / out_every) are
+ *                          valid (-1: the initial state already failed, none valid)
+ *   fail_link              the link (0..N-1) whose law failed, or -1
+ * Returns an fs_status. */
+int fs_run(const fs_model *m, double h, long n_steps, int n_driven, const int *driven,
+           const double *f_drv, long out_every, double *state, double *energy,
+           double *out_state, double *out_flink, double *out_energy, long *n_done,
+           int *fail_link);
 
 #endif

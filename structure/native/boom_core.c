@@ -1,0 +1,488 @@
+/*
+ * boom_core.c -- the physics of the lumped boom (see boom_core.h for the model).
+ *
+ * Hand-written and reviewed; it reads the boom as data (fs_model).  structure/ calls it
+ * through ctypes (structure/compiled.py), export/ compiles the same file into FMUs.
+ * Portable C99 with libm only.  The order of the floating point operations mirrors the
+ * numpy reference in structure/simulate.py so that the two paths agree to round-off.
+ */
+#include "boom_core.h"
+
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+/* ---------------------------------------------------------------- layout helpers */
+
+static int n_dof(const fs_model *m) { return m->n_nodes + (m->base_free ? 1 : 0); }
+
+int fs_n_state(const fs_model *m) { return 2 * n_dof(m); }
+
+int fs_n_energy(const fs_model *m) { return 2 + 3 * m->n_nodes; }
+
+/* Relative displacement d and velocity w of link j (0-based): node j+1 minus node j. */
+static void link_state(const fs_model *m, const double *s, int j, double *d, double *w)
+{
+    const int bf = m->base_free ? 1 : 0, nd = n_dof(m);
+    const int i = bf + j;                    /* index of the outer node in the state */
+    double xp = 0.0, vp = 0.0;               /* inner node: fixed base at rest */
+    if (j > 0 || bf) {
+        xp = s[i - 1];
+        vp = s[nd + i - 1];
+    }
+    *d = s[i] - xp;
+    *w = s[nd + i] - vp;
+}
+
+/* --------------------------------------------------------------------- validation */
+
+static int bad(char *msg, size_t len, const char *text)
+{
+    if (msg && len) {
+        strncpy(msg, text, len - 1);
+        msg[len - 1] = '\0';
+    }
+    return FS_BAD_MODEL;
+}
+
+static int check_table(const fs_table *t, int k, char *msg, size_t len)
+{
+    char buf[200];
+    int i;
+    if (t->nx < 2 || t->nv < 2 || !t->xc || !t->vc || !t->f) {
+        snprintf(buf, sizeof buf, "table %d: needs >= 2 centres in x and v (nx=%d, nv=%d)", k,
+                 t->nx, t->nv);
+        return bad(msg, len, buf);
+    }
+    for (i = 0; i < t->nx; ++i)
+        if (!isfinite(t->xc[i]) || (i > 0 && !(t->xc[i] > t->xc[i - 1]))) {
+            snprintf(buf, sizeof buf, "table %d: x centres must be finite and increasing (xc[%d]=%g)",
+                     k, i, t->xc[i]);
+            return bad(msg, len, buf);
+        }
+    for (i = 0; i < t->nv; ++i)
+        if (!isfinite(t->vc[i]) || (i > 0 && !(t->vc[i] > t->vc[i - 1]))) {
+            snprintf(buf, sizeof buf, "table %d: v centres must be finite and increasing (vc[%d]=%g)",
+                     k, i, t->vc[i]);
+            return bad(msg, len, buf);
+        }
+    for (i = 0; i < t->nx * t->nv; ++i)
+        if (!isfinite(t->f[i])) {
+            snprintf(buf, sizeof buf, "table %d: force f[%d] is not finite", k, i);
+            return bad(msg, len, buf);
+        }
+    if (!(isfinite(t->x_lo) && isfinite(t->x_hi) && t->x_lo <= t->xc[0] && t->xc[t->nx - 1] <= t->x_hi)
+        || !(isfinite(t->v_lo) && isfinite(t->v_hi) && t->v_lo <= t->vc[0]
+             && t->vc[t->nv - 1] <= t->v_hi)) {
+        snprintf(buf, sizeof buf, "table %d: range [%g, %g] x [%g, %g] must contain the centres", k,
+                 t->x_lo, t->x_hi, t->v_lo, t->v_hi);
+        return bad(msg, len, buf);
+    }
+    if (t->extrap != FS_CLAMP && t->extrap != FS_LINEAR_EXTRAP && t->extrap != FS_ERROR) {
+        snprintf(buf, sizeof buf, "table %d: extrap must be 0, 1 or 2, got %d", k, t->extrap);
+        return bad(msg, len, buf);
+    }
+    return FS_OK;
+}
+
+int fs_check(const fs_model *m, char *msg, size_t msg_len)
+{
+    char buf[200];
+    int i, k;
+    if (msg && msg_len) msg[0] = '\0';
+    if (!m) return bad(msg, msg_len, "model is NULL");
+    if (m->n_nodes < 1 || !m->mass) {
+        snprintf(buf, sizeof buf, "n_nodes must be >= 1 with masses, got %d", m->n_nodes);
+        return bad(msg, msg_len, buf);
+    }
+    if (m->base_free != 0 && m->base_free != 1) {
+        snprintf(buf, sizeof buf, "base_free must be 0 or 1, got %d", m->base_free);
+        return bad(msg, msg_len, buf);
+    }
+    if (m->base_free && !(isfinite(m->base_mass) && m->base_mass > 0.0)) {
+        snprintf(buf, sizeof buf, "base_mass must be finite and > 0 kg, got %g", m->base_mass);
+        return bad(msg, msg_len, buf);
+    }
+    if (!isfinite(m->g_eff)) {
+        snprintf(buf, sizeof buf, "g_eff must be finite, got %g", m->g_eff);
+        return bad(msg, msg_len, buf);
+    }
+    for (i = 0; i < m->n_nodes; ++i)
+        if (!(isfinite(m->mass[i]) && m->mass[i] > 0.0)) {
+            snprintf(buf, sizeof buf, "mass[%d] (node %d) must be finite and > 0 kg, got %g", i,
+                     i + 1, m->mass[i]);
+            return bad(msg, msg_len, buf);
+        }
+    if (m->n_terms < 0 || (m->n_terms > 0 && (!m->term_link || !m->term_type || !m->term_param)))
+        return bad(msg, msg_len, "n_terms must be >= 0 with term arrays");
+    for (k = 0; k < m->n_terms; ++k) {
+        const double *p = m->term_param + (size_t)k * FS_NPARAM;
+        const int type = m->term_type[k];
+        if (m->term_link[k] < 0 || m->term_link[k] >= m->n_nodes) {
+            snprintf(buf, sizeof buf, "term %d: link index %d outside 0..%d", k, m->term_link[k],
+                     m->n_nodes - 1);
+            return bad(msg, msg_len, buf);
+        }
+        if (type < FS_LINEAR || type > FS_CONSTANT) {
+            snprintf(buf, sizeof buf, "term %d (link %d): unknown term type %d", k,
+                     m->term_link[k] + 1, type);
+            return bad(msg, msg_len, buf);
+        }
+        for (i = 0; i < FS_NPARAM; ++i)
+            if (!isfinite(p[i])) {
+                snprintf(buf, sizeof buf, "term %d (link %d): parameter %d is not finite (%g)", k,
+                         m->term_link[k] + 1, i, p[i]);
+                return bad(msg, msg_len, buf);
+            }
+        if (type == FS_COULOMB && (p[0] < 0.0 || p[1] < 0.0)) {
+            snprintf(buf, sizeof buf, "term %d (link %d): coulomb fc and v_slip must be >= 0, got %g, %g",
+                     k, m->term_link[k] + 1, p[0], p[1]);
+            return bad(msg, msg_len, buf);
+        }
+        if (type == FS_DEADBAND && p[0] < 0.0) {
+            snprintf(buf, sizeof buf, "term %d (link %d): deadband gap must be >= 0 m, got %g", k,
+                     m->term_link[k] + 1, p[0]);
+            return bad(msg, msg_len, buf);
+        }
+    }
+    if (m->n_tables < 0 || (m->n_tables > 0 && !m->tables))
+        return bad(msg, msg_len, "n_tables must be >= 0 with a table array");
+    for (k = 0; k < m->n_tables; ++k) {
+        const int st = check_table(&m->tables[k], k, msg, msg_len);
+        if (st != FS_OK) return st;
+    }
+    if (m->link_table)
+        for (i = 0; i < m->n_nodes; ++i)
+            if (m->link_table[i] < -1 || m->link_table[i] >= m->n_tables) {
+                snprintf(buf, sizeof buf, "link %d: table index %d outside -1..%d", i + 1,
+                         m->link_table[i], m->n_tables - 1);
+                return bad(msg, msg_len, buf);
+            }
+    return FS_OK;
+}
+
+/* ------------------------------------------------------------------- joint laws */
+
+/* One term's force split into its conservative and dissipative parts [N]. */
+static void term_force(int type, const double *p, double d, double w, double *cons,
+                       double *diss)
+{
+    double r;
+    switch (type) {
+    case FS_LINEAR:
+        *cons = p[0] * d;
+        *diss = p[1] * w;
+        return;
+    case FS_CUBIC:
+        *cons = p[0] * (d * d * d);
+        *diss = 0.0;
+        return;
+    case FS_COULOMB:
+        if (p[1] > 0.0) {
+            r = w / p[1];
+            r = r > 1.0 ? 1.0 : (r < -1.0 ? -1.0 : r);
+        } else {
+            r = (double)((w > 0.0) - (w < 0.0));
+        }
+        *cons = 0.0;
+        *diss = p[0] * r;
+        return;
+    case FS_DEADBAND:
+        if (d > p[0]) {
+            *cons = p[1] * (d - p[0]);
+            *diss = p[2] * w;
+        } else if (d < -p[0]) {
+            *cons = p[1] * (d + p[0]);
+            *diss = p[2] * w;
+        } else {
+            *cons = 0.0;
+            *diss = 0.0;
+        }
+        return;
+    case FS_QUADDAMP:
+        *cons = 0.0;
+        *diss = p[0] * w * fabs(w);
+        return;
+    case FS_CONSTANT:
+        *cons = p[0];
+        *diss = 0.0;
+        return;
+    default:
+        *cons = NAN;    /* unreachable after fs_check; never silent */
+        *diss = NAN;
+    }
+}
+
+/* Index i in 0..n-2 of the cell [c[i], c[i+1]] used for q (as numpy's
+ * clip(searchsorted(c, q) - 1, 0, n - 2)) and the fraction along it. */
+static int locate(const double *c, int n, double q, double *frac)
+{
+    int lo = 0, hi = n;           /* first index with c[idx] >= q, by bisection */
+    while (lo < hi) {
+        const int mid = lo + (hi - lo) / 2;
+        if (c[mid] < q) lo = mid + 1;
+        else hi = mid;
+    }
+    lo -= 1;
+    if (lo < 0) lo = 0;
+    if (lo > n - 2) lo = n - 2;
+    *frac = (q - c[lo]) / (c[lo + 1] - c[lo]);
+    return lo;
+}
+
+static int table_force(const fs_table *t, double d, double w, double *f)
+{
+    double tx, tv;
+    int i, j;
+    const double *g = t->f;
+    if (!isfinite(d) || !isfinite(w)) return FS_NONFINITE;
+    if (t->extrap == FS_CLAMP) {
+        d = d < t->x_lo ? t->x_lo : (d > t->x_hi ? t->x_hi : d);
+        w = w < t->v_lo ? t->v_lo : (w > t->v_hi ? t->v_hi : w);
+    } else if (t->extrap == FS_ERROR) {
+        if (d < t->x_lo || d > t->x_hi || w < t->v_lo || w > t->v_hi) return FS_OUT_OF_RANGE;
+    }
+    i = locate(t->xc, t->nx, d, &tx);
+    j = locate(t->vc, t->nv, w, &tv);
+    *f = (1 - tx) * (1 - tv) * g[i * t->nv + j] + tx * (1 - tv) * g[(i + 1) * t->nv + j]
+         + (1 - tx) * tv * g[i * t->nv + j + 1] + tx * tv * g[(i + 1) * t->nv + j + 1];
+    return FS_OK;
+}
+
+/* Link forces f[N]; with split != NULL also split[0..N) conservative, split[N..2N)
+ * dissipative, split[2N..3N) table parts.  *fail gets the failing link or -1. */
+static int forces(const fs_model *m, const double *s, double *f, double *split, int *fail)
+{
+    const int n = m->n_nodes;
+    int j, k;
+    double d, w, cons, diss;
+    *fail = -1;
+    for (j = 0; j < n; ++j) f[j] = 0.0;
+    if (split)
+        for (j = 0; j < 3 * n; ++j) split[j] = 0.0;
+    for (k = 0; k < m->n_terms; ++k) {
+        j = m->term_link[k];
+        link_state(m, s, j, &d, &w);
+        term_force(m->term_type[k], m->term_param + (size_t)k * FS_NPARAM, d, w, &cons, &diss);
+        f[j] += cons + diss;
+        if (split) {
+            split[j] += cons;
+            split[n + j] += diss;
+        }
+    }
+    if (m->link_table)
+        for (j = 0; j < n; ++j) {
+            const int ti = m->link_table[j];
+            double ft;
+            int st;
+            if (ti < 0) continue;
+            link_state(m, s, j, &d, &w);
+            st = table_force(&m->tables[ti], d, w, &ft);
+            if (st != FS_OK) {
+                *fail = j;
+                return st;
+            }
+            f[j] += ft;
+            if (split) split[2 * n + j] += ft;
+        }
+    for (j = 0; j < n; ++j)
+        if (!isfinite(f[j])) {
+            *fail = j;
+            return FS_NONFINITE;
+        }
+    return FS_OK;
+}
+
+int fs_link_forces(const fs_model *m, const double *state, double *f_link)
+{
+    int fail;
+    return forces(m, state, f_link, NULL, &fail);
+}
+
+/* Derivative of the state for link forces f already computed:
+ *     m_i a_i = (f_ext_i + m_i g) - f_i + f_{i+1},   m_0 a_0 = m_0 g + f_1 (free base). */
+static int accelerate(const fs_model *m, const double *s, const double *fext, const double *f,
+                      double *ds)
+{
+    const int n = m->n_nodes, bf = m->base_free ? 1 : 0, nd = n_dof(m);
+    int i;
+    for (i = 0; i < n; ++i) {
+        double net = (fext[i] + m->mass[i] * m->g_eff) - f[i];
+        if (i + 1 < n) net += f[i + 1];
+        ds[nd + bf + i] = net / m->mass[i];
+    }
+    if (bf) ds[nd] = (m->base_mass * m->g_eff + f[0]) / m->base_mass;
+    for (i = 0; i < nd; ++i) ds[i] = s[nd + i];
+    for (i = 0; i < 2 * nd; ++i)
+        if (!isfinite(ds[i])) return FS_NONFINITE;
+    return FS_OK;
+}
+
+/* f[N] may alias ds[0..N): accelerate reads f only before it writes ds[0..n_dof). */
+static int deriv(const fs_model *m, const double *s, const double *fext, double *ds, double *f,
+                 double *erate, int *fail)
+{
+    const int n = m->n_nodes, bf = m->base_free ? 1 : 0, nd = n_dof(m);
+    int st, j;
+    *fail = -1;
+    if (erate) {
+        /* the split goes straight into the accumulator slots, then becomes power */
+        st = forces(m, s, f, erate + 2, fail);
+    } else {
+        st = forces(m, s, f, NULL, fail);
+    }
+    if (st != FS_OK) return st;
+    st = accelerate(m, s, fext, f, ds);
+    if (st != FS_OK) return st;
+    if (erate) {
+        double p_ext = 0.0, p_grav = m->base_free ? m->base_mass * s[nd] : 0.0;
+        for (j = 0; j < n; ++j) {
+            const double v = s[nd + bf + j];
+            double d, w;
+            p_ext += fext[j] * v;
+            p_grav += m->mass[j] * v;
+            link_state(m, s, j, &d, &w);
+            erate[2 + j] *= w;
+            erate[2 + n + j] *= w;
+            erate[2 + 2 * n + j] *= w;
+        }
+        erate[0] = p_ext;
+        erate[1] = m->g_eff * p_grav;
+        for (j = 0; j < 2 + 3 * n; ++j)
+            if (!isfinite(erate[j])) return FS_NONFINITE;
+    }
+    return FS_OK;
+}
+
+int fs_derivatives(const fs_model *m, const double *state, const double *f_ext, double *dstate,
+                   double *f_link)
+{
+    int fail, st;
+    /* without f_link the forces live in dstate[0..N) until accelerate overwrites them */
+    double *f = f_link ? f_link : dstate;
+    st = forces(m, state, f, NULL, &fail);
+    if (st != FS_OK) return st;
+    return accelerate(m, state, f_ext, f, dstate);
+}
+
+int fs_energy_rates(const fs_model *m, const double *state, const double *f_ext, double *dstate,
+                    double *erate, double *f_link)
+{
+    int fail;
+    return deriv(m, state, f_ext, dstate, f_link ? f_link : dstate, erate, &fail);
+}
+
+/* ----------------------------------------------------------------------- RK4 */
+
+/* One classical RK4 step with the external force linear across the step:
+ *     k1 = F(t, y, f0), k2 = F(t + h/2, y + h/2 k1, fm), k3 = F(t + h/2, y + h/2 k2, fm),
+ *     k4 = F(t + h, y + h k3, f1),   y+ = y + h/6 (k1 + 2 k2 + 2 k3 + k4),  fm = (f0 + f1)/2.
+ * work: ytmp, k, acc [ns each], fmid, f [N each], then (energy only) erate, eacc [ne each].
+ * The same stages integrate the energy rates (augmented state). */
+static int rk4(const fs_model *m, double h, const double *f0, const double *f1, double *y,
+               double *e, double *work, int *fail)
+{
+    const int ns = fs_n_state(m), n = m->n_nodes, ne = fs_n_energy(m);
+    double *ytmp = work, *k = work + ns, *acc = work + 2 * ns, *fmid = work + 3 * ns;
+    double *f = fmid + n;
+    double *erate = e ? f + n : NULL, *eacc = e ? f + n + ne : NULL;
+    const double h2 = 0.5 * h, h3 = h / 3.0, h6 = h / 6.0;
+    int i, st, stage;
+    for (i = 0; i < n; ++i) fmid[i] = 0.5 * (f0[i] + f1[i]);
+    for (i = 0; i < ns; ++i)
+        if (!isfinite(y[i])) return FS_NONFINITE;
+    for (stage = 0; stage < 4; ++stage) {
+        const double *ys = stage == 0 ? y : ytmp;
+        const double *fe = stage == 0 ? f0 : (stage == 3 ? f1 : fmid);
+        const double wacc = (stage == 0 || stage == 3) ? h6 : h3;
+        const double wnext = stage < 2 ? h2 : h;
+        st = deriv(m, ys, fe, k, f, erate, fail);
+        if (st != FS_OK) return st;
+        if (stage == 0) {
+            for (i = 0; i < ns; ++i) acc[i] = y[i] + wacc * k[i];
+            if (e)
+                for (i = 0; i < ne; ++i) eacc[i] = e[i] + wacc * erate[i];
+        } else {
+            for (i = 0; i < ns; ++i) acc[i] += wacc * k[i];
+            if (e)
+                for (i = 0; i < ne; ++i) eacc[i] += wacc * erate[i];
+        }
+        if (stage < 3)
+            for (i = 0; i < ns; ++i) ytmp[i] = y[i] + wnext * k[i];
+    }
+    for (i = 0; i < ns; ++i)
+        if (!isfinite(acc[i])) return FS_NONFINITE;
+    memcpy(y, acc, sizeof(double) * (size_t)ns);
+    if (e) memcpy(e, eacc, sizeof(double) * (size_t)ne);
+    return FS_OK;
+}
+
+int fs_step(const fs_model *m, double h, const double *f_ext0, const double *f_ext1,
+            double *state, double *work)
+{
+    int fail;
+    if (!isfinite(h) || !(h > 0.0)) return FS_BAD_MODEL;
+    return rk4(m, h, f_ext0, f_ext1, state, NULL, work, &fail);
+}
+
+int fs_step_energy(const fs_model *m, double h, const double *f_ext0, const double *f_ext1,
+                   double *state, double *energy, double *work)
+{
+    int fail;
+    if (!isfinite(h) || !(h > 0.0)) return FS_BAD_MODEL;
+    return rk4(m, h, f_ext0, f_ext1, state, energy, work, &fail);
+}
+
+/* --------------------------------------------------------------------- driver */
+
+static void record(const fs_model *m, const double *y, const double *e, long k, double *out_state,
+                   double *out_flink, double *out_energy, int *fail, int *st)
+{
+    const int ns = fs_n_state(m), n = m->n_nodes, ne = fs_n_energy(m);
+    memcpy(out_state + (size_t)k * ns, y, sizeof(double) * (size_t)ns);
+    *st = forces(m, y, out_flink + (size_t)k * n, NULL, fail);
+    if (e && out_energy) memcpy(out_energy + (size_t)k * ne, e, sizeof(double) * (size_t)ne);
+}
+
+int fs_run(const fs_model *m, double h, long n_steps, int n_driven, const int *driven,
+           const double *f_drv, long out_every, double *state, double *energy,
+           double *out_state, double *out_flink, double *out_energy, long *n_done,
+           int *fail_link)
+{
+    const int ns = fs_n_state(m), n = m->n_nodes, ne = fs_n_energy(m);
+    double *work, *fa, *fb;
+    long step;
+    int st = FS_OK, i;
+    *n_done = 0;
+    *fail_link = -1;
+    if (!isfinite(h) || !(h > 0.0) || n_steps < 0 || out_every < 1 || n_steps % out_every != 0
+        || n_driven < 0 || n_driven > n)
+        return FS_BAD_MODEL;
+    for (i = 0; i < n_driven; ++i)
+        if (driven[i] < 0 || driven[i] >= n) return FS_BAD_MODEL;
+    work = (double *)calloc((size_t)(5 * ns + 2 * ne + 2 * n), sizeof(double));
+    if (!work) return FS_NO_MEMORY;
+    fa = work + 5 * ns + 2 * ne;   /* full external force vectors at the step ends */
+    fb = fa + n;
+    record(m, state, energy, 0, out_state, out_flink, out_energy, fail_link, &st);
+    if (st != FS_OK) *n_done = -1;   /* not even the initial output is valid */
+    for (step = 0; step < n_steps && st == FS_OK; ++step) {
+        const double *r0 = f_drv + (size_t)step * n_driven, *r1 = r0 + n_driven;
+        for (i = 0; i < n_driven; ++i) {
+            fa[driven[i]] = r0[i];
+            fb[driven[i]] = r1[i];
+        }
+        st = rk4(m, h, fa, fb, state, energy, work, fail_link);
+        if (st != FS_OK) break;
+        *n_done = step + 1;
+        if ((step + 1) % out_every == 0) {
+            record(m, state, energy, (step + 1) / out_every, out_state, out_flink, out_energy,
+                   fail_link, &st);
+            /* an output whose link forces fail is not valid: do not count its step */
+            if (st != FS_OK) *n_done = step;
+        }
+    }
+    free(work);
+    return st;
+}

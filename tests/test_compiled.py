@@ -1,0 +1,215 @@
+"""The C core through ctypes: forces, derivatives, RK4, errors, and the build cache."""
+
+from __future__ import annotations
+
+import ctypes
+import dataclasses
+
+import numpy as np
+import pytest
+from sim_booms import linear_chain, nonsmooth_boom, smooth_boom
+
+from joints.errors import InputError
+from structure import compiled
+from structure.pack import pack
+
+pytestmark = pytest.mark.skipif(not compiled.available(), reason="no C compiler")
+
+
+def _relative_states(boom, rng, n, scale_x=0.03, scale_v=3.0):
+    """Random node states whose link states reach beyond the table's range."""
+    nd = boom.n_nodes + (boom.base == "free")
+    return [np.concatenate([rng.uniform(-scale_x, scale_x, nd), rng.uniform(-scale_v, scale_v, nd)])
+            for _ in range(n)]
+
+
+def _links(boom, s):
+    nd = boom.n_nodes + (boom.base == "free")
+    x, v = s[:nd], s[nd:]
+    if boom.base == "fixed":
+        x, v = np.concatenate([[0.0], x]), np.concatenate([[0.0], v])
+    return np.diff(x), np.diff(v)
+
+
+def _law_forces(boom, d, w):
+    return np.array([float(link.law.force(dj, wj))
+                     for link, dj, wj in zip(boom.links, d, w, strict=True)])
+
+
+@pytest.mark.parametrize("make", [smooth_boom, nonsmooth_boom])
+@pytest.mark.parametrize("base", ["fixed", "free"])
+def test_link_forces_equal_the_laws(make, base, rng):
+    boom = make(base=base)
+    model = compiled.CModel(pack(boom))
+    for s in _relative_states(boom, rng, 50):
+        d, w = _links(boom, s)
+        want = _law_forces(boom, d, w)
+        np.testing.assert_allclose(compiled.link_forces(model, s), want, rtol=1e-14, atol=1e-12)
+
+
+@pytest.mark.parametrize("base", ["fixed", "free"])
+def test_derivatives_are_newtons_law(base, rng):
+    boom = nonsmooth_boom(base=base, g=9.81)
+    model = compiled.CModel(pack(boom))
+    m = np.array(boom.masses)
+    for s in _relative_states(boom, rng, 20):
+        d, w = _links(boom, s)
+        f = _law_forces(boom, d, w)
+        fe = rng.normal(0, 10, boom.n_nodes)
+        # m_i a_i = f_ext_i + m_i g - f_i + f_{i+1}
+        net = fe + m * 9.81 - f + np.append(f[1:], 0.0)
+        acc = net / m
+        if base == "free":
+            acc = np.concatenate([[(50.0 * 9.81 + f[0]) / 50.0], acc])
+        nd = acc.size
+        ds, er = compiled.derivatives(model, s, fe)
+        np.testing.assert_allclose(ds[:nd], s[nd:], rtol=0, atol=0)
+        np.testing.assert_allclose(ds[nd:], acc, rtol=1e-13, atol=1e-9)
+        # power of the external forces and of gravity; link powers sum to f w
+        v_nodes = s[nd:][-boom.n_nodes:]
+        assert er[0] == pytest.approx(fe @ v_nodes, rel=1e-12, abs=1e-12)
+        m_all = np.concatenate([[50.0], m]) if base == "free" else m
+        assert er[1] == pytest.approx(9.81 * (m_all @ s[nd:]), rel=1e-12, abs=1e-12)
+        n = boom.n_nodes
+        split = er[2:2 + n] + er[2 + n:2 + 2 * n] + er[2 + 2 * n:]
+        np.testing.assert_allclose(split, f * w, rtol=1e-12, atol=1e-9)
+
+
+def test_energy_split_follows_the_terms():
+    """Conservative k, k3, f0, deadband k; dissipative c, fc, c2, deadband c; tables apart."""
+    boom = nonsmooth_boom()
+    model = compiled.CModel(pack(boom))
+    n = boom.n_nodes
+    # link 1 only: d = 0.01, w = 0.5 (other links at rest relative to it)
+    s = np.zeros(2 * n)
+    s[:n] = 0.01
+    s[n:] = 0.5
+    _, er = compiled.derivatives(model, s, np.zeros(n))
+    stored, diss, table = er[2:2 + n], er[2 + n:2 + 2 * n], er[2 + 2 * n:]
+    assert stored[0] == pytest.approx(3.0e4 * 0.01 * 0.5)
+    assert diss[0] == pytest.approx((4.0 * 0.5 + 8.0) * 0.5)
+    np.testing.assert_array_equal(stored[1:], 0.0)
+    np.testing.assert_array_equal(table, 0.0)
+
+
+def test_one_step_equals_the_driver_and_energy_does_not_change_the_path():
+    boom = smooth_boom(g=3.0)
+    model = compiled.CModel(pack(boom))
+    s0 = np.linspace(-1e-3, 1e-3, model.n_state)
+    f0, f1 = np.array([1.0, 0, 0, 2.0]), np.array([3.0, 0, 0, -1.0])
+    lib = model.lib
+    dp = compiled._dptr
+    s = s0.copy()
+    work = np.zeros(5 * model.n_state)
+    assert lib.fs_step(model.ref, 1e-3, dp(f0), dp(f1), dp(s), dp(work)) == 0
+    s_e = s0.copy()
+    e = np.zeros(model.n_energy)
+    work_e = np.zeros(5 * model.n_state + 2 * model.n_energy)
+    assert lib.fs_step_energy(model.ref, 1e-3, dp(f0), dp(f1), dp(s_e), dp(e), dp(work_e)) == 0
+    out = compiled.run(model, 1e-3, 1, [0, 3], np.array([[1.0, 2.0], [3.0, -1.0]]), 1, s0)
+    np.testing.assert_array_equal(out.state[-1], s)
+    np.testing.assert_array_equal(s_e, s)
+    np.testing.assert_array_equal(out.energy[-1], e)
+    no_e = compiled.run(model, 1e-3, 1, [0, 3], np.array([[1.0, 2.0], [3.0, -1.0]]), 1, s0,
+                        energy=False)
+    np.testing.assert_array_equal(no_e.state[-1], s)
+    assert no_e.energy is None
+
+
+def test_rk4_step_of_a_linear_oscillator_is_the_taylor_polynomial():
+    """For x' = A x, one RK4 step is exactly I + hA + (hA)^2/2 + (hA)^3/6 + (hA)^4/24."""
+    boom = linear_chain(2)
+    model = compiled.CModel(pack(boom))
+    k = np.array([4.0e4, 2.0e4])
+    c = np.array([3.0, 4.0])
+    m = np.array(boom.masses)
+    K = np.array([[k[0] + k[1], -k[1]], [-k[1], k[1]]])
+    C = np.array([[c[0] + c[1], -c[1]], [-c[1], c[1]]])
+    A = np.block([[np.zeros((2, 2)), np.eye(2)], [-K / m[:, None], -C / m[:, None]]])
+    h = 2e-3
+    hA = h * A
+    P = np.eye(4) + hA + hA @ hA / 2 + hA @ hA @ hA / 6 + hA @ hA @ hA @ hA / 24
+    s0 = np.array([1e-3, -2e-3, 0.1, 0.3])
+    out = compiled.run(model, h, 1, [], np.zeros((2, 0)), 1, s0)
+    np.testing.assert_allclose(out.state[-1], P @ s0, rtol=1e-13, atol=1e-16)
+
+
+def test_check_names_the_bad_parameter():
+    packed = pack(smooth_boom())
+    with pytest.raises(InputError, match=r"mass\[1\] \(node 2\) must be finite and > 0"):
+        compiled.CModel(dataclasses.replace(packed, mass=np.array([2.0, 0.0, 1.0, 0.8])))
+    tp = packed.term_param.copy()
+    tp[1] = np.nan
+    with pytest.raises(InputError, match=r"term 0 \(link 1\): parameter 1 is not finite"):
+        compiled.CModel(dataclasses.replace(packed, term_param=tp))
+
+
+def test_table_out_of_range_under_error_policy_is_reported():
+    boom = nonsmooth_boom(table_extrapolation="error")
+    model = compiled.CModel(pack(boom))
+    n_steps = 200
+    # a large force on node 3 drives its table link (link 3) out of [-0.0205, 0.0205] m
+    fd = np.full((n_steps + 1, 1), 5.0e3)
+    out = compiled.run(model, 1e-4, n_steps, [2], fd, 10, np.zeros(model.n_state))
+    assert out.status == compiled.FS_OUT_OF_RANGE
+    assert out.fail_link == 2
+    assert 0 < out.n_done < n_steps
+    assert out.state.shape[0] == out.n_done // 10 + 1
+    assert np.all(np.isfinite(out.state))
+
+
+def test_out_of_range_at_the_start_gives_no_output():
+    boom = nonsmooth_boom(table_extrapolation="error")
+    model = compiled.CModel(pack(boom))
+    s0 = np.zeros(model.n_state)
+    s0[2] = 0.05  # link 3 at d = 0.05 m, beyond the table
+    out = compiled.run(model, 1e-4, 10, [], np.zeros((11, 0)), 1, s0)
+    assert out.status == compiled.FS_OUT_OF_RANGE and out.state.shape[0] == 0
+
+
+def test_non_finite_input_is_reported_not_propagated():
+    model = compiled.CModel(pack(smooth_boom()))
+    fd = np.zeros((101, 1))
+    fd[50, 0] = np.nan
+    out = compiled.run(model, 1e-4, 100, [1], fd, 1, np.zeros(model.n_state))
+    assert out.status == compiled.FS_NONFINITE
+    assert out.n_done == 49 and np.all(np.isfinite(out.state)) and out.state.shape[0] == 50
+
+
+def test_bad_driver_arguments_are_refused():
+    model = compiled.CModel(pack(smooth_boom()))
+    out = compiled.run(model, -1e-3, 10, [], np.zeros((11, 0)), 1, np.zeros(model.n_state))
+    assert out.status == compiled.FS_BAD_MODEL
+    with pytest.raises(InputError, match="multiple of out_every"):
+        compiled.run(model, 1e-3, 10, [], np.zeros((11, 0)), 3, np.zeros(model.n_state))
+
+
+def test_cache_is_keyed_and_reused(tmp_path, monkeypatch):
+    monkeypatch.setenv("FORCESTATE_CACHE", str(tmp_path))
+    p1 = compiled.library_path()
+    assert p1.parent == tmp_path and p1.exists()
+    mtime = p1.stat().st_mtime_ns
+    assert compiled.library_path() == p1 and p1.stat().st_mtime_ns == mtime
+    # another flag set is another library
+    monkeypatch.setattr(compiled, "CFLAGS", compiled.CFLAGS + ("-DFS_TEST_FLAG=1",))
+    p2 = compiled.library_path()
+    assert p2 != p1 and p2.exists()
+    assert not list(tmp_path.glob(".boom_core-*"))  # no temporary left behind
+    lib = ctypes.CDLL(str(p2))
+    assert hasattr(lib, "fs_run")
+
+
+def test_no_compiler_is_a_build_error(monkeypatch, tmp_path):
+    monkeypatch.setenv("FORCESTATE_CACHE", str(tmp_path))
+    monkeypatch.setenv("CC", str(tmp_path / "no-such-cc"))
+    with pytest.raises(compiled.BuildError, match="does not run"):
+        compiled.library_path()
+    assert not compiled.available()
+
+
+def test_cache_dir_follows_the_environment(monkeypatch, tmp_path):
+    monkeypatch.delenv("FORCESTATE_CACHE", raising=False)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    assert compiled.cache_dir() == tmp_path / "forcestate"
+    monkeypatch.setenv("FORCESTATE_CACHE", str(tmp_path / "x"))
+    assert compiled.cache_dir() == tmp_path / "x"
