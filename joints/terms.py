@@ -345,9 +345,45 @@ class Constant(Term):
         return np.ones(np.broadcast(_arr(x), _arr(v)).shape)[..., None]
 
 
+@dataclass(frozen=True)
+class QuadraticStiffness(Term):
+    """Quadratic (asymmetric) spring: ``f = k2 x^2``.
+
+    Even in x: one side of the spring is stiffer than the other (with a cubic, the general
+    cubic polynomial spring, e.g. a hardening spring whose centre is off the sensor's zero).
+
+    Parameters
+    ----------
+    k2 : float  [N/m^2]
+    """
+
+    type: ClassVar[str] = "quadratic_stiffness"
+    PARAMS: ClassVar[tuple[str, ...]] = ("k2",)
+    LINEAR: ClassVar[tuple[str, ...]] = ("k2",)
+    UNITS: ClassVar[dict[str, str]] = {"k2": "N/m^2"}
+    ODD: ClassVar[bool] = False
+    k2: float = 0.0
+
+    def force(self, x: ArrayLike, v: ArrayLike) -> Array:
+        x, v = np.broadcast_arrays(_arr(x), _arr(v))
+        return self.k2 * x * x
+
+    def dfdx(self, x: ArrayLike, v: ArrayLike) -> Array:
+        x, v = np.broadcast_arrays(_arr(x), _arr(v))
+        return 2.0 * self.k2 * x
+
+    def dfdv(self, x: ArrayLike, v: ArrayLike) -> Array:
+        return np.zeros(np.broadcast(_arr(x), _arr(v)).shape)
+
+    def basis(self, x: ArrayLike, v: ArrayLike) -> Array:
+        x, v = np.broadcast_arrays(_arr(x), _arr(v))
+        return (x * x)[..., None]
+
+
 #: term classes by their ``type`` string in the joint file
 TERM_TYPES: dict[str, type[Term]] = {
-    cls.type: cls for cls in (Linear, Cubic, Coulomb, Deadband, QuadraticDamping, Constant)
+    cls.type: cls for cls in (Linear, Cubic, Coulomb, Deadband, QuadraticDamping, Constant,
+                              QuadraticStiffness)
 }
 
 
