@@ -13,3 +13,39 @@ IDENT_FC_REL = 0.03      # Coulomb level fc
 IDENT_K3_REL = 0.03      # cubic stiffness k3
 IDENT_GAP_REL = 0.05     # deadband gap
 IDENT_KCONTACT_REL = 0.05  # deadband contact stiffness
+
+# --- candidate effects and the discrepancy workflow (issue 6) ----------------------------
+# Synthetic residuals built from joints.terms with 0.5 % white noise on the force: a linear
+# least-squares fit recovers a parameter to ~noise / (signal * sqrt(n_eff)) ~ 1e-4; the
+# nonlinear ones (gap, v_slip, Maxwell tau) are searched on a grid and refined by a bounded
+# scalar search to ~1e-3 of their bracket, so 1 % holds for all with a wide margin.
+EFFECT_PARAM_REL = 0.01
+# Maxwell element: its state starts relaxed, and tau is found on a held-out search (the
+# start-up transient and the search tolerance), 3 %.
+EFFECT_MAXWELL_REL = 0.03
+# exact step of the Maxwell state for a velocity linear in time: rounding only
+MAXWELL_EXACT_REL = 1e-9
+# a residual that is pure white noise: the share the cell means explain is the noise of the
+# means corrected away; it stays below a few percent
+RESIDUAL_NOISE_EXPLAINED_MAX = 0.05
+# the discovery acceptance (issue 6 "done when"): gap after at most half the gap before
+DISCOVER_GAP_RATIO_MAX = 0.5
+# Silverbox: simulated output at every level not used for fitting within 5 % NRMS (issue 6)
+SILVERBOX_NRMS_MAX = 0.05
+
+# --- force-state maps and fitting (joints.fsmap, joints.fit, joints.select) -----------------
+# Cell statistics by bincount versus a per-cell loop: the same sums in another order, so they
+# agree to rounding (1e-15 per operation, a few thousand samples per cell).
+FSMAP_STAT_REL = 1e-10
+# A noise-free record of a law in the fitted family is reproduced to rounding of the normal
+# equations (condition number squared ~ 1e4 times 1e-16).
+FIT_EXACT_REL = 1e-8
+# Recovered within this many reported standard errors (a 4-sigma miss is a 6e-5 event).
+FIT_SIGMAS = 4.0
+# The reported standard error against the scatter over seeds: with 40 seeds the sample
+# standard deviation itself scatters by 1/sqrt(2*40) = 11 %; the batch-means estimate over
+# 20 blocks by another ~16 %; allow a factor 1.6 either way.
+FIT_STD_RATIO = 1.6
+# Errors in variables: the attenuation k_est = k / (1 + s^2/var(x)) holds to first order in
+# s^2/var(x); at 20 % noise the next order and the sample scatter leave ~1 %.
+FIT_EIV_REL = 0.01
