@@ -20,6 +20,9 @@ IDENT_KCONTACT_REL = 0.05  # deadband contact stiffness
 # nonlinear ones (gap, v_slip, Maxwell tau) are searched on a grid and refined by a bounded
 # scalar search to ~1e-3 of their bracket, so 1 % holds for all with a wide margin.
 EFFECT_PARAM_REL = 0.01
+# a deadband's contact damping c acts only in contact and is small beside the contact
+# spring: its standard error there is ~1.6 % (sigma_f / (rms(v in contact) sqrt(n))), 3 sigma
+EFFECT_CONTACT_C_REL = 0.05
 # Maxwell element: its state starts relaxed, and tau is found on a held-out search (the
 # start-up transient and the search tolerance), 3 %.
 EFFECT_MAXWELL_REL = 0.03
