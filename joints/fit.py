@@ -285,7 +285,7 @@ def _check_arrays(x: ArrayLike, v: ArrayLike, f: ArrayLike, a: ArrayLike | None,
                              f"got shape {arr.shape}")
         if not np.all(np.isfinite(arr)):
             i = int(np.flatnonzero(~np.isfinite(arr))[0])
-            raise InputError(f"fit: {name!r} has a non-finite value {arr[i]!r} at sample {i}")
+            raise InputError(f"fit: {name!r} has a non-finite value {float(arr[i])!r} at sample {i}")
     if weights is not None and np.any(arrs["weights"] < 0):
         raise InputError("fit: 'weights' must be >= 0")
     return arrs["x"], arrs["v"], arrs["f"], arrs.get("a"), arrs.get("weights")

@@ -2,7 +2,6 @@
 
 import numpy as np
 import pytest
-from closeness import FSMAP_STAT_REL
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -19,6 +18,7 @@ from joints.fsmap import (
 from joints.record import Record
 from joints.surface import Surface
 from joints.terms import Coulomb, Linear
+from tests.closeness import FSMAP_STAT_REL
 
 
 def spiral(n=20_000, seed=0):
