@@ -30,9 +30,11 @@ With ``S0`` the held-out sum of squares of the refitted model and ``S1`` with th
     score = n_eff ln(S1 / S0) + p ln(n_eff)              (held-out BIC change; < 0 is better)
 
 where ``p`` counts the candidate's parameters (linear and nonlinear) and ``n_eff = n / tau``
-the effectively independent samples of the held-out residual (``tau`` its integrated
-autocorrelation time).  A candidate *earns its place* when ``score < 0`` and
-``gain >= min_gain``; when none does, nothing explains the residual better than noise.
+the effectively independent samples (``tau`` the integrated autocorrelation time of the
+held-out residual the best-fitting candidate leaves, the closest thing to noise; one
+``n_eff`` for all candidates, so that their scores compare).  A candidate *earns its place*
+when ``score < 0`` and ``gain >= min_gain``; when none does, nothing explains the residual
+better than noise.
 
 Examples
 --------
@@ -488,7 +490,16 @@ def _build(eff: Effect, nl: float | None, lin: Array) -> tuple[dict[str, float],
         return params, None, str(exc)
 
 
-def _score_candidate(eff: Effect, p: _Problem, base: _CV, min_gain: float) -> Candidate:
+@dataclass(frozen=True, eq=False)
+class _Fitted:
+    eff: Effect
+    nl: float | None
+    res: _CV
+    n_params: int
+
+
+def _fit_candidate(eff: Effect, p: _Problem) -> _Fitted:
+    """Fit a candidate with the existing columns; a nonlinear parameter by held-out search."""
     grid = _nl_grid(eff, p)
 
     def held_out(nl: float | None) -> _CV:
@@ -496,36 +507,45 @@ def _score_candidate(eff: Effect, p: _Problem, base: _CV, min_gain: float) -> Ca
         return _cv(np.column_stack([p.X0, Xc]), p.y, p)
 
     if grid is None:
-        best_nl: float | None = None
-        res = held_out(None)
-    else:
-        sses = [held_out(val).sse for val in grid]
-        i = int(np.argmin(sses))
-        lo, hi = grid[max(i - 1, 0)], grid[min(i + 1, grid.size - 1)]
-        best_nl = float(grid[i])
-        if hi > lo:
-            opt = minimize_scalar(lambda val: held_out(val).sse, bounds=(lo, hi),
-                                  method="bounded", options={"xatol": 1e-3 * (hi - lo)})
-            if opt.fun < sses[i]:
-                best_nl = float(opt.x)
-        res = held_out(best_nl)
+        return _Fitted(eff, None, held_out(None), len(TERM_TYPES[eff.type].LINEAR))
+    sses = [held_out(val).sse for val in grid]
+    i = int(np.argmin(sses))
+    lo, hi = grid[max(i - 1, 0)], grid[min(i + 1, grid.size - 1)]
+    best_nl = float(grid[i])
+    if hi > lo:
+        opt = minimize_scalar(lambda val: held_out(val).sse, bounds=(lo, hi),
+                              method="bounded", options={"xatol": 1e-3 * (hi - lo)})
+        if opt.fun < sses[i]:
+            best_nl = float(opt.x)
+    res = held_out(best_nl)
+    return _Fitted(eff, best_nl, res, res.coef.size - p.X0.shape[1] + 1)
+
+
+def _score(f: _Fitted, p: _Problem, base: _CV, n_eff: float, min_gain: float) -> Candidate:
+    """Score a fitted candidate with a common ``n_eff`` (so that scores compare)."""
     p0 = p.X0.shape[1]
-    lin = res.coef[p0:]
-    params, term, problem = _build(eff, best_nl, lin)
-    n_params = lin.size + (0 if grid is None else 1)
-    ratio = res.sse / base.sse if base.sse > 0 else 1.0
+    params, term, problem = _build(f.eff, f.nl, f.res.coef[p0:])
+    ratio = f.res.sse / base.sse if base.sse > 0 else 1.0
     gain = 1.0 - ratio
-    n_eff = p.y.size / _tau_int(res.resid)
-    score = n_eff * math.log(max(ratio, 1e-300)) + n_params * math.log(n_eff)
+    score = n_eff * math.log(max(ratio, 1e-300)) + f.n_params * math.log(n_eff)
     valid = not problem
-    evidence = _evidence(eff, params, p) if valid else f"not physical: {problem}"
+    evidence = _evidence(f.eff, params, p) if valid else f"not physical: {problem}"
     rb = math.sqrt(base.sse / p.y.size)
-    ra = math.sqrt(res.sse / p.y.size)
+    ra = math.sqrt(f.res.sse / p.y.size)
     evidence += f"; held-out residual rms {rb:.3g} -> {ra:.3g} N"
     earns = valid and score < 0 and gain >= min_gain
-    refit = {name: float(c) for name, c in zip(p.names0, res.coef[:p0], strict=True)}
-    return Candidate(eff, params, term, rb, ra, gain, score, n_params, n_eff, earns, evidence,
-                     refit, valid)
+    refit = {name: float(c) for name, c in zip(p.names0, f.res.coef[:p0], strict=True)}
+    return Candidate(f.eff, params, term, rb, ra, gain, score, f.n_params, n_eff, earns,
+                     evidence, refit, valid)
+
+
+def _score_all(fitted: Sequence[_Fitted], p: _Problem, base: _CV,
+               min_gain: float) -> list[Candidate]:
+    """Score every candidate against one ``n_eff``: that of the residual left by the best
+    fitting one (what is left after the best explanation is the closest thing to noise)."""
+    best = min((f.res for f in fitted), key=lambda r: r.sse, default=base)
+    n_eff = p.y.size / _tau_int(best.resid)
+    return [_score(f, p, base, n_eff, min_gain) for f in fitted]
 
 
 def rank_effects(x: ArrayLike, v: ArrayLike, force: ArrayLike,
@@ -571,7 +591,7 @@ def rank_effects(x: ArrayLike, v: ArrayLike, force: ArrayLike,
     base = _cv(p.X0, p.y, p)
     resid_model = p.y - p.X0 @ _model_coefs(model, p)
     rms_model = float(np.sqrt(np.mean(resid_model ** 2)))
-    scored = [_score_candidate(e, p, base, float(min_gain)) for e in cands]
+    scored = _score_all([_fit_candidate(e, p) for e in cands], p, base, float(min_gain))
     scored.sort(key=lambda c: (not c.valid, c.score))
     rms_base = math.sqrt(base.sse / p.y.size)
     baseline_refit = {n: float(c) for n, c in zip(p.names0, base.coef, strict=True)}
@@ -651,4 +671,4 @@ def fit_effect(type_: str | Effect, x: ArrayLike, v: ArrayLike, residual: ArrayL
     eff = type_ if isinstance(type_, Effect) else effect(type_)
     p = _problem(x, v, residual, None, t, None, DEFAULT_FOLDS)
     base = _cv(p.X0, p.y, p)
-    return _score_candidate(eff, p, base, DEFAULT_MIN_GAIN)
+    return _score_all([_fit_candidate(eff, p)], p, base, DEFAULT_MIN_GAIN)[0]
