@@ -52,3 +52,21 @@ FIT_STD_RATIO = 1.6
 # Errors in variables: the attenuation k_est = k / (1 + s^2/var(x)) holds to first order in
 # s^2/var(x); at 20 % noise the next order and the sample scatter leave ~1 %.
 FIT_EIV_REL = 0.01
+
+# --- boom statics, linearization and modes (structure.statics, .linear, .modes; issue 4) ----
+# The static state of each link is a bracketed root polished by Newton: the law's force at the
+# reported state equals the load to rounding of the law's evaluation (|P| ~ 10..100 N).
+STATICS_RESIDUAL_REL = 1e-10
+# Closed-form static states (d = P / k) against the root finder: rounding only.
+STATICS_CLOSED_REL = 1e-12
+# Eigenvalues of the state-space matrix versus another solver / a closed form: a backward-stable
+# eigensolver on matrices of condition ~1e3 leaves ~1e-13 relative.
+MODES_REL = 1e-9
+# Shapes compared after normalisation (largest component +1).
+MODES_SHAPE_ABS = 1e-9
+# Secant integrals by the 2048-point midpoint rule: exact to rounding for polynomial laws;
+# a Coulomb step (never sampled on the jump) is off by O(1/n^2) ~ 4e-7.
+SECANT_SMOOTH_REL = 1e-12
+SECANT_STEP_REL = 1e-6
+# The amplitude-dependent (secant) modes are a fixed point iterated to 1e-10 in frequency.
+SECANT_MODE_REL = 1e-8
