@@ -1,0 +1,296 @@
+"""Model versus measurement: simulate with the measured force, align the start, measure the gap.
+
+The question after a test: the simulation and the measurement disagree -- by how much, and
+*where in time*?  :func:`compare` drives the model with the measured external force history
+(linearly interpolated between samples, integrated with ``substeps`` RK4 steps per sample),
+starts it from the measured state of every node at the first sample (the initial conditions
+aligned, so a start-up transient is not counted against the model), and measures the gap.
+
+The gap is the normalised RMS error of displacement and velocity, pooled over the nodes:
+
+    g_x = rms(x_sim - x_meas) / rms(x_meas - mean(x_meas)),    g_v likewise for v,
+    gap = sqrt((g_x^2 + g_v^2) / 2).
+
+The denominators are the rms of the measured signals about their means (an offset is not
+signal).  The gap per window uses the same whole-record denominators, so that the windows
+show where the error is in absolute terms and ``gap^2`` is the mean of the windows' squares
+(for equal windows).
+
+A single joint on the rig is a one-node boom on a fixed base (:func:`rig_boom`):
+``m a = F - f(x, v)``.
+
+Examples
+--------
+>>> import numpy as np
+>>> t = np.linspace(0.0, 1.0, 101)
+>>> x = np.sin(2 * np.pi * t)[:, None]
+>>> g = gap(t, 1.1 * x, x, x, x, n_windows=4)
+>>> round(g.x, 6), round(g.v, 6), round(g.overall, 6)
+(0.1, 0.0, 0.070711)
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from joints.errors import InputError
+from joints.record import BoomRecord, Record
+from joints.surface import Surface
+from joints.table import Table
+from structure.boom import Boom, Link
+
+Array = NDArray[np.float64]
+
+#: default number of time windows of the gap
+DEFAULT_WINDOWS = 10
+#: default RK4 steps per measured sample: the measured force is known only at the samples
+#: (linear in between), and four steps per sample keep the integration error well below
+#: that interpolation error for records sampled >= 20 x the highest mode
+DEFAULT_SUBSTEPS = 4
+
+
+@dataclass(frozen=True, eq=False)
+class Gap:
+    """Normalised RMS error of a simulation against a measurement (module docstring).
+
+    Parameters
+    ----------
+    overall : float   ``sqrt((g_x^2 + g_v^2) / 2)``
+    x : float   displacement gap ``g_x``, pooled over nodes
+    v : float   velocity gap ``g_v``, pooled over nodes
+    windows : ndarray (n_windows,)   overall gap per time window (whole-record denominators)
+    window_edges : ndarray (n_windows + 1,)  [s]
+    node_x, node_v : ndarray (N,)   per-node gaps (each node's own denominator)
+    """
+
+    overall: float
+    x: float
+    v: float
+    windows: Array
+    window_edges: Array
+    node_x: Array
+    node_v: Array
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready form."""
+        return {"overall": self.overall, "x": self.x, "v": self.v,
+                "windows": self.windows.tolist(), "window_edges": self.window_edges.tolist(),
+                "node_x": self.node_x.tolist(), "node_v": self.node_v.tolist()}
+
+
+def _as2d(a: ArrayLike, name: str) -> Array:
+    out = np.asarray(a, dtype=float)
+    if out.ndim == 1:
+        out = out[:, None]
+    if out.ndim != 2:
+        raise InputError(f"{name} must be (n_samples,) or (n_samples, n_nodes), got {out.shape}")
+    return out
+
+
+def gap(t: ArrayLike, x_sim: ArrayLike, v_sim: ArrayLike, x_meas: ArrayLike, v_meas: ArrayLike,
+        n_windows: int = DEFAULT_WINDOWS) -> Gap:
+    """Normalised RMS gap of simulated against measured displacement and velocity.
+
+    Parameters
+    ----------
+    t : array (n,)  [s]
+    x_sim, v_sim, x_meas, v_meas : array (n,) or (n, N)  [m], [m/s]
+    n_windows : int   time windows of equal duration
+
+    Returns
+    -------
+    Gap
+    """
+    ta = np.asarray(t, dtype=float)
+    xs, vs, xm, vm = (_as2d(a, n) for a, n in ((x_sim, "x_sim"), (v_sim, "v_sim"),
+                                                (x_meas, "x_meas"), (v_meas, "v_meas")))
+    if ta.ndim != 1 or not (xs.shape == vs.shape == xm.shape == vm.shape) or xs.shape[0] != ta.size:
+        raise InputError(f"gap: t {ta.shape} and the motions {xs.shape}, {vs.shape}, {xm.shape}, "
+                         f"{vm.shape} must agree in shape")
+    if isinstance(n_windows, bool) or not isinstance(n_windows, (int, np.integer)) or n_windows < 1:
+        raise InputError(f"n_windows must be an integer >= 1, got {n_windows!r}")
+    dx, dv = xs - xm, vs - vm
+    sx = np.sum((xm - xm.mean(0)) ** 2)
+    sv = np.sum((vm - vm.mean(0)) ** 2)
+    if not (sx > 0 and sv > 0):
+        raise InputError("gap: the measured displacement or velocity does not vary")
+    gx = math.sqrt(np.sum(dx * dx) / sx)
+    gv = math.sqrt(np.sum(dv * dv) / sv)
+    edges = np.linspace(ta[0], ta[-1], int(n_windows) + 1)
+    win = np.minimum(np.searchsorted(edges, ta, side="right") - 1, n_windows - 1)
+    n = ta.size
+    ex = np.bincount(win, weights=np.sum(dx * dx, axis=1), minlength=n_windows)
+    ev = np.bincount(win, weights=np.sum(dv * dv, axis=1), minlength=n_windows)
+    cnt = np.maximum(np.bincount(win, minlength=n_windows), 1)
+    # per window: mean square error over the window, against the whole record's mean square
+    windows = np.sqrt(0.5 * (ex / cnt / (sx / n) + ev / cnt / (sv / n)))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        node_x = np.sqrt(np.sum(dx * dx, 0) / np.sum((xm - xm.mean(0)) ** 2, 0))
+        node_v = np.sqrt(np.sum(dv * dv, 0) / np.sum((vm - vm.mean(0)) ** 2, 0))
+    return Gap(math.sqrt(0.5 * (gx * gx + gv * gv)), gx, gv, windows, edges,
+               np.nan_to_num(node_x, nan=0.0), np.nan_to_num(node_v, nan=0.0))
+
+
+@dataclass(frozen=True, eq=False)
+class Comparison:
+    """A model simulated against a measured record.
+
+    Parameters
+    ----------
+    t : ndarray (n,)  [s]
+    x_meas, v_meas : ndarray (n, N)  [m], [m/s]   measured node motion
+    x_sim, v_sim : ndarray (n, N)  [m], [m/s]     simulated from the measured force
+    gap : Gap
+    success : bool   False when the simulation stopped early (the gap is then over the
+        simulated part and ``message`` says why)
+    message : str
+    """
+
+    t: Array
+    x_meas: Array
+    v_meas: Array
+    x_sim: Array
+    v_sim: Array
+    gap: Gap
+    success: bool = True
+    message: str = "ok"
+
+    def to_dict(self) -> dict[str, Any]:
+        """The gap and the status, JSON-ready (no time series)."""
+        return {"gap": self.gap.to_dict(), "success": self.success, "message": self.message,
+                "n": int(self.t.size)}
+
+
+def rig_boom(law: Surface | Table, mass: float, source: str = "rig") -> Boom:
+    """The rig as a boom: one node of ``mass`` [kg] on a fixed base, joined by ``law``.
+
+    ``m a = F - f(x, v)``, the paper's Eq. (2).
+    """
+    return Boom((float(mass),), (Link(law, source=source),), base="fixed", source=source)
+
+
+def as_boom_record(record: Record | BoomRecord) -> BoomRecord:
+    """A rig :class:`~joints.record.Record` as a one-node boom record (a boom record as is)."""
+    if isinstance(record, BoomRecord):
+        return record
+    if not isinstance(record, Record):
+        raise InputError(f"expected a Record or a BoomRecord, got {type(record).__name__}")
+    col = {c: (None if getattr(record, c) is None else getattr(record, c)[:, None])
+           for c in ("force", "x", "v", "a")}
+    return BoomRecord(t=record.t, **col, source=record.source, meta=dict(record.meta))
+
+
+def _need(rec: BoomRecord, names: tuple[str, ...]) -> None:
+    missing = [c for c in names if getattr(rec, c) is None]
+    if missing:
+        raise InputError(f"{rec.source}: channel(s) {missing} needed to compare a model with it "
+                         "(derive v and a with joints.channels.complete)")
+
+
+def compare(boom: Boom, record: Record | BoomRecord, *, n_windows: int = DEFAULT_WINDOWS,
+            substeps: int = DEFAULT_SUBSTEPS) -> Comparison:
+    """Simulate ``boom`` driven by the record's measured forces from its measured start.
+
+    Parameters
+    ----------
+    boom : Boom   the model (gravity as in the boom: the record is taken to be measured
+        about the same state, e.g. displacements from the 1 g rest position in a 1 g test)
+    record : BoomRecord (or a rig Record for a one-node boom)   with ``force``, ``x``, ``v``
+    n_windows : int   time windows of the gap
+    substeps : int    RK4 steps per record sample
+
+    Returns
+    -------
+    Comparison
+    """
+    rec = as_boom_record(record)
+    _need(rec, ("force", "x", "v"))
+    if rec.n_nodes != boom.n_nodes:
+        raise InputError(f"{rec.source}: the record has {rec.n_nodes} node(s), the model "
+                         f"{boom.source} has {boom.n_nodes}")
+    if isinstance(substeps, bool) or not isinstance(substeps, (int, np.integer)) or substeps < 1:
+        raise InputError(f"substeps must be an integer >= 1, got {substeps!r}")
+    x, v, ok, msg = _simulate(boom, rec.t, rec.force, rec.x[0], rec.v[0], int(substeps))
+    n = x.shape[0]
+    g = gap(rec.t[:n], x, v, rec.x[:n], rec.v[:n], n_windows)
+    return Comparison(rec.t[:n], rec.x[:n], rec.v[:n], x, v, g, ok, msg)
+
+
+# -- simulation (temporary private path until structure.simulate lands) ---------------------
+
+
+def _simulate(boom: Boom, t: Array, force: Array, x0: Array, v0: Array,
+              substeps: int) -> tuple[Array, Array, bool, str]:
+    """Node motion at the record's times from the measured start, driven by the forces."""
+    dt = np.diff(t)
+    if np.max(np.abs(dt - dt.mean())) > 1e-6 * dt.mean():
+        raise InputError("compare: the record must be uniformly sampled")
+    h = float(dt.mean()) / substeps
+    n = t.size
+    frac = np.arange(substeps) / substeps
+    f_fine = np.empty(((n - 1) * substeps + 1, force.shape[1]))
+    f_fine[:-1] = (force[:-1, None, :] * (1 - frac)[None, :, None]
+                   + force[1:, None, :] * frac[None, :, None]).reshape(-1, force.shape[1])
+    f_fine[-1] = force[-1]
+    from structure import compiled
+    from structure.pack import TERM_CODES, pack
+
+    simple = boom.base == "fixed" and all(
+        not isinstance(lk.law, Surface) or all(tt.type in TERM_CODES for tt in lk.law.terms)
+        for lk in boom.links)
+    if simple and compiled.available():
+        model = compiled.CModel(pack(boom))
+        state0 = np.concatenate([x0, v0])
+        out = compiled.run(model, h, (n - 1) * substeps, np.arange(boom.n_nodes), f_fine,
+                           substeps, state0, energy=False)
+        N = boom.n_nodes
+        ok = out.status == compiled.FS_OK
+        msg = "ok" if ok else f"simulation stopped at step {out.n_done}: " \
+                              f"{compiled.STATUS.get(out.status, out.status)}"
+        return out.state[:, :N], out.state[:, N:], ok, msg
+    return _rk4_numpy(boom, h, f_fine, x0, v0, substeps)
+
+
+def _rk4_numpy(boom: Boom, h: float, f_fine: Array, x0: Array, v0: Array,
+               substeps: int) -> tuple[Array, Array, bool, str]:
+    if boom.base != "fixed":
+        raise InputError("compare: a free base is not supported by the reference path")
+    m = np.asarray(boom.masses)
+    laws = [lk.law for lk in boom.links]
+    N = m.size
+    g = boom.g_eff
+
+    def acc(x: Array, v: Array, f: Array) -> Array:
+        xp = np.concatenate([[0.0], x])
+        vp = np.concatenate([[0.0], v])
+        d, w = np.diff(xp), np.diff(vp)
+        fl = np.array([float(law.force(d[j], w[j])) for j, law in enumerate(laws)])
+        net = f + m * g - fl
+        net[:-1] += fl[1:]
+        return net / m
+
+    n_steps = f_fine.shape[0] - 1
+    xs = np.empty((n_steps // substeps + 1, N))
+    vs = np.empty_like(xs)
+    x, v = np.array(x0, float), np.array(v0, float)
+    xs[0], vs[0] = x, v
+    for i in range(n_steps):
+        f0, f1 = f_fine[i], f_fine[i + 1]
+        fm = 0.5 * (f0 + f1)
+        k1x, k1v = v, acc(x, v, f0)
+        k2x, k2v = v + 0.5 * h * k1v, acc(x + 0.5 * h * k1x, v + 0.5 * h * k1v, fm)
+        k3x, k3v = v + 0.5 * h * k2v, acc(x + 0.5 * h * k2x, v + 0.5 * h * k2v, fm)
+        k4x, k4v = v + h * k3v, acc(x + h * k3x, v + h * k3v, f1)
+        x = x + h / 6 * (k1x + 2 * k2x + 2 * k3x + k4x)
+        v = v + h / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
+        if not (np.all(np.isfinite(x)) and np.all(np.isfinite(v))):
+            k = i // substeps + 1
+            return xs[:k], vs[:k], False, f"simulation diverged at step {i}"
+        if (i + 1) % substeps == 0:
+            xs[(i + 1) // substeps], vs[(i + 1) // substeps] = x, v
+    return xs, vs, True, "ok"
