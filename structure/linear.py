@@ -1,9 +1,13 @@
 """Linearized M, K, C of a boom about a reference state (tangent, or secant at an amplitude).
 
 Each link's law is replaced by a spring and a damper about its static state ``d0`` (the
-paper's Eq. 4 and Fig. 13):
+paper's Eq. 4 and Fig. 13), by :mod:`joints.linearize`:
 
-* **tangent** -- the local slopes ``k = df/dx (d0, 0)``, ``c = df/dv (d0, 0)``;
+* **tangent** -- the local slopes ``k = df/dx (d0, 0)``, ``c = df/dv (d0, 0)``.  Where the
+  law is not differentiable at the state (an ideal Coulomb step at ``v = 0``, a deadband
+  edge) the slope is undefined; the boom then uses the mean of the one-sided slopes
+  (for a friction step: the law's slope beside the step, friction adding nothing) and flags
+  the link in ``kinks`` -- use the secant there;
 * **secant** (equivalent linearization, describing function) at the link amplitude ``a``
   [m] and frequency ``w = 2 pi f`` over ``d = d0 + a cos(t)``, ``v = -a w sin(t)``:
 
@@ -37,7 +41,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from joints.errors import InputError
+from joints.errors import InputError, NumericalError
+from joints.linearize import Linearization, secant, tangent
 from joints.surface import Surface
 from joints.table import Table
 from structure.boom import Boom
@@ -45,9 +50,6 @@ from structure.statics import Equilibrium
 
 Array = NDArray[np.float64]
 
-#: quadrature points of the secant integrals (midpoint rule: spectrally accurate for smooth
-#: laws; for a Coulomb step the nodes never sit on the jump, error O(1/n^2))
-SECANT_POINTS = 2048
 METHODS = ("tangent", "secant")
 
 
@@ -67,6 +69,8 @@ class LinearBoom:
     kinks : ndarray (N,) bool   a tangent taken where the law is not differentiable
         (the tangent is meaningless there; use the secant)
     base_free : bool   the base is a degree of freedom (a rigid-body mode exists)
+    links : tuple of joints.linearize.Linearization   per link, with its uncertainties and
+        messages
     """
 
     M: Array
@@ -81,6 +85,7 @@ class LinearBoom:
     frequency: float | None
     kinks: NDArray[np.bool_]
     base_free: bool
+    links: tuple[Linearization, ...] = ()
 
     @property
     def n_dof(self) -> int:
@@ -131,59 +136,31 @@ def assemble(masses: ArrayLike, k: ArrayLike, c: ArrayLike,
     return M, K, C
 
 
-def secant_kc(law: Surface | Table, d0: float, amplitude: float,
-              frequency: float) -> tuple[float, float]:
-    """Equivalent (secant) stiffness and damping of a law about ``(d0, 0)``.
+def link_linearization(law: Surface | Table, d0: float, method: str = "tangent",
+                       amplitude: float | None = None,
+                       frequency: float | None = None) -> tuple[float, float, bool, Linearization]:
+    """Stiffness [N/m] and damping [N s/m] of one link about ``(d0, 0)`` as the boom uses them.
 
-    Parameters
-    ----------
-    law : Surface or Table
-    d0 : float  [m]   reference displacement
-    amplitude : float  [m]   amplitude ``a > 0`` of the harmonic motion about ``d0``
-    frequency : float  [Hz]   its frequency ``f > 0``
-
-    Returns
-    -------
-    k : float  [N/m]   ``1/(pi a) int f cos t dt``
-    c : float  [N s/m]   ``-1/(pi a w) int f sin t dt``
-
-    Examples
-    --------
-    The describing function of Coulomb friction, ``c = 4 fc / (pi a w)``:
-
-    >>> from joints.terms import Coulomb
-    >>> k, c = secant_kc(Surface((Coulomb(fc=2.0),)), 0.0, 1e-3, 10.0)
-    >>> round(c / (4 * 2.0 / (math.pi * 1e-3 * 2 * math.pi * 10.0)), 6)
-    1.0
+    Returns ``(k, c, kink, linearization)``: ``kink`` is True when a tangent was asked for
+    where the law has none (the one-sided slopes are averaged, see the module notes).  A
+    secant at zero amplitude is the tangent.
     """
-    if not (math.isfinite(amplitude) and amplitude > 0):
-        raise InputError(f"secant: amplitude must be > 0 m, got {amplitude!r}")
-    if not (math.isfinite(frequency) and frequency > 0):
-        raise InputError(f"secant: frequency must be > 0 Hz, got {frequency!r}")
-    w = 2.0 * math.pi * frequency
-    t = (np.arange(SECANT_POINTS) + 0.5) * (2.0 * math.pi / SECANT_POINTS)
-    f = law.force(d0 + amplitude * np.cos(t), -amplitude * w * np.sin(t))
-    dt = 2.0 * math.pi / SECANT_POINTS
-    k = float(np.sum(f * np.cos(t)) * dt / (math.pi * amplitude))
-    c = float(-np.sum(f * np.sin(t)) * dt / (math.pi * amplitude * w))
-    return k, c
-
-
-def link_kc(law: Surface | Table, d0: float, method: str = "tangent",
-            amplitude: float | None = None, frequency: float | None = None) -> tuple[float, float, bool]:
-    """Stiffness [N/m], damping [N s/m] of one link about ``(d0, 0)``, and whether a tangent
-    was taken at a kink.  A secant at zero amplitude is the tangent."""
     if method not in METHODS:
         raise InputError(f"method must be one of {METHODS}, got {method!r}")
     if method == "secant" and amplitude is not None and amplitude > 0:
         if frequency is None:
             raise InputError("secant: a frequency [Hz] is needed with an amplitude")
-        k, c = secant_kc(law, d0, amplitude, frequency)
-        return k, c, False
-    k = float(law.dfdx(d0, 0.0))
-    c = float(law.dfdv(d0, 0.0))
-    kink = bool(np.any(law.kinks(d0, 0.0))) if hasattr(law, "kinks") else False
-    return k, c, kink
+        lin = secant(law, d0, amplitude, frequency)
+        return lin.k, lin.c, False, lin
+    lin = tangent(law, d0, 0.0)
+    k, c = lin.k, lin.c
+    if not math.isfinite(k):
+        k = 0.5 * (lin.k_sides[0] + lin.k_sides[1])
+    if not math.isfinite(c):
+        c = 0.5 * (lin.c_sides[0] + lin.c_sides[1])
+    if not (math.isfinite(k) and math.isfinite(c)):
+        raise NumericalError(f"tangent at d0={d0:g} m has no usable slopes: {lin.message}")
+    return float(k), float(c), not lin.differentiable, lin
 
 
 def linearize(boom: Boom, state: Equilibrium, method: str = "tangent",
@@ -215,8 +192,13 @@ def linearize(boom: Boom, state: Equilibrium, method: str = "tangent",
             raise InputError(f"secant: amplitudes must be finite and >= 0 m, got {amplitude!r}")
     elif method != "tangent":
         raise InputError(f"method must be one of {METHODS}, got {method!r}")
-    kc = [link_kc(lk.law, float(d0[j]), method, None if amp is None else float(amp[j]), frequency)
-          for j, lk in enumerate(boom.links)]
+    kc = []
+    for j, lk in enumerate(boom.links):
+        try:
+            kc.append(link_linearization(lk.law, float(d0[j]), method,
+                                         None if amp is None else float(amp[j]), frequency))
+        except (InputError, NumericalError) as exc:
+            raise type(exc)(f"{boom.source}: link {j + 1}: {exc}") from None
     k = np.array([v[0] for v in kc])
     c = np.array([v[1] for v in kc])
     kinks = np.array([v[2] for v in kc], bool)
@@ -224,4 +206,5 @@ def linearize(boom: Boom, state: Equilibrium, method: str = "tangent",
     M, K, C = assemble(boom.masses, k, c, boom.base_mass if free else None)
     dofs = (("x[0]",) if free else ()) + tuple(f"x[{i}]" for i in range(1, n + 1))
     return LinearBoom(M, K, C, k, c, d0, dofs, method, amp,
-                      None if frequency is None else float(frequency), kinks, free)
+                      None if frequency is None else float(frequency), kinks, free,
+                      tuple(v[3] for v in kc))

@@ -64,9 +64,6 @@ STATICS_CLOSED_REL = 1e-12
 MODES_REL = 1e-9
 # Shapes compared after normalisation (largest component +1).
 MODES_SHAPE_ABS = 1e-9
-# Secant integrals by the 2048-point midpoint rule: exact to rounding for polynomial laws;
-# a Coulomb step (never sampled on the jump) is off by O(1/n^2) ~ 4e-7.
-SECANT_SMOOTH_REL = 1e-12
-SECANT_STEP_REL = 1e-6
-# The amplitude-dependent (secant) modes are a fixed point iterated to 1e-10 in frequency.
+# The amplitude-dependent (secant) modes are a fixed point iterated to 1e-10 in frequency, on
+# secants that joints.linearize integrates to ~1e-11.
 SECANT_MODE_REL = 1e-8

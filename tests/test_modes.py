@@ -5,15 +5,13 @@ import math
 import numpy as np
 import pytest
 import scipy.linalg
-from closeness import MODES_REL, MODES_SHAPE_ABS, SECANT_MODE_REL, SECANT_SMOOTH_REL, SECANT_STEP_REL
-from hypothesis import given, settings
-from hypothesis import strategies as st
+from closeness import MODES_REL, MODES_SHAPE_ABS, SECANT_MODE_REL
 
 from joints.errors import InputError
 from joints.surface import Surface
-from joints.terms import Coulomb, Cubic, Deadband, Linear, QuadraticDamping
+from joints.terms import Coulomb, Cubic, Deadband, Linear
 from structure.boom import Boom, Link
-from structure.linear import assemble, linearize, link_kc, secant_kc
+from structure.linear import assemble, linearize, link_linearization
 from structure.modes import boom_modes, eigenmodes
 from structure.statics import equilibrium
 
@@ -103,7 +101,7 @@ def test_tangent_follows_the_1g_state():
     k, k3, m, g = 2e3, 4.5e9, 1.5, 9.81
     boom = Boom((m,), (Link(Surface((Linear(k=k), Cubic(k3=k3)))),), g=g)
     earth, orbit = boom_modes(boom, "earth"), boom_modes(boom, "orbit")
-    d0 = earth.equilibrium.links[0].d
+    d0 = earth.equilibrium.links[0].x0
     assert k * d0 + k3 * d0**3 == pytest.approx(m * g, rel=1e-12)
     assert earth.modes[0].frequency == pytest.approx(math.sqrt((k + 3 * k3 * d0**2) / m) / (2 * math.pi),
                                                      rel=MODES_REL)
@@ -126,35 +124,19 @@ def test_overdamped_and_mechanism_modes():
         eigenmodes(np.zeros((1, 1)), np.eye(1), np.eye(1))
 
 
-@settings(max_examples=30, deadline=None)
-@given(k=st.floats(1.0, 1e6), c=st.floats(0.0, 1e3), d0=st.floats(-1e-2, 1e-2),
-       a=st.floats(1e-5, 1e-2), f=st.floats(0.1, 100.0))
-def test_linear_secant_equals_tangent_equals_k(k, c, d0, a, f):
-    law = Surface((Linear(k=k, c=c),))
-    ks, cs = secant_kc(law, d0, a, f)
-    kt, ct, kink = link_kc(law, d0)
-    # rounding is relative to the whole force over the cycle, not to one of its parts
-    w = 2 * math.pi * f
-    scale = k * (1 + abs(d0) / a) + c * w
-    assert ks == pytest.approx(k, abs=SECANT_SMOOTH_REL * scale) and kt == k and not kink
-    assert cs == pytest.approx(c, abs=SECANT_SMOOTH_REL * scale / w)
-    assert ct == c
-
-
-def test_secant_describing_functions():
+def test_link_linearization_tangent_and_secant():
+    law = Surface((Linear(k=8e3, c=2.0), Cubic(k3=3e9)))
+    k, c, kink, lin = link_linearization(law, 1e-3)
+    assert (k, c, kink) == (8e3 + 3 * 3e9 * 1e-6, 2.0, False) and lin.kind == "tangent"
     a, f = 2e-3, 7.0
-    w = 2 * math.pi * f
-    k, _ = secant_kc(Surface((Cubic(k3=3e9),)), 0.0, a, f)
-    assert k == pytest.approx(0.75 * 3e9 * a**2, rel=SECANT_SMOOTH_REL)
-    _, c = secant_kc(Surface((Coulomb(fc=4.0),)), 0.0, a, f)
-    assert c == pytest.approx(4 * 4.0 / (math.pi * a * w), rel=SECANT_STEP_REL)
-    _, c = secant_kc(Surface((QuadraticDamping(c2=5.0),)), 0.0, a, f)
-    assert c == pytest.approx(8 * 5.0 * a * w / (3 * math.pi), rel=SECANT_SMOOTH_REL)
-    # about an offset reference state the cubic's secant is 3 k3 d0^2 + 3/4 k3 a^2
-    k, _ = secant_kc(Surface((Cubic(k3=3e9),)), 1e-3, a, f)
-    assert k == pytest.approx(3e9 * (3 * 1e-6 + 0.75 * a**2), rel=SECANT_SMOOTH_REL)
-    with pytest.raises(InputError, match="amplitude must be > 0"):
-        secant_kc(Surface((Cubic(k3=3e9),)), 0.0, 0.0, f)
+    k, c, kink, lin = link_linearization(law, 0.0, "secant", a, f)
+    assert k == pytest.approx(8e3 + 0.75 * 3e9 * a**2, rel=SECANT_MODE_REL) and not kink
+    assert c == pytest.approx(2.0, rel=SECANT_MODE_REL)
+    # at an ideal Coulomb step the tangent has no df/dv: the boom takes the slope beside it
+    k, c, kink, lin = link_linearization(Surface((Linear(k=8e3, c=2.0), Coulomb(fc=3.0))), 0.0)
+    assert (k, c, kink) == (8e3, 2.0, True) and not lin.differentiable
+    with pytest.raises(InputError, match="method must be"):
+        link_linearization(law, 0.0, "chord")
 
 
 def test_secant_mode_of_friction_joint_closed_form():
@@ -166,7 +148,7 @@ def test_secant_mode_of_friction_joint_closed_form():
     (mode,) = res.modes
     assert res.converged == (True,)
     assert mode.frequency == pytest.approx(math.sqrt(k / m) / (2 * math.pi), rel=SECANT_MODE_REL)
-    assert mode.damping_ratio == pytest.approx(2 * fc / (math.pi * a * k), rel=SECANT_STEP_REL)
+    assert mode.damping_ratio == pytest.approx(2 * fc / (math.pi * a * k), rel=SECANT_MODE_REL)
     assert res.linearizations[0].method == "secant"
     # the tangent at v = 0 sits on the friction's kink: flagged, and it sees no friction at all
     tan = boom_modes(boom, "orbit")

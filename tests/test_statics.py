@@ -4,12 +4,13 @@ import numpy as np
 import pytest
 from closeness import STATICS_CLOSED_REL, STATICS_RESIDUAL_REL
 
-from joints.errors import InputError, NumericalError
+from joints.errors import InputError
+from joints.reference import static_state
 from joints.surface import Surface
 from joints.table import Table
-from joints.terms import Constant, Coulomb, Cubic, Deadband, Linear
+from joints.terms import Coulomb, Cubic, Deadband, Linear
 from structure.boom import Boom, Link
-from structure.statics import equilibrium, link_loads, reference_state, static_state
+from structure.statics import equilibrium, link_loads, reference_state
 
 
 def _chain(laws, masses, **kw) -> Boom:
@@ -30,7 +31,7 @@ def test_linear_chain_matches_closed_form():
     np.testing.assert_allclose(eq.d, P / k, rtol=STATICS_CLOSED_REL)
     np.testing.assert_allclose(eq.x, np.cumsum(P / k), rtol=STATICS_CLOSED_REL)
     assert eq.base_reaction == pytest.approx(-P[0], rel=STATICS_CLOSED_REL)
-    assert all(not lk.sticks for lk in eq.links)
+    assert all(lk.band == (lk.x0, lk.x0) and not lk.set_valued for lk in eq.links)
 
 
 def test_orbit_state_of_odd_laws_is_zero():
@@ -45,45 +46,38 @@ def test_cubic_chain_satisfies_link_balance():
     eq = equilibrium(boom, [0.0, 5.0, 0.0])
     assert eq.load.tolist() == pytest.approx([6.0 * 9.81 + 5.0, 4.0 * 9.81 + 5.0, 3.0 * 9.81])
     for lk, st in zip(boom.links, eq.links, strict=True):
-        assert abs(float(lk.law.force(st.d, 0.0)) - st.load) <= STATICS_RESIDUAL_REL * st.load
+        assert abs(float(lk.law.force(st.x0, 0.0)) - st.load) <= STATICS_RESIDUAL_REL * st.load
     # a pure cubic has a closed form, d = cbrt(P / k3)
-    assert eq.links[1].d == pytest.approx(np.cbrt(eq.load[1] / 1e10), rel=STATICS_CLOSED_REL)
+    assert eq.links[1].x0 == pytest.approx(np.cbrt(eq.load[1] / 1e10), rel=STATICS_CLOSED_REL)
 
 
 @pytest.mark.parametrize("P", [30.0, 2.0, -0.5, -40.0])
-def test_friction_stick_band(P):
-    k, fc = 8e3, 4.0
-    s = static_state(Surface((Linear(k=k, c=3.0), Coulomb(fc=fc, v_slip=0.05))), P)
+def test_friction_stick_band_of_a_boom_link(P):
+    k, fc, m = 8e3, 4.0, 1.0
+    boom = _chain([[Linear(k=k, c=3.0), Coulomb(fc=fc)]], [m], g=P / m)
     lo, hi = (P - fc) / k, (P + fc) / k
-    assert s.band == pytest.approx((lo, hi), rel=STATICS_CLOSED_REL)
-    assert s.sticks and s.friction == fc and s.residual == 0.0
-    # loaded from d = 0 it stays at 0 if friction holds P there, else it slips to the near edge
-    want = 0.0 if abs(P) <= fc else (lo if P > 0 else hi)
-    assert s.d == pytest.approx(want, rel=STATICS_CLOSED_REL, abs=1e-18)
-    assert abs(s.friction_force) <= fc
-    assert s.friction_force == pytest.approx(P - k * s.d, rel=1e-9, abs=1e-12)
+    # "loaded": the load applied slowly from d = 0 slips to the band's near edge
+    cases = [("centre", P / k)] + ([("loaded", lo if P > 0 else hi)] if abs(P) > fc else [])
+    for rule, want in cases:
+        (st,) = equilibrium(boom, rule=rule).links
+        assert st.band == pytest.approx((lo, hi), rel=STATICS_CLOSED_REL)
+        assert st.set_valued and st.friction == fc and st.rule == rule
+        assert st.x0 == pytest.approx(want, rel=STATICS_CLOSED_REL, abs=1e-18)
+    # microslip friction creeps at rest: a point state, the ideal band still reported
+    boom = _chain([[Linear(k=k), Coulomb(fc=fc, v_slip=0.05)]], [m], g=P / m)
+    (st,) = equilibrium(boom).links
+    assert not st.set_valued and st.x0 == pytest.approx(P / k, rel=STATICS_CLOSED_REL)
 
 
 def test_deadband_with_friction_band_at_zero_load_and_under_load():
     gap, kc, fc = 1e-3, 1e5, 2.0
     law = Surface((Deadband(gap=gap, k=kc), Coulomb(fc=fc)))
     s0 = static_state(law, 0.0)
-    assert s0.d == 0.0
+    assert s0.x0 == 0.0
     assert s0.band == pytest.approx((-(gap + fc / kc), gap + fc / kc), rel=1e-12)
-    s1 = static_state(law, 50.0)
-    assert s1.d == pytest.approx(gap + (50.0 - fc) / kc, rel=1e-12)
+    s1 = static_state(law, 50.0, rule="loaded")
+    assert s1.x0 == pytest.approx(gap + (50.0 - fc) / kc, rel=1e-12)
     assert s1.band == pytest.approx((gap + 48.0 / kc, gap + 52.0 / kc), rel=1e-12)
-    # no friction: the deadband alone still leaves a band at zero load, a point under load
-    s2 = static_state(Surface((Deadband(gap=gap, k=kc),)), 0.0)
-    assert s2.band == pytest.approx((-gap, gap), rel=1e-12)
-    s3 = static_state(Surface((Deadband(gap=gap, k=kc),)), -10.0)
-    assert s3.band == (s3.d, s3.d) and s3.d == pytest.approx(-gap - 10.0 / kc, rel=1e-12)
-
-
-def test_preload_offsets_the_orbit_state():
-    s = static_state(Surface((Linear(k=5e3), Constant(f0=3.0), Coulomb(fc=1.0))), 0.0)
-    assert s.d == pytest.approx(-2.0 / 5e3, rel=1e-12)
-    assert s.band == pytest.approx((-4.0 / 5e3, -2.0 / 5e3), rel=1e-12)
 
 
 def test_table_law_equilibrium():
@@ -91,15 +85,18 @@ def test_table_law_equilibrium():
     vc = np.linspace(-0.1, 0.1, 5)
     xx, vv = np.meshgrid(xc, vc, indexing="ij")
     t = Table.from_cells(xc, vc, 5e3 * xx + 1e8 * xx**3 + 10.0 * vv)
-    s = static_state(t, 30.0)
-    assert abs(float(t.force(s.d, 0.0)) - 30.0) <= STATICS_RESIDUAL_REL * 30.0
-    assert s.in_range is True and s.band == (s.d, s.d)
-    with pytest.raises(NumericalError, match="cannot carry the static load"):
-        static_state(t, 1e4)  # beyond what the table measured
+    boom = Boom((2.0, 1.0), (Link(t), Link(t)), g=10.0)
+    eq = equilibrium(boom)
+    for st, P in zip(eq.links, (30.0, 10.0), strict=True):
+        assert st.load == pytest.approx(P, rel=1e-15)
+        assert abs(float(t.force(st.x0, 0.0)) - P) <= STATICS_RESIDUAL_REL * P
+        assert st.band == (st.x0, st.x0)
+    with pytest.raises(InputError, match="link 1: static load 10000 N cannot be carried"):
+        equilibrium(boom.replace(g=1e4 / 3.0))  # beyond what the table measured
 
 
 def test_cannot_carry_and_free_base_rules():
-    with pytest.raises(NumericalError, match="link 1: the law cannot carry the static load 5 N"):
+    with pytest.raises(InputError, match="link 1: static load 5 N cannot be carried"):
         equilibrium(_chain([[Coulomb(fc=2.0)]], [5.0 / 9.81], g=9.81))
     free = _chain([[Linear(k=1e3)], [Linear(k=1e3)]], [1.0, 2.0], base="free", base_mass=10.0, g=9.81)
     eq = equilibrium(free)
