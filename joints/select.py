@@ -185,7 +185,12 @@ def select_terms(x: ArrayLike, v: ArrayLike, f: ArrayLike, *, a: ArrayLike | Non
              f"{current.label} {current.rms:.4g} N"]
     step = 0
     stop = "every candidate was added"
+    # below this the residual is rounding, and "improvements" on it are rounding too
+    floor = 1e-9 * float(np.std(fs))
     while remaining:
+        if current.rms <= floor:
+            stop = f"{current.label} already fits to rounding error"
+            break
         step += 1
         scored = [_score(current.terms + (c,), xs, vs, fs, as_, folds, step) for c in remaining]
         tried.extend(scored)
