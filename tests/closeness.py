@@ -67,3 +67,34 @@ MODES_SHAPE_ABS = 1e-9
 # The amplitude-dependent (secant) modes are a fixed point iterated to 1e-10 in frequency, on
 # secants that joints.linearize integrates to ~1e-11.
 SECANT_MODE_REL = 1e-8
+
+# --- time integration (structure.simulate, structure.compiled, structure.energy; issue 4) ----
+# A linear boom against its matrix-exponential solution: the requested rtol is met by the
+# step halving (Richardson, order 4); the true error may exceed the estimate by the estimate's
+# own error, O(h) relative to it: allow 1.5 x the request.
+SIM_EXPM_RTOL = 1e-6
+SIM_EXPM_OVER = 1.5
+# Compiled and reference paths: the same operations in the same order, bar libm's pow and the
+# order of two dot products, so they agree to rounding amplified by the response's growth.
+SIM_PATHS_REL = 1e-8
+# Coulomb free decay (m = 1 kg, k = 1e4 N/m, fc = 10 N, 2000 steps per period): each half
+# cycle loses 2 fc / k = 2 mm; the one step per half cycle that straddles the velocity
+# reversal is only O(h^2) accurate (measured: peaks within 2.2e-7 of the loss at this step).
+COULOMB_LOSS_REL = 1e-5
+# Non-smooth laws (Coulomb steps, deadband contacts, table cells): the fixed-step scheme's
+# observed order (least-squares slope of log error over log step, h = 5e-4 .. 1.6e-5 s) is
+# ~1.0; require >= 0.8, and the error at h = 1.25e-4 s below 2e-3 of the response's range.
+NONSMOOTH_ORDER_MIN = 0.8
+NONSMOOTH_ERR_AT_H = 2e-3
+# The compiled and reference paths on a non-smooth boom: they may switch a friction sign a step
+# apart, so their difference is bounded by the scheme's own error at that step (Richardson
+# estimate of order 1), with a factor 2 for the estimate's scatter.
+NONSMOOTH_PATHS_FACTOR = 2.0
+# Energy balance on smooth laws: W_in = KE + joint work closes to 1e-6 of the input work.
+ENERGY_SMOOTH_REL = 1e-6
+# Integrated stored work against the closed-form potential change of the conservative terms.
+ENERGY_POTENTIAL_REL = 1e-6
+# Energy balance on non-smooth laws, closure relative to the energy scale: first order in the
+# step (measured 2.5 per second of step on the test boom, i.e. 3e-4 at h = 1.25e-4 s):
+# the bound stated is closure <= 5 h / (1 s), and halving the step halves it (order >= 0.8).
+ENERGY_NONSMOOTH_PER_STEP = 5.0
