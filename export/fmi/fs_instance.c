@@ -1,0 +1,944 @@
+/*
+ * fs_instance.c -- one running boom behind the FMI wrappers (see fs_instance.h).
+ *
+ * All mutable data of an instance lives in one array of doubles, buf (time, flags,
+ * parameters, state, inputs, modes), so that an FMU state snapshot is one copy and a
+ * restored instance is bit for bit the saved one.  The instance has fixed-size arrays
+ * (the boom's sizes are compile-time constants of boom_data.h): one allocation each,
+ * nothing to leak.
+ */
+#include "fs_instance.h"
+
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "boom_data.h"
+
+#define N FS_DATA_N_NODES
+#define NS FS_DATA_N_STATE
+#define NT FS_DATA_N_TERMS
+#define NE FS_DATA_N_EVENT
+#define ND (NS / 2)
+#define ALEN(n) ((n) > 0 ? (n) : 1)
+
+/* buf layout */
+enum { B_TIME = 0, B_TERMINATED, B_BASE_MASS, B_G, B_OFFLOAD, B_V_REG, B_HEAD };
+#define B_STATE B_HEAD
+#define B_MASS (B_STATE + NS)
+#define B_PARAM (B_MASS + N)
+#define B_FORCE (B_PARAM + FS_NPARAM * NT)
+#define B_DFORCE (B_FORCE + N)
+#define B_MODE (B_DFORCE + N)
+#define B_LEN (B_MODE + NT)
+
+/* variable classes, by value reference */
+enum {
+    C_NONE = 0, C_TIME, C_FORCE, C_STATE, C_DER, C_LINK_FORCE, C_MASS, C_BASE_MASS, C_G,
+    C_OFFLOAD, C_V_REG, C_PARAM, C_EVENT
+};
+
+#define SNAP_MAGIC 0x46534d55u /* "FSMU" */
+
+typedef struct {
+    unsigned magic;
+    unsigned n_buf;
+    int phase;
+    int checked;
+    double buf[B_LEN];
+} fsi_snap;
+
+struct fsi_instance {
+    char name[256];
+    int kind, phase, logging_on;
+    int checked;        /* parameters passed fs_check since their last change */
+    int derived_valid;  /* flink, dstate belong to the present state, inputs, parameters */
+    int me_valid;       /* the mode model belongs to the present parameters and modes */
+    int warned[ALEN(N)];/* a table link left its range under clamp/linear: warned once */
+    fsi_log_fn log;
+    void *log_env;
+    fsi_calloc_fn mem_calloc;
+    fsi_free_fn mem_free;
+    fs_model model, me_model;
+    int me_link[ALEN(2 * NT)], me_type[ALEN(2 * NT)];
+    double me_param[ALEN(2 * NT * FS_NPARAM)];
+    double buf[B_LEN];
+    double flink[N], dstate[NS], work[5 * NS + 4 * N], save[NS], f0[N], f1[N];
+};
+
+/* ------------------------------------------------------------------ generated data */
+
+int fsi_n_state(void) { return NS; }
+int fsi_n_event(void) { return NE; }
+int fsi_n_nodes(void) { return N; }
+const char *fsi_token(void) { return FS_DATA_TOKEN; }
+int fsi_kind(const fsi_instance *inst) { return inst->kind; }
+
+static const char *phase_name(int p)
+{
+    static const char *const names[] = {"Instantiated", "Initialization Mode", "Step Mode",
+                                        "Event Mode", "Continuous-Time Mode", "Terminated",
+                                        "Error"};
+    return (p >= 0 && p <= FSI_FAILED) ? names[p] : "?";
+}
+
+/* ------------------------------------------------------------------------ logging */
+
+static void say(fsi_instance *inst, int status, const char *fmt, ...)
+{
+    static const char *const cats[] = {"logEvents", "logStatusWarning", "logStatusDiscard",
+                                       "logStatusError", "logStatusFatal"};
+    char msg[600];
+    va_list ap;
+    if (!inst || !inst->log) return;
+    /* errors, discards and warnings always reach the logger; events only when asked for */
+    if (status == FSI_OK && !inst->logging_on) return;
+    va_start(ap, fmt);
+    vsnprintf(msg, sizeof msg, fmt, ap);
+    va_end(ap);
+    inst->log(inst->log_env, inst->name, status, cats[status < 0 || status > 4 ? 3 : status], msg);
+}
+
+static const char *vr_name(unsigned vr)
+{
+    return vr < FS_VR_END && fs_data_names[vr] ? fs_data_names[vr] : "?";
+}
+
+/* -------------------------------------------------------------------------- model */
+
+static void sync_model(fsi_instance *inst)
+{
+    double *b = inst->buf;
+    inst->model.base_mass = b[B_BASE_MASS];
+    inst->model.g_eff = b[B_G] * (1.0 - b[B_OFFLOAD]);
+    inst->me_model.base_mass = inst->model.base_mass;
+    inst->me_model.g_eff = inst->model.g_eff;
+    inst->checked = 0;
+    inst->derived_valid = 0;
+    inst->me_valid = 0;
+}
+
+static void init_buf(fsi_instance *inst)
+{
+    double *b = inst->buf;
+    int i;
+    memset(b, 0, sizeof inst->buf);
+    b[B_BASE_MASS] = fs_data_base_mass;
+    b[B_G] = fs_data_g;
+    b[B_OFFLOAD] = fs_data_offload;
+    b[B_V_REG] = fs_data_v_reg;
+    for (i = 0; i < NS; ++i) b[B_STATE + i] = fs_data_state0[i];
+    for (i = 0; i < N; ++i) b[B_MASS + i] = fs_data_mass[i];
+    for (i = 0; i < FS_NPARAM * NT; ++i) b[B_PARAM + i] = fs_data_param[i];
+    for (i = 0; i < N; ++i) inst->warned[i] = 0;
+    sync_model(inst);
+}
+
+static void setup_model(fsi_instance *inst)
+{
+    fs_model *m = &inst->model;
+    m->n_nodes = N;
+    m->base_free = FS_DATA_BASE_FREE;
+    m->mass = inst->buf + B_MASS;
+    m->n_terms = NT;
+    m->term_link = fs_data_term_link;
+    m->term_type = fs_data_term_type;
+    m->term_param = inst->buf + B_PARAM;
+    m->n_tables = FS_DATA_N_TABLES;
+    m->tables = fs_data_tables;
+    m->link_table = fs_data_link_table;
+    inst->me_model = *m;
+    inst->me_model.n_terms = 2 * NT;
+    inst->me_model.term_link = inst->me_link;
+    inst->me_model.term_type = inst->me_type;
+    inst->me_model.term_param = inst->me_param;
+}
+
+/* Relative displacement d and velocity w of link j (0-based) in a state. */
+static void link_state(const double *s, int j, double *d, double *w)
+{
+    const int i = FS_DATA_BASE_FREE + j;
+    double xp = 0.0, vp = 0.0;
+    if (j > 0 || FS_DATA_BASE_FREE) {
+        xp = s[i - 1];
+        vp = s[ND + i - 1];
+    }
+    *d = s[i] - xp;
+    *w = s[ND + i] - vp;
+}
+
+/* The ramp width of a Coulomb term: its v_slip, or the regularisation when v_slip = 0. */
+static double ramp_width(const fsi_instance *inst, const double *p)
+{
+    return p[1] > 0.0 ? p[1] : inst->buf[B_V_REG];
+}
+
+/* Model Exchange: the smooth model of the present modes (see fs_instance.h).  Term k of
+ * the boom becomes terms 2k and 2k+1 of the mode model. */
+static void build_me_model(fsi_instance *inst)
+{
+    int k;
+    if (inst->me_valid) return;
+    for (k = 0; k < NT; ++k) {
+        const double *p = inst->buf + B_PARAM + FS_NPARAM * k;
+        const int mode = (int)inst->buf[B_MODE + k];
+        int *ty = inst->me_type + 2 * k;
+        double *q = inst->me_param + 2 * k * FS_NPARAM;
+        inst->me_link[2 * k] = inst->me_link[2 * k + 1] = fs_data_term_link[k];
+        memset(q, 0, 2 * FS_NPARAM * sizeof(double));
+        ty[0] = FS_CONSTANT;
+        ty[1] = FS_CONSTANT;
+        switch (fs_data_term_type[k]) {
+        case FS_COULOMB:
+            if (mode > 0) {
+                q[0] = p[0];
+            } else if (mode < 0) {
+                q[0] = -p[0];
+            } else {
+                ty[0] = FS_LINEAR;
+                q[1] = p[0] / ramp_width(inst, p);
+            }
+            break;
+        case FS_DEADBAND:
+            if (mode != 0) {
+                ty[0] = FS_LINEAR;
+                q[0] = p[1];
+                q[1] = p[2];
+                q[FS_NPARAM] = mode > 0 ? -p[1] * p[0] : p[1] * p[0];
+            }
+            break;
+        default:
+            ty[0] = fs_data_term_type[k];
+            memcpy(q, p, FS_NPARAM * sizeof(double));
+        }
+    }
+    inst->me_valid = 1;
+}
+
+static const fs_model *active_model(fsi_instance *inst)
+{
+    if (inst->kind == FSI_ME) {
+        build_me_model(inst);
+        return &inst->me_model;
+    }
+    return &inst->model;
+}
+
+/* Which link of a table under policy "error" is leaving its range: the first whose state
+ * one explicit Euler step ahead is outside, else the one closest to its border. */
+static int leaving_link(fsi_instance *inst, double h, double *d_out, double *w_out)
+{
+    double ds[NS], fl[N], s1[NS];
+    int j, i, best = -1;
+    double best_margin = HUGE_VAL;
+    const double *s = inst->buf + B_STATE;
+    if (fs_derivatives(&inst->model, s, inst->buf + B_FORCE, ds, fl) != FS_OK)
+        for (i = 0; i < NS; ++i) ds[i] = 0.0;
+    for (i = 0; i < NS; ++i) s1[i] = s[i] + h * ds[i];
+    for (j = 0; j < N; ++j) {
+        const int ti = fs_data_link_table[j];
+        const fs_table *t;
+        double d, w, m;
+        if (ti < 0 || fs_data_tables[ti].extrap != FS_ERROR) continue;
+        t = &fs_data_tables[ti];
+        link_state(s1, j, &d, &w);
+        m = fmin(fmin((d - t->x_lo) / (t->x_hi - t->x_lo), (t->x_hi - d) / (t->x_hi - t->x_lo)),
+                 fmin((w - t->v_lo) / (t->v_hi - t->v_lo), (t->v_hi - w) / (t->v_hi - t->v_lo)));
+        if (m < best_margin) {
+            best_margin = m;
+            best = j;
+            *d_out = d;
+            *w_out = w;
+        }
+    }
+    return best;
+}
+
+static int report_core(fsi_instance *inst, int st, const char *where)
+{
+    double d = 0.0, w = 0.0;
+    int j;
+    if (st == FS_OK) return FSI_OK;
+    if (st == FS_OUT_OF_RANGE) {
+        j = leaving_link(inst, FS_DATA_STEP, &d, &w);
+        if (j >= 0) {
+            const fs_table *t = &fs_data_tables[fs_data_link_table[j]];
+            say(inst, FSI_DISCARD,
+                "%s: at t = %.17g s link %d (a table joint, extrapolation policy 'error') is "
+                "leaving the range it was measured over: d = %g m, w = %g m/s, valid "
+                "d in [%g, %g] m, w in [%g, %g] m/s",
+                where, inst->buf[B_TIME], j + 1, d, w, t->x_lo, t->x_hi, t->v_lo, t->v_hi);
+        } else {
+            say(inst, FSI_DISCARD, "%s: at t = %.17g s a table joint left its valid range",
+                where, inst->buf[B_TIME]);
+        }
+        return FSI_DISCARD;
+    }
+    if (st == FS_NONFINITE) {
+        say(inst, FSI_ERROR,
+            "%s: at t = %.17g s the state, an input or a link force became non-finite "
+            "(the integration diverges: reduce the step or check the parameters)",
+            where, inst->buf[B_TIME]);
+        return FSI_ERROR;
+    }
+    say(inst, FSI_ERROR, "%s: the boom core failed (status %d)", where, st);
+    return FSI_ERROR;
+}
+
+static int check_model(fsi_instance *inst, const char *where)
+{
+    char msg[256];
+    int k;
+    if (inst->checked) return FSI_OK;
+    if (fs_check(&inst->model, msg, sizeof msg) != FS_OK) {
+        say(inst, FSI_ERROR, "%s: invalid parameters: %s", where, msg);
+        return FSI_ERROR;
+    }
+    if (inst->kind == FSI_ME)
+        for (k = 0; k < NT; ++k) {
+            const double *p = inst->buf + B_PARAM + FS_NPARAM * k;
+            if (fs_data_term_type[k] == FS_COULOMB && !(ramp_width(inst, p) > 0.0)) {
+                say(inst, FSI_ERROR,
+                    "%s: link %d has ideal Coulomb friction (v_slip = 0): Model Exchange needs "
+                    "the regularisation coulomb_v_reg > 0 m/s, got %g",
+                    where, fs_data_term_link[k] + 1, inst->buf[B_V_REG]);
+                return FSI_ERROR;
+            }
+        }
+    inst->checked = 1;
+    return FSI_OK;
+}
+
+static int ensure_derived(fsi_instance *inst, const char *where)
+{
+    int st;
+    if (inst->derived_valid) return FSI_OK;
+    st = fs_derivatives(active_model(inst), inst->buf + B_STATE, inst->buf + B_FORCE,
+                        inst->dstate, inst->flink);
+    if (st != FS_OK) return report_core(inst, st, where);
+    inst->derived_valid = 1;
+    return FSI_OK;
+}
+
+/* ------------------------------------------------------------------- life cycle */
+
+fsi_instance *fsi_new(const char *name, int kind, const char *token, fsi_log_fn log,
+                      void *log_env, int logging_on, fsi_calloc_fn mem_calloc,
+                      fsi_free_fn mem_free)
+{
+    fsi_instance *inst;
+    char msg[300];
+    const char *nm = name ? name : "";
+    if (!mem_calloc || !mem_free) {
+        mem_calloc = calloc;
+        mem_free = free;
+    }
+    if ((kind == FSI_CS && !FS_DATA_CS) || (kind == FSI_ME && !FS_DATA_ME)
+        || (kind != FSI_CS && kind != FSI_ME)) {
+        if (log) {
+            snprintf(msg, sizeof msg, "instantiate: this FMU does not provide %s",
+                     kind == FSI_ME ? "Model Exchange" : "Co-Simulation");
+            log(log_env, nm, FSI_ERROR, "logStatusError", msg);
+        }
+        return NULL;
+    }
+    if (!token || strcmp(token, FS_DATA_TOKEN) != 0) {
+        if (log) {
+            snprintf(msg, sizeof msg,
+                     "instantiate: GUID / instantiation token '%.80s' does not match this "
+                     "FMU's %s", token ? token : "(null)", FS_DATA_TOKEN);
+            log(log_env, nm, FSI_ERROR, "logStatusError", msg);
+        }
+        return NULL;
+    }
+    inst = (fsi_instance *)mem_calloc(1, sizeof(fsi_instance));
+    if (!inst) {
+        if (log) log(log_env, nm, FSI_FATAL, "logStatusFatal", "instantiate: out of memory");
+        return NULL;
+    }
+    strncpy(inst->name, nm, sizeof inst->name - 1);
+    inst->kind = kind;
+    inst->log = log;
+    inst->log_env = log_env;
+    inst->logging_on = logging_on != 0;
+    inst->mem_calloc = mem_calloc;
+    inst->mem_free = mem_free;
+    setup_model(inst);
+    init_buf(inst);
+    inst->phase = FSI_INSTANTIATED;
+    return inst;
+}
+
+void fsi_free(fsi_instance *inst)
+{
+    if (inst) inst->mem_free(inst);
+}
+
+int fsi_reset(fsi_instance *inst)
+{
+    init_buf(inst);
+    inst->phase = FSI_INSTANTIATED;
+    return FSI_OK;
+}
+
+void fsi_set_logging(fsi_instance *inst, int on) { inst->logging_on = on != 0; }
+
+int fsi_check_phase(fsi_instance *inst, const char *function, unsigned allowed_mask)
+{
+    if (allowed_mask & FSI_IN(inst->phase)) return FSI_OK;
+    say(inst, FSI_ERROR, "%s: not allowed in %s", function, phase_name(inst->phase));
+    return FSI_ERROR;
+}
+
+int fsi_error(fsi_instance *inst, const char *function, const char *what)
+{
+    say(inst, FSI_ERROR, "%s: %s", function, what);
+    return FSI_ERROR;
+}
+
+int fsi_setup(fsi_instance *inst, double start_time)
+{
+    if (fsi_check_phase(inst, "setupExperiment", FSI_IN(FSI_INSTANTIATED)) != FSI_OK)
+        return FSI_ERROR;
+    if (!isfinite(start_time)) {
+        say(inst, FSI_ERROR, "setupExperiment: start time %g s is not finite", start_time);
+        return FSI_ERROR;
+    }
+    inst->buf[B_TIME] = start_time;
+    return FSI_OK;
+}
+
+int fsi_enter_initialization(fsi_instance *inst)
+{
+    if (fsi_check_phase(inst, "enterInitializationMode", FSI_IN(FSI_INSTANTIATED)) != FSI_OK)
+        return FSI_ERROR;
+    inst->phase = FSI_INITIALIZATION;
+    return FSI_OK;
+}
+
+int fsi_exit_initialization(fsi_instance *inst)
+{
+    int st, changed;
+    if (fsi_check_phase(inst, "exitInitializationMode", FSI_IN(FSI_INITIALIZATION)) != FSI_OK)
+        return FSI_ERROR;
+    st = check_model(inst, "exitInitializationMode");
+    if (st != FSI_OK) return st;
+    if (inst->kind == FSI_ME) {
+        fsi_update_modes(inst, &changed);
+        inst->phase = FSI_EVENT;
+    } else {
+        inst->phase = FSI_STEP;
+    }
+    st = ensure_derived(inst, "exitInitializationMode");
+    if (st > FSI_WARNING) return st;
+    return FSI_OK;
+}
+
+int fsi_enter_event_mode(fsi_instance *inst)
+{
+    if (fsi_check_phase(inst, "enterEventMode",
+                        FSI_IN(FSI_CONTINUOUS) | FSI_IN(FSI_EVENT) | FSI_IN(FSI_STEP))
+        != FSI_OK)
+        return FSI_ERROR;
+    inst->phase = FSI_EVENT;
+    return FSI_OK;
+}
+
+int fsi_enter_continuous_mode(fsi_instance *inst)
+{
+    if (fsi_check_phase(inst, "enterContinuousTimeMode", FSI_IN(FSI_EVENT)) != FSI_OK)
+        return FSI_ERROR;
+    inst->phase = FSI_CONTINUOUS;
+    return FSI_OK;
+}
+
+int fsi_enter_step_mode(fsi_instance *inst)
+{
+    if (fsi_check_phase(inst, "enterStepMode", FSI_IN(FSI_EVENT) | FSI_IN(FSI_STEP)) != FSI_OK)
+        return FSI_ERROR;
+    inst->phase = FSI_STEP;
+    return FSI_OK;
+}
+
+int fsi_terminate(fsi_instance *inst)
+{
+    if (fsi_check_phase(inst, "terminate",
+                        FSI_IN(FSI_STEP) | FSI_IN(FSI_EVENT) | FSI_IN(FSI_CONTINUOUS)
+                            | FSI_IN(FSI_FAILED) | FSI_IN(FSI_TERMINATED))
+        != FSI_OK)
+        return FSI_ERROR;
+    inst->phase = FSI_TERMINATED;
+    return FSI_OK;
+}
+
+double fsi_time(const fsi_instance *inst) { return inst->buf[B_TIME]; }
+int fsi_terminated(const fsi_instance *inst) { return inst->buf[B_TERMINATED] != 0.0; }
+
+/* ---------------------------------------------------------------------- variables */
+
+static int vr_class(unsigned vr, int *index)
+{
+    *index = 0;
+    if (vr >= FS_VR_END || !fs_data_names[vr]) return C_NONE;
+    if (vr == FS_VR_TIME) return C_TIME;
+#define RANGE(start, n, cls)                                   \
+    if (vr >= (unsigned)(start) && vr < (unsigned)(start) + (unsigned)(n)) { \
+        *index = (int)(vr - (unsigned)(start));                \
+        return cls;                                            \
+    }
+    RANGE(FS_VR_FORCE, N, C_FORCE)
+    RANGE(FS_VR_STATE, NS, C_STATE)
+    RANGE(FS_VR_DER, NS, C_DER)
+    RANGE(FS_VR_LINK_FORCE, N, C_LINK_FORCE)
+    RANGE(FS_VR_MASS, N, C_MASS)
+    RANGE(FS_VR_PARAM, FS_NPARAM * NT, C_PARAM)
+    RANGE(FS_VR_EVENT, NE, C_EVENT)
+#undef RANGE
+    if (vr == FS_VR_BASE_MASS) return C_BASE_MASS;
+    if (vr == FS_VR_G) return C_G;
+    if (vr == FS_VR_OFFLOAD) return C_OFFLOAD;
+    if (vr == FS_VR_V_REG) return C_V_REG;
+    return C_NONE;
+}
+
+static int event_indicators(fsi_instance *inst, double *z)
+{
+    int k, e = 0;
+    for (k = 0; k < NT; ++k) {
+        const double *p = inst->buf + B_PARAM + FS_NPARAM * k;
+        double d, w, a;
+        const int ty = fs_data_term_type[k];
+        if (ty != FS_COULOMB && ty != FS_DEADBAND) continue;
+        link_state(inst->buf + B_STATE, fs_data_term_link[k], &d, &w);
+        if (ty == FS_COULOMB) {
+            a = ramp_width(inst, p);
+            z[e++] = w - a;
+            z[e++] = w + a;
+        } else {
+            z[e++] = d - p[0];
+            z[e++] = d + p[0];
+        }
+    }
+    return e;
+}
+
+int fsi_get_real(fsi_instance *inst, unsigned vr, double *value)
+{
+    int i, st;
+    double z[ALEN(NE)];
+    switch (vr_class(vr, &i)) {
+    case C_TIME: *value = inst->buf[B_TIME]; return FSI_OK;
+    case C_FORCE: *value = inst->buf[B_FORCE + i]; return FSI_OK;
+    case C_STATE: *value = inst->buf[B_STATE + i]; return FSI_OK;
+    case C_MASS: *value = inst->buf[B_MASS + i]; return FSI_OK;
+    case C_BASE_MASS: *value = inst->buf[B_BASE_MASS]; return FSI_OK;
+    case C_G: *value = inst->buf[B_G]; return FSI_OK;
+    case C_OFFLOAD: *value = inst->buf[B_OFFLOAD]; return FSI_OK;
+    case C_V_REG: *value = inst->buf[B_V_REG]; return FSI_OK;
+    case C_PARAM: *value = inst->buf[B_PARAM + i]; return FSI_OK;
+    case C_EVENT:
+        event_indicators(inst, z);
+        *value = z[i];
+        return FSI_OK;
+    case C_DER:
+    case C_LINK_FORCE:
+        st = ensure_derived(inst, "getReal");
+        if (st > FSI_WARNING) return st;
+        *value = vr_class(vr, &i) == C_DER ? inst->dstate[i] : inst->flink[i];
+        return FSI_OK;
+    default:
+        say(inst, FSI_ERROR, "getReal: unknown value reference %u", vr);
+        return FSI_ERROR;
+    }
+}
+
+static int reject(fsi_instance *inst, unsigned vr, double value, const char *rule)
+{
+    say(inst, FSI_ERROR, "setReal: %s = %.17g rejected: %s (the value is unchanged)",
+        vr_name(vr), value, rule);
+    return FSI_ERROR;
+}
+
+int fsi_set_real(fsi_instance *inst, unsigned vr, double value)
+{
+    int i, cls = vr_class(vr, &i);
+    const unsigned before_init = FSI_IN(FSI_INSTANTIATED) | FSI_IN(FSI_INITIALIZATION);
+    const unsigned tunable = before_init | FSI_IN(FSI_STEP) | FSI_IN(FSI_EVENT);
+    const unsigned input = tunable | FSI_IN(FSI_CONTINUOUS);
+    unsigned allowed = 0;
+    char where[120];
+    if (cls == C_NONE) {
+        say(inst, FSI_ERROR, "setReal: unknown value reference %u", vr);
+        return FSI_ERROR;
+    }
+    switch (cls) {
+    case C_FORCE: allowed = input; break;
+    case C_STATE: case C_V_REG: allowed = before_init; break;
+    case C_MASS: case C_BASE_MASS: case C_G: case C_OFFLOAD: case C_PARAM: allowed = tunable;
+        break;
+    default:
+        say(inst, FSI_ERROR, "setReal: %s is computed by the FMU and cannot be set",
+            vr_name(vr));
+        return FSI_ERROR;
+    }
+    snprintf(where, sizeof where, "setReal(%s)", vr_name(vr));
+    if (fsi_check_phase(inst, where, allowed) != FSI_OK) return FSI_ERROR;
+    if (!isfinite(value)) return reject(inst, vr, value, "not a finite number");
+    switch (cls) {
+    case C_FORCE:
+        inst->buf[B_FORCE + i] = value;
+        inst->buf[B_DFORCE + i] = 0.0; /* a new value without a derivative is held */
+        inst->derived_valid = 0;
+        return FSI_OK;
+    case C_STATE:
+        inst->buf[B_STATE + i] = value;
+        inst->derived_valid = 0;
+        return FSI_OK;
+    case C_MASS:
+    case C_BASE_MASS:
+        if (!(value > 0.0)) return reject(inst, vr, value, "a mass must be > 0 kg");
+        inst->buf[cls == C_MASS ? B_MASS + i : B_BASE_MASS] = value;
+        break;
+    case C_G:
+        inst->buf[B_G] = value;
+        break;
+    case C_OFFLOAD:
+        if (value < 0.0 || value > 1.0)
+            return reject(inst, vr, value, "the off-loaded fraction must be within 0..1");
+        inst->buf[B_OFFLOAD] = value;
+        break;
+    case C_V_REG:
+        if (value < 0.0) return reject(inst, vr, value, "must be >= 0 m/s");
+        inst->buf[B_V_REG] = value;
+        break;
+    case C_PARAM: {
+        const int ty = fs_data_term_type[i / FS_NPARAM], slot = i % FS_NPARAM;
+        if (value < 0.0
+            && ((ty == FS_COULOMB && slot <= 1) || (ty == FS_DEADBAND && slot == 0)))
+            return reject(inst, vr, value, "must be >= 0");
+        inst->buf[B_PARAM + i] = value;
+        break;
+    }
+    default:
+        break;
+    }
+    sync_model(inst);
+    return FSI_OK;
+}
+
+int fsi_set_input_derivative(fsi_instance *inst, unsigned vr, int order, double value)
+{
+    int i;
+    if (vr_class(vr, &i) != C_FORCE) {
+        say(inst, FSI_ERROR, "setRealInputDerivatives: %s (value reference %u) is not an input",
+            vr_name(vr), vr);
+        return FSI_ERROR;
+    }
+    if (order != 1) {
+        say(inst, FSI_ERROR,
+            "setRealInputDerivatives: order %d of %s: only first derivatives are used", order,
+            vr_name(vr));
+        return FSI_ERROR;
+    }
+    if (!isfinite(value)) return reject(inst, vr, value, "input derivative is not finite");
+    inst->buf[B_DFORCE + i] = value;
+    return FSI_OK;
+}
+
+/* --------------------------------------------------------------- co-simulation */
+
+/* Warn once per link when a table joint under clamp / linear extrapolation leaves the
+ * range it was measured over (the law there is the policy's, not a measurement). */
+static int warn_range(fsi_instance *inst)
+{
+    int j, st = FSI_OK;
+    for (j = 0; j < N; ++j) {
+        const int ti = fs_data_link_table[j];
+        const fs_table *t;
+        double d, w;
+        if (ti < 0 || inst->warned[j]) continue;
+        t = &fs_data_tables[ti];
+        link_state(inst->buf + B_STATE, j, &d, &w);
+        if (d < t->x_lo || d > t->x_hi || w < t->v_lo || w > t->v_hi) {
+            inst->warned[j] = 1;
+            st = FSI_WARNING;
+            say(inst, FSI_WARNING,
+                "at t = %.17g s link %d (a table joint) left the range it was measured over "
+                "(d = %g m, w = %g m/s; valid d in [%g, %g] m, w in [%g, %g] m/s); its force "
+                "follows the %s extrapolation there",
+                inst->buf[B_TIME], j + 1, d, w, t->x_lo, t->x_hi, t->v_lo, t->v_hi,
+                t->extrap == FS_CLAMP ? "clamp" : "linear");
+        }
+    }
+    return st;
+}
+
+int fsi_do_step(fsi_instance *inst, double t, double h, int *terminated, double *last_time)
+{
+    double *b = inst->buf, *s = inst->buf + B_STATE;
+    const double t0 = b[B_TIME];
+    const double tol = 1e-9 * fmax(fmax(fabs(t0), fabs(t)), FS_DATA_STEP);
+    long n, k;
+    int i, st, result = FSI_OK;
+    double hs;
+    *terminated = fsi_terminated(inst);
+    *last_time = t0;
+    if (fsi_check_phase(inst, "doStep", FSI_IN(FSI_STEP)) != FSI_OK) return FSI_ERROR;
+    if (*terminated) {
+        say(inst, FSI_ERROR, "doStep: the simulation was terminated at t = %.17g s", t0);
+        return FSI_ERROR;
+    }
+    if (!(isfinite(t) && fabs(t - t0) <= tol)) {
+        say(inst, FSI_ERROR,
+            "doStep: communication point t = %.17g s does not match the model time %.17g s",
+            t, t0);
+        return FSI_ERROR;
+    }
+    if (!(isfinite(h) && h >= 0.0)) {
+        say(inst, FSI_ERROR, "doStep: communication step %g s must be finite and >= 0", h);
+        return FSI_ERROR;
+    }
+    st = check_model(inst, "doStep");
+    if (st != FSI_OK) return st;
+    if (h == 0.0) return FSI_OK;
+    /* equal sub-steps no longer than the fixed internal step */
+    n = (long)ceil(h / FS_DATA_STEP * (1.0 - 1e-12));
+    if (n < 1) n = 1;
+    hs = h / (double)n;
+    for (k = 0; k < n; ++k) {
+        const double ta = (double)k * hs, tb = (k + 1 == n) ? h : (double)(k + 1) * hs;
+        for (i = 0; i < N; ++i) {
+            inst->f0[i] = b[B_FORCE + i] + b[B_DFORCE + i] * ta;
+            inst->f1[i] = b[B_FORCE + i] + b[B_DFORCE + i] * tb;
+        }
+        memcpy(inst->save, s, sizeof inst->save);
+        st = fs_step(&inst->model, tb - ta, inst->f0, inst->f1, s, inst->work);
+        for (i = 0; st == FS_OK && i < NS; ++i)
+            if (!isfinite(s[i])) st = FS_NONFINITE;
+        if (st != FS_OK) {
+            memcpy(s, inst->save, sizeof inst->save);
+            b[B_TIME] = t0 + ta;
+            inst->derived_valid = 0;
+            *last_time = b[B_TIME];
+            st = report_core(inst, st, "doStep");
+            if (st == FSI_DISCARD) {
+                b[B_TERMINATED] = 1.0;
+                *terminated = 1;
+            } else {
+                inst->phase = FSI_FAILED;
+            }
+            return st;
+        }
+        b[B_TIME] = t0 + tb;
+        if (warn_range(inst) != FSI_OK) result = FSI_WARNING;
+    }
+    /* the input at the end of the step, as the master sees it */
+    inst->derived_valid = 0;
+    *last_time = b[B_TIME];
+    return result;
+}
+
+/* --------------------------------------------------------------- model exchange */
+
+int fsi_set_time(fsi_instance *inst, double t)
+{
+    if (fsi_check_phase(inst, "setTime", FSI_IN(FSI_EVENT) | FSI_IN(FSI_CONTINUOUS)) != FSI_OK)
+        return FSI_ERROR;
+    if (!isfinite(t)) {
+        say(inst, FSI_ERROR, "setTime: time %g s is not finite", t);
+        return FSI_ERROR;
+    }
+    inst->buf[B_TIME] = t;
+    return FSI_OK;
+}
+
+int fsi_set_states(fsi_instance *inst, const double *x, size_t nx)
+{
+    size_t i;
+    if (fsi_check_phase(inst, "setContinuousStates", FSI_IN(FSI_CONTINUOUS) | FSI_IN(FSI_EVENT))
+        != FSI_OK)
+        return FSI_ERROR;
+    if (nx != (size_t)NS) {
+        say(inst, FSI_ERROR, "setContinuousStates: %zu states given, the boom has %d", nx, NS);
+        return FSI_ERROR;
+    }
+    for (i = 0; i < nx; ++i)
+        if (!isfinite(x[i])) {
+            say(inst, FSI_ERROR, "setContinuousStates: state %s = %g is not finite",
+                vr_name(FS_VR_STATE + (unsigned)i), x[i]);
+            return FSI_ERROR;
+        }
+    memcpy(inst->buf + B_STATE, x, NS * sizeof(double));
+    inst->derived_valid = 0;
+    return FSI_OK;
+}
+
+int fsi_get_states(fsi_instance *inst, double *x, size_t nx)
+{
+    if (nx != (size_t)NS) {
+        say(inst, FSI_ERROR, "getContinuousStates: %zu states asked for, the boom has %d", nx, NS);
+        return FSI_ERROR;
+    }
+    memcpy(x, inst->buf + B_STATE, NS * sizeof(double));
+    return FSI_OK;
+}
+
+int fsi_get_derivatives(fsi_instance *inst, double *dx, size_t nx)
+{
+    int st;
+    if (nx != (size_t)NS) {
+        say(inst, FSI_ERROR, "getDerivatives: %zu derivatives asked for, the boom has %d", nx, NS);
+        return FSI_ERROR;
+    }
+    st = check_model(inst, "getDerivatives");
+    if (st != FSI_OK) return st;
+    st = ensure_derived(inst, "getDerivatives");
+    if (st > FSI_WARNING) return st;
+    memcpy(dx, inst->dstate, NS * sizeof(double));
+    return FSI_OK;
+}
+
+int fsi_get_event_indicators(fsi_instance *inst, double *z, size_t nz)
+{
+    double tmp[ALEN(NE)];
+    if (nz != (size_t)NE) {
+        say(inst, FSI_ERROR, "getEventIndicators: %zu indicators asked for, the boom has %d", nz,
+            NE);
+        return FSI_ERROR;
+    }
+    event_indicators(inst, tmp);
+    if (nz) memcpy(z, tmp, nz * sizeof(double));
+    return FSI_OK;
+}
+
+int fsi_get_nominals(fsi_instance *inst, double *nominal, size_t nx)
+{
+    if (nx != (size_t)NS) {
+        say(inst, FSI_ERROR, "getNominalsOfContinuousStates: %zu asked for, the boom has %d", nx,
+            NS);
+        return FSI_ERROR;
+    }
+    memcpy(nominal, fs_data_nominal, NS * sizeof(double));
+    return FSI_OK;
+}
+
+int fsi_update_modes(fsi_instance *inst, int *changed)
+{
+    int k;
+    *changed = 0;
+    for (k = 0; k < NT; ++k) {
+        const double *p = inst->buf + B_PARAM + FS_NPARAM * k;
+        const int ty = fs_data_term_type[k];
+        double d, w, a, mode;
+        if (ty != FS_COULOMB && ty != FS_DEADBAND) continue;
+        link_state(inst->buf + B_STATE, fs_data_term_link[k], &d, &w);
+        if (ty == FS_COULOMB) {
+            a = ramp_width(inst, p);
+            mode = w > a ? 1.0 : (w < -a ? -1.0 : 0.0);
+        } else {
+            mode = d > p[0] ? 1.0 : (d < -p[0] ? -1.0 : 0.0);
+        }
+        if (mode != inst->buf[B_MODE + k]) {
+            say(inst, FSI_OK, "t = %.17g s: link %d %s changes mode %g -> %g", inst->buf[B_TIME],
+                fs_data_term_link[k] + 1, ty == FS_COULOMB ? "friction" : "contact",
+                inst->buf[B_MODE + k], mode);
+            inst->buf[B_MODE + k] = mode;
+            *changed = 1;
+        }
+    }
+    if (*changed) {
+        inst->me_valid = 0;
+        inst->derived_valid = 0;
+    }
+    return FSI_OK;
+}
+
+/* -------------------------------------------------------------------- FMU state */
+
+int fsi_get_snapshot(fsi_instance *inst, void **snapshot)
+{
+    fsi_snap *s = (fsi_snap *)*snapshot;
+    if (!s) {
+        s = (fsi_snap *)inst->mem_calloc(1, sizeof(fsi_snap));
+        if (!s) {
+            say(inst, FSI_ERROR, "getFMUstate: out of memory");
+            return FSI_ERROR;
+        }
+    } else if (s->magic != SNAP_MAGIC) {
+        say(inst, FSI_ERROR, "getFMUstate: the state to overwrite was not made by this FMU");
+        return FSI_ERROR;
+    }
+    s->magic = SNAP_MAGIC;
+    s->n_buf = B_LEN;
+    s->phase = inst->phase;
+    s->checked = inst->checked;
+    memcpy(s->buf, inst->buf, sizeof s->buf);
+    *snapshot = s;
+    return FSI_OK;
+}
+
+int fsi_set_snapshot(fsi_instance *inst, const void *snapshot)
+{
+    const fsi_snap *s = (const fsi_snap *)snapshot;
+    if (!s || s->magic != SNAP_MAGIC || s->n_buf != B_LEN) {
+        say(inst, FSI_ERROR, "setFMUstate: not a state of this FMU");
+        return FSI_ERROR;
+    }
+    memcpy(inst->buf, s->buf, sizeof inst->buf);
+    sync_model(inst);
+    inst->phase = s->phase;
+    inst->checked = s->checked;
+    return FSI_OK;
+}
+
+int fsi_free_snapshot(fsi_instance *inst, void **snapshot)
+{
+    if (snapshot && *snapshot) {
+        inst->mem_free(*snapshot);
+        *snapshot = NULL;
+    }
+    return FSI_OK;
+}
+
+size_t fsi_snapshot_size(const fsi_instance *inst)
+{
+    (void)inst;
+    return sizeof(fsi_snap);
+}
+
+int fsi_serialize(fsi_instance *inst, const void *snapshot, char *bytes, size_t size)
+{
+    const fsi_snap *s = (const fsi_snap *)snapshot;
+    if (!s || s->magic != SNAP_MAGIC || size < sizeof(fsi_snap)) {
+        say(inst, FSI_ERROR, "serializeFMUstate: not a state of this FMU or buffer too small");
+        return FSI_ERROR;
+    }
+    memcpy(bytes, s, sizeof(fsi_snap));
+    return FSI_OK;
+}
+
+int fsi_deserialize(fsi_instance *inst, const char *bytes, size_t size, void **snapshot)
+{
+    fsi_snap tmp;
+    if (size != sizeof(fsi_snap)) {
+        say(inst, FSI_ERROR, "deSerializeFMUstate: %zu bytes given, a state has %zu", size,
+            sizeof(fsi_snap));
+        return FSI_ERROR;
+    }
+    memcpy(&tmp, bytes, sizeof tmp);
+    if (tmp.magic != SNAP_MAGIC || tmp.n_buf != B_LEN) {
+        say(inst, FSI_ERROR, "deSerializeFMUstate: not a state of this FMU");
+        return FSI_ERROR;
+    }
+    if (!*snapshot) {
+        *snapshot = inst->mem_calloc(1, sizeof(fsi_snap));
+        if (!*snapshot) {
+            say(inst, FSI_ERROR, "deSerializeFMUstate: out of memory");
+            return FSI_ERROR;
+        }
+    }
+    memcpy(*snapshot, &tmp, sizeof tmp);
+    return FSI_OK;
+}
