@@ -123,6 +123,7 @@ def plot_tangent_planes(law: Law, states: Mapping[str, Linearization | StateLine
     ax.set_ylabel(V_LABEL, labelpad=6)
     ax.set_zlabel(F_LABEL, labelpad=6)
     ax.view_init(elev=elev, azim=azim)
+    ax.set_box_aspect(None, zoom=0.86)  # keeps the z label inside a narrow panel
     ax.tick_params(labelsize=8)
     ax.legend(loc="upper left", fontsize=8)
     if title:
