@@ -98,3 +98,30 @@ ENERGY_POTENTIAL_REL = 1e-6
 # step (measured 2.5 per second of step on the test boom, i.e. 3e-4 at h = 1.25e-4 s):
 # the bound stated is closure <= 5 h / (1 s), and halving the step halves it (order >= 0.8).
 ENERGY_NONSMOOTH_PER_STEP = 5.0
+
+# --- linearization (joints.linearize, joints.reference, joints.energy; issue 3) ------------
+# Secant against the closed forms (cubic, Coulomb, deadband, quadratic damping, microslip).
+# The issue asks for 1e-6; the break-point-aware Gauss-Legendre quadrature is converged to
+# 1e-11 of integral |f - f(x0, 0)|, which is at most ~100 times the first harmonic in these
+# cases, so 1e-9 still fails on any real error in the integrand or the break points.
+LIN_SECANT_CLOSED_REL = 1e-9
+# Tangent against central finite differences with step h = 1e-6 of the state scale: truncation
+# h^2 |f'''| / 6 over |f'| and rounding eps |f| / h are both below 1e-8 for these laws.
+LIN_FD_REL = 1e-7
+# A linear law: tangent is exact (a sum of constants); the secant of k x + c v is the
+# quadrature of trigonometric polynomials, exact to rounding of ~1e3 nodes.
+LIN_LINEAR_REL = 1e-10
+# Odd laws about +x0 and -x0: the two quadratures see mirrored break points, equal to rounding.
+LIN_ODD_REL = 1e-10
+# Uncertainty propagated from independent parameter std, against the same sum done by hand:
+# the finite-difference steps only meet rounding (the tangent is linear in the parameters).
+LIN_PROP_REL = 1e-6
+# Table-from-surface versus surface: the tests derive the grid-resolution bound; this is only
+# the rounding slack added to it (normal equations of the 3 x 3 fit, condition ~1e2).
+LIN_TABLE_ROUND_REL = 1e-8
+# Reported table uncertainty against the scatter over 400 noisy tables: the sample std of 400
+# draws scatters by 1/sqrt(800) = 3.5 %; allow 4 of those.
+LIN_TABLE_STD_RATIO = 0.14
+# Static states: Brent's method to xtol 1e-15 m on laws with |f| ~ 10 N: the force at the
+# state equals the load to ~1e-12 relative.
+LIN_STATIC_REL = 1e-10
