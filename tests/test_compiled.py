@@ -213,3 +213,49 @@ def test_cache_dir_follows_the_environment(monkeypatch, tmp_path):
     assert compiled.cache_dir() == tmp_path / "forcestate"
     monkeypatch.setenv("FORCESTATE_CACHE", str(tmp_path / "x"))
     assert compiled.cache_dir() == tmp_path / "x"
+
+
+# -- compiled against the numpy reference (structure.simulate) ------------------------------
+def _max_rel(a, b):
+    return max(np.max(np.abs(a.x - b.x)) / np.max(np.abs(b.x)),
+               np.max(np.abs(a.v - b.v)) / np.max(np.abs(b.v)),
+               np.max(np.abs(a.link_force - b.link_force)) / np.max(np.abs(b.link_force)))
+
+
+@pytest.mark.parametrize("base", ["fixed", "free"])
+@pytest.mark.parametrize("state", ["orbit", "earth"])
+def test_compiled_and_reference_agree_on_a_smooth_boom(base, state):
+    from closeness import SIM_PATHS_REL
+
+    from structure.excitation import Sine
+    from structure.simulate import simulate
+
+    boom = smooth_boom(base=base, g=9.81)
+    load = Sine(node=4, amp=30.0, freq=20.0)
+    kw = dict(state=state, dt=2e-4, output_interval=2e-3)
+    c = simulate(boom, load, 0.08, method="compiled", **kw)
+    r = simulate(boom, load, 0.08, method="reference", **kw)
+    assert c.success and r.success and (c.method, r.method) == ("compiled", "reference")
+    assert _max_rel(c, r) <= SIM_PATHS_REL
+    for name in ("work_external", "work_gravity", "kinetic", "stored", "dissipated", "unsplit"):
+        a, b = getattr(c.energy, name), getattr(r.energy, name)
+        assert np.max(np.abs(a - b)) <= SIM_PATHS_REL * c.energy.scale(), name
+
+
+def test_compiled_and_reference_differ_on_a_non_smooth_boom_by_less_than_the_scheme_error():
+    from closeness import NONSMOOTH_PATHS_FACTOR
+
+    from structure.excitation import Sine
+    from structure.simulate import simulate
+
+    boom = nonsmooth_boom(base="free")
+    load = Sine(node=4, amp=40.0, freq=15.0)
+    h = 2.5e-4
+    kw = dict(output_interval=1e-3, x0=[0.0, 0.004, 0.006, 0.003, 0.008])
+    c = simulate(boom, load, 0.1, dt=h, method="compiled", **kw)
+    r = simulate(boom, load, 0.1, dt=h, method="reference", **kw)
+    half = simulate(boom, load, 0.1, dt=h / 2, method="compiled", **kw)
+    # Richardson estimate of the error at h for a first-order scheme: |y_h - y_{h/2}|
+    scheme_error = _max_rel(c, half)
+    assert scheme_error > 0
+    assert _max_rel(c, r) <= NONSMOOTH_PATHS_FACTOR * scheme_error
