@@ -94,7 +94,7 @@ def _mac(a: NDArray[Any], b: NDArray[Any]) -> float:
 def _mode(s: complex, phi: NDArray[np.complex128], kind: str | None = None) -> Mode:
     wn = abs(s)
     phi = _normalise(phi)
-    zeta = -s.real / wn if wn > 0 else 0.0
+    zeta = -s.real / wn + 0.0 if wn > 0 else 0.0  # + 0.0: no "-0" for an undamped mode
     return Mode(wn / (2 * math.pi), zeta, abs(s.imag) / (2 * math.pi), np.real(phi).copy(),
                 phi, complex(s.real, abs(s.imag)), kind or "flexible")
 
@@ -230,14 +230,14 @@ class ModalResult:
 
     def to_dict(self) -> dict[str, Any]:
         """The ``forcestate modes --json`` object."""
-        return {"state": self.state, "method": self.linearizations[0].method,
+        return {"state": self.state, "method": "tangent" if self.amplitude is None else "secant",
                 "amplitude": self.amplitude, "dofs": list(self.dofs),
                 "modes": [dict(m.to_dict(), converged=c)
                           for m, c in zip(self.modes, self.converged, strict=True)]}
 
 
 def boom_modes(boom: Boom, state: str = "orbit", amplitude: float | None = None,
-               f_ext: ArrayLike | None = None) -> ModalResult:
+               f_ext: ArrayLike | None = None, rule: str = "centre") -> ModalResult:
     """Modes of a boom about its 1 g or orbit state, tangent or amplitude-dependent (secant).
 
     Parameters
@@ -252,12 +252,14 @@ def boom_modes(boom: Boom, state: str = "orbit", amplitude: float | None = None,
         point in frequency; only the damping of rate-dependent terms such as Coulomb
         friction, ``c = 4 fc / (pi a w)``, depends on it).
     f_ext : array (N,), optional  [N]   static external forces of the reference state
+    rule : str   representative state of a stick band, "centre" or "loaded"
+        (:mod:`structure.statics`)
 
     Returns
     -------
     ModalResult
     """
-    eq = reference_state(boom, state, f_ext)
+    eq = reference_state(boom, state, f_ext, rule)
     lin = linearize(boom, eq)
     rigid = boom.base == "free"
     tangent = eigenmodes(lin.M, lin.K, lin.C, rigid=rigid)
