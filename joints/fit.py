@@ -313,10 +313,15 @@ class _Projector:
         A = d.columns(d.with_theta(theta), self.x, self.v, self.a, self.cache)
         if self.sw is not None:
             A = A * self.sw[:, None]
-        s = np.sqrt(np.einsum("ij,ij->j", A, A))
+        # normal equations of the column-scaled design, solved by a pseudo-inverse: one BLAS
+        # product instead of LAPACK's SVD, whose many small threaded calls stall under load
+        G = A.T @ A
+        s = np.sqrt(np.diag(G))
         s[s == 0] = 1.0
-        A /= s
-        beta, *_ = np.linalg.lstsq(A, self.y, rcond=None)
+        ev, evec = np.linalg.eigh(G / np.outer(s, s))
+        keep = ev > 1e-12 * ev[-1]
+        b = (A.T @ self.y) / s
+        beta = (evec[:, keep] @ ((evec[:, keep].T @ b) / ev[keep])) / s
         return self.y - A @ beta
 
 
