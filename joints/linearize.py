@@ -370,13 +370,33 @@ def _surface_tangent_std(law: Surface, x0: float, v0: float) -> tuple[float, flo
 
 
 # -- table tangent --------------------------------------------------------------------------
-def _stencil(c: Array, q: float) -> NDArray[np.intp]:
-    """Indices of the (up to) three cell centres nearest ``q``, shifted inward at the edges."""
+def _stencil(c: Array, q: float, width: int = 3) -> NDArray[np.intp]:
+    """Indices of the (up to) ``width`` cell centres nearest ``q``, shifted inward at the edges."""
     n = c.size
-    if n < 3:
+    if n <= width:
         return np.arange(n)
-    i = int(np.clip(np.argmin(np.abs(c - q)) - 1, 0, n - 3))
-    return np.arange(i, i + 3)
+    i = int(np.clip(np.argmin(np.abs(c - q)) - width // 2, 0, n - width))
+    return np.arange(i, i + width)
+
+
+def _local_design(t: Table, xe: float, ve: float, width: int) -> tuple[Any, ...]:
+    """Cells of a width x width stencil about (xe, ve) and the quadratic design over them."""
+    ii, jj = _stencil(t.x, xe, width), _stencil(t.v, ve, width)
+    hx = float(np.mean(np.diff(t.x[ii]))) if ii.size > 1 else float(t.x[1] - t.x[0])
+    hv = float(np.mean(np.diff(t.v[jj]))) if jj.size > 1 else float(t.v[1] - t.v[0])
+    I, J = np.meshgrid(ii, jj, indexing="ij")
+    use = t.valid[I, J] & (t.count[I, J] > 0)
+    X = (t.x[I][use] - xe) / hx
+    V = (t.v[J][use] - ve) / hv
+    cols = [np.ones(X.size), X, V]
+    if np.unique(X).size >= 3:
+        cols.append(X**2)
+    if np.unique(V).size >= 3:
+        cols.append(V**2)
+    cols.append(X * V)
+    A = np.column_stack(cols)
+    full = X.size >= A.shape[1] and np.linalg.matrix_rank(A) == A.shape[1] and A.shape[1] == 6
+    return I, J, use, hx, hv, A, full
 
 
 def _table_tangent(t: Table, x0: float, v0: float) -> Linearization:
@@ -400,25 +420,18 @@ def _table_tangent(t: Table, x0: float, v0: float) -> Linearization:
         raise OutOfRangeError(f"table: state x0={x0!r} m, v0={v0!r} m/s is outside the measured range "
                               f"x in [{xa:g}, {xb:g}] m, v in [{va:g}, {vb:g}] m/s")
     xe, ve = min(max(x0, xa), xb), min(max(v0, va), vb)
-    ii, jj = _stencil(t.x, xe), _stencil(t.v, ve)
-    hx = float(np.mean(np.diff(t.x[ii]))) if ii.size > 1 else float(t.x[1] - t.x[0])
-    hv = float(np.mean(np.diff(t.v[jj]))) if jj.size > 1 else float(t.v[1] - t.v[0])
-    I, J = np.meshgrid(ii, jj, indexing="ij")
-    use = t.valid[I, J] & (t.count[I, J] > 0)
     notes: list[str] = []
-    X = (t.x[I][use] - xe) / hx
-    V = (t.v[J][use] - ve) / hv
+    # masked cells in the 3 x 3 block: widen it until the valid cells can tell the curvature
+    for width in (3, 5, 7):
+        I, J, use, hx, hv, A, full = _local_design(t, xe, ve, width)
+        if full:
+            break
+    if width > 3:
+        notes.append(f"unmeasured cells near the state: fitted over a {width} x {width} block")
     y = t.force_grid[I, J][use]
     w = t.count[I, J][use]
     var_cell = t.std[I, J][use] ** 2 / w
     n = y.size
-    cols = [np.ones(n), X, V]
-    if ii.size >= 3:
-        cols.append(X**2)
-    if jj.size >= 3:
-        cols.append(V**2)
-    cols.append(X * V)
-    A = np.column_stack(cols)
     if n < A.shape[1] or np.linalg.matrix_rank(A) < A.shape[1]:
         A = A[:, :3]  # too few valid cells for curvature: a plane is what they can tell
         notes.append(f"only {n} valid cells near the state: plane fit without curvature")
