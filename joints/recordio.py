@@ -460,7 +460,7 @@ def _read_mat(p: Path) -> _Table:
     except NotImplementedError:
         raise InputError(f"{p}: MATLAB v7.3 (HDF5) files are not read; save with "
                          f"save(..., '-v7')") from None
-    except (ValueError, OSError, TypeError) as exc:
+    except (ValueError, OSError, TypeError, scipy.io.matlab.MatReadError) as exc:
         raise InputError(f"{p}: not a readable MATLAB file ({exc})") from None
     meta: dict[str, Any] = {}
     items = []
