@@ -161,27 +161,88 @@ class MaxwellElement:
         """Parameter values by name."""
         return {"k": self.k, "c": self.c}
 
-    def force(self, t: ArrayLike, v: ArrayLike) -> Array:
-        """Force [N] along a velocity history ``v(t)`` [m/s] starting relaxed (z(t0) = 0)."""
-        return self.k * _maxwell_state(np.asarray(t, float), np.asarray(v, float), self.tau)
+    def force(self, t: ArrayLike, x: ArrayLike) -> Array:
+        """Force [N] along a displacement history ``x(t)`` [m] starting relaxed (z(t0) = 0)."""
+        return self.k * _maxwell_state(np.asarray(t, float), np.asarray(x, float), self.tau)
 
 
-def _maxwell_state(t: Array, v: Array, tau: float) -> Array:
-    """Spring elongation z of ``dz/dt = v - z / tau`` by the exact step for piecewise-linear v."""
+def _maxwell_state(t: Array, x: Array, tau: float) -> Array:
+    """Spring elongation ``z = x - y`` of a Maxwell element relaxed at ``t[0]``.
+
+    The damper's end follows ``dy/dt = (x - y) / tau`` (a first-order low-pass of x, so
+    ``dz/dt = v - z / tau``), stepped exactly for x linear between samples:
+    ``y[n+1] = e y[n] + (1 - b) x[n+1] + (b - e) x[n]``, ``e = exp(-dt/tau)``,
+    ``b = tau (1 - e) / dt``.  Built from x, not v: a state integrated from a measured
+    velocity would be a *cleaner* displacement than the measured one and could explain the
+    spring's share of the displacement noise as a memory effect; from x it carries the same
+    noise as the spring's own column.
+    """
     if not math.isfinite(tau) or tau <= 0:
-        return np.zeros_like(v)
+        return np.zeros_like(x)
     from scipy.signal import lfilter
 
     dt = float(np.median(np.diff(t)))
     e = math.exp(-dt / tau)
-    # exact step for v linear across the step:
-    # z[n+1] = e z[n] + w_next v[n+1] + w_prev v[n]
-    w_next = tau - tau * tau / dt * (1.0 - e)
-    w_prev = tau * tau / dt * (1.0 - e) - tau * e
-    z = lfilter([w_next, w_prev], [1.0, -e], v)
-    # lfilter starts as if v[-1] = 0: remove that start-up kick so that z(t0) = 0
-    z = z - w_next * v[0] * e ** np.arange(v.size)
-    return z
+    b = tau * (1.0 - e) / dt
+    # start relaxed, y[0] = x[0]: filter the deviation from x[0]
+    x0 = x - x[0]
+    y = lfilter([1.0 - b, b - e], [1.0, -e], x0)
+    # lfilter takes x0[-1] = 0 = x0[0]: consistent with the relaxed start, no correction
+    return x0 - y
+
+
+# -- the states as regressors --------------------------------------------------------------
+
+#: a frequency carries motion when its power stands this far above the noise floor
+SIGNAL_OVER_FLOOR = 10.0
+#: the low-pass cut-off is this multiple of the highest such frequency
+CUTOFF_MARGIN = 2.0
+
+
+def smooth_states(t: ArrayLike, x: ArrayLike, v: ArrayLike) -> tuple[Array, Array, float | None]:
+    """Zero-phase low-pass of the measured states above the band where they carry motion.
+
+    The states are the regressors of every fit.  Their measurement noise biases a fit
+    (errors in variables) and, worse for naming, lets a candidate built on *filtered*
+    states -- the Maxwell element's state is a filtered velocity -- explain the share
+    ``k * noise(x)`` of the residual as if it were a memory effect.  Above the band where
+    the motion stands over its noise floor the states carry only noise, so they are
+    low-passed there: the floor is the median Welch power over the top quarter of the band,
+    ``f_sig`` the highest frequency with power above ``SIGNAL_OVER_FLOOR`` times the floor
+    (of x or v), and the cut-off ``CUTOFF_MARGIN * f_sig`` (4th-order Butterworth run
+    forward and backward: no phase shift).  Nothing is done when the cut-off would be above
+    half the Nyquist frequency (no clear floor) or the record is not uniformly sampled.
+
+    Parameters
+    ----------
+    t : array (n,)  [s]
+    x : array (n,)  [m]
+    v : array (n,)  [m/s]
+
+    Returns
+    -------
+    (x, v, cutoff)   the smoothed states and the cut-off [Hz] (None: unchanged)
+    """
+    from scipy.signal import butter, sosfiltfilt, welch
+
+    ta, xa, va = (np.asarray(a, dtype=float) for a in (t, x, v))
+    dt = np.diff(ta)
+    if ta.size < 256 or np.max(np.abs(dt - dt.mean())) > 1e-6 * dt.mean():
+        return xa, va, None
+    fs = 1.0 / float(dt.mean())
+    f_sig = 0.0
+    for s in (xa, va):
+        f, P = welch(s - s.mean(), fs=fs, nperseg=min(4096, s.size // 4))
+        floor = float(np.median(P[f > 0.75 * f[-1]]))
+        above = np.flatnonzero(P > SIGNAL_OVER_FLOOR * floor)
+        if floor <= 0 or above.size == 0:
+            return xa, va, None
+        f_sig = max(f_sig, float(f[above[-1]]))
+    cutoff = CUTOFF_MARGIN * f_sig
+    if cutoff >= 0.25 * fs:
+        return xa, va, None
+    sos = butter(4, cutoff, fs=fs, output="sos")
+    return sosfiltfilt(sos, xa), sosfiltfilt(sos, va), cutoff
 
 
 # -- data and design matrix -------------------------------------------------------------
@@ -211,6 +272,8 @@ class _Problem:
     names0: tuple[str, ...]    # their names: "term{i}.{param}" or an extra column's name
     blocks: NDArray[np.intp]   # contiguous block of every sample, 0..folds-1
     folds: int
+    spans: tuple[slice, ...] = ()   # the blocks as slices (time is increasing)
+    gram0: tuple[Array, Array, Array, Array] | None = None   # per block X0'X0, X0'y, y'y; scale
 
 
 def _problem(x: ArrayLike, v: ArrayLike, force: ArrayLike, model: Surface | Table | None,
@@ -247,13 +310,22 @@ def _problem(x: ArrayLike, v: ArrayLike, force: ArrayLike, model: Surface | Tabl
     X0 = np.column_stack(cols) if cols else np.zeros((n, 0))
     span = ta[-1] - ta[0]
     blocks = np.minimum(((ta - ta[0]) / span * folds).astype(np.intp), folds - 1)
-    return _Problem(xa, va, ta, ya, X0, tuple(names), blocks, int(folds))
+    starts = np.searchsorted(blocks, np.arange(folds + 1))
+    spans = tuple(slice(int(starts[b]), int(starts[b + 1])) for b in range(folds))
+    s0 = np.sqrt(np.mean(X0 * X0, axis=0)) if X0.shape[1] else np.zeros(0)
+    s0 = np.where(s0 > 0, s0, 1.0)
+    X0s = X0 / s0
+    G00 = np.stack([X0s[sl].T @ X0s[sl] for sl in spans])
+    g0 = np.stack([X0s[sl].T @ ya[sl] for sl in spans])
+    yy = np.array([ya[sl] @ ya[sl] for sl in spans])
+    return _Problem(xa, va, ta, ya, X0, tuple(names), blocks, int(folds), spans,
+                    (G00, g0, yy, s0))
 
 
 def _candidate_columns(eff: Effect, nl: float | None, p: _Problem) -> Array:
     """Columns of the candidate's linear parameters for nonlinear parameter value ``nl``."""
     if eff.type == "maxwell":
-        return _maxwell_state(p.t, p.v, float(nl))[:, None]
+        return _maxwell_state(p.t, p.x, float(nl))[:, None]
     return _term_with_nl(TERM_TYPES[eff.type], nl).basis(p.x, p.v)
 
 
@@ -316,19 +388,48 @@ def _cv(X: Array, y: Array, p: _Problem) -> _CV:
     K = p.folds
     G = np.zeros((K, Xs.shape[1], Xs.shape[1]))
     g = np.zeros((K, Xs.shape[1]))
-    for b in range(K):
-        rows = p.blocks == b
+    for b, rows in enumerate(p.spans):
         Xb = Xs[rows]
         G[b] = Xb.T @ Xb
         g[b] = Xb.T @ y[rows]
     Gt, gt = G.sum(0), g.sum(0)
     resid = np.empty_like(y)
-    for b in range(K):
-        rows = p.blocks == b
+    for b, rows in enumerate(p.spans):
         coef = _solve(Gt - G[b], gt - g[b])
         resid[rows] = y[rows] - Xs[rows] @ coef
     coef_all = _solve(Gt, gt) / scale
     return _CV(float(resid @ resid), resid, coef_all)
+
+
+def _cv_sse(C: Array, p: _Problem) -> float:
+    """Held-out sum of squares of ``y ~ [X0, C] b`` from block Gram matrices (fast search).
+
+    ``S_b = y_b'y_b - 2 b'g_b + b'G_b b`` with ``b`` fitted on the other blocks; the existing
+    columns' blocks are formed once per problem, only the candidate's cross terms here.
+    """
+    assert p.gram0 is not None
+    G00, g0, yy, s0 = p.gram0
+    sc = np.sqrt(np.mean(C * C, axis=0))
+    sc = np.where(sc > 0, sc, 1.0)
+    Cs = C / sc
+    K, p0, pc = p.folds, G00.shape[1], Cs.shape[1]
+    G = np.zeros((K, p0 + pc, p0 + pc))
+    g = np.zeros((K, p0 + pc))
+    X0s = p.X0 / s0
+    for b, sl in enumerate(p.spans):
+        Cb = Cs[sl]
+        G[b, :p0, :p0] = G00[b]
+        G[b, :p0, p0:] = X0s[sl].T @ Cb
+        G[b, p0:, :p0] = G[b, :p0, p0:].T
+        G[b, p0:, p0:] = Cb.T @ Cb
+        g[b, :p0] = g0[b]
+        g[b, p0:] = Cb.T @ p.y[sl]
+    Gt, gt = G.sum(0), g.sum(0)
+    sse = 0.0
+    for b in range(K):
+        coef = _solve(Gt - G[b], gt - g[b])
+        sse += max(0.0, float(yy[b] - 2.0 * coef @ g[b] + coef @ G[b] @ coef))
+    return sse
 
 
 def _tau_int(r: Array) -> float:
@@ -506,14 +607,17 @@ def _fit_candidate(eff: Effect, p: _Problem) -> _Fitted:
         Xc = _candidate_columns(eff, nl, p)
         return _cv(np.column_stack([p.X0, Xc]), p.y, p)
 
+    def sse(nl: float) -> float:
+        return _cv_sse(_candidate_columns(eff, nl, p), p)
+
     if grid is None:
         return _Fitted(eff, None, held_out(None), len(TERM_TYPES[eff.type].LINEAR))
-    sses = [held_out(val).sse for val in grid]
+    sses = [sse(val) for val in grid]
     i = int(np.argmin(sses))
     lo, hi = grid[max(i - 1, 0)], grid[min(i + 1, grid.size - 1)]
     best_nl = float(grid[i])
     if hi > lo:
-        opt = minimize_scalar(lambda val: held_out(val).sse, bounds=(lo, hi),
+        opt = minimize_scalar(sse, bounds=(lo, hi),
                               method="bounded", options={"xatol": 1e-3 * (hi - lo)})
         if opt.fun < sses[i]:
             best_nl = float(opt.x)
@@ -552,7 +656,7 @@ def rank_effects(x: ArrayLike, v: ArrayLike, force: ArrayLike,
                  model: Surface | Table | None = None, *, t: ArrayLike | None = None,
                  columns: Mapping[str, ArrayLike] | None = None,
                  effects: Sequence[str | Effect] | None = None, folds: int = DEFAULT_FOLDS,
-                 min_gain: float = DEFAULT_MIN_GAIN) -> Ranking:
+                 min_gain: float = DEFAULT_MIN_GAIN, smooth: bool = True) -> Ranking:
     """Fit every candidate effect with the model's terms refitted, and rank them held out.
 
     The model explains ``force ~ model(x, v) + sum_k p_k columns[k]``; each candidate adds its
@@ -575,6 +679,8 @@ def rank_effects(x: ArrayLike, v: ArrayLike, force: ArrayLike,
         the term types the model already has)
     folds : int   contiguous held-out blocks (default 5)
     min_gain : float   smallest share of held-out residual variance that counts (default 0.02)
+    smooth : bool   low-pass the states above their motion band first (:func:`smooth_states`;
+        needs ``t``)
 
     Returns
     -------
@@ -582,6 +688,8 @@ def rank_effects(x: ArrayLike, v: ArrayLike, force: ArrayLike,
     """
     if not (0.0 <= float(min_gain) < 1.0):
         raise InputError(f"min_gain must be within [0, 1), got {min_gain!r}")
+    if smooth and t is not None:
+        x, v, _ = smooth_states(t, _arr1(x, "x"), _arr1(v, "v", np.size(x)))
     p = _problem(x, v, force, model, t, columns, folds)
     have = set(model.types()) if isinstance(model, Surface) else set()
     if effects is None:

@@ -221,76 +221,23 @@ def compare(boom: Boom, record: Record | BoomRecord, *, n_windows: int = DEFAULT
     return Comparison(rec.t[:n], rec.x[:n], rec.v[:n], x, v, g, ok, msg)
 
 
-# -- simulation (temporary private path until structure.simulate lands) ---------------------
+# -- simulation -----------------------------------------------------------------------------
 
 
 def _simulate(boom: Boom, t: Array, force: Array, x0: Array, v0: Array,
               substeps: int) -> tuple[Array, Array, bool, str]:
     """Node motion at the record's times from the measured start, driven by the forces."""
+    from structure.excitation import Sampled
+    from structure.simulate import simulate
+
     dt = np.diff(t)
     if np.max(np.abs(dt - dt.mean())) > 1e-6 * dt.mean():
         raise InputError("compare: the record must be uniformly sampled")
-    h = float(dt.mean()) / substeps
-    n = t.size
-    frac = np.arange(substeps) / substeps
-    f_fine = np.empty(((n - 1) * substeps + 1, force.shape[1]))
-    f_fine[:-1] = (force[:-1, None, :] * (1 - frac)[None, :, None]
-                   + force[1:, None, :] * frac[None, :, None]).reshape(-1, force.shape[1])
-    f_fine[-1] = force[-1]
-    from structure import compiled
-    from structure.pack import TERM_CODES, pack
-
-    simple = boom.base == "fixed" and all(
-        not isinstance(lk.law, Surface) or all(tt.type in TERM_CODES for tt in lk.law.terms)
-        for lk in boom.links)
-    if simple and compiled.available():
-        model = compiled.CModel(pack(boom))
-        state0 = np.concatenate([x0, v0])
-        out = compiled.run(model, h, (n - 1) * substeps, np.arange(boom.n_nodes), f_fine,
-                           substeps, state0, energy=False)
-        N = boom.n_nodes
-        ok = out.status == compiled.FS_OK
-        msg = "ok" if ok else f"simulation stopped at step {out.n_done}: " \
-                              f"{compiled.STATUS.get(out.status, out.status)}"
-        return out.state[:, :N], out.state[:, N:], ok, msg
-    return _rk4_numpy(boom, h, f_fine, x0, v0, substeps)
-
-
-def _rk4_numpy(boom: Boom, h: float, f_fine: Array, x0: Array, v0: Array,
-               substeps: int) -> tuple[Array, Array, bool, str]:
-    if boom.base != "fixed":
-        raise InputError("compare: a free base is not supported by the reference path")
-    m = np.asarray(boom.masses)
-    laws = [lk.law for lk in boom.links]
-    N = m.size
-    g = boom.g_eff
-
-    def acc(x: Array, v: Array, f: Array) -> Array:
-        xp = np.concatenate([[0.0], x])
-        vp = np.concatenate([[0.0], v])
-        d, w = np.diff(xp), np.diff(vp)
-        fl = np.array([float(law.force(d[j], w[j])) for j, law in enumerate(laws)])
-        net = f + m * g - fl
-        net[:-1] += fl[1:]
-        return net / m
-
-    n_steps = f_fine.shape[0] - 1
-    xs = np.empty((n_steps // substeps + 1, N))
-    vs = np.empty_like(xs)
-    x, v = np.array(x0, float), np.array(v0, float)
-    xs[0], vs[0] = x, v
-    for i in range(n_steps):
-        f0, f1 = f_fine[i], f_fine[i + 1]
-        fm = 0.5 * (f0 + f1)
-        k1x, k1v = v, acc(x, v, f0)
-        k2x, k2v = v + 0.5 * h * k1v, acc(x + 0.5 * h * k1x, v + 0.5 * h * k1v, fm)
-        k3x, k3v = v + 0.5 * h * k2v, acc(x + 0.5 * h * k2x, v + 0.5 * h * k2v, fm)
-        k4x, k4v = v + h * k3v, acc(x + h * k3x, v + h * k3v, f1)
-        x = x + h / 6 * (k1x + 2 * k2x + 2 * k3x + k4x)
-        v = v + h / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
-        if not (np.all(np.isfinite(x)) and np.all(np.isfinite(v))):
-            k = i // substeps + 1
-            return xs[:k], vs[:k], False, f"simulation diverged at step {i}"
-        if (i + 1) % substeps == 0:
-            xs[(i + 1) // substeps], vs[(i + 1) // substeps] = x, v
-    return xs, vs, True, "ok"
+    h = float(t[-1] - t[0]) / (t.size - 1)
+    load = Sampled(t - t[0], force, tuple(range(1, boom.n_nodes + 1)), source="measured force")
+    # gravity acts as in the test: "earth" keeps it (from the measured start, not statics)
+    state = "earth" if boom.g_eff != 0.0 else "orbit"
+    r = simulate(boom, load, float(t[-1] - t[0]), state=state, x0=x0, v0=v0, dt=h / substeps,
+                 output_interval=h, energy=False)
+    n = min(r.x.shape[0], t.size)
+    return r.x[:n], r.v[:n], bool(r.success and n == t.size), r.message

@@ -113,7 +113,7 @@ def test_memory_effect_is_named_but_not_addable(rng):
     x = np.cumsum(v) / 2000.0
     x -= np.mean(x)
     mx = MaxwellElement(k=3000.0, c=30.0)
-    f = noisy(BASE.force(x, v) + mx.force(t, v), rng)
+    f = noisy(BASE.force(x, v) + mx.force(t, x), rng)
     ranking = rank_effects(x, v, f, Surface((BASE,)), t=t)
     win = ranking.winner
     assert win.effect.type == "maxwell" and not win.effect.addable, ranking.table()
@@ -123,11 +123,12 @@ def test_memory_effect_is_named_but_not_addable(rng):
         refit_surface(Surface((BASE,)), win)
 
 
-def test_maxwell_state_is_exact_for_a_linear_velocity():
+def test_maxwell_state_is_exact_for_a_constant_velocity():
+    # x = V t from rest: z = V tau (1 - exp(-t / tau))
     t = np.linspace(0.0, 1.0, 1001)
-    alpha, tau = 2.0, 0.05
-    z = _maxwell_state(t, alpha * t, tau)
-    exact = alpha * tau * (t - tau * (1.0 - np.exp(-t / tau)))
+    speed, tau = 2.0, 0.05
+    z = _maxwell_state(t, 0.3 + speed * t, tau)
+    exact = speed * tau * (1.0 - np.exp(-t / tau))
     assert np.max(np.abs(z - exact)) <= MAXWELL_EXACT_REL * np.max(np.abs(exact))
 
 
@@ -138,7 +139,7 @@ def test_maxwell_equivalent_stiffness_rises_with_frequency():
         w = 2 * np.pi * f_hz
         t = np.arange(0.0, 40 * mx.tau + 10 / f_hz, 1e-4)
         x = 1e-3 * np.sin(w * t)
-        f = mx.force(t, 1e-3 * w * np.cos(w * t))
+        f = mx.force(t, x)
         last = t > t[-1] - 5 / f_hz
         k_eff = np.sum(f[last] * x[last]) / np.sum(x[last] ** 2)
         wt = w * mx.tau
