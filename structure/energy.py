@@ -17,8 +17,15 @@ table mixes both in its cells, so only its total is known (``unsplit``).
 
 The work terms are integrated by the same RK4 stages as the state (augmented states, see
 ``boom_core.h``); the kinetic energy comes from the state.  The residual of the balance is then
-the integration error alone: ``O(h^4)`` on smooth laws, larger where a Coulomb step or a
-contact switches inside a step (bounds in ``tests/test_energy_balance.py``).
+the integration error alone: ``O(h^4)`` on smooth laws (below 1e-6 of the input work at the
+default step).  On non-smooth laws it is first order: a *sticking* Coulomb step (``v_slip =
+0``) chatters, its relative velocity flipping by ~``h fc / mu`` each step (``mu`` the reduced
+mass of the link's two nodes), and books a spurious dissipation at the rate ~``0.31 h fc^2 /
+mu``; the stated bound over a run of length ``T`` is
+
+    max |residual| <= 0.4 h T sum_j fc_j^2 / mu_j  +  0.05 (h / 1 s) * energy scale
+
+(the second part for contacts, microslip ramps and table cells; ``tests/closeness.py``).
 
 Examples
 --------

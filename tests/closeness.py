@@ -94,10 +94,15 @@ NONSMOOTH_PATHS_FACTOR = 2.0
 ENERGY_SMOOTH_REL = 1e-6
 # Integrated stored work against the closed-form potential change of the conservative terms.
 ENERGY_POTENTIAL_REL = 1e-6
-# Energy balance on non-smooth laws, closure relative to the energy scale: first order in the
-# step (measured 2.5 per second of step on the test boom, i.e. 3e-4 at h = 1.25e-4 s):
-# the bound stated is closure <= 5 h / (1 s), and halving the step halves it (order >= 0.8).
-ENERGY_NONSMOOTH_PER_STEP = 5.0
+# Energy balance on non-smooth laws.  A Coulomb step (v_slip = 0) that sticks chatters: its
+# relative velocity flips by ~h fc / mu every step (mu the reduced mass of the link's two
+# nodes) and the scheme books a spurious dissipation at the rate ~0.31 h fc^2 / mu (measured
+# 0.311 on a stuck joint for m = 1..4 kg, fc = 2..8 N, h = 2.5e-5..1e-4 s, t = 0.5..1 s, after
+# a start-up transient).  The stated bound over a run of length T:
+#     max_t |residual(t)| <= 0.4 h T sum_j fc_j^2 / mu_j  +  0.05 (h / 1 s) energy scale,
+# the second part for contacts, microslip ramps and table cells (measured <= 0.005).
+ENERGY_STICK_COEF = 0.4
+ENERGY_SWITCH_PER_STEP = 0.05
 
 # --- linearization (joints.linearize, joints.reference, joints.energy; issue 3) ------------
 # Secant against the closed forms (cubic, Coulomb, deadband, quadratic damping, microslip).

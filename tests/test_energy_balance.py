@@ -5,15 +5,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from closeness import (
-    ENERGY_NONSMOOTH_PER_STEP,
     ENERGY_POTENTIAL_REL,
     ENERGY_SMOOTH_REL,
-    NONSMOOTH_ORDER_MIN,
+    ENERGY_STICK_COEF,
+    ENERGY_SWITCH_PER_STEP,
 )
 from sim_booms import linear_chain, nonsmooth_boom, smooth_boom
 
 from joints.surface import Surface
-from joints.terms import Linear
+from joints.terms import Coulomb, Linear
 from structure import energy
 from structure.boom import Boom, Link
 from structure.excitation import Sine
@@ -90,19 +90,41 @@ def test_undamped_free_vibration_keeps_its_energy():
     assert np.max(np.abs(e.residual)) <= ENERGY_SMOOTH_REL * u0
 
 
-def test_balance_on_non_smooth_laws_is_first_order_within_the_stated_bound():
+def _stick_bound(boom, h, t):
+    """0.4 h t sum_j fc_j^2 / mu_j over the Coulomb steps (v_slip = 0) of the links."""
+    masses = [boom.base_mass if boom.base == "free" else np.inf] + list(boom.masses)
+    total = 0.0
+    for j, link in enumerate(boom.links, start=1):
+        inv_mu = 1.0 / masses[j] + 1.0 / masses[j - 1]
+        for term in getattr(link.law, "terms", ()):
+            if term.type == "coulomb" and term.v_slip == 0.0:
+                total += term.fc**2 * inv_mu
+    return ENERGY_STICK_COEF * h * t * total
+
+
+def test_sticking_friction_books_a_spurious_dissipation_first_order_in_the_step():
+    boom = Boom((2.0,), (Link(Surface((Linear(k=1e4, c=1.0), Coulomb(fc=8.0)))),), g=9.81)
+    res = []
+    for h in (1e-4, 5e-5, 2.5e-5):
+        # a small drive at the 1 g state: the joint stays stuck, chattering at step scale
+        r = simulate(boom, Sine(1, 4.0, 5.0), 0.5, state="earth", dt=h, output_interval=1e-3)
+        residual = np.abs(r.energy.residual)
+        assert np.max(residual) <= _stick_bound(boom, h, r.t[-1])
+        res.append(residual[-1])
+    np.testing.assert_allclose(np.array(res[:-1]) / np.array(res[1:]), 2.0, rtol=0.05)
+
+
+@pytest.mark.parametrize("amp", [5.0, 40.0])
+def test_balance_on_non_smooth_laws_within_the_stated_bound(amp):
     boom = nonsmooth_boom()
     x0 = [0.004, 0.006, 0.003, 0.008]
-    steps = [4e-4, 2e-4, 1e-4, 5e-5]
-    closures = []
-    for h in steps:
-        r = simulate(boom, Sine(node=4, amp=40.0, freq=15.0), 0.5, x0=x0, dt=h,
+    for h in (4e-4, 2e-4, 1e-4, 5e-5):
+        r = simulate(boom, Sine(node=4, amp=amp, freq=15.0), 0.5, x0=x0, dt=h,
                      output_interval=2e-3)
         assert r.success
-        closures.append(r.energy.closure())
-        assert closures[-1] <= ENERGY_NONSMOOTH_PER_STEP * h
-    order = np.polyfit(np.log(steps), np.log(closures), 1)[0]
-    assert order >= NONSMOOTH_ORDER_MIN
+        e = r.energy
+        bound = _stick_bound(boom, h, r.t[-1]) + ENERGY_SWITCH_PER_STEP * h * e.scale()
+        assert np.max(np.abs(e.residual)) <= bound
 
 
 def test_energy_terms_start_at_zero_and_summary_is_json_ready():
