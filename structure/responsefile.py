@@ -13,7 +13,7 @@ Examples
 ...              "orbit", 1)
 >>> path = os.path.join(tempfile.mkdtemp(), "r.csv")
 >>> write_response(path, r)
->>> open(path).readline().strip()
+>>> Path(path).read_text().splitlines()[0]
 't,x[1],v[1],link_force[1]'
 >>> read_response(path)["link_force[1]"].tolist()
 [10.0, 20.0]
