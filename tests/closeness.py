@@ -130,3 +130,28 @@ LIN_TABLE_STD_RATIO = 0.14
 # Static states: Brent's method to xtol 1e-15 m on laws with |f| ~ 10 N: the force at the
 # state equals the load to ~1e-12 relative.
 LIN_STATIC_REL = 1e-10
+
+# --- derived channels and drift (joints.channels; issue 2, records) ----------------------
+# Zero phase: the interior stencils are exactly odd/even, so the phase of a derived sine is
+# zero to rounding of a least-squares phase fit over ~2e4 samples.
+CHAN_DERIV_PHASE_RAD = 1e-9
+# Savitzky-Golay stencils reproduce polynomials up to their order exactly, ends included;
+# rounding of the Legendre normal equations of wide windows (up to ~1e3 samples) stays below.
+CHAN_POLY_EXACT_REL = 1e-7
+# FFT derivative / integral of a whole-period multisine: rounding of a 4096-point FFT.
+CHAN_PERIODIC_REL = 1e-9
+# Spectral integral of a 20 Hz sine (5 kHz, 60 and 200 cycles, f_low = 5 Hz), farther than
+# 1 / f_low from the ends: measured 2.1e-4 (velocity) and 1.4e-3 (displacement) of the
+# amplitude, the leakage of the end taper through the high-pass; bounds 2.5x that.
+CHAN_INT_V_REL = 5e-4
+CHAN_INT_X_REL = 3.5e-3
+# The same with a drift of 1 % of the amplitude (offset, slope, 0.3 s exponential warm-up):
+# measured 1.4e-3 and 4.6e-3; the warm-up is not a polynomial and leaks past the high-pass.
+CHAN_INT_DRIFT_V_REL = 3e-3
+CHAN_INT_DRIFT_X_REL = 1e-2
+# Accelerometer drift (offset + slope + 4 s warm-up, up to 1.7 % of the amplitude of a) on an
+# 11 Hz record, 0.5 % noise on every channel: drift error measured 0.14 % of the amplitude of a
+# at the record ends (x reference), 0.063 % beyond 2 s from them (the noise of a through the
+# 2.75 Hz low-pass and the warm-up's curvature); bounds about 2x.
+CHAN_DRIFT_EDGE_REL = 3e-3
+CHAN_DRIFT_INSIDE_REL = 1.2e-3
