@@ -241,3 +241,64 @@ def _simulate(boom: Boom, t: Array, force: Array, x0: Array, v0: Array,
                  output_interval=h, energy=False)
     n = min(r.x.shape[0], t.size)
     return r.x[:n], r.v[:n], bool(r.success and n == t.size), r.message
+
+
+def virtual_test(boom: Boom, load: Any, t_end: float, fs: float, *, noise_rel: float = 0.0,
+                 seed: int | np.random.Generator | None = None, state: str = "orbit",
+                 substeps: int = 8) -> BoomRecord:
+    """A synthetic measured record of a boom test: the boom's counterpart of the virtual rig.
+
+    The boom is simulated under ``load`` (``structure.simulate``, ``substeps`` RK4 steps per
+    sample); the node accelerations follow from the link forces,
+    ``a_i = (F_i + m_i g_eff - f_i + f_{i+1}) / m_i``; every channel of every node then gets
+    white noise of ``noise_rel`` times its RMS (about its mean).
+
+    Parameters
+    ----------
+    boom : Boom   the truth
+    load : structure.excitation load   external forces (the record's ``force`` channels)
+    t_end : float  [s]
+    fs : float  [Hz]   sample rate
+    noise_rel : float   noise as a fraction of each channel's RMS (e.g. 0.005)
+    seed : int or Generator   the noise (required when ``noise_rel > 0``)
+    state : str   "orbit" (no gravity, from rest) or "earth" (from the 1 g equilibrium)
+    substeps : int   integration steps per sample
+
+    Returns
+    -------
+    BoomRecord   ``t``, ``force``, ``x``, ``v``, ``a`` (n, N)
+    """
+    from structure.simulate import simulate
+
+    if not (isinstance(fs, (int, float)) and math.isfinite(fs) and fs > 0):
+        raise InputError(f"fs must be a rate > 0 Hz, got {fs!r}")
+    if not (isinstance(noise_rel, (int, float)) and math.isfinite(noise_rel) and noise_rel >= 0):
+        raise InputError(f"noise_rel must be a number >= 0, got {noise_rel!r}")
+    if noise_rel > 0 and seed is None:
+        raise InputError("virtual_test: noise needs a seed (an int or a numpy Generator)")
+    h = 1.0 / fs
+    r = simulate(boom, load, t_end, state=state, dt=h / substeps, output_interval=h,
+                 energy=False)
+    if not r.success:
+        raise InputError(f"virtual_test: the simulation failed: {r.message}")
+    t = r.t
+    N = boom.n_nodes
+    F = np.zeros((t.size, N))
+    if load is not None:
+        vals = np.asarray(load.forces(t), float)
+        for c, node in enumerate(load.nodes):
+            if node >= 1:
+                F[:, node - 1] += vals[:, c]
+    m = np.asarray(boom.masses)
+    g = boom.g_eff if state == "earth" else 0.0
+    fl = r.link_force
+    outer = np.hstack([fl[:, 1:], np.zeros((t.size, 1))])
+    a = (F + m * g - fl + outer) / m
+    chans = {"force": F, "x": r.x, "v": r.v, "a": a}
+    if noise_rel > 0:
+        rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
+        for name, arr in chans.items():
+            sd = np.std(arr, axis=0)
+            chans[name] = arr + rng.normal(0.0, 1.0, arr.shape) * (noise_rel * sd)
+    return BoomRecord(t=t, **chans, source=f"virtual test of {boom.source}",
+                      meta={"kind": "virtual boom test", "noise_rel": noise_rel, "fs": fs})

@@ -320,7 +320,8 @@ def discover(boom: Boom, record: Record | BoomRecord, *, estimate_mass: bool = F
             ranked = [e for e in evidence if e.ranking is not None]
             why = ranked[0].ranking.message if len(ranked) == 1 else "; ".join(
                 f"link {e.link}: {e.ranking.message}" for e in ranked)
-            message = why if why.startswith("nothing") else f"nothing earns its place ({why})"
+            message = (why if len(ranked) == 1 else
+                       f"nothing explains the residual better than noise on any link ({why})")
             steps.append(Step(None, None, {}, cmp_cur.gap, None, False, message, evidence,
                               None, cmp_cur, None, current))
             break
