@@ -50,8 +50,6 @@ from joints.table import Table
 from structure.boom import Boom
 
 FMI_DIR = Path(__file__).resolve().parent / "fmi"
-CORE_FILES = ("boom_core.c", "boom_core.h")
-INSTANCE_FILES = ("fs_instance.c", "fs_instance.h")
 KINDS = ("cs", "me")
 STATES = ("orbit", "earth")
 
@@ -279,7 +277,8 @@ def export_fmu(boom: Boom, path: str | Path, *, fmi: int = 2, kind: str = "cs",
     nominal = _nominals(boom, ns, boom.base == "free") if kind == "me" else None
     lay = layout(sim, fmi=fmi, kind=kind, start=x0, v_reg=float(v_reg), nominal=nominal)
     wrapper = f"fmi{fmi}_wrapper.c"
-    c_files = ["boom_core.c", "fs_instance.c", wrapper]
+    # boom_core.c is compiled through fs_core.c, which gives it hidden visibility
+    c_files = ["fs_core.c", "fs_instance.c", wrapper]
     from structure.native import source_files
 
     core_h, core_c = source_files()
@@ -287,6 +286,7 @@ def export_fmu(boom: Boom, path: str | Path, *, fmi: int = 2, kind: str = "cs",
         "boom_core.h": core_h.read_bytes(), "boom_core.c": core_c.read_bytes(),
         "fs_instance.h": (FMI_DIR / "fs_instance.h").read_bytes(),
         "fs_instance.c": (FMI_DIR / "fs_instance.c").read_bytes(),
+        "fs_core.c": (FMI_DIR / "fs_core.c").read_bytes(),
         wrapper: (FMI_DIR / wrapper).read_bytes(),
     }
     header = data_header(lay, float(step), boom.source, TOKEN_PLACEHOLDER, float(v_reg))

@@ -12,7 +12,7 @@ name                       causality    unit       meaning
 ``force[i]``               input        N          external force on node i
 ``x[i]``, ``v[i]``         output       m, m/s     node i (continuous states; the start
                                                    value is the initial state)
-``base.x``, ``base.v``     output       m, m/s     the free base (node 0), free base only
+``x[0]``, ``v[0]``         output       m, m/s     the free base (node 0), free base only
 ``link_force[j]``          output       N          force carried by link j (joint law
                                                    restoring force, acts -f on node j)
 ``der(x[i])``, ...         local        m/s, m/s2  Model Exchange only
@@ -203,8 +203,9 @@ def term_names(packed: PackedBoom) -> list[tuple[int, str, str]]:
 
 def state_names(packed: PackedBoom) -> list[str]:
     """Names of the state components in the core's order (``boom_core.h``)."""
-    pos = (["base.x"] if packed.base_free else []) + [f"x[{i}]" for i in range(1, packed.n_nodes + 1)]
-    vel = (["base.v"] if packed.base_free else []) + [f"v[{i}]" for i in range(1, packed.n_nodes + 1)]
+    first = 0 if packed.base_free else 1
+    pos = [f"x[{i}]" for i in range(first, packed.n_nodes + 1)]
+    vel = [f"v[{i}]" for i in range(first, packed.n_nodes + 1)]
     return pos + vel
 
 
@@ -281,7 +282,7 @@ def layout(boom: Boom, fmi: int, kind: str, start: Sequence[float] | None = None
                             "N", f"external force on node {i + 1} along the boom axis"))
     for k, name in enumerate(snames):
         pos = k < nd
-        node = "the free base" if name.startswith("base") else f"node {name[2:-1]}"
+        node = "the free base" if name[2:-1] == "0" else f"node {name[2:-1]}"
         out.append(Variable(
             name, b["STATE"] + k, "output", "continuous", "exact", x0[k], "m" if pos else "m/s",
             f"{'displacement' if pos else 'velocity'} of {node} (start: initial state)",

@@ -824,21 +824,40 @@ int fsi_get_nominals(fsi_instance *inst, double *nominal, size_t nx)
     return FSI_OK;
 }
 
+/* The mode of a value q against the edges -a, +a of a mode band.  At an event the solver
+ * stops on an edge (within its root tolerance), on either side of it: there the direction
+ * of motion dq/dt decides (the side the state is heading for), otherwise the side. */
+static double band_mode(double q, double dq, double a, double eps)
+{
+    if (fabs(q - a) <= eps) return dq > 0.0 ? 1.0 : 0.0;
+    if (fabs(q + a) <= eps) return dq < 0.0 ? -1.0 : 0.0;
+    return q > a ? 1.0 : (q < -a ? -1.0 : 0.0);
+}
+
 int fsi_update_modes(fsi_instance *inst, int *changed)
 {
     int k;
+    double rate[NS];
     *changed = 0;
+    /* rates of the present (old) modes: continuous across a Coulomb kink, and for a contact
+     * the rate of d is w, which does not depend on the modes */
+    if (NT == 0) return FSI_OK;
+    if (ensure_derived(inst, "update modes") == FSI_OK)
+        memcpy(rate, inst->dstate, sizeof rate);
+    else
+        memset(rate, 0, sizeof rate);
     for (k = 0; k < NT; ++k) {
         const double *p = inst->buf + B_PARAM + FS_NPARAM * k;
-        const int ty = fs_data_term_type[k];
-        double d, w, a, mode;
+        const int ty = fs_data_term_type[k], j = fs_data_term_link[k];
+        double d, w, dd, dw, a, mode;
         if (ty != FS_COULOMB && ty != FS_DEADBAND) continue;
-        link_state(inst->buf + B_STATE, fs_data_term_link[k], &d, &w);
+        link_state(inst->buf + B_STATE, j, &d, &w);
+        link_state(rate, j, &dd, &dw);
         if (ty == FS_COULOMB) {
             a = ramp_width(inst, p);
-            mode = w > a ? 1.0 : (w < -a ? -1.0 : 0.0);
+            mode = band_mode(w, dw, a, 1e-6 * a);
         } else {
-            mode = d > p[0] ? 1.0 : (d < -p[0] ? -1.0 : 0.0);
+            mode = band_mode(d, w, p[0], 1e-6 * p[0] + 1e-12 * fs_data_nominal[FS_DATA_BASE_FREE + j]);
         }
         if (mode != inst->buf[B_MODE + k]) {
             say(inst, FSI_OK, "t = %.17g s: link %d %s changes mode %g -> %g", inst->buf[B_TIME],

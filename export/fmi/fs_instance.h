@@ -26,6 +26,14 @@
 
 #include <stddef.h>
 
+/* Everything below is internal to the FMU's shared library, whatever the build flags: on
+ * ELF the most restrictive visibility of a symbol wins at link time, so declaring the core's
+ * and this layer's functions hidden here keeps them out of the exported symbols even when a
+ * tool (fmpy compile) rebuilds without -fvisibility=hidden.  Only fmi2* / fmi3* remain. */
+#if defined(__GNUC__) && !defined(_WIN32)
+#pragma GCC visibility push(hidden)
+#endif
+
 #include "boom_core.h"
 
 enum fsi_status { FSI_OK = 0, FSI_WARNING = 1, FSI_DISCARD = 2, FSI_ERROR = 3, FSI_FATAL = 4 };
@@ -102,5 +110,9 @@ int fsi_deserialize(fsi_instance *inst, const char *bytes, size_t size, void **s
 
 /* Phase bits for fsi_check_phase. */
 #define FSI_IN(p) (1u << (p))
+
+#if defined(__GNUC__) && !defined(_WIN32)
+#pragma GCC visibility pop
+#endif
 
 #endif
