@@ -79,7 +79,7 @@ def test_derivative_stencil_error_matches_a_sine_at_f_max():
     assert s.error <= 1e-4
 
 
-@given(f_rel=st.floats(0.002, 0.12), tol=st.sampled_from([1e-2, 1e-3, 1e-4]),
+@given(f_rel=st.floats(0.002, 0.1), tol=st.sampled_from([1e-2, 1e-3, 1e-4]),
        deriv=st.sampled_from([1, 2]))
 @settings(max_examples=25, deadline=None)
 def test_savgol_design_meets_its_tolerance(f_rel, tol, deriv):
@@ -89,6 +89,11 @@ def test_savgol_design_meets_its_tolerance(f_rel, tol, deriv):
     from joints.channels import SAVGOL_MAX_WINDOW, _stencil_error
     if s.window + 2 <= SAVGOL_MAX_WINDOW:
         assert _stencil_error(s.window + 2, s.polyorder, deriv, DT, s.f_max) > tol
+
+
+def test_savgol_design_says_when_the_bandwidth_cannot_be_met():
+    with pytest.raises(InputError, match="too close to fs/2"):
+        savgol_design(DT, 0.2 * FS, 1, 1e-4)
 
 
 @pytest.mark.parametrize("window,order,deriv", [(5, 2, 1), (11, 4, 1), (13, 8, 2), (21, 4, 2)])
