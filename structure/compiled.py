@@ -234,18 +234,30 @@ class CModel:
             keep.append(out)
             return out
 
-        tables = (_Table * max(1, packed.n_tables))()
-        for k, t in enumerate(packed.tables):
+        # links that share one law carry equal copies of its table: give the C one copy, so
+        # that a long boom's tables stay in cache (the forces are the same either way)
+        unique: dict[tuple, int] = {}
+        remap = []
+        for t in packed.tables:
+            key = (t.xc.tobytes(), t.vc.tobytes(), t.f.tobytes(), t.x_lo, t.x_hi, t.v_lo,
+                   t.v_hi, t.extrap)
+            remap.append(unique.setdefault(key, len(unique)))
+        first: dict[int, object] = {}
+        for t, i in zip(packed.tables, remap, strict=True):
+            first.setdefault(i, t)
+        tables = (_Table * max(1, len(unique)))()
+        for k, t in first.items():
             tables[k] = _Table(t.nx, t.nv, _dptr(darr(t.xc)), _dptr(darr(t.vc)), _dptr(darr(t.f)),
                                t.x_lo, t.x_hi, t.v_lo, t.v_hi, t.extrap)
         keep.append(tables)
+        link_table = [remap[i] if i >= 0 else -1 for i in packed.link_table.tolist()]
         # empty arrays still need a valid pointer: give one element
         tl = iarr(packed.term_link if packed.n_terms else [0])
         tt = iarr(packed.term_type if packed.n_terms else [1])
         tp = darr(packed.term_param if packed.n_terms else [0.0] * 3)
         self.model = _Model(packed.n_nodes, packed.base_free, packed.base_mass, packed.g_eff,
                             _dptr(darr(packed.mass)), packed.n_terms, _iptr(tl), _iptr(tt),
-                            _dptr(tp), packed.n_tables, tables, _iptr(iarr(packed.link_table)))
+                            _dptr(tp), len(unique), tables, _iptr(iarr(link_table)))
         self._keep = keep
         self.ref = ctypes.byref(self.model)
         msg = ctypes.create_string_buffer(256)
