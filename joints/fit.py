@@ -239,7 +239,8 @@ class _Design:
         cols = [cache[i] if i in cache else t.basis(x, v) for i, t in enumerate(terms)]
         if self.with_mass:
             cols.append(a[:, None])  # type: ignore[index]
-        return np.concatenate(cols, axis=1)[:, self.active]
+        A = np.concatenate(cols, axis=1)
+        return A if self.active.all() else A[:, self.active]
 
     def derivative_columns(self, terms: Sequence[Term], x: Array, v: Array) -> list[Array]:
         """d(basis of its term)/d theta_q per nonlinear parameter, by central differences.
@@ -292,6 +293,12 @@ def _check_arrays(x: ArrayLike, v: ArrayLike, f: ArrayLike, a: ArrayLike | None,
 
 
 # -- the nonlinear search -------------------------------------------------------------------
+def _matvec(A: Array, b: Array) -> Array:
+    """``A @ b`` for a tall matrix: einsum, because a threaded BLAS matrix-vector product of
+    a C-ordered tall matrix stalls (10x slower) when the cores are shared."""
+    return np.einsum("ij,j->i", A, b)
+
+
 class _Projector:
     """Residual after the linear parameters are solved for (variable projection).
 
@@ -320,9 +327,9 @@ class _Projector:
         s[s == 0] = 1.0
         ev, evec = np.linalg.eigh(G / np.outer(s, s))
         keep = ev > 1e-12 * ev[-1]
-        b = (A.T @ self.y) / s
+        b = (self.y @ A) / s
         beta = (evec[:, keep] @ ((evec[:, keep].T @ b) / ev[keep])) / s
-        return self.y - A @ beta
+        return self.y - _matvec(A, beta)
 
 
 def _scan_candidates(nl: _Nonlinear, unit: str) -> Array:
@@ -410,7 +417,7 @@ def _accumulate(design: _Design, terms: Sequence[Term], x: Array, v: Array, y: A
                 ysum += float(ysh.sum())
                 yss += float(ysh @ ysh)
                 nn += yc.size
-            zz, zy = Zw.T @ Zw, Zw.T @ yw
+            zz, zy = Zw.T @ Zw, yw @ Zw
             ZZ = zz if ZZ is None else ZZ + zz
             Zy = zy if Zy is None else Zy + zy
             yy += float(yw @ yw)
@@ -460,7 +467,7 @@ def _final(design: _Design, theta: Array, x: Array, v: Array, y: Array, a: Array
     yy = sum(S.yy)
     rss = yy - 2.0 * beta @ Zy[:P] + beta @ ZZ[:P, :P] @ beta
     if rss < 1e-9 * yy:  # the sums cancel to noise: recompute the residual explicitly
-        r = y - design.columns(terms, x, v, a) @ beta
+        r = y - _matvec(design.columns(terms, x, v, a), beta)
         rss = float(r @ r) if w is None else float(w @ (r * r))
     rss = max(float(rss), 0.0)
     ysum, yss = sum(S.ysum), sum(S.yss)
