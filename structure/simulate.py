@@ -26,9 +26,11 @@ step's ends).  Why a fixed step:
   Sticking under Coulomb friction appears as chatter of the relative velocity about zero,
   of size O(h fc / m), that vanishes with the step (and books a spurious dissipation of
   ~0.31 h fc^2 / m per second, the energy balance's non-smooth bound, ``structure.energy``).
-  Measured: order 4 on linear laws, ~2 with tables and c2 (C1 laws) or a load that is not
-  linear within a step, ~1 with Coulomb steps and contacts (least-squares slope over
-  h = 5e-4 .. 1.6e-5 s on the test boom: error 1.7e-3 of the response range at h = 1.25e-4 s).
+  Measured (``tests/test_simulate.py``): order 4.0 on linear laws; 2.2 with bilinear tables
+  and quadratic damping (laws with kinks in their slopes), and 2 under a load that is not
+  linear within a step; 0.98 with Coulomb steps and deadband contacts (least-squares slope
+  over h = 5e-4 .. 1.6e-5 s on the test boom; error 1.0e-3 of the response range at
+  h = 1.25e-4 s).
 
 The energy terms (``structure.energy``) are integrated by the same RK4 stages as augmented
 states, so that the balance closes to the integration error.
