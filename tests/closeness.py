@@ -33,6 +33,14 @@ MAXWELL_EXACT_REL = 1e-9
 RESIDUAL_NOISE_EXPLAINED_MAX = 0.05
 # the discovery acceptance (issue 6 "done when"): gap after at most half the gap before
 DISCOVER_GAP_RATIO_MAX = 0.5
+# the named effect's refitted parameters on virtual-rig/boom records with 0.5 % noise on
+# every channel: the refit is the identification of the foundation issue on a shorter
+# record (16 s) without a calibration chain; its targets (3 % fc, k3; 5 % gap, contact k)
+# with room for the shorter record
+DISCOVER_PARAM_REL = 0.05
+# the Maxwell element's series stiffness named from a broadband test (its relaxation time
+# sits inside the band, so the stiffness is identified, if loosely)
+DISCOVER_MAXWELL_K_REL = 0.1
 # Silverbox: simulated output at every level not used for fitting within 5 % NRMS (issue 6)
 SILVERBOX_NRMS_MAX = 0.05
 
@@ -155,3 +163,23 @@ CHAN_INT_DRIFT_X_REL = 1e-2
 # 2.75 Hz low-pass and the warm-up's curvature); bounds about 2x.
 CHAN_DRIFT_EDGE_REL = 3e-3
 CHAN_DRIFT_INSIDE_REL = 1.2e-3
+
+# --- FMU export and co-simulation (issue 5) --------------------------------------------------
+# Co-Simulation runs fs_step of the shared core at the same step and input as structure.simulate:
+# the two differ only by the rounding of the sub-step length (h = H / n) -- observed ~1e-14.
+FMU_CS_REL = 1e-8
+# Model Exchange by CVode (rtol 1e-11) against simulate's RK4 at dt = 1e-4 on smooth laws: the
+# RK4 error there is ~1e-10 of the response (observed 1e-9 with a bilinear table joint).
+FMU_ME_SMOOTH_REL = 1e-8
+# Non-smooth laws (microslip Coulomb ramps, deadband contacts): ME locates every mode change as
+# an event, RK4 steps over them with a global error of order ~1; observed 6.3e-4 at dt = 4e-4
+# and 5.7e-5 at dt = 2.5e-5 (relative to the response range).  Bound at dt = 1e-4 with margin,
+# and the error must fall by at least 2x per 4x smaller step.
+FMU_ME_ROUGH_REL_DT1E4 = 1e-3
+FMU_ME_ROUGH_MIN_GAIN_4X = 2.0
+# ecospy against fmpy on the same FMU, inputs held at the same communication points: the same
+# binary makes the same calls, so the results are identical.
+FMU_ECOSPY_ABS = 0.0
+# Co-simulation of boom + sampled PD tip controller against the monolithic closed loop: the
+# error falls like H^p; a zero-order hold gives p ~ 1.  Required observed order at least 0.8.
+COSIM_MIN_ORDER = 0.8
