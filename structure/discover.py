@@ -145,6 +145,7 @@ class Discovery:
     boom : Boom          the model with every accepted effect
     steps : tuple of Step   accepted steps, then the step that stopped the loop (if any)
     message : str        the verdict
+    initial : Comparison   the model as given against the measurement
     rig : bool           a single joint on the rig (one node, fixed base)
     mass_before, mass : float or None  [kg]   the rig's test mass as given and as refitted
     mass_estimated : bool   the rig's mass was estimated with the joint
@@ -154,6 +155,7 @@ class Discovery:
     boom: Boom
     steps: tuple[Step, ...]
     message: str
+    initial: Comparison
     rig: bool = False
     mass_before: float | None = None
     mass: float | None = None
@@ -168,7 +170,7 @@ class Discovery:
     @property
     def first(self) -> Comparison:
         """The model as given, against the measurement."""
-        return self.steps[0].comparison_before
+        return self.initial
 
     @property
     def last(self) -> Comparison:
@@ -310,6 +312,7 @@ def discover(boom: Boom, record: Record | BoomRecord, *, estimate_mass: bool = F
     current = boom
     say("simulating the model with the measured force")
     cmp_cur = compare(current, rec, n_windows=n_windows, substeps=substeps)
+    initial = cmp_cur
     steps: list[Step] = []
     message = f"stopped at max_steps = {max_steps}"
     for it in range(int(max_steps)):
@@ -374,10 +377,10 @@ def discover(boom: Boom, record: Record | BoomRecord, *, estimate_mass: bool = F
     added = [s for s in steps if s.accepted]
     if added:
         message = (f"added {', '.join(f'{s.effect} (link {s.link})' for s in added)}: gap "
-                   f"{steps[0].gap_before.overall:.4g} -> {added[-1].gap_after.overall:.4g}; "
+                   f"{initial.gap.overall:.4g} -> {added[-1].gap_after.overall:.4g}; "
                    + message)
     m0 = boom.masses[0] if rig else None
-    return Discovery(boom, current, tuple(steps), message, rig, m0,
+    return Discovery(boom, current, tuple(steps), message, initial, rig, m0,
                      current.masses[0] if rig else None, bool(estimate_mass))
 
 
