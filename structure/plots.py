@@ -170,26 +170,43 @@ def plot_static_deflection(eo: EarthOrbit, ax: Axes | None = None) -> list[Any]:
     return arts
 
 
+def node_motion(response: Any, node: int, relative: bool = True, about_base: bool = True) -> Any:
+    """Displacement history [m] of a node: ``x_i(t)``, less a free base's ``x_0(t)`` when
+    ``about_base`` (removing the rigid-body drift an impulse gives a free boom), less its
+    value at ``t = 0`` when ``relative`` (the motion about the run's own static state)."""
+    x = np.asarray(response.x)[:, node - 1].copy()
+    base = getattr(response, "base_x", None)
+    if about_base and base is not None:
+        x = x - np.asarray(base)
+    if relative:
+        x = x - x[0]
+    return x
+
+
 def plot_responses(responses: Mapping[str, Any], node: int, ax: Axes | None = None, *,
-                   relative: bool = True, title: str | None = None) -> list[Any]:
+                   relative: bool = True, about_base: bool = True,
+                   title: str | None = None) -> list[Any]:
     """Time response of one node for several runs (e.g. ``{"earth": .., "orbit": ..}``).
 
     Parameters
     ----------
-    responses : mapping name -> Response (``structure.simulate``: ``t`` [s], ``x`` (n, N) [m])
+    responses : mapping name -> Response (``structure.simulate``: ``t`` [s], ``x`` (n, N) [m],
+        ``base_x`` (n,) or None)
     node : int   node 1..N
-    relative : bool   draw ``x - x(0)``: the motion about each run's own static state
+    relative : bool   draw the motion about each run's start (its own static state)
+    about_base : bool   draw the motion relative to a free base (see :func:`node_motion`)
     """
     ax = _axes(ax, (7.5, 3.8))
     arts: list[Any] = []
+    based = False
     for i, (name, r) in enumerate(responses.items()):
-        x = np.asarray(r.x)[:, node - 1]
-        if relative:
-            x = x - x[0]
+        based = based or (about_base and getattr(r, "base_x", None) is not None)
+        x = node_motion(r, node, relative, about_base)
         arts += ax.plot(np.asarray(r.t), x * MM, color=COLOURS.get(name, f"C{i + 2}"),
                         linewidth=1.0, label=LABELS.get(name, name))
+    what = f"x[{node}]" + (" - x[0]" if based else "")
     ax.set_xlabel("time t [s]")
-    ax.set_ylabel(f"x[{node}]" + (f" - x[{node}](0)" if relative else "") + " [mm]")
+    ax.set_ylabel(f"{what}" + (" about t = 0" if relative else "") + " [mm]")
     ax.set_title(title or f"response of node {node}")
     ax.grid(True, linewidth=0.3, alpha=0.5)
     ax.legend(fontsize=8)

@@ -118,5 +118,5 @@ def test_plots_return_labelled_artists():
 
     ax = Figure().add_subplot()
     lines = plot_responses({"earth": Run(), "orbit": Run()}, 4, ax)
-    assert len(lines) == 2 and ax.get_xlabel() == "time t [s]"
+    assert len(lines) == 2 and ax.get_xlabel() == "time t [s]" and "about t = 0" in ax.get_ylabel()
     np.testing.assert_allclose(lines[0].get_ydata(), 4.0 * np.sin(Run.t))
