@@ -193,6 +193,7 @@ def plot_secant_curves(sweeps: Mapping[str, Sweep], axes: Sequence[Axes] | None 
         axes = fig.subplots(1, 2)
     ax_k, ax_c = axes
     arts: list[Any] = []
+    marked = False
     styles = ({"linestyle": "-", "marker": "o", "markersize": 4.5, "linewidth": 2.2},
               {"linestyle": "--", "marker": "s", "markersize": 2.5, "linewidth": 1.2})
     for i, (name, sw) in enumerate(sweeps.items()):
@@ -206,7 +207,9 @@ def plot_secant_curves(sweeps: Mapping[str, Sweep], axes: Sequence[Axes] | None 
                 arts.append(ax.fill_between(A, y - 2 * s, y + 2 * s, color=col, alpha=0.15, linewidth=0))
             if not np.all(sw.in_range):
                 out = ~sw.in_range
-                arts += ax.plot(A[out], y[out], "x", color="k", markersize=5)
+                arts += ax.plot(A[out], y[out], "x", color="k", markersize=5, zorder=5,
+                                label="orbit leaves the valid range" if ax is ax_k and not marked else None)
+                marked = True
         if tangents and name in tangents:
             t = tangents[name]
             for ax, val in ((ax_k, t.k), (ax_c, t.c)):
@@ -215,15 +218,19 @@ def plot_secant_curves(sweeps: Mapping[str, Sweep], axes: Sequence[Axes] | None 
     freq = next(iter(sweeps.values())).frequency if sweeps else float("nan")
     ax_k.set_ylabel("secant stiffness k_eq [N/m]")
     ax_c.set_ylabel("secant damping c_eq [N s/m]")
-    for ax, key in ((ax_k, "k"), (ax_c, "c")):
+    # Resolution floor of the axes: stiffness to 1e-3 of itself, damping to a loss factor of
+    # 1e-3 (c = 1e-3 k / w); a flat or zero curve would otherwise be blown up to rounding noise.
+    k_all = np.concatenate([sw.k for sw in sweeps.values()]) if sweeps else np.zeros(1)
+    k_scale = float(np.nanmax(np.abs(k_all))) if np.any(np.isfinite(k_all)) else 1.0
+    w = 2.0 * math.pi * freq if math.isfinite(freq) else 1.0
+    for ax, key, floor in ((ax_k, "k", 1e-3 * k_scale), (ax_c, "c", 1e-3 * k_scale / w)):
         vals = np.concatenate([getattr(sw, key) for sw in sweeps.values()]) if sweeps else np.zeros(1)
         vals = vals[np.isfinite(vals)]
-        if vals.size:
+        if vals.size and floor > 0:
             lo, hi = float(np.min(vals)), float(np.max(vals))
-            # a flat curve (linear joint, or Coulomb k_eq) would be blown up to rounding noise
-            if hi - lo <= 1e-6 * max(abs(lo), abs(hi), 1e-300):
-                pad = 0.1 * max(abs(hi), 1.0)
-                ax.set_ylim(min(lo - pad, 0.0) if lo >= 0 else lo - pad, hi + pad)
+            if hi - lo < 2 * floor:
+                mid = 0.5 * (lo + hi)
+                ax.set_ylim(mid - 2 * floor, mid + 2 * floor)
         ax.ticklabel_format(axis="y", useOffset=False)
         ax.set_xlabel("amplitude A [mm]")
         ax.grid(True, linewidth=0.3, alpha=0.5)
@@ -235,13 +242,16 @@ def plot_secant_curves(sweeps: Mapping[str, Sweep], axes: Sequence[Axes] | None 
 def default_amplitudes(law: Law, centres: Sequence[float], frequency: float, n: int = 25,
                        x_range: tuple[float, float] | None = None,
                        v_range: tuple[float, float] | None = None) -> np.ndarray:
-    """Amplitudes [m] for sweeps about ``centres`` whose orbits all stay in the valid range.
+    """Amplitudes [m] for sweeps about ``centres``, up to the largest orbit in the valid range.
 
-    ``A_max = min(distance of each centre to the x-range ends, v limit / w)``; returns ``n``
-    values from ``A_max / n`` to ``A_max``.
+    ``A_max = min(max over centres of the distance to the nearer x-range end, v limit / w)``;
+    returns ``n`` values from ``A_max / n`` to ``A_max``.  Orbits about a centre nearer the
+    range end than ``A_max`` leave the range; their secants say so (``in_range``).
     """
     xr, vr = _ranges(law, x_range, v_range)
-    a_max = min(min(c - xr[0], xr[1] - c) for c in centres)
+    # the roomiest state sets the scale; orbits of the others that leave the range are
+    # computed all the same and marked as such on the plot
+    a_max = max(min(c - xr[0], xr[1] - c) for c in centres)
     a_max = min(a_max, min(-vr[0], vr[1]) / (2.0 * math.pi * frequency))
     if not a_max > 0.0:
         raise InputError(f"no orbit about x0 = {list(centres)} m at {frequency:g} Hz stays in the valid "
