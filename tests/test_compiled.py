@@ -259,3 +259,17 @@ def test_compiled_and_reference_differ_on_a_non_smooth_boom_by_less_than_the_sch
     scheme_error = _max_rel(c, half)
     assert scheme_error > 0
     assert _max_rel(c, r) <= NONSMOOTH_PATHS_FACTOR * scheme_error
+
+
+def test_core_compiles_without_warnings(tmp_path):
+    """export/ builds the same file into FMUs with its own flags: keep it warning-free C99."""
+    import subprocess
+
+    from structure.native import source_files
+
+    cc = compiled.find_compiler()
+    header, source = source_files()
+    out = subprocess.run([cc, "-std=c99", "-Wall", "-Wextra", "-pedantic", "-Werror", "-O2",
+                          "-c", str(source), "-I", str(header.parent), "-o",
+                          str(tmp_path / "core.o")], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
