@@ -100,7 +100,7 @@ int fs_step(const fs_model *m, double h, const double *f_ext0, const double *f_e
  *
  * Energy accumulators (n_energy = 2 + 3 N), integrated in the same RK4 as the state:
  *     [W_ext, W_grav, S_1 .. S_N, D_1 .. D_N, T_1 .. T_N]          [J]
- *     W_ext  = int sum_i f_ext_i v_i dt      work of the external forces
+ *     W_ext  = int sum_i f_ext_i v_i dt      work of the external forces (on a free base too)
  *     W_grav = int g_eff sum_i m_i v_i dt    work of gravity (free base included)
  *     S_j    = int f_cons_j w_j dt           conservative surface terms of link j:
  *                                            k of linear and deadband, k3, f0
@@ -126,7 +126,8 @@ int fs_step_energy(const fs_model *m, double h, const double *f_ext0, const doub
                    double *state, double *energy, double *work);
 
 /* Run n_steps RK4 steps of size h [s] in one call.
- *   driven[n_driven]       node indices 0..N-1 that carry external forces (others: none)
+ *   driven[n_driven]       node indices 0..N-1 that carry external forces (others: none);
+ *                          -1 is a free base (e.g. the support of a fixture in 1 g)
  *   f_drv[(n_steps + 1) * n_driven]  their forces [N] at the step boundaries t_k = k h,
  *                          row k = time; interpolated linearly across each step
  *   out_every              write an output every out_every steps (n_steps a multiple of it)
