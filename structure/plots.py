@@ -115,8 +115,9 @@ def plot_link_properties(eo: EarthOrbit, axes: Sequence[Axes] | None = None) -> 
     ax_c.set_ylabel("damping c [N s/m]")
     ax_c.set_title("link damping")
     for ax, vals in ((ax_k, np.concatenate([ke, ko])), (ax_c, np.concatenate([ce, co]))):
-        pos = vals[vals > 0]
-        if pos.size and pos.max() / pos.min() > 30:
+        # a log scale only when it hides nothing: a zero or negative value (an identified
+        # damping within its error of 0) would vanish from it
+        if np.all(vals > 0) and vals.max() / vals.min() > 30:
             ax.set_yscale("log")
     ax_k.legend(fontsize=8)
     for lab in (*ax_k.get_xticklabels(), *ax_c.get_xticklabels()):
