@@ -47,7 +47,16 @@ from numpy.typing import ArrayLike, NDArray
 
 from joints.surface import Surface
 from joints.table import Table
-from joints.terms import Constant, Coulomb, Cubic, Deadband, Linear, QuadraticDamping, Term
+from joints.terms import (
+    Constant,
+    Coulomb,
+    Cubic,
+    Deadband,
+    Linear,
+    QuadraticDamping,
+    QuadraticStiffness,
+    Term,
+)
 
 Array = NDArray[np.float64]
 
@@ -58,7 +67,7 @@ def _split_term(t: Term) -> tuple[Term | None, Term | None] | None:
         return Linear(k=t.k), Linear(c=t.c)
     if isinstance(t, Deadband):
         return Deadband(gap=t.gap, k=t.k), Deadband(gap=t.gap, c=t.c)
-    if isinstance(t, (Cubic, Constant)):
+    if isinstance(t, (Cubic, Constant, QuadraticStiffness)):
         return t, None
     if isinstance(t, (Coulomb, QuadraticDamping)):
         return None, t
@@ -96,7 +105,7 @@ def split(law: Surface | Table) -> tuple[Surface, Surface] | None:
 def potential(law: Surface, d: ArrayLike) -> Array:
     """Potential energy [J] of a surface's conservative terms at link displacement ``d`` [m].
 
-    ``U(d) = k d^2 / 2 + k3 d^4 / 4 + f0 d + k_c pen(d)^2 / 2`` (``pen``: penetration beyond
+    ``U(d) = k d^2 / 2 + k2 d^3 / 3 + k3 d^4 / 4 + f0 d + k_c pen(d)^2 / 2`` (``pen``: penetration beyond
     the deadband gap), zero at ``d = 0``; ``dU/dd`` is the conservative force.
 
     Raises
@@ -116,6 +125,8 @@ def potential(law: Surface, d: ArrayLike) -> Array:
             u = u + 0.25 * t.k3 * d**4
         elif isinstance(t, Constant):
             u = u + t.f0 * d
+        elif isinstance(t, QuadraticStiffness):
+            u = u + t.k2 * d**3 / 3.0
         elif isinstance(t, Deadband):
             pen = np.where(d > t.gap, d - t.gap, np.where(d < -t.gap, d + t.gap, 0.0))
             u = u + 0.5 * t.k * pen**2

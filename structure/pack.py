@@ -48,11 +48,13 @@ NPARAM = 3
 #: ``enum fs_term_type`` by the term's ``type`` in the joint file
 TERM_CODES: dict[str, int] = {
     "linear": 1, "cubic": 2, "coulomb": 3, "deadband": 4, "quadratic_damping": 5, "constant": 6,
+    "quadratic_stiffness": 7,
 }
 #: the joint-file parameter names in the order of ``term_param`` (unused slots omitted)
 TERM_PARAMS: dict[str, tuple[str, ...]] = {
     "linear": ("k", "c"), "cubic": ("k3",), "coulomb": ("fc", "v_slip"),
     "deadband": ("gap", "k", "c"), "quadratic_damping": ("c2",), "constant": ("f0",),
+    "quadratic_stiffness": ("k2",),
 }
 #: ``enum fs_extrap`` by the table's extrapolation policy
 EXTRAP_CODES: dict[str, int] = {"clamp": 0, "linear": 1, "error": 2}

@@ -77,7 +77,7 @@ OMEGA_H = 0.15
 DAMPING_H = 0.5
 LOAD_STEPS = 10
 #: terms whose forces are smooth (RK4 keeps order 4); others are treated as non-smooth
-SMOOTH_TERMS = ("linear", "cubic", "constant")
+SMOOTH_TERMS = ("linear", "cubic", "constant", "quadratic_stiffness")
 
 
 @dataclass(frozen=True, eq=False)

@@ -273,3 +273,21 @@ def test_core_compiles_without_warnings(tmp_path):
                           "-c", str(source), "-I", str(header.parent), "-o",
                           str(tmp_path / "core.o")], capture_output=True, text=True)
     assert out.returncode == 0, out.stderr
+
+
+def test_quadratic_stiffness_term_agrees_between_c_and_numpy():
+    """The asymmetric spring k2 d^2 (added for discovery) is in the C core too."""
+    from joints.surface import Surface
+    from joints.terms import Linear, QuadraticStiffness
+    from structure.boom import Boom, Link
+    from structure.excitation import Sine
+    from structure.simulate import simulate
+
+    law = Surface((Linear(k=9000.0, c=4.0), QuadraticStiffness(k2=2.0e5)))
+    boom = Boom(masses=(2.0, 1.0), links=(Link(law), Link(Surface((Linear(k=5e4, c=2.0),)))))
+    load = Sine(node=2, amp=5.0, freq=8.0)  # |d| stays far below k / k2 = 45 mm
+    a = simulate(boom, load, 0.5, dt=2e-4, method="compiled")
+    b = simulate(boom, load, 0.5, dt=2e-4, method="reference")
+    assert a.success and b.success
+    scale = np.max(np.abs(b.x))
+    np.testing.assert_allclose(a.x, b.x, rtol=0, atol=1e-8 * scale)

@@ -124,7 +124,7 @@ int fs_check(const fs_model *m, char *msg, size_t msg_len)
                      m->n_nodes - 1);
             return bad(msg, msg_len, buf);
         }
-        if (type < FS_LINEAR || type > FS_CONSTANT) {
+        if (type < FS_LINEAR || type > FS_QUADSTIFF) {
             snprintf(buf, sizeof buf, "term %d (link %d): unknown term type %d", k,
                      m->term_link[k] + 1, type);
             return bad(msg, msg_len, buf);
@@ -206,6 +206,10 @@ static void term_force(int type, const double *p, double d, double w, double *co
         return;
     case FS_CONSTANT:
         *cons = p[0];
+        *diss = 0.0;
+        return;
+    case FS_QUADSTIFF:
+        *cons = p[0] * (d * d);
         *diss = 0.0;
         return;
     default:

@@ -28,6 +28,7 @@
  *     FS_DEADBAND   gap, k, c            f = k (d -+ gap) + c w  for |d| > gap, else 0
  *     FS_QUADDAMP   c2                   f = c2 w |w|
  *     FS_CONSTANT   f0                   f = f0
+ *     FS_QUADSTIFF  k2                   f = k2 d^2
  * Tables: bilinear interpolation over cell centres xc[nx], vc[nv] of f[nx*nv]
  * (row-major, f[i*nv + j] at xc[i], vc[j]); outside [x_lo, x_hi] x [v_lo, v_hi]
  * per extrap: FS_CLAMP, FS_LINEAR_EXTRAP, FS_ERROR (status FS_OUT_OF_RANGE).
@@ -45,7 +46,8 @@
 #define FS_NPARAM 3
 
 enum fs_term_type {
-    FS_LINEAR = 1, FS_CUBIC = 2, FS_COULOMB = 3, FS_DEADBAND = 4, FS_QUADDAMP = 5, FS_CONSTANT = 6
+    FS_LINEAR = 1, FS_CUBIC = 2, FS_COULOMB = 3, FS_DEADBAND = 4, FS_QUADDAMP = 5, FS_CONSTANT = 6,
+    FS_QUADSTIFF = 7
 };
 enum fs_extrap { FS_CLAMP = 0, FS_LINEAR_EXTRAP = 1, FS_ERROR = 2 };
 enum fs_status {
