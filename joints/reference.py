@@ -16,8 +16,8 @@ representative state used for linearization:
 
 * ``rule="centre"`` (default): ``g(x0) = P_eff``, friction carrying nothing -- where the joint
   settles after it has been shaken (the mid-band state, and the only one a table can show);
-* ``rule="loaded"``: the end of the band nearer the unloaded state, where the joint stops when
-  the load is applied slowly from rest.
+* ``rule="loaded"``: where the joint stops when the load is applied slowly from rest: the
+  unloaded state itself if friction can hold the load there, else the band end nearer it.
 
 With microslip (``v_slip > 0``) the law has no true stick: at rest it creeps until
 ``g(x0) = P_eff``, so the state is a point; the band an ideal Coulomb joint would have is still
@@ -232,7 +232,11 @@ def static_state(law: Law, load: float, *, rule: str = "centre", start: float = 
     set_valued = ideal > 0.0
     x0 = centre
     if set_valued and rule == "loaded":
-        x0 = band[0] if abs(band[0] - start_c) <= abs(band[1] - start_c) else band[1]
+        # loaded slowly from rest, the joint stays put while friction can hold the load
+        if band[0] <= start_c <= band[1]:
+            x0 = start_c
+        else:
+            x0 = band[0] if abs(band[0] - start_c) <= abs(band[1] - start_c) else band[1]
     if not set_valued:
         band = (x0, x0) if slip == 0.0 else band
     k0 = float(law.dfdx(x0, 0.0))

@@ -169,3 +169,15 @@ def test_bad_rule_and_missing_frequency():
 def test_full_offload_is_the_space_state():
     s = Surface((Linear(k=K), Cubic(k3=K3)))
     assert earth_state(s, P, offload=1.0).x0 == space_state(s).x0
+
+
+def test_loaded_rule_stays_at_rest_while_friction_holds_the_load():
+    """Loaded slowly from rest, a friction joint does not move until the load exceeds fc."""
+    from joints.reference import static_state
+    from joints.surface import Surface
+    from joints.terms import Coulomb, Linear
+
+    s = Surface((Linear(k=8000.0), Coulomb(fc=4.0)))
+    assert static_state(s, 2.0, rule="loaded").x0 == 0.0          # |P| < fc: held at rest
+    assert static_state(s, 20.0, rule="loaded").x0 == pytest.approx((20.0 - 4.0) / 8000.0)
+    assert static_state(s, 20.0).x0 == pytest.approx(20.0 / 8000.0)  # centre rule
