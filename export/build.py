@@ -7,16 +7,17 @@ layer and one FMI wrapper; the FMI headers are the standard's, from the installe
 ``FMI2_Export`` / ``FMI3_Export`` in the headers) are exported; :func:`exported_symbols`
 checks that with ``nm``.
 
-Built libraries are cached by a hash of the sources, the flags and the compiler version in
-``$FORCESTATE_CACHE/fmu`` (default ``$XDG_CACHE_HOME/forcestate/fmu`` or
-``~/.cache/forcestate/fmu``): exporting the same boom twice compiles once.
+Objects and libraries are cached by a hash of the sources, the flags and the compiler version
+in ``$FORCESTATE_CACHE/fmu`` (default ``$XDG_CACHE_HOME/forcestate/fmu`` or
+``~/.cache/forcestate/fmu``): exporting the same boom twice compiles once, and a new boom
+compiles only the unit that includes its data header.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import hashlib
 import os
+import re
 import shutil
 import subprocess
 import tempfile
@@ -27,6 +28,7 @@ from pathlib import Path
 
 from joints.errors import InputError
 
+_INCLUDE = re.compile(r'\s*#\s*include\s+"([^"]+)"')
 CFLAGS = ("-O2", "-fPIC", "-std=c99", "-fvisibility=hidden", "-Wall", "-Wextra",
           "-Wno-unused-parameter")
 
@@ -42,6 +44,7 @@ class BuildResult:
     cached : bool   True when the library came from the cache
     seconds : float  [s]   compile time (0 when cached)
     warnings : str   compiler diagnostics (empty for a clean build)
+    scratch : Path or None   temporary folder of an uncached build (delete it when done)
     """
 
     library: Path
@@ -49,6 +52,7 @@ class BuildResult:
     cached: bool
     seconds: float
     warnings: str = ""
+    scratch: Path | None = None
 
 
 def fmi_headers_dir() -> Path:
@@ -94,16 +98,47 @@ def _compiler_version(cc: str) -> str:
         return ""
 
 
+def _includes(path: Path, dirs: Sequence[Path], seen: set[Path] | None = None) -> list[Path]:
+    """``path`` and the files it includes with ``#include "..."``, transitively."""
+    seen = set() if seen is None else seen
+    if path in seen:
+        return []
+    seen.add(path)
+    out = [path]
+    for line in path.read_text(errors="replace").splitlines():
+        m = _INCLUDE.match(line)
+        if m:
+            for d in dirs:
+                cand = d / m.group(1)
+                if cand.is_file():
+                    out += _includes(cand, dirs, seen)
+                    break
+    return out
+
+
+def _run_cc(cmd: Sequence[str]) -> tuple[float, str]:
+    t0 = time.perf_counter()
+    proc = subprocess.run(list(cmd), capture_output=True, text=True, check=False)
+    if proc.returncode != 0:
+        first = next((ln for ln in proc.stderr.splitlines() if "error" in ln), proc.stderr[:200])
+        raise InputError(f"export: the C compiler failed: {first.strip()}")
+    return time.perf_counter() - t0, proc.stderr.strip()
+
+
 def compile_shared(source_dir: Path, c_files: Sequence[str], library_name: str,
                    use_cache: bool = True) -> BuildResult:
     """Compile ``c_files`` of ``source_dir`` into a shared library named ``library_name``.
+
+    Each translation unit is compiled to an object cached by the hash of the files it includes
+    (the core and the wrappers do not depend on the boom, so only the unit that includes the
+    data header is compiled again for a new boom), then the objects are linked.
 
     Parameters
     ----------
     source_dir : Path   folder with the ``.c`` and ``.h`` files (the FMU's ``sources/``)
     c_files : sequence of str   the translation units
     library_name : str   file name of the result, e.g. ``"boom.so"``
-    use_cache : bool   reuse an identical earlier build
+    use_cache : bool   reuse identical earlier builds
 
     Returns
     -------
@@ -117,31 +152,47 @@ def compile_shared(source_dir: Path, c_files: Sequence[str], library_name: str,
     """
     cc = compiler()
     inc = fmi_headers_dir()
-    h = hashlib.sha256()
-    for f in sorted(p.name for p in Path(source_dir).iterdir() if p.suffix in (".c", ".h")):
-        h.update(f.encode() + b"\0" + (Path(source_dir) / f).read_bytes() + b"\0")
-    for f in ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h",
-              "fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h"):
-        h.update((inc / f).read_bytes())
-    h.update(" ".join((*CFLAGS, *c_files)).encode() + _compiler_version(cc).encode())
-    key = h.hexdigest()[:24]
-    target_dir = cache_dir() / key if use_cache else Path(tempfile.mkdtemp(prefix="fs-fmu-"))
-    lib = target_dir / library_name
+    source_dir = Path(source_dir)
+    salt = (" ".join(CFLAGS) + "\0" + _compiler_version(cc)).encode()
+    keys = []
+    for f in c_files:
+        h = hashlib.sha256(salt)
+        for dep in _includes(source_dir / f, [source_dir, inc]):
+            h.update(dep.name.encode() + b"\0" + dep.read_bytes() + b"\0")
+        keys.append(h.hexdigest()[:24])
+    lib_key = hashlib.sha256(("/".join(keys) + library_name).encode()).hexdigest()[:24]
+    root = cache_dir() if use_cache else Path(tempfile.mkdtemp(prefix="fs-fmu-"))
+    lib = root / lib_key / library_name
     if use_cache and lib.is_file():
         return BuildResult(lib, (), True, 0.0)
-    target_dir.mkdir(parents=True, exist_ok=True)
-    tmp = target_dir / f".{library_name}.{os.getpid()}.tmp"
-    cmd = (cc, *CFLAGS, "-shared", "-I", str(source_dir), "-I", str(inc), "-o", str(tmp),
-           *[str(Path(source_dir) / f) for f in c_files], "-lm")
-    t0 = time.perf_counter()
-    proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
-    seconds = time.perf_counter() - t0
-    if proc.returncode != 0:
+    seconds, notes, objects = 0.0, [], []
+    for f, key in zip(c_files, keys, strict=True):
+        obj = root / "obj" / f"{Path(f).stem}-{key}.o"
+        if not (use_cache and obj.is_file()):
+            obj.parent.mkdir(parents=True, exist_ok=True)
+            tmp = obj.with_name(f".{obj.name}.{os.getpid()}.tmp")
+            try:
+                sec, err = _run_cc((cc, *CFLAGS, "-c", "-I", str(source_dir), "-I", str(inc),
+                                    "-o", str(tmp), str(source_dir / f)))
+                os.replace(tmp, obj)  # atomic: a concurrent build sees the whole object
+            finally:
+                tmp.unlink(missing_ok=True)
+            seconds += sec
+            if err:
+                notes.append(err)
+        objects.append(obj)
+    lib.parent.mkdir(parents=True, exist_ok=True)
+    tmp = lib.with_name(f".{library_name}.{os.getpid()}.tmp")
+    cmd = (cc, "-shared", "-o", str(tmp), *map(str, objects), "-lm")
+    try:
+        sec, err = _run_cc(cmd)
+        os.replace(tmp, lib)
+    finally:
         tmp.unlink(missing_ok=True)
-        first = next((ln for ln in proc.stderr.splitlines() if "error" in ln), proc.stderr[:200])
-        raise InputError(f"export: the C compiler failed: {first.strip()}")
-    os.replace(tmp, lib)  # atomic: a concurrent build sees the whole library or none
-    return BuildResult(lib, cmd, False, seconds, proc.stderr.strip())
+    if err:
+        notes.append(err)
+    return BuildResult(lib, cmd, False, seconds + sec, "\n".join(notes),
+                       None if use_cache else root)
 
 
 def exported_symbols(library: Path) -> list[str]:
@@ -157,8 +208,3 @@ def exported_symbols(library: Path) -> list[str]:
         if len(parts) >= 3 and parts[1] in "TtDdBbRrVvWwi":
             out.append(parts[2])
     return sorted(out)
-
-
-def with_library(result: BuildResult, library: Path) -> BuildResult:
-    """The same result pointing at a copy of its library."""
-    return dataclasses.replace(result, library=library)

@@ -162,7 +162,9 @@ class FmuComponent:
         self.messages.append(message.decode(errors="replace"))
 
     def _log2(self, env: Any, name: bytes, status: int, category: bytes, message: bytes) -> None:
-        self.messages.append(message.decode(errors="replace"))
+        # FMI 2.0 messages are format strings; without fmpy's (process-global) formatting
+        # proxy a forcestate FMU's message arrives whole, with '%' doubled
+        self.messages.append(message.decode(errors="replace").replace("%%", "%"))
 
     def _fail(self, what: str, exc: Exception) -> CosimError:
         last = self.messages[-1] if self.messages else str(exc)
@@ -178,8 +180,6 @@ class FmuComponent:
         mid = self.md.coSimulation.modelIdentifier
         try:
             if self.fmi == 2:
-                from ctypes import byref
-
                 from fmpy import calloc, free
                 from fmpy.fmi2 import (
                     FMU2Slave,
@@ -188,13 +188,11 @@ class FmuComponent:
                     fmi2CallbackFunctions,
                     fmi2CallbackLoggerTYPE,
                 )
-                from fmpy.logging import addLoggerProxy
 
                 cb = fmi2CallbackFunctions()
                 cb.logger = fmi2CallbackLoggerTYPE(self._log2)
                 cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
                 cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-                addLoggerProxy(byref(cb))
                 self._callbacks = cb  # keep alive while the FMU runs
                 fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=self._dir,
                                 modelIdentifier=mid, instanceName=self.name)

@@ -326,8 +326,8 @@ def export_fmu(boom: Boom, path: str | Path, *, fmi: int = 2, kind: str = "cs",
         with atomic_open(path, "wb") as fh, zipfile.ZipFile(fh, "w", zipfile.ZIP_DEFLATED) as zf:
             for name, data in files.items():
                 zf.writestr(name, data)
-        if not use_cache:
-            shutil.rmtree(res.library.parent, ignore_errors=True)
+        if res.scratch is not None:
+            shutil.rmtree(res.scratch, ignore_errors=True)
     return ExportResult(path, fmi, kind, mid, token, float(step), float(v_reg), state,
                         len(lay.inputs), len(lay.outputs), len(lay.parameters), lay.n_event,
                         exported, not res.cached, res.seconds)

@@ -20,12 +20,21 @@ typedef struct {
 } fmi2_env;
 
 static void fmi2_log(void *env, const char *name, int status, const char *category,
-                 const char *message)
+                     const char *message)
 {
     const fmi2CallbackFunctions *cb = (const fmi2CallbackFunctions *)env;
-    /* the message goes through "%s": it may hold '%' from a variable name or a number */
-    if (cb && cb->logger)
-        cb->logger(cb->componentEnvironment, name, (fmi2Status)status, category, "%s", message);
+    char fmt[1300];
+    size_t i, k = 0;
+    if (!cb || !cb->logger) return;
+    /* The message is passed as the format string with '%' doubled, and no variadic
+     * arguments: a printf-style logger prints it unchanged, and a logger that cannot read
+     * variadic arguments (a ctypes callback without a formatting proxy) still gets the text. */
+    for (i = 0; message[i] && k + 2 < sizeof fmt; ++i) {
+        if (message[i] == '%') fmt[k++] = '%';
+        fmt[k++] = message[i];
+    }
+    fmt[k] = '\0';
+    cb->logger(cb->componentEnvironment, name, (fmi2Status)status, category, fmt);
 }
 
 #define INST(c) (((fmi2_env *)(c))->inst)
