@@ -40,16 +40,6 @@ def _progress(args: argparse.Namespace):
     return lambda msg: print(f"  .. {msg}", file=sys.stderr, flush=True)
 
 
-def _positive(text: str) -> float:
-    try:
-        val = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not (math.isfinite(val) and val > 0):
-        raise argparse.ArgumentTypeError(f"must be a number > 0, got {text!r}")
-    return val
-
-
 def _load(args: argparse.Namespace) -> tuple[Any, Any, bool, Any]:
     """(boom, record, estimate_mass, joint or None)."""
     from joints.channels import complete
@@ -58,6 +48,17 @@ def _load(args: argparse.Namespace) -> tuple[Any, Any, bool, Any]:
     from structure.boomfile import load_boom
     from structure.compare import rig_boom
 
+    if args.mass is not None:
+        try:
+            args.mass = float(args.mass)
+        except ValueError:
+            raise InputError(f"--mass must be a number > 0 kg, got {args.mass!r}") from None
+        if not (math.isfinite(args.mass) and args.mass > 0):
+            raise InputError(f"--mass must be a number > 0 kg, got {args.mass!r}")
+    for name in ("max_steps", "windows"):
+        if getattr(args, name) < (0 if name == "max_steps" else 1):
+            raise InputError(f"--{name.replace('_', '-')} must be >= "
+                             f"{0 if name == 'max_steps' else 1}, got {getattr(args, name)}")
     model = Path(args.model)
     suffix = model.suffix.lower()
     if suffix == ".json":
@@ -195,7 +196,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("measured", metavar="MEASURED", help="measured record (CSV, NPZ, MAT)")
     p.add_argument("-o", "--output", required=True, metavar="REPORT_DIR",
                    help="folder for report.json, the updated model and the figures")
-    p.add_argument("--mass", type=_positive, help="rig test mass [kg] (joint file only)")
+    p.add_argument("--mass", help="rig test mass [kg] (joint file only)")
     p.add_argument("--max-steps", type=int, default=4, help="most effects added (default 4)")
     p.add_argument("--min-gap-gain", type=float, default=0.1,
                    help="smallest relative cut of the gap for a step to be kept (default 0.1)")

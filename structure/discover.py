@@ -353,7 +353,8 @@ def discover(boom: Boom, record: Record | BoomRecord, *, estimate_mass: bool = F
                 continue
             g0, g1 = cmp_cur.gap.overall, cmp_new.gap.overall
             ok = cmp_new.success and g1 <= (1.0 - min_gap_gain) * g0
-            reason = (f"{cand.effect.name} on link {link}: gap {g0:.4g} -> {g1:.4g}, "
+            sim_note = "" if cmp_new.success else f" (simulation: {cmp_new.message})"
+            reason = (f"{cand.effect.name} on link {link}: gap {g0:.4g} -> {g1:.4g}{sim_note}, "
                       + ("kept" if ok else f"not kept (a step must cut the gap by at least "
                                            f"{min_gap_gain:.0%})")
                       + (f"; {note}" if note else ""))
