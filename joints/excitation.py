@@ -154,7 +154,11 @@ class RampedSine(Excitation):
     The envelope ``e(t)`` in [0, 1] rises from 0 to 1 and falls back to 0 over every
     ``ramp_period``, repeatedly, so that the response amplitude sweeps its whole range many
     times and the (x, v) trajectory spirals in and out (paper, Fig. 6a and the Fig. 10 text:
-    "a ramped decreasing oscillatory trajectory ... spirals").
+    "a ramped decreasing oscillatory trajectory ... spirals").  The turns of one spiral are
+    apart by ``~pi / (ramp_period * frequency)`` of the peak amplitude; successive ramps fill
+    the gaps only if a ramp holds a non-integer number of carrier cycles (else every ramp
+    retraces the same turns).  The default ``ramp_period`` is about 4 s with a golden-ratio
+    fraction of a cycle, ``(round(4 frequency) + 0.618...) / frequency``.
 
     * ``envelope="hann"``: ``e = sin^2(pi t / ramp_period)`` (smooth, so the ramp itself
       excites hardly any free vibration at the natural frequency),
@@ -164,20 +168,25 @@ class RampedSine(Excitation):
     ----------
     amplitude : float  [N]     peak force
     frequency : float  [Hz]    drive frequency
-    ramp_period : float  [s]   length of one up-and-down ramp; several carrier cycles long
+    ramp_period : float or None  [s]   length of one up-and-down ramp, at least 2 carrier
+        cycles (None: the default above)
     envelope : {"hann", "triangle"}
     """
 
     kind: ClassVar[str] = "ramped_sine"
     amplitude: float
     frequency: float
-    ramp_period: float = 4.0
+    ramp_period: float | None = None
     envelope: str = "hann"
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "amplitude", _number("RampedSine", "amplitude", self.amplitude))
         object.__setattr__(self, "frequency",
                            _number("RampedSine", "frequency", self.frequency, positive=True))
+        if self.ramp_period is None:
+            golden = (math.sqrt(5.0) - 1.0) / 2.0
+            cycles = max(2, round(4.0 * self.frequency)) + golden
+            object.__setattr__(self, "ramp_period", cycles / self.frequency)
         object.__setattr__(self, "ramp_period",
                            _number("RampedSine", "ramp_period", self.ramp_period, positive=True))
         if self.envelope not in ("hann", "triangle"):

@@ -759,8 +759,12 @@ class Motion:
 
 
 def _simulate(rig: Rig, excitation: Excitation, t0: float, n_steps: int, step: float,
-              x0: float, v0: float, method: str = "auto") -> Motion:
-    tt = t0 + 0.5 * step * np.arange(2 * n_steps + 1)
+              x0: float, v0: float, method: str = "auto", rate: float | None = None) -> Motion:
+    if rate is None:
+        tt = t0 + 0.5 * step * np.arange(2 * n_steps + 1)
+    else:
+        # grid times as integer / rate: the sample times k / fs are then reproduced exactly
+        tt = (round(2.0 * t0 * rate) + np.arange(2 * n_steps + 1)) / (2.0 * rate)
     f_all = np.asarray(excitation.force(tt), dtype=float)
     if f_all.shape != tt.shape or not np.all(np.isfinite(f_all)):
         raise InputError("excitation: force(t) must return finite values of the shape of t")
@@ -1024,18 +1028,20 @@ def _run(rig: Rig, excitation: Excitation, inst: Instruments, fs: float, t_out: 
     for _ in range(4):
         h = 1.0 / (fs * ovs)
         n_pre = math.ceil(pre / h - 1e-9)
-        motion = _simulate(rig, excitation, -n_pre * h, n_pre + (n - 1) * ovs, h, x0, v0, method)
-        rate = h * motion.max_rate()
-        if fixed or rate <= STEP_RATE * STEP_RATE_SLACK:
+        motion = _simulate(rig, excitation, -n_pre * h, n_pre + (n - 1) * ovs, h, x0, v0, method,
+                           rate=fs * ovs)
+        step_rate = h * motion.max_rate()
+        if fixed or step_rate <= STEP_RATE * STEP_RATE_SLACK:
             break
-        ovs = math.ceil(ovs * rate / STEP_RATE)
+        ovs = math.ceil(ovs * step_rate / STEP_RATE)
     idx = n_pre + np.arange(n) * ovs
     if zero_mean:
         # free mass: x(t) = x0 + v0 (t - t_start) + (response from rest), so the initial
         # state that zeroes the mean velocity and position over the record is explicit
         v0 = v0 - float(np.mean(motion.v[idx]))
         x0 = x0 - float(np.mean(motion.x[idx] + (v0 - motion.v[0]) * (motion.t[idx] - motion.t[0])))
-        motion = _simulate(rig, excitation, -n_pre * h, n_pre + (n - 1) * ovs, h, x0, v0, method)
+        motion = _simulate(rig, excitation, -n_pre * h, n_pre + (n - 1) * ovs, h, x0, v0, method,
+                           rate=fs * ovs)
     signals = {name: (lambda u, name=name: motion.sample(name, u)) for name in CHANNELS}
     meas = measure_all(inst, signals, t_out, seed, substeps=substeps)
     meta = {"kind": kind, "generator": "joints.rig.run_rig (virtual rig)", "fs": fs,
@@ -1055,7 +1061,7 @@ def _run(rig: Rig, excitation: Excitation, inst: Instruments, fs: float, t_out: 
         drift={c: meas[c].drift for c in CHANNELS if inst.channel(c).drift is not None},
         noise_std={c: meas[c].noise_std for c in CHANNELS},
         saturated={c: meas[c].saturated for c in CHANNELS},
-        step=h, oversample=ovs, pre_roll=n_pre * h, step_rate=rate, method=motion.method)
+        step=h, oversample=ovs, pre_roll=n_pre * h, step_rate=step_rate, method=motion.method)
     return RigRun(record=record, truth=truth)
 
 

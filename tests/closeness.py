@@ -183,3 +183,54 @@ FMU_ECOSPY_ABS = 0.0
 # Co-simulation of boom + sampled PD tip controller against the monolithic closed loop: the
 # error falls like H^p; a zero-order hold gives p ~ 1.  Required observed order at least 0.8.
 COSIM_MIN_ORDER = 0.8
+
+# --- virtual rig and instruments (issue 2: joints.rig, joints.instruments) -----------------
+# Linear SDOF (2 kg, 11 Hz) against its closed forms (sine from rest, free decay): the exact
+# modal path measured 1.8e-10 of the amplitude (the force's quadratic interpolation), RK4 at
+# 0.2 ms 4.4e-9 (20 Hz drive, 5 s) and 5.2e-9 (10 s decay).  Bound ~20x the larger.
+RIG_CLOSED_FORM_REL = 1e-7
+# Coulomb free decay loses 4 fc / k per cycle exactly for pure Coulomb friction; the 1 mm/s
+# microslip ramp (0.3 % of the peak velocity) lowers the loss by up to 2.5e-5 (measured).
+RIG_COULOMB_DECAY_REL = 1e-3
+# Steady-state air dashpot against k_eff, c_eff = k_air (wt)^2/(1+(wt)^2), c/(1+(wt)^2):
+# measured <= 9e-9 (RK4 and exact, 5-50 Hz, after 20 s; transients e^-30 below).
+RIG_DASHPOT_EQ_REL = 1e-6
+# RK4 with event location on a rig with friction, bumpers (contact damping: a force jump),
+# cubic wire, air dashpot and LVT friction, 1.5 s of 20 Hz ramped drive: measured 3.3e-8 of
+# the amplitude at 0.1 ms, and 16x smaller per halving (fourth order); without event
+# location it was 5e-4 and first order.  Bound 10x the error; at least 10x per halving.
+RIG_RK4_ERR_AT_1E4 = 3e-7
+RIG_RK4_MIN_GAIN_2X = 10.0
+# Exact modal path against RK4 at the same 0.2 ms step (linear rig with dashpot; free mass
+# under a 200 Hz random force): the difference is RK4's own error, measured 2e-9 and 3e-8.
+RIG_EXACT_VS_RK4_REL = 3e-7
+# After the automatic refinement the step * fastest rate met stays below STEP_RATE (0.05)
+# times the slack (2) of joints.rig.
+RIG_STEP_RATE_MAX = 0.1
+# The motion between integration grid points (what a delayed channel sees) is the cubic
+# Hermite interpolant of the state: error ~(w h)^4 / 384, 4e-9 at 5 Hz with a 0.5 ms step
+# (measured 1.3e-9 against RK4 at 10 us).
+RIG_BETWEEN_STEPS_REL = 1e-7
+# The integrator's scalar force against the terms' vectorised force: the same formulas in
+# another summation order, so rounding only.
+RIG_SCALAR_FORCE_REL = 1e-12
+# Rig record through paper instruments without noise, drift or gain error, against the
+# truth delayed by each channel's pure delay + Bessel DC group delay, at 5 Hz: the 1 kHz
+# Bessel's pass-band droop at 5 Hz is 8e-6 (measured 8.0-8.3e-6 on all four channels).
+RIG_CHAIN_5HZ_REL = 3e-5
+# The ramped sine's trajectory (5 Hz, 20 s, default ramp period) visits every cell of the
+# paper's 20 x 20 grid whose centre is inside 0.9 of the state ellipse (measured 100 %; an
+# integer number of cycles per ramp left 2 % of them empty).
+RIG_COVERAGE_MIN = 0.99
+# Measured noise standard deviation against the requested one, 1e5 samples: the standard
+# error of a standard deviation is 1/sqrt(2n) = 0.22 %; bound ~9 standard errors.
+INSTR_NOISE_REL = 0.02
+# A pure delay is applied by evaluating the signal at t - delay: exact to rounding.
+INSTR_DELAY_ABS = 1e-12
+# Delay + 4-pole Bessel (FOH discretisation with the fourth-order hold correction) on a
+# 50 Hz unit sine against the analog response |H| sin(w (t - d) + arg H): measured 1.3e-8 at
+# 2 substeps, 8e-10 at 4 (of the amplitude).
+INSTR_FILTER_ABS = 1e-7
+# Bessel group delay flatness: 4-pole, -3 dB at 1 kHz, deviation from the DC value measured
+# 5e-7 at 250 Hz and 1.2e-4 at 500 Hz (half the cutoff).
+INSTR_GROUP_DELAY_FLAT_REL = 1e-3
