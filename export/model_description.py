@@ -16,7 +16,7 @@ from __future__ import annotations
 import datetime
 import xml.etree.ElementTree as ET
 
-from export.variables import UNITS, Layout, Variable
+from export.variables import Layout, Variable
 
 LOG_CATEGORIES = (
     ("logEvents", "Model Exchange mode changes (debug logging only)"),
@@ -32,16 +32,11 @@ def _fmt(x: float) -> str:
     return repr(float(x))
 
 
-def _units_used(lay: Layout) -> list[str]:
-    used = {v.unit for v in lay.variables if v.unit}
-    return [u for u in UNITS if u in used]
-
-
 def _unit_definitions(parent: ET.Element, lay: Layout) -> None:
     units = ET.SubElement(parent, "UnitDefinitions")
-    for name in _units_used(lay):
+    for name, exps in sorted(lay.units.items()):
         u = ET.SubElement(units, "Unit", name=name)
-        ET.SubElement(u, "BaseUnit", {k: str(e) for k, e in UNITS[name].items()})
+        ET.SubElement(u, "BaseUnit", {k: str(e) for k, e in exps.items()})
 
 
 def _log_categories(parent: ET.Element) -> None:

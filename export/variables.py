@@ -58,35 +58,49 @@ from functools import cached_property
 import numpy as np
 
 from joints.errors import InputError
+from joints.terms import TERM_TYPES
 from structure.boom import Boom
-from structure.pack import NPARAM, TERM_PARAMS, PackedBoom, pack
+from structure.pack import NPARAM, TERM_CODES, TERM_PARAMS, PackedBoom, pack
 
-#: FMI unit name of each joint-file unit (joints.terms UNITS) and the unit's SI base exponents
+_BASE = {"N": {"kg": 1, "m": 1, "s": -2}, "kg": {"kg": 1}, "m": {"m": 1}, "s": {"s": 1}}
+
+
+def fmi_unit(unit: str) -> tuple[str, dict[str, int]]:
+    """FMI unit name and SI base exponents of a joint-file unit string.
+
+    >>> fmi_unit("N s^2/m^2")
+    ('N.s2/m2', {'kg': 1, 'm': -1})
+    """
+    num, _, den = unit.partition("/")
+    parts, exps = [[], []], {"kg": 0, "m": 0, "s": 0}
+    for side, text in enumerate((num, den)):
+        for tok in text.split():
+            sym, _, power = tok.partition("^")
+            if sym not in _BASE or (power and not power.isdigit()):
+                raise InputError(f"export: cannot declare the unit {unit!r} (symbol {tok!r})")
+            n = int(power or 1)
+            parts[side].append(sym + (power if n != 1 else ""))
+            for base, e in _BASE[sym].items():
+                exps[base] += e * n * (1 if side == 0 else -1)
+    name = ".".join(parts[0]) + ("/" + ".".join(parts[1]) if parts[1] else "")
+    return name, {k: e for k, e in exps.items() if e}
+
+
+#: the FMU's own units (the term parameters' come from joints.terms through fmi_unit, see
+#: Layout.units)
 UNITS: dict[str, dict[str, int]] = {
-    "s": {"s": 1},
-    "m": {"m": 1},
-    "m/s": {"m": 1, "s": -1},
-    "m/s2": {"m": 1, "s": -2},
-    "N": {"kg": 1, "m": 1, "s": -2},
-    "kg": {"kg": 1},
-    "N/m": {"kg": 1, "s": -2},
-    "N.s/m": {"kg": 1, "s": -1},
-    "N/m3": {"kg": 1, "m": -2, "s": -2},
-    "N.s2/m2": {"kg": 1, "m": -1},
-    "1": {},
-}
-_TERM_UNITS: dict[str, dict[str, str]] = {
-    "linear": {"k": "N/m", "c": "N.s/m"},
-    "cubic": {"k3": "N/m3"},
-    "coulomb": {"fc": "N", "v_slip": "m/s"},
-    "deadband": {"gap": "m", "k": "N/m", "c": "N.s/m"},
-    "quadratic_damping": {"c2": "N.s2/m2"},
-    "constant": {"f0": "N"},
-}
-_TYPE_BY_CODE = {1: "linear", 2: "cubic", 3: "coulomb", 4: "deadband", 5: "quadratic_damping",
-                 6: "constant"}
+    name: fmi_unit(text)[1] for name, text in
+    (("s", "s"), ("m", "m"), ("m/s", "m/s"), ("m/s2", "m/s^2"), ("N", "N"), ("kg", "kg"))}
+UNITS["1"] = {}
+
+
+def _term_unit(kind: str, param: str) -> str:
+    return fmi_unit(TERM_TYPES[kind].UNITS[param])[0]
+
+
+_TYPE_BY_CODE = {code: kind for kind, code in TERM_CODES.items()}
 #: term codes of the non-smooth terms that get Model Exchange event indicators
-NONSMOOTH = (3, 4)
+NONSMOOTH = (TERM_CODES["coulomb"], TERM_CODES["deadband"])
 
 
 @dataclass(frozen=True)
@@ -175,9 +189,24 @@ class Layout:
         return [v for v in self.variables if v.derivative_of is not None]
 
     @property
+    def units(self) -> dict[str, dict[str, int]]:
+        """SI base exponents of every unit a variable uses, by FMI unit name."""
+        out: dict[str, dict[str, int]] = {}
+        for v in self.variables:
+            if v.unit and v.unit not in out:
+                out[v.unit] = UNITS[v.unit] if v.unit in UNITS else fmi_unit(_joint_unit(v))[1]
+        return out
+
+    @property
     def vr_end(self) -> int:
         """One past the last value reference."""
         return self.blocks["END"]
+
+
+def _joint_unit(v: Variable) -> str:
+    """The joint-file unit string of a term-parameter variable ``link[j].<type>.<p>``."""
+    _, kind, param = v.name.split(".")
+    return TERM_TYPES[kind.split("[")[0]].UNITS[param]
 
 
 def term_names(packed: PackedBoom) -> list[tuple[int, str, str]]:
@@ -197,7 +226,7 @@ def term_names(packed: PackedBoom) -> list[tuple[int, str, str]]:
         seen[(j, kind)] = seen.get((j, kind), 0) + 1
         label = kind if total[(j, kind)] == 1 else f"{kind}[{seen[(j, kind)]}]"
         for p, pname in enumerate(TERM_PARAMS[kind]):
-            out.append((t * NPARAM + p, f"link[{j + 1}].{label}.{pname}", _TERM_UNITS[kind][pname]))
+            out.append((t * NPARAM + p, f"link[{j + 1}].{label}.{pname}", _term_unit(kind, pname)))
     return out
 
 

@@ -168,8 +168,9 @@ CHAN_DRIFT_INSIDE_REL = 1.2e-3
 # Co-Simulation runs fs_step of the shared core at the same step and input as structure.simulate:
 # the two differ only by the rounding of the sub-step length (h = H / n) -- observed ~1e-14.
 FMU_CS_REL = 1e-8
-# Model Exchange by CVode (rtol 1e-11) against simulate's RK4 at dt = 1e-4 on smooth laws: the
-# RK4 error there is ~1e-10 of the response (observed 1e-9 with a bilinear table joint).
+# Model Exchange by CVode (rtol 1e-12) against simulate's RK4 at dt = 1e-4 on smooth laws: the
+# RK4 error there is 3e-11 of the response; CVode's error dominates across the bilinear table's
+# kinks (observed 1.1e-8 at rtol 1e-11, 2.7e-10 at rtol 1e-12).
 FMU_ME_SMOOTH_REL = 1e-8
 # Non-smooth laws (microslip Coulomb ramps, deadband contacts): ME locates every mode change as
 # an event, RK4 steps over them with a global error of order ~1; observed 6.3e-4 at dt = 4e-4

@@ -22,7 +22,7 @@ from export.validate import validate
 from joints.errors import InputError
 from joints.surface import Surface
 from joints.table import Table
-from joints.terms import Coulomb, Cubic, Deadband, Linear
+from joints.terms import Coulomb, Cubic, Deadband, Linear, QuadraticStiffness
 from structure.boom import Boom, Link
 from structure.excitation import Sampled
 from structure.simulate import simulate
@@ -40,7 +40,7 @@ def table_law(extrapolation: str = "linear") -> Table:
 def mixed_boom() -> Boom:
     """A surface joint, a table joint and a linear element (smooth between table cells)."""
     return Boom((1.0, 0.8, 0.5), (
-        Link(Surface((Linear(k=4000.0, c=1.5), Cubic(k3=2e7)))),
+        Link(Surface((Linear(k=4000.0, c=1.5), Cubic(k3=2e7), QuadraticStiffness(k2=1e5)))),
         Link(table_law()),
         Link(Surface((Linear(k=2500.0, c=0.8),)), kind="linear")), g=9.81)
 
@@ -126,9 +126,13 @@ def test_contents_names_units_and_token(fmu):
     assert names["force[1]"].causality == "input" and names["force[1]"].unit == "N"
     assert names["x[2]"].unit == "m" and names["v[2]"].unit == "m/s"
     assert names["link[1].cubic.k3"].unit == "N/m3"
+    assert names["link[1].quadratic_stiffness.k2"].unit == "N/m2"
     assert names["mass[2]"].variability == "tunable" and float(names["mass[2]"].start) == 0.8
     assert float(names["link[1].cubic.k3"].start) == 2e7
-    assert {u.name for u in md.unitDefinitions} >= {"N", "m", "m/s", "kg", "N/m", "N.s/m"}
+    units = {u.name: u.baseUnit for u in md.unitDefinitions}
+    assert set(units) >= {"N", "m", "m/s", "kg", "N/m", "N.s/m", "N/m3", "N/m2"}
+    assert (units["N"].kg, units["N"].m, units["N"].s) == (1, 1, -2)
+    assert (units["N/m3"].kg, units["N/m3"].m, units["N/m3"].s) == (1, -2, -2)
     assert md.coSimulation.canHandleVariableCommunicationStepSize
     with zipfile.ZipFile(path) as zf:
         files = set(zf.namelist())
@@ -236,7 +240,7 @@ def test_me_cvode_matches_simulate_on_smooth_laws(fmu, fmi):
 
     x0 = [0.004, 0.009, 0.012]
     o = simulate_fmu(str(fmu("mixed", fmi, "me")), stop_time=0.5, output_interval=0.01,
-                     output=["x[1]", "x[2]", "x[3]"], relative_tolerance=1e-11,
+                     output=["x[1]", "x[2]", "x[3]"], relative_tolerance=1e-12,
                      start_values={"x[1]": x0[0], "x[2]": x0[1], "x[3]": x0[2]})
     o = grid(o, 0.01)
     r = simulate(mixed_boom(), None, 0.5, x0=x0, dt=STEP, output_interval=0.01)
