@@ -85,9 +85,10 @@ def plot_surface(fsmap: ForceStateMap, ax: Axes | None = None, fitted: JointLaw 
     ax.set_ylabel(V_LABEL, labelpad=6)
     ax.set_zlabel(F_LABEL, labelpad=6)
     ax.view_init(elev=elev, azim=azim)
+    ax.set_box_aspect(None, zoom=0.88)  # room for the axis labels inside the figure
     ax.tick_params(labelsize=8)
     if title:
-        ax.set_title(title)
+        ax.set_title(title, fontsize=10)
     return arts
 
 
@@ -121,7 +122,7 @@ def plot_projection(fsmap: ForceStateMap, ax: Axes | None = None,
     if samples is not None:
         xs, fs = (np.asarray(s, float) for s in samples)
         step = max(1, xs.size // 20_000)
-        arts += ax.plot(xs[::step] * MM, fs[::step], color="0.8", linewidth=0.3, alpha=0.7,
+        arts += ax.plot(xs[::step] * MM, fs[::step], color="0.82", linewidth=0.3, alpha=0.6,
                         zorder=0, label="samples")
     vmax = max(abs(fsmap.v_range[0]), abs(fsmap.v_range[1])) * MM
     norm = TwoSlopeNorm(0.0, -vmax, vmax)
@@ -138,8 +139,8 @@ def plot_projection(fsmap: ForceStateMap, ax: Axes | None = None,
         arts += ax.plot(fsmap.x[ok] * MM, fsmap.mean[ok, j], "-o", color=col, markersize=2.5,
                         linewidth=1.0)
         if F is not None:
-            arts += ax.plot(fsmap.x[ok] * MM, F[ok, j], "--", color="k", linewidth=0.7,
-                            alpha=0.7)
+            arts += ax.plot(fsmap.x[ok] * MM, F[ok, j], "--", color="k", linewidth=0.6,
+                            alpha=0.55)
     if colorbar:
         sm = mpl.cm.ScalarMappable(norm=norm, cmap=cm)
         arts.append(ax.figure.colorbar(sm, ax=ax, label=V_LABEL, shrink=0.9))
@@ -154,7 +155,7 @@ def plot_projection(fsmap: ForceStateMap, ax: Axes | None = None,
     ax.set_ylabel(F_LABEL)
     ax.grid(True, linewidth=0.3, alpha=0.5)
     if title:
-        ax.set_title(title)
+        ax.set_title(title, fontsize=10)
     return arts
 
 
@@ -183,7 +184,7 @@ def plot_residual_map(resmap: ForceStateMap, ax: Axes | None = None, *,
     ax.set_xlabel(X_LABEL)
     ax.set_ylabel(V_LABEL)
     if title:
-        ax.set_title(title)
+        ax.set_title(title, fontsize=10)
     return [mesh, cb]
 
 

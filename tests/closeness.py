@@ -235,3 +235,10 @@ INSTR_FILTER_ABS = 1e-7
 # Bessel group delay flatness: 4-pole, -3 dB at 1 kHz, deviation from the DC value measured
 # 5e-7 at 250 Hz and 1.2e-4 at 500 Hz (half the cutoff).
 INSTR_GROUP_DELAY_FLAT_REL = 1e-3
+
+# --- the paper study (cases/paper) --------------------------------------------------------
+# Monte Carlo net-force error against the closed form of the force and accelerometer noise:
+# one instrument set in the quick setting (4000 samples per ratio: the rms of white noise
+# scatters by ~1 %), plus the residual calibration error the closed form leaves out (~0.1 %
+# in-band below resonance); a factor 1.3 either way.
+PAPER_ERROR_CLOSED_FORM_RATIO = 1.3
