@@ -14,8 +14,9 @@ One :class:`Channel` is a sensor plus its signal conditioning, applied to the tr
 applied exactly: the signal is *evaluated* at ``t - delay``, never interpolated from samples
 here), :func:`measure_all` runs an :class:`Instruments` set with one random stream per
 channel.  The analog filter is simulated on a grid ``substeps`` times finer than the
-sampling (first-order-hold exact discretisation, ``scipy.signal.cont2discrete(method="foh")``,
-with a fourth-order correction of the hold, see :func:`filter_signal`) and then sampled.
+sampling (at least 2, and fine against the filter's poles) by the first-order-hold exact
+discretisation (``scipy.signal.cont2discrete(method="foh")``) with a fourth-order correction
+of the hold (see :func:`filter_signal`), and then sampled.
 
 Delays and gains are properties of an :class:`Instruments` object: a test run and its
 calibration run measured through the same object share them.  Only the noise is drawn at
@@ -380,7 +381,8 @@ def filter_signal(filt: BesselFilter, u: ArrayLike, step: float) -> Array:
 
 
 def measure(channel: Channel, signal: Signal, t: ArrayLike,
-            rng: np.random.Generator | None = None, *, substeps: int = 2) -> Measurement:
+            rng: np.random.Generator | None = None, *,
+            substeps: int | None = None) -> Measurement:
     """Measure a signal through one channel at sample times ``t``.
 
     Parameters
@@ -393,8 +395,10 @@ def measure(channel: Channel, signal: Signal, t: ArrayLike,
     t : ndarray (n,)  [s]   sample times (uniform when the channel has a filter)
     rng : numpy.random.Generator or None
         Source of the noise; required when the channel has noise.
-    substeps : int
-        Filter grid points per sample interval.
+    substeps : int or None
+        Filter grid points per sample interval; None: the least ``n >= 2`` with
+        ``step / n * max|p| <= 1`` for the filter's poles ``p`` (the hold correction of
+        :func:`filter_signal` assumes the filter varies little over one grid step).
 
     Returns
     -------
@@ -404,15 +408,20 @@ def measure(channel: Channel, signal: Signal, t: ArrayLike,
     t = np.asarray(t, dtype=float)
     if t.ndim != 1 or t.size < 2:
         raise InputError(f"measure: t must be 1-D with at least 2 samples, got shape {t.shape}")
-    if isinstance(substeps, bool) or not isinstance(substeps, (int, np.integer)) or substeps < 1:
-        raise InputError(f"measure: substeps must be an integer >= 1, got {substeps!r}")
+    if substeps is not None and (isinstance(substeps, bool)
+                                 or not isinstance(substeps, (int, np.integer)) or substeps < 1):
+        raise InputError(f"measure: substeps must be an integer >= 1 or None, got {substeps!r}")
     ch = channel
     if ch.filter is None:
         u = t - ch.delay
         sig = ch.gain * np.asarray(signal(u), dtype=float)
         drift = ch.drift(u) if ch.drift is not None else np.zeros(t.size)
     else:
-        hc = _uniform_step(t) / substeps
+        dt = _uniform_step(t)
+        if substeps is None:
+            p_max = float(np.max(np.abs(ch.filter.zpk()[1])))
+            substeps = max(2, math.ceil(dt * p_max))
+        hc = dt / substeps
         n0 = math.ceil(ch.filter.settle_time / hc)
         u = t[0] - ch.delay + hc * np.arange(-n0, (t.size - 1) * substeps + 1)
         raw = ch.gain * np.asarray(signal(u), dtype=float)
@@ -450,7 +459,7 @@ def _generators(seed: int | np.random.Generator | None) -> list[np.random.Genera
 
 def measure_all(instruments: Instruments, signals: Mapping[str, Signal], t: ArrayLike,
                 seed: int | np.random.Generator | None, *,
-                substeps: int = 2) -> dict[str, Measurement]:
+                substeps: int | None = None) -> dict[str, Measurement]:
     """Measure the channels in ``signals`` (names from force, x, v, a) through ``instruments``.
 
     Parameters
@@ -461,7 +470,7 @@ def measure_all(instruments: Instruments, signals: Mapping[str, Signal], t: Arra
     seed : int, numpy.random.Generator or None
         Noise source; every channel gets its own stream (``SeedSequence(seed).spawn``), so
         the same seed reproduces every channel exactly.  None is allowed only without noise.
-    substeps : int          filter grid points per sample interval
+    substeps : int or None  filter grid points per sample interval (see :func:`measure`)
     """
     if not isinstance(instruments, Instruments):
         raise InputError(f"measure_all: instruments must be an Instruments, got {instruments!r}")

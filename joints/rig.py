@@ -967,7 +967,7 @@ def _seed_note(seed: Any) -> Any:
 
 def run_rig(rig: Rig, excitation: Excitation, instruments: Instruments | None, fs: float,
             duration: float, seed: int | np.random.Generator | None, *, x0: float = 0.0,
-            v0: float = 0.0, oversample: int | None = None, substeps: int = 2,
+            v0: float = 0.0, oversample: int | None = None, substeps: int | None = None,
             method: str = "auto", kind: str = "test") -> RigRun:
     """Drive the rig and measure it: the virtual counterpart of one of the paper's tests.
 
@@ -987,7 +987,7 @@ def run_rig(rig: Rig, excitation: Excitation, instruments: Instruments | None, f
     x0, v0 : float  [m, m/s]      initial state at the start of the pre-roll
     oversample : int or None      integration steps per sample (None: chosen, see
         :func:`choose_oversample`, and refined after the run if the rates met need it)
-    substeps : int                filter grid points per sample (:func:`measure`)
+    substeps : int or None        filter grid points per sample (:func:`measure`)
     method : {"auto", "rk4"}      integrator (:func:`simulate`)
     kind : str                    note in ``record.meta["kind"]``
 
@@ -1074,7 +1074,7 @@ CAL_BAND = (2.0, 200.0)
 def calibration_run(instruments: Instruments | None, fs: float, duration: float,
                     seed: int, *, proof_mass: float = 1.0, excitation: Excitation | None = None,
                     suspension_hz: float = 0.0, oversample: int | None = None,
-                    substeps: int = 2, method: str = "auto") -> RigRun:
+                    substeps: int | None = None, method: str = "auto") -> RigRun:
     """The paper's calibration: a known proof mass driven by the shaker, measured through
     the SAME instruments, so that delays and gains can be estimated from ``force = M0 a``.
 

@@ -229,8 +229,8 @@ INSTR_NOISE_REL = 0.02
 # A pure delay is applied by evaluating the signal at t - delay: exact to rounding.
 INSTR_DELAY_ABS = 1e-12
 # Delay + 4-pole Bessel (FOH discretisation with the fourth-order hold correction) on a
-# 50 Hz unit sine against the analog response |H| sin(w (t - d) + arg H): measured 1.3e-8 at
-# 2 substeps, 8e-10 at 4 (of the amplitude).
+# 50 Hz unit sine at 5 kHz against the analog response |H| sin(w (t - d) + arg H): measured
+# 0.6e-9 .. 1.4e-8 of the amplitude (norms mag, phase, delay; automatic and 4 substeps).
 INSTR_FILTER_ABS = 1e-7
 # Bessel group delay flatness: 4-pole, -3 dB at 1 kHz, deviation from the DC value measured
 # 5e-7 at 250 Hz and 1.2e-4 at 500 Hz (half the cutoff).
