@@ -10,6 +10,14 @@ from joints.record import Record
 from joints.select import select_terms
 from joints.surface import Surface
 from joints.terms import Coulomb, Cubic, Deadband, Linear
+from tests.closeness import (
+    IDENT_C_REL,
+    IDENT_FC_REL,
+    IDENT_GAP_REL,
+    IDENT_K3_REL,
+    IDENT_K_REL,
+    IDENT_KCONTACT_REL,
+)
 
 MASS = 2.0
 
@@ -133,3 +141,64 @@ def test_identify_rejects_bad_arguments(kw, match):
     args.update(kw)
     with pytest.raises(InputError, match=match):
         identify(record(FRICTION), **args)
+
+
+# -- acceptance on the virtual rig (the foundation issue's "done when") ---------------------
+# Records set up like the paper's: paper_instruments (0.5 % noise of each channel's RMS,
+# delays up to 0.5 ms, 1 % gains, Bessel filters, drifting accelerometer), the chain
+# calibrated on a 1 kg proof mass, drives at 5 Hz (below the 11 Hz resonance).
+def _acceptance_setups():
+    from joints.rig import Bumpers, CubicSpring, Flexure, Friction, LVTFriction, Rig, paper_flexure
+
+    lvt = LVTFriction(fc=0.6, v_slip=0.005)
+    k = paper_flexure(MASS).k
+    return {
+        "linear": (Rig(mass=MASS, elements=(Flexure(k=k, c=3.0), lvt)), ("linear", "coulomb"),
+                   20.0, {"linear.k": IDENT_K_REL, "linear.c": IDENT_C_REL}),
+        "friction": (Rig(mass=MASS).attach(Friction(fc=6.0, v_slip=0.05), lvt),
+                     ("linear", "coulomb", "coulomb"), 30.0,
+                     {"linear.k": IDENT_K_REL, "coulomb#1.fc": IDENT_FC_REL}),
+        "cubic": (Rig(mass=MASS).attach(CubicSpring(k3=4.5e9), lvt), ("linear", "cubic", "coulomb"),
+                  25.0, {"linear.k": IDENT_K_REL, "cubic.k3": IDENT_K3_REL}),
+        "bumpers": (Rig(mass=MASS).attach(Friction(fc=5.0, v_slip=0.05),
+                                          Bumpers(gap=0.5e-3, k=1.5e4, c=15.0), lvt),
+                    ("linear", "coulomb", "coulomb", "deadband"), 40.0,
+                    {"linear.k": IDENT_K_REL, "coulomb#1.fc": IDENT_FC_REL,
+                     "deadband.gap": IDENT_GAP_REL, "deadband.k": IDENT_KCONTACT_REL}),
+    }
+
+
+ACC_FS, ACC_DURATION = 2500.0, 8.0
+
+
+@pytest.fixture(scope="module")
+def chains():
+    """Three instrument chains (delays and gains differ) and their calibrations."""
+    from joints.calibration import calibrate
+    from joints.instruments import paper_instruments
+    from joints.rig import calibration_run
+
+    out = {}
+    for seed in (11, 12, 13):
+        inst = paper_instruments(seed=seed)
+        cal_run = calibration_run(inst, ACC_FS, ACC_DURATION, seed, proof_mass=1.0)
+        out[seed] = (inst, calibrate(cal_run.record, 1.0))
+    return out
+
+
+@pytest.mark.parametrize("seed", [11, 12, 13])
+@pytest.mark.parametrize("config", ["linear", "friction", "cubic", "bumpers"])
+def test_acceptance_on_the_virtual_rig(chains, config, seed):
+    from cases.paper.compare import keyed
+    from joints.excitation import RampedSine
+    from joints.rig import run_rig
+
+    rig, terms, force, targets = _acceptance_setups()[config]
+    inst, cal = chains[seed]
+    run = run_rig(rig, RampedSine(amplitude=force, frequency=5.0, ramp_period=2.0), inst,
+                  ACC_FS, ACC_DURATION, seed + 100)
+    assert run.truth.drift, "the accelerometer must drift in this test"
+    ident = identify(run.record, mass=MASS, calibration=cal, terms=list(terms))
+    truth, got = keyed(run.truth.surface), keyed(ident.fit.surface)
+    for key, tol in targets.items():
+        assert got[key][0] == pytest.approx(truth[key][0], rel=tol), (key, got[key], truth[key])
