@@ -74,6 +74,9 @@ N_BLOCKS = 20
 MIN_BLOCK_SAMPLES = 500
 #: the scaled design matrix is treated as singular above this condition number
 COND_LIMIT = 1e10
+#: an estimated mass whose variance inflation exceeds this is flagged in the message: at a
+#: single drive frequency ``a = -w^2 x``, and 0.5 % noise on x then biases the mass by ~1 %
+VIF_WARN = 50.0
 
 
 @dataclass(frozen=True)
@@ -510,8 +513,11 @@ def _final(design: _Design, theta: Array, x: Array, v: Array, y: Array, a: Array
         cov = corr * np.outer(sd, sd)
         method = "blocks"
     rms = math.sqrt(rss / nw)
+    # variance inflation of each parameter: how much its collinearity with the others
+    # multiplies its variance (and any bias of the regressors, such as noise on x)
+    vif = np.diag(JJinv) * np.diag(JJ)
     return {"terms": terms, "beta": beta, "cov": cov, "rms": rms, "r2": float(r2),
-            "cond": cond, "std_method": method}
+            "cond": cond, "std_method": method, "vif": vif}
 
 
 def _ranges(x: Array, v: Array) -> tuple[tuple[float, float], tuple[float, float]] | None:
@@ -619,6 +625,11 @@ def _fit(x: Array, v: Array, y: Array, a: Array | None, w: Array | None,
         success = False
         notes.append(f"the estimated mass {mass.value:.4g} kg is not positive: the record "
                      "does not determine the mass (drive nearer resonance or give the mass)")
+    if mass is not None and out["vif"][P - 1] > VIF_WARN:
+        notes.append(f"the mass is nearly collinear with the joint terms (variance inflation "
+                     f"{out['vif'][P - 1]:.0f}, as at a single drive frequency, where a = "
+                     "-w^2 x): noise on x biases it and the stiffness (errors in variables); "
+                     "give the mass or drive broadband")
     if any("nonlinear search" in s for s in notes):
         success = False
     values = np.concatenate([beta, theta])

@@ -215,3 +215,16 @@ def test_summary_is_json_ready():
     d = json.loads(json.dumps(fit.to_dict()))
     assert d["terms"][0]["type"] == "linear" and "std" in d["terms"][0]
     assert set(d["quality"]) >= {"rms", "r2", "n", "cond", "success", "message"}
+
+
+def test_a_mass_collinear_with_the_stiffness_is_flagged():
+    # at one drive frequency a = -w^2 x: the mass and k separate only through the envelope
+    t, x, v = motion(f_drive=5.0)
+    a = np.gradient(v, t)
+    fit = fit_surface(x, v, 2.0 * a + 9500.0 * x, ["linear"], a=a)
+    assert "collinear" in fit.message and fit.success
+    # a broadband motion separates them
+    rng = np.random.default_rng(2)
+    xb, vb, ab = rng.normal(0, 1e-3, 5000), rng.normal(0, 0.1, 5000), rng.normal(0, 10, 5000)
+    fit = fit_surface(xb, vb, 2.0 * ab + 9500.0 * xb, ["linear"], a=ab)
+    assert "collinear" not in fit.message and fit.mass.value == pytest.approx(2.0)
