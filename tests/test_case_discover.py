@@ -2,10 +2,13 @@
 
 import json
 
+import pytest
+
 from cases.cli import main
 from tests.closeness import DISCOVER_GAP_RATIO_MAX
 
 
+@pytest.mark.slow   # ~5 s of CPU (figures are most of it)
 def test_case_discover_quick(tmp_path, capsys):
     out = tmp_path / "discover"
     assert main(["case", "discover", "--quick", "-o", str(out), "--json"]) == 0

@@ -75,7 +75,7 @@ def _boom(hidden: tuple[int, Any] | None) -> Boom:
 
 
 def _rig_case(name: str, element: Any, expected: str | None, inst: Any, cal: Any, fs: float,
-              duration: float, out: Path, progress: Progress) -> dict[str, Any]:
+              duration: float, out: Path, progress: Progress, dpi: int) -> dict[str, Any]:
     rig = Rig(elements=(FLEXURE,) + ((element,) if element is not None else ()))
     # a memory effect shows only across frequencies: a broadband drive for the dashpot
     exc = (BandLimitedRandom(rms=15.0, f_lo=1.0, f_hi=60.0, duration=duration, seed=2)
@@ -89,7 +89,8 @@ def _rig_case(name: str, element: Any, expected: str | None, inst: Any, cal: Any
     d = discover(model, rec, progress=progress)
     dt = time.perf_counter() - t0
     slug = name.split(" (")[0].replace(" ", "_")
-    figs = _figures(d, out, f"rig_{slug}", f"rig, {name}")
+    # quick: figures of the hidden effects only (drawing is most of a quick run's time)
+    figs = _figures(d, out, f"rig_{slug}", f"rig, {name}", dpi) if dpi > 60 or expected else []
     named = [s.effect for s in d.accepted]
     stop = d.steps[-1] if d.steps and not d.steps[-1].accepted else None
     named_only = stop.effect if stop is not None and stop.effect == "maxwell" else None
@@ -111,7 +112,7 @@ def _rig_case(name: str, element: Any, expected: str | None, inst: Any, cal: Any
     }
 
 
-def _figures(d: Discovery, out: Path, stem: str, label: str) -> list[str]:
+def _figures(d: Discovery, out: Path, stem: str, label: str, dpi: int) -> list[str]:
     names = []
     step = d.steps[0] if d.steps else None
     if step is not None:
@@ -120,22 +121,22 @@ def _figures(d: Discovery, out: Path, stem: str, label: str) -> list[str]:
         fig = dp.residual_figure(ev.residual, title=f"{label}: residual of the model as given "
                                                     f"(link {link}; {ev.residual.explained:.0%} "
                                                     "a function of the state)")
-        save_png(fig, out / f"{stem}_residual.png")
+        save_png(fig, out / f"{stem}_residual.png", dpi=dpi)
         ax = dp._axes(None, size=(7.0, 0.45 * len(ev.ranking.candidates) + 1.4))
         dp.plot_ranking(ev.ranking, ax, title=f"{label}: candidate effects on link {link}")
-        save_png(ax.figure, out / f"{stem}_ranking.png")
+        save_png(ax.figure, out / f"{stem}_ranking.png", dpi=dpi)
         names += [f"{stem}_residual.png", f"{stem}_ranking.png"]
     node = d.boom.n_nodes
     fig = dp.overlay_figure(d.first, d.last if d.accepted else None, node=node,
                             title=f"{label}: node {node}, measured, model as given and with "
                                   f"{', '.join(s.effect for s in d.accepted) or 'nothing'} added")
-    save_png(fig, out / f"{stem}_overlay.png")
+    save_png(fig, out / f"{stem}_overlay.png", dpi=dpi)
     names.append(f"{stem}_overlay.png")
     return names
 
 
 def _boom_case(hidden: tuple[int, Any] | None, duration: float, fs: float, out: Path,
-               progress: Progress) -> dict[str, Any]:
+               progress: Progress, dpi: int) -> dict[str, Any]:
     t = np.arange(0.0, duration + 0.5 / fs, 1.0 / fs)
     load = Sampled(t, BOOM_DRIVE.force(t), (3,), source="tip shaker")
     truth = _boom(hidden)
@@ -146,26 +147,12 @@ def _boom_case(hidden: tuple[int, Any] | None, duration: float, fs: float, out: 
     dt = time.perf_counter() - t0
     tag = "nothing" if hidden is None else f"{hidden[1].type}_joint{hidden[0]}"
     stem = f"boom_{tag}"
-    figs = _figures(d, out, stem, f"boom, {tag.replace('_', ' ')}")
     step = d.steps[0]
-    fig = Figure(figsize=(15.0, 4.6), layout="constrained")
-    # one force scale for all links, so that the wrong joint stands out at a glance
-    zmax = max(float(np.nanmax(np.abs(np.where(e.residual.map.valid, e.residual.map.mean,
-                                                np.nan)))) for e in step.evidence)
-    for k, ev in enumerate(step.evidence, start=1):
-        ax = fig.add_subplot(1, len(step.evidence), k, projection="3d")
-        dp.plot_residual_surface(ev.residual, ax,
-                                 title=f"link {ev.link}: {ev.residual.explained:.0%} a function "
-                                       "of the state")
-        ax.set_box_aspect(None, zoom=0.82)
-        ax.set_zlim(-1.05 * zmax, 1.05 * zmax)
-    fig.suptitle("in-situ residual force-state maps of the boom's links (model as given)")
-    save_png(fig, out / f"{stem}_links.png")
-    ax = dp._axes(None)
-    dp.plot_gap_windows(d.first.gap, d.last.gap if d.accepted else None, ax,
-                        title="boom: gap per time window, before and after")
-    save_png(ax.figure, out / f"{stem}_windows.png")
-    figs += [f"{stem}_links.png", f"{stem}_windows.png"]
+    if dpi <= 60 and hidden is None:
+        figs: list[str] = []
+    else:
+        figs = _figures(d, out, stem, f"boom, {tag.replace('_', ' ')}", dpi) + \
+            _boom_figures(d, out, stem, dpi)
     added = [(s.effect, s.link) for s in d.accepted]
     return {
         "name": f"boom, {tag.replace('_', ' ')}",
@@ -179,6 +166,29 @@ def _boom_case(hidden: tuple[int, Any] | None, duration: float, fs: float, out: 
         "links_explained": {e.link: e.residual.explained for e in step.evidence},
         "message": d.message, "seconds": dt, "figures": figs,
     }
+
+
+def _boom_figures(d: Discovery, out: Path, stem: str, dpi: int) -> list[str]:
+    """Every link's residual on one force scale, and the gap per window."""
+    step = d.steps[0]
+    fig = Figure(figsize=(15.0, 4.6), layout="constrained")
+    # one force scale for all links, so that the wrong joint stands out at a glance
+    zmax = max(float(np.nanmax(np.abs(np.where(e.residual.map.valid, e.residual.map.mean,
+                                                np.nan)))) for e in step.evidence)
+    for k, ev in enumerate(step.evidence, start=1):
+        ax = fig.add_subplot(1, len(step.evidence), k, projection="3d")
+        dp.plot_residual_surface(ev.residual, ax,
+                                 title=f"link {ev.link}: {ev.residual.explained:.0%} a function "
+                                       "of the state")
+        ax.set_box_aspect(None, zoom=0.82)
+        ax.set_zlim(-1.05 * zmax, 1.05 * zmax)
+    fig.suptitle("in-situ residual force-state maps of the boom's links (model as given)")
+    save_png(fig, out / f"{stem}_links.png", dpi=dpi)
+    ax = dp._axes(None)
+    dp.plot_gap_windows(d.first.gap, d.last.gap if d.accepted else None, ax,
+                        title="boom: gap per time window, before and after")
+    save_png(ax.figure, out / f"{stem}_windows.png", dpi=dpi)
+    return [f"{stem}_links.png", f"{stem}_windows.png"]
 
 
 def _fmt(v: Any) -> str:
@@ -241,6 +251,8 @@ def run(out: Path, quick: bool = False, progress: Progress = None) -> dict[str, 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     fs, duration = (1000.0, 8.0) if quick else (2000.0, 16.0)
+    # figures dominate the quick run's time: drawn coarser there
+    dpi = 60 if quick else 130
     inst = paper_instruments(seed=11)
     _say(progress, "calibrating the instruments on the proof mass")
     cal = calibrate(calibration_run(inst, fs=fs, duration=duration, seed=5).record, 1.0)
@@ -249,11 +261,12 @@ def run(out: Path, quick: bool = False, progress: Progress = None) -> dict[str, 
         if quick and name not in QUICK_RIG:
             continue
         _say(progress, f"rig: {name}")
-        rig_rows.append(_rig_case(name, element, expected, inst, cal, fs, duration, out, None))
+        rig_rows.append(_rig_case(name, element, expected, inst, cal, fs, duration, out, None,
+                                  dpi))
     boom_rows = []
     for hidden in (BOOM_HIDDEN[:1] if quick else BOOM_HIDDEN) + (None,):
         _say(progress, f"boom: {'nothing hidden' if hidden is None else hidden[1].type}")
-        boom_rows.append(_boom_case(hidden, 8.0 if quick else 16.0, 1000.0, out, None))
+        boom_rows.append(_boom_case(hidden, 8.0 if quick else 16.0, 1000.0, out, None, dpi))
     ax = dp._axes(None, size=(9.0, 3.8))
     rows = rig_rows + boom_rows
     dp.plot_gap_levels([r["name"].replace(" (memory)", "").replace("boom, ", "boom\n")
@@ -262,7 +275,7 @@ def run(out: Path, quick: bool = False, progress: Progress = None) -> dict[str, 
                        title="gap of the model as given and after the workflow",
                        ylabel="gap (normalised RMS error)")
     ax.tick_params(axis="x", labelsize=7)
-    save_png(ax.figure, out / "gaps.png")
+    save_png(ax.figure, out / "gaps.png", dpi=dpi)
     summary = {"study": "discover", "quick": quick, "fs": fs, "duration": duration,
                "rig": rig_rows, "boom": boom_rows,
                "all_correct": all(r["correct"] for r in rows)}
