@@ -242,3 +242,27 @@ INSTR_GROUP_DELAY_FLAT_REL = 1e-3
 # scatters by ~1 %), plus the residual calibration error the closed form leaves out (~0.1 %
 # in-band below resonance); a factor 1.3 either way.
 PAPER_ERROR_CLOSED_FORM_RATIO = 1.3
+
+# --- synchronisation and calibration (joints.calibration; issue 2, records) --------------
+# Relative delays from a proof-mass record, 0.5 % noise on every channel: the issue's target
+# is "well below 10 us".  Measured on 60 s / 5 kHz synthetic records (20 seeds) 0.78 us rms,
+# 1.9 us at most; on 20-30 s rig calibration runs (paper_instruments) below 1 us; 20 s records
+# are ~1.7x noisier than 60 s ones.  5 us keeps 2.5x margin on the worst case seen.
+CAL_DELAY_ABS = 5e-6
+# Gains: measured 4e-5 rms, 1.7e-4 at most (20 seeds, 60 s); 20 s records ~1.7x that.
+CAL_GAIN_REL = 3e-4
+# |error| / reported std: jackknife z-scores measured 1.0 rms (delays), 1.1 (gains), 4.4 at
+# most over 60 gains; a bound of 5 fails on an uncertainty too small by 2x.
+CAL_Z_MAX = 5.0
+# Support of a proof mass on a 5 Hz suspension (damping ratio 0.02): k within 0.5 %, c within
+# 2 % measured (2 seeds); the low band holds only a few bins of the resonance.
+CAL_SUPPORT_K_REL = 0.02
+CAL_SUPPORT_C_REL = 0.08
+# Windowed-sinc fractional delay: response within 1.1e-5 of the ideal up to 0.4 fs.
+CAL_SHIFT_REL = 3e-5
+# Noise-free chain corrected with an estimated calibration, against the clean channels: the
+# residual is the delay error times the signal's rms frequency (1 us at ~120 Hz rms: 7.5e-4).
+CAL_APPLY_REL = 3e-3
+# F - M0 a of the corrected free mass: force and acceleration share their delay error (their
+# comparison is the most precise), measured 4e-5 of the force rms.
+CAL_FNET_REL = 5e-4
