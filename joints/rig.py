@@ -25,14 +25,26 @@ v_slip)            friction (paper Fig. 8: "less than 1 N")
 any ``Term``       its ``force(x, v)``                                 itself
 =================  ==================================================  =====================
 
-Integration: classical fixed-step RK4 on a grid ``oversample`` times finer than the
-output sampling, chosen so that ``step * rate <= 0.05`` for the fastest rate of the rig
-(``sqrt(k / m)`` of flexures, contact and air springs, ``c / m`` of dampers and of the
-microslip ramp ``fc / v_slip``, ``1 / tau`` of the air dashpots, ``2 pi f`` of the drive);
-after the run the rates met along the trajectory (tangent stiffness and damping of the
-terms) are checked and the run is repeated on a finer grid if the bound was exceeded.
-Between grid points the state is a cubic Hermite interpolant (with its exact derivative),
-which is how the instruments see the motion at ``t - delay`` for any delay.
+Integration (the rig is ground truth, so it is accurate, and a test shows it converges):
+
+* a linear rig (linear and constant terms, air dashpots) is propagated exactly, mode by
+  mode, with the force quadratic in each step (vectorised, ``scipy.signal.lfilter``);
+* anything else: classical fixed-step RK4 (a scalar inner loop, ~2 us per step) with event
+  location -- a step that crosses a kink of the force (bumper contact ``|x| = gap``, where
+  the contact damping makes it jump; the ends ``|v| = v_slip`` of a microslip ramp) is split
+  at the crossing, each piece integrated as the smooth extension of its side, so the
+  convergence stays fourth order;
+* the grid is ``oversample`` times finer than the output sampling, chosen so that
+  ``step * rate <= 0.05`` for the fastest rate of the rig (``sqrt(k / m)`` of flexures,
+  contact and air springs, ``c / m`` of dampers and of the microslip slope ``fc / v_slip``,
+  ``1 / tau`` of the dashpots, ``2 pi f`` of the drive); after the run the rates met along
+  the trajectory (tangent stiffness and damping) are checked and the run is repeated on a
+  finer grid if they exceeded it twice over (a hardening cubic spring at large amplitude).
+
+Between grid points the state is the cubic Hermite interpolant with its exact derivative
+(error ~(w step)^4 / 384); that is how the instruments see the motion at ``t - delay``.
+Speed (one core): a 60 s record at 5 kHz through :func:`paper_instruments` takes ~0.5 s of
+CPU for a linear rig and ~1 s with friction, bumpers and LVT friction.
 
 Outputs: :func:`run_rig` gives a :class:`RigRun` with ``.record`` (a
 :class:`joints.record.Record` of the measured channels) and ``.truth`` (a :class:`Truth`:
