@@ -445,3 +445,16 @@ def cosimulate(components: Sequence[Component], connections: Sequence[Connection
         for c in reversed(started):
             c.stop()
     return CosimResult(times[:done], tuple(rec), values[:done], float(step), success, message)
+
+
+def observed_order(steps: Sequence[float], errors: Sequence[float]) -> float:
+    """Least-squares slope of ``log(error)`` against ``log(step)``: the observed order ``p`` of
+    ``error ~ C step^p``.
+
+    >>> round(observed_order([0.1, 0.01, 0.001], [2e-2, 2e-3, 2e-4]), 6)
+    1.0
+    """
+    h, e = np.log(np.asarray(steps, float)), np.log(np.asarray(errors, float))
+    if h.size < 2 or not (np.all(np.isfinite(h)) and np.all(np.isfinite(e))):
+        raise InputError("observed_order: needs >= 2 positive steps and errors")
+    return float(np.polyfit(h, e, 1)[0])

@@ -329,7 +329,8 @@ def export_fmu(boom: Boom, path: str | Path, *, fmi: int = 2, kind: str = "cs",
         if res.scratch is not None:
             shutil.rmtree(res.scratch, ignore_errors=True)
     return ExportResult(path, fmi, kind, mid, token, float(step), float(v_reg), state,
-                        len(lay.inputs), len(lay.outputs), len(lay.parameters), lay.n_event,
+                        len(lay.inputs), len(lay.outputs), len(lay.parameters),
+                        lay.n_event if kind == "me" else 0,
                         exported, not res.cached, res.seconds)
 
 
