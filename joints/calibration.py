@@ -45,8 +45,10 @@ frequency-dependent delay or a nonlinear sensor) and the residual of each pair.
 
 Measured on synthetic 60 s, 5 kHz records of a free 1 kg mass under a 2-200 Hz random force,
 delays 0.06-0.47 ms, gains within 1.2 %, noise 0.5 % of each channel's RMS (20 seeds): delay
-errors 0.78 us rms, 1.9 us at most; gain errors 4e-5 rms; jackknife z-scores of rms 1.0
-(delays) and 1.1 (gains).  On a 2 Hz suspension (resonance at the band edge) 3 us rms.
+errors 0.78 us rms, 1.9 us at most; gain errors 4e-5 rms, 1e-4 at most; jackknife z-scores of
+rms 1.0 (delays) and 1.1 (gains).  20 s records: 1.8 us rms.  On rig calibration runs
+(``joints.rig.calibration_run``, ``paper_instruments``, 30 s at 5 kHz) below 1 us; 8 s at
+2.5 kHz about 4 us rms (the precision goes as ``1 / sqrt(duration fs)``).
 
 Correction (:func:`apply_calibration`): each channel is advanced by its delay with
 :func:`shift` (windowed-sinc fractional delay, local, 65 taps), divided by its gain, and the

@@ -245,14 +245,14 @@ PAPER_ERROR_CLOSED_FORM_RATIO = 1.3
 
 # --- synchronisation and calibration (joints.calibration; issue 2, records) --------------
 # Relative delays from a proof-mass record, 0.5 % noise on every channel: the issue's target
-# is "well below 10 us".  Measured on 60 s / 5 kHz synthetic records (20 seeds) 0.78 us rms,
-# 1.9 us at most; on 20-30 s rig calibration runs (paper_instruments) below 1 us; 20 s records
-# are ~1.7x noisier than 60 s ones.  5 us keeps 2.5x margin on the worst case seen.
+# is "well below 10 us".  Measured on synthetic 5 kHz records (20 seeds x 3 channels):
+# 0.78 us rms, 1.9 us at most over 60 s; 1.8 us rms, 3.6 us at most over 20 s (the tests'
+# length); below 1 us on 30 s rig calibration runs (paper_instruments, 3 seeds).
 CAL_DELAY_ABS = 5e-6
-# Gains: measured 4e-5 rms, 1.7e-4 at most (20 seeds, 60 s); 20 s records ~1.7x that.
+# Gains: measured 4e-5 rms, 1.0e-4 at most (60 s); 8e-5 rms, 1.9e-4 at most (20 s).
 CAL_GAIN_REL = 3e-4
-# |error| / reported std: jackknife z-scores measured 1.0 rms (delays), 1.1 (gains), 4.4 at
-# most over 60 gains; a bound of 5 fails on an uncertainty too small by 2x.
+# |error| / reported std: jackknife z-scores measured 1.0-1.25 rms (delays), 1.1 (gains),
+# 4.0 at most over 120 estimates; a bound of 5 fails on an uncertainty too small by 2x.
 CAL_Z_MAX = 5.0
 # Support of a proof mass on a 5 Hz suspension (damping ratio 0.02): k within 0.5 %, c within
 # 2 % measured (2 seeds); the low band holds only a few bins of the resonance.
