@@ -266,3 +266,7 @@ CAL_APPLY_REL = 3e-3
 # F - M0 a of the corrected free mass: force and acceleration share their delay error (their
 # comparison is the most precise), measured 4e-5 of the force rms.
 CAL_FNET_REL = 5e-4
+# Two FMUs coupled by a spring the master computes (explicit exchange, forces held): the error
+# grows like omega H per cycle; omega H = 7e-3 at H = 1e-4 s over ~3 cycles of the stiffer
+# mode gives the observed 7.7e-3 of the response.
+COSIM_SPRING_REL_H1E4 = 1e-2
