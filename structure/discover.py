@@ -333,9 +333,10 @@ def discover(boom: Boom, record: Record | BoomRecord, *, estimate_mass: bool = F
         for link, cand in choices[:MAX_TRIES]:
             j = link - 1
             if not cand.effect.addable:
-                reason = (f"the best explanation is {cand.effect.name} on link {link} "
-                          f"({cand.evidence}): a memory effect that a force-state surface "
-                          "cannot hold (it needs an augmented state), so it is named, not added")
+                lead = "the best explanation is" if not rejected else "next came"
+                reason = (f"{lead} {cand.effect.name} on link {link} ({cand.evidence}): a "
+                          "memory effect that a force-state surface cannot hold (it needs an "
+                          "augmented state), so it is named, not added")
                 rejected.append(Step(cand.effect.type, link, dict(cand.params), cmp_cur.gap,
                                      None, False, reason, evidence, cand, cmp_cur, None, current))
                 break

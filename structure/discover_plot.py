@@ -12,7 +12,7 @@ Examples
 >>> t = np.linspace(0.0, 1.0, 201)
 >>> x = np.sin(2 * np.pi * 3 * t)[:, None]
 >>> arts = plot_gap_windows(gap(t, 1.2 * x, x, x, x, 5), gap(t, 1.01 * x, x, x, x, 5))
->>> arts[0].axes.get_ylabel()
+>>> arts[0].patches[0].axes.get_ylabel()
 'gap (normalised RMS error)'
 """
 
@@ -67,7 +67,7 @@ def plot_residual_colormap(rmap: ResidualMap, ax: Axes | None = None, *,
 
 
 def residual_figure(rmap: ResidualMap, title: str | None = None,
-                    units: tuple[str, str, str] | None = None) -> Figure:
+                    units: tuple[str, str, str] | None = None, v_factor: float = 1.0) -> Figure:
     """A figure of one residual map: 3-D surface, v = 0 projection and colour map side by side.
 
     Parameters
@@ -76,14 +76,18 @@ def residual_figure(rmap: ResidualMap, title: str | None = None,
     title : str, optional   suptitle
     units : (x label, v label, force label), optional   relabel the axes (e.g. for a
         record in volts; the axes are drawn in thousandths of the record's unit)
+    v_factor : float   the velocity ticks are divided by it (e.g. 1000 to show V/s where the
+        axes are drawn in mV/s)
     """
+    from matplotlib.ticker import FuncFormatter
+
     fig = Figure(figsize=(16.0, 4.8), layout="constrained")
     a3 = fig.add_subplot(1, 3, 1, projection="3d")
     a1 = fig.add_subplot(1, 3, 2)
     a2 = fig.add_subplot(1, 3, 3)
     plot_residual_surface(rmap, a3, title="residual force-state map")
     a3.set_box_aspect(None, zoom=0.82)   # room for the z label beside the box
-    plot_residual_projection(rmap, a1, title="projection on v = 0")
+    proj = plot_residual_projection(rmap, a1, title="projection on v = 0")
     _, cbar = plot_residual_colormap(rmap, a2, title="mean residual per cell")
     if units is not None:
         xl, vl, fl = units
@@ -94,6 +98,16 @@ def residual_figure(rmap: ResidualMap, title: str | None = None,
         a3.set_zlabel(fl, labelpad=4)
         a1.set_ylabel(fl)
         cbar.set_label(f"mean {fl}")
+        vbar = next((a for a in proj if hasattr(a, "set_label") and hasattr(a, "ax")
+                     and a.__class__.__name__ == "Colorbar"), None)
+        if vbar is not None:
+            vbar.set_label(vl)
+    if v_factor != 1.0:
+        fmt = FuncFormatter(lambda val, _pos: f"{val / v_factor:g}")
+        a3.yaxis.set_major_formatter(fmt)
+        a2.yaxis.set_major_formatter(fmt)
+        if units is not None and vbar is not None:
+            vbar.ax.yaxis.set_major_formatter(fmt)
     if title:
         fig.suptitle(title)
     return fig
@@ -125,8 +139,8 @@ def plot_ranking(ranking: Ranking, ax: Axes | None = None, *, title: str | None 
 
 def plot_overlay(measured: Comparison, old: Comparison, new: Comparison | None = None,
                  ax: Axes | None = None, *, node: int = 1, window: tuple[float, float] | None
-                 = None, scale: float = MM, unit: str = "mm", title: str | None = None
-                 ) -> list[Any]:
+                 = None, scale: float = MM, unit: str = "mm", title: str | None = None,
+                 ylabel: str | None = None) -> list[Any]:
     """Displacement of one node: measured, old model and new model, over a time window.
 
     Parameters
@@ -136,6 +150,7 @@ def plot_overlay(measured: Comparison, old: Comparison, new: Comparison | None =
     node : int   1-based node
     window : (t0, t1), optional  [s]   time span drawn (default: all)
     scale, unit : float, str   displacement axis scale and unit (default mm)
+    ylabel : str, optional   instead of "displacement x[node] [unit]"
     """
     ax = _axes(ax, size=(9.0, 3.6))
     t = measured.t
@@ -149,7 +164,7 @@ def plot_overlay(measured: Comparison, old: Comparison, new: Comparison | None =
         arts += ax.plot(new.t[sel], new.x_sim[sel, j] * scale, color="tab:blue", linewidth=0.9,
                         label=f"new model (gap {new.gap.overall:.3g})")
     ax.set_xlabel("time t [s]")
-    ax.set_ylabel(f"displacement x[{node}] [{unit}]")
+    ax.set_ylabel(ylabel or f"displacement x[{node}] [{unit}]")
     ax.legend(loc="upper right", fontsize=8)
     ax.grid(True, linewidth=0.3, alpha=0.5)
     if title:
@@ -201,19 +216,21 @@ def plot_gap_levels(labels: Sequence[str], before: Sequence[float], after: Seque
 
 
 def overlay_figure(old: Comparison, new: Comparison | None = None, *, node: int = 1,
-                   scale: float = MM, unit: str = "mm", title: str | None = None) -> Figure:
+                   scale: float = MM, unit: str = "mm", title: str | None = None,
+                   ylabel: str | None = None) -> Figure:
     """Measured, old and new model: the whole record above, and below a zoom on the time
     where the old model is furthest from the measurement (a few percent of the record)."""
     fig = Figure(figsize=(10.0, 6.4), layout="constrained")
     top, bottom = fig.subplots(2, 1)
     plot_overlay(old, old, new, top, node=node, scale=scale, unit=unit,
-                 title=title or f"node {node}: measured and simulated")
+                 title=title or f"node {node}: measured and simulated", ylabel=ylabel)
     t = old.t
     err = np.abs(old.x_sim[:, node - 1] - old.x_meas[:, node - 1])
     i = int(np.argmax(err))
     half = 0.02 * (t[-1] - t[0])
     lo, hi = max(t[0], t[i] - half), min(t[-1], t[i] + half)
     plot_overlay(old, old, new, bottom, node=node, window=(lo, hi), scale=scale, unit=unit,
-                 title=f"zoom on {lo:.3g} .. {hi:.3g} s, where the old model is furthest off")
+                 title=f"zoom on {lo:.3g} .. {hi:.3g} s, where the old model is furthest off",
+                 ylabel=ylabel)
     top.axvspan(lo, hi, color="gold", alpha=0.3)
     return fig

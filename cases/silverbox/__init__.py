@@ -1,0 +1,353 @@
+"""Silverbox (real measurements): from a linear model at 5 mV, name what it misses and predict every level."""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from joints.errors import InputError
+from joints.files import atomic_open, write_json, write_text
+from joints.fit import fit_surface
+from joints.plots import save_png
+from joints.record import Record
+from structure import discover_plot as dp
+from structure.compare import Comparison, compare, rig_boom
+from structure.discover import Discovery, discover
+
+Array = NDArray[np.float64]
+Progress = Callable[[str], None] | None
+
+#: input RMS levels [mV] of the five measurements (SOURCE.md)
+LEVELS = (5, 20, 50, 100, 150)
+#: sample rate [Hz], samples per period, periods recorded
+FS = 2441.40625
+N_PERIOD = 8192
+N_PERIODS = 30
+#: periods dropped at the start: they hold the start-up transient (SOURCE.md: "the first
+#: periods hold the start-up transient"; the periods after the second agree to 0.2-2 %)
+DROP = 2
+#: the linear model is identified at the lowest level (nearly linear), the workflow runs on
+#: the highest (where the missing effect shows most)
+LINEAR_LEVEL = 5
+DISCOVER_LEVEL = 150
+#: velocity and acceleration keep the spectrum up to here [Hz]: the excited band ends at
+#: 300 Hz; up to twice that the output's distortion stands well above the noise of the
+#: averaged period (median power over noise > 800 at 150 mV), beyond it the noise takes
+#: over and differentiation (x w^2) would amplify it
+F_MAX = 600.0
+#: band-limited upsampling of the periodic records before simulating: the simulation
+#: interpolates the measured force linearly between samples, which at 2441 Hz would
+#: distort a 300 Hz multisine by a few percent
+UPSAMPLE = 4
+UPSAMPLE_QUICK = 2
+#: the NRMS target of the issue at every level not used for fitting
+TARGET = 0.05
+
+DATA_ENV = "FORCESTATE_SILVERBOX"
+BUNDLE = Path(__file__).parent / "data" / "silverbox_periods.npz"
+
+
+@dataclass(frozen=True, eq=False)
+class Level:
+    """One excitation level: the average of its steady-state periods.
+
+    Parameters
+    ----------
+    level : int   input RMS [mV]
+    u : ndarray (N_PERIOD,)  [V]   input voltage (stands for the applied force)
+    y : ndarray (N_PERIOD,)  [V]   output voltage (stands for the displacement)
+    u_noise, y_noise : float  [V]   standard error of the averaged period (from the scatter
+        between periods, averaged over the period)
+    source : str   where the data came from
+    """
+
+    level: int
+    u: Array
+    y: Array
+    u_noise: float
+    y_noise: float
+    source: str
+
+
+def _raw_dir() -> Path | None:
+    """The folder of the original ``.mat`` files, if it can be found."""
+    env = os.environ.get(DATA_ENV)
+    cands = [Path(env)] if env else []
+    cands.append(Path(__file__).resolve().parents[2].parent / "shared" / "data"
+                 / "silverbox_multilevel")
+    for c in cands:
+        if (c / f"SNJP_um_full_FNSI_{LEVELS[0]}.mat").exists():
+            return c
+    return None
+
+
+def _average(u: Array, y: Array, level: int, source: str) -> Level:
+    if u.size != N_PERIOD * N_PERIODS or y.size != u.size:
+        raise InputError(f"{source}: expected {N_PERIODS} periods of {N_PERIOD} samples, got "
+                         f"{u.size} and {y.size}")
+    U = u.reshape(N_PERIODS, N_PERIOD)[DROP:]
+    Y = y.reshape(N_PERIODS, N_PERIOD)[DROP:]
+    k = U.shape[0]
+    return Level(level, U.mean(0), Y.mean(0), float(U.std(0, ddof=1).mean() / math.sqrt(k)),
+                 float(Y.std(0, ddof=1).mean() / math.sqrt(k)), source)
+
+
+def load_levels(data: str | os.PathLike[str] | None = None) -> dict[int, Level]:
+    """The five levels as averaged steady-state periods.
+
+    Reads the original files ``SNJP_um_full_FNSI_L.mat`` / ``SNJP_ym_full_FNSI_L.mat``
+    (``scipy.io.loadmat``) from ``data``, else from ``$FORCESTATE_SILVERBOX``, else from the
+    shared data folder beside the repository; without them, the bundled period averages
+    (``cases/silverbox/data``, made from the same files by :func:`make_bundle`).
+    """
+    folder = Path(data) if data is not None else _raw_dir()
+    out: dict[int, Level] = {}
+    if folder is not None:
+        from scipy.io import loadmat
+
+        for L in LEVELS:
+            fu = folder / f"SNJP_um_full_FNSI_{L}.mat"
+            fy = folder / f"SNJP_ym_full_FNSI_{L}.mat"
+            for f in (fu, fy):
+                if not f.exists():
+                    raise InputError(f"{f}: Silverbox file does not exist")
+            u = np.asarray(loadmat(fu)["um"], float).ravel()
+            y = np.asarray(loadmat(fy)["ym"], float).ravel()
+            out[L] = _average(u, y, L, str(folder))
+        return out
+    if not BUNDLE.exists():
+        raise InputError(f"the Silverbox data were not found: set {DATA_ENV} to the folder of "
+                         f"the SNJP_*.mat files (or restore {BUNDLE})")
+    with np.load(BUNDLE, allow_pickle=False) as z:
+        for L in LEVELS:
+            out[L] = Level(L, z[f"u{L}"], z[f"y{L}"], float(z[f"u{L}_noise"]),
+                           float(z[f"y{L}_noise"]), f"{BUNDLE.name} (period averages)")
+    return out
+
+
+def make_bundle(levels: dict[int, Level], path: str | os.PathLike[str] = BUNDLE) -> None:
+    """Write the period averages that ship with the study (atomic)."""
+    arrays: dict[str, Any] = {}
+    for L, lv in levels.items():
+        arrays.update({f"u{L}": lv.u, f"y{L}": lv.y, f"u{L}_noise": lv.u_noise,
+                       f"y{L}_noise": lv.y_noise})
+    with atomic_open(path, "wb") as fh:
+        np.savez_compressed(fh, **arrays)
+
+
+def _upsample(s: Array, r: int) -> Array:
+    """Band-limited interpolation of one period by ``r`` (zero-padded spectrum)."""
+    if r == 1:
+        return s.copy()
+    S = np.fft.rfft(s)
+    S[-1] = 0.0          # the Nyquist bin of an even period has no defined phase
+    P = np.zeros(s.size * r // 2 + 1, complex)
+    P[:S.size] = S
+    return np.fft.irfft(P * r, n=s.size * r)
+
+
+def level_record(lv: Level, upsample: int = UPSAMPLE, f_max: float = F_MAX) -> Record:
+    """A rig record of one averaged period: force = u, x = y, and v, a spectrally.
+
+    Over a whole period of a periodic band-limited signal the derivative is exact in the
+    frequency domain: ``V = i w Y``, ``A = -w^2 Y`` for the bins up to ``f_max``; the record
+    is then interpolated by ``upsample`` in the same way (zero-padded spectra).
+
+    Parameters
+    ----------
+    lv : Level
+    upsample : int   samples per original sample
+    f_max : float  [Hz]   bandwidth of v and a
+    """
+    n = lv.y.size
+    f = np.fft.rfftfreq(n, 1.0 / FS)
+    w = 2.0 * np.pi * f
+    Y = np.fft.rfft(lv.y)
+    Y[f > f_max] = 0.0
+    Y[-1] = 0.0
+    v = np.fft.irfft(1j * w * Y, n=n)
+    a = np.fft.irfft(-(w ** 2) * Y, n=n)
+    u, x, v, a = (_upsample(s, upsample) for s in (lv.u, lv.y, v, a))
+    t = np.arange(u.size) / (FS * upsample)
+    return Record(t=t, force=u, x=x, v=v, a=a, source=f"Silverbox {lv.level} mV",
+                  meta={"level_mV": lv.level, "upsample": upsample, "f_max": f_max,
+                        "source": lv.source})
+
+
+def _say(progress: Progress, msg: str) -> None:
+    if progress is not None:
+        progress(msg)
+
+
+def _nrms(c: Comparison) -> float:
+    """NRMS of the output y (the displacement): the measured channel."""
+    return float(c.gap.x)
+
+
+def run(out: Path, quick: bool = False, progress: Progress = None) -> dict[str, Any]:
+    """Run the study into ``out``; returns the summary written to ``summary.json``.
+
+    Parameters
+    ----------
+    out : Path   output folder (created)
+    quick : bool   half a period, coarser upsampling, two steps, one held-out level
+    progress : callable(str), optional
+    """
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    t_start = time.perf_counter()
+    _say(progress, "loading the five levels (averaged steady-state periods)")
+    levels = load_levels()
+    r = UPSAMPLE_QUICK if quick else UPSAMPLE
+    recs = {L: level_record(lv, r) for L, lv in levels.items()}
+    if quick:
+        # half a period: still the whole band, a few seconds of simulation
+        recs = {L: rec.slice(0, rec.n // 2) for L, rec in recs.items()}
+    predict = (50,) if quick else LEVELS
+    dpi = 60 if quick else 130
+
+    # 1. the linear model at the lowest level: F = m a + k x + c v + f0 (offsets are real:
+    #    the input has a DC part), the "mass" estimated with the rest
+    lin_rec = recs[LINEAR_LEVEL]
+    _say(progress, f"identifying the linear model at {LINEAR_LEVEL} mV")
+    lin = fit_surface(lin_rec.x, lin_rec.v, lin_rec.force, ["linear", "constant"], a=lin_rec.a)
+    model = rig_boom(lin.surface, lin.mass.value, source=f"linear model ({LINEAR_LEVEL} mV)")
+
+    # 2. the workflow at the highest level
+    _say(progress, f"discovering what the linear model misses at {DISCOVER_LEVEL} mV")
+    d = discover(model, recs[DISCOVER_LEVEL], estimate_mass=True,
+                 max_steps=2 if quick else 4, substeps=1, progress=progress)
+
+    # 3. predict every level by simulation with its measured input, before and after
+    rows = []
+    for L in predict:
+        _say(progress, f"predicting {L} mV")
+        before = compare(model, recs[L], substeps=1)
+        after = compare(d.boom, recs[L], substeps=1)
+        used = L in (LINEAR_LEVEL, DISCOVER_LEVEL)
+        rows.append({"level_mV": L, "used_for_fitting": used,
+                     "nrms_before": _nrms(before), "nrms_after": _nrms(after),
+                     "gap_before": before.gap.overall, "gap_after": after.gap.overall,
+                     "within_target": _nrms(after) <= TARGET,
+                     "_cmp": (before, after)})
+    held_out = [row for row in rows if not row["used_for_fitting"]]
+    named = [s.effect for s in d.accepted]
+    figs = _figures(d, rows, out, dpi, quick)
+    summary: dict[str, Any] = {
+        "study": "silverbox", "quick": quick, "source": levels[LINEAR_LEVEL].source,
+        "upsample": r, "f_max": F_MAX, "periods_averaged": N_PERIODS - DROP,
+        "samples": recs[DISCOVER_LEVEL].n,
+        "linear_model": {"level_mV": LINEAR_LEVEL,
+                         "terms": [t.to_dict() for t in lin.surface.terms],
+                         "mass": {"value": lin.mass.value, "std": lin.mass.std}},
+        "discover_level_mV": DISCOVER_LEVEL,
+        "named": named, "names_cubic": "cubic" in named,
+        "steps": [s.to_dict(rig=True) | {"links": None} for s in d.accepted],
+        "stopped": d.to_dict()["stopped"],
+        "final_model": {"terms": [t.to_dict() for t in d.boom.links[0].law.terms],
+                        "mass": d.boom.masses[0]},
+        "message": d.message,
+        "levels": [{k: v for k, v in row.items() if k != "_cmp"} for row in rows],
+        "target": TARGET,
+        "held_out_within_target": all(row["within_target"] for row in held_out),
+        "worst_held_out_nrms": max((row["nrms_after"] for row in held_out), default=None),
+        "figures": figs, "seconds": time.perf_counter() - t_start,
+    }
+    write_json(out / "summary.json", summary)
+    write_text(out / "report.md", _report(summary))
+    return summary
+
+
+def _figures(d: Discovery, rows: list[dict[str, Any]], out: Path, dpi: int,
+             quick: bool) -> list[str]:
+    units = ("output y [mV]", "dy/dt [V/s]", "residual [V]")
+    names = []
+    for k, step in enumerate(d.steps, start=1):
+        if quick and k > 1:
+            break
+        ev = step.evidence[0]
+        before = d.boom_before if k == 1 else d.steps[k - 2].boom_after
+        terms = ", ".join(t.type for t in before.links[0].law.terms)
+        fig = dp.residual_figure(ev.residual, units=units, v_factor=1e3,
+                                 title=f"Silverbox {DISCOVER_LEVEL} mV, step {k}: residual of "
+                                       f"the model with {terms} "
+                                       f"({ev.residual.explained:.0%} a function of the state)")
+        save_png(fig, out / f"residual_step{k}.png", dpi=dpi)
+        ax = dp._axes(None, size=(7.0, 0.45 * len(ev.ranking.candidates) + 1.4))
+        dp.plot_ranking(ev.ranking, ax, title=f"step {k}: candidate effects")
+        save_png(ax.figure, out / f"ranking_step{k}.png", dpi=dpi)
+        names += [f"residual_step{k}.png", f"ranking_step{k}.png"]
+    ax = dp._axes(None, size=(7.5, 3.8))
+    dp.plot_gap_levels([f"{row['level_mV']} mV" + (" *" if row["used_for_fitting"] else "")
+                        for row in rows], [row["nrms_before"] for row in rows],
+                       [row["nrms_after"] for row in rows], ax, limit=TARGET,
+                       title="simulated output vs measured (* used for fitting)",
+                       ylabel="NRMS error of the output y")
+    save_png(ax.figure, out / "nrms_levels.png", dpi=dpi)
+    names.append("nrms_levels.png")
+    for row in rows:
+        if row["used_for_fitting"] and len(rows) > 1:
+            continue
+        before, after = row["_cmp"]
+        fig = dp.overlay_figure(before, after, node=1, scale=1e3, unit="mV",
+                                ylabel="output y [mV]",
+                                title=f"Silverbox {row['level_mV']} mV (not used for fitting): "
+                                      "measured output, linear model, discovered model")
+        name = f"overlay_{row['level_mV']}mV.png"
+        save_png(fig, out / name, dpi=dpi)
+        names.append(name)
+    return names
+
+
+def _report(s: dict[str, Any]) -> str:
+    lm = s["linear_model"]
+    lin_terms = ", ".join(", ".join(f"{k} = {v:.5g}" for k, v in t.items()
+                                    if k not in ("type", "std")) for t in lm["terms"])
+    lines = ["# Silverbox: what the linear model misses", "",
+             "Real measurements of the Silverbox, an electronic circuit that behaves as a "
+             "mass-spring-damper with a hardening spring (J.P. Noël; SOURCE.md in the data "
+             "folder): input voltage u (the force), output voltage y (the displacement), "
+             f"multisine 0.3-300 Hz at five levels (5-150 mV RMS), {N_PERIODS} periods of "
+             f"{N_PERIOD} samples at {FS} Hz. Units are volts throughout (the 'mass' is in "
+             "V s^2/V).", "",
+             f"Preparation: the first {DROP} periods (start-up transient) dropped, the other "
+             f"{s['periods_averaged']} averaged; velocity and acceleration by spectral "
+             f"differentiation over the whole period (bins up to {s['f_max']:g} Hz); the "
+             f"period interpolated by {s['upsample']} (zero-padded spectrum) so that the "
+             "simulation, which interpolates the measured input linearly, sees the multisine "
+             f"undistorted. Data: {s['source']}.", "",
+             f"1. Linear model at {lm['level_mV']} mV: F = m a + k x + c v + f0 with "
+             f"{lin_terms}, m = {lm['mass']['value']:.5g} (std {lm['mass']['std']:.2g}).",
+             f"2. The workflow at {s['discover_level_mV']} mV (mass refitted with the joint): "
+             f"named **{', '.join(s['named']) or 'nothing'}**.",
+             "3. Every level simulated with its own measured input from its measured start.",
+             "", f"Verdict: {s['message']}", "",
+             "| step | effect | params | gap before | gap after | evidence |",
+             "|---|---|---|---|---|---|"]
+    for i, st in enumerate(s["steps"], 1):
+        p = ", ".join(f"{k} = {v:.5g}" for k, v in st["params"].items())
+        lines.append(f"| {i} | {st['effect']} | {p} | {st['gap_before']:.4g} | "
+                     f"{st['gap_after']:.4g} | {st.get('evidence', '')} |")
+    lines += ["", "Final model: " + ", ".join(
+        f"{t['type']} ({', '.join(f'{k} = {v:.5g}' for k, v in t.items() if k not in ('type', 'std'))})"
+        for t in s["final_model"]["terms"]) + f", m = {s['final_model']['mass']:.5g}", "",
+        "## Prediction of every level (NRMS error of the output y)", "",
+        "| level | used for fitting | linear model | discovered model | "
+        f"within {s['target']:.0%} |", "|---|---|---|---|---|"]
+    for row in s["levels"]:
+        lines.append(f"| {row['level_mV']} mV | {'yes' if row['used_for_fitting'] else 'no'} | "
+                     f"{row['nrms_before']:.2%} | {row['nrms_after']:.2%} | "
+                     f"{'yes' if row['within_target'] else 'no'} |")
+    lines += ["", f"Every level not used for fitting within {s['target']:.0%}: "
+              f"**{'yes' if s['held_out_within_target'] else 'no'}** (worst "
+              f"{s['worst_held_out_nrms']:.2%}).", ""]
+    lines += [f"![{f}]({f})" for f in s["figures"]]
+    return "\n".join(lines) + "\n"
