@@ -398,9 +398,15 @@ def cosimulate(components: Sequence[Component], connections: Sequence[Connection
     rec = list(record) if record is not None else [f"{c.name}.{o}" for c in components
                                                    for o in c.outputs]
     rec_split = [_split(r, comps, "recorded variable") for r in rec]
+    # one get per component and communication point for what is recorded beyond its outputs
+    extra: dict[str, list[str]] = {}
+    for cn, var in rec_split:
+        if var not in comps[cn].outputs and var not in extra.setdefault(cn, []):
+            extra[cn].append(var)
     n_steps = int(math.floor((t_end - t0) / step + 1e-9))
     times = t0 + step * np.arange(n_steps + 1)
     values = np.full((n_steps + 1, len(rec)), np.nan)
+    f_all = np.asarray(load.forces(times), float) if load is not None else None
     started: list[Component] = []
     success, message, done = True, "ok", 0
     try:
@@ -418,20 +424,21 @@ def cosimulate(components: Sequence[Component], connections: Sequence[Connection
                         known[key] = comps[sc].get([sv])[0]
                     vals[dv] = gain * known[key]
                 slopes = None
-                if load is not None and c.name == load_target:
-                    f_now = np.asarray(load.forces([t]), float)[0]
+                if f_all is not None and c.name == load_target:
+                    f_now = f_all[k]
                     vals.update({n: float(f) for n, f in zip(load_inputs, f_now, strict=True)})
                     if ramp and k < n_steps:
-                        f_next = np.asarray(load.forces([float(times[k + 1])]), float)[0]
                         slopes = {n: float((b - a) / step) for n, a, b
-                                  in zip(load_inputs, f_now, f_next, strict=True)}
+                                  in zip(load_inputs, f_now, f_all[k + 1], strict=True)}
                 if vals:
                     c.set_inputs(vals, slopes)
                 if c.outputs:
                     known.update({(c.name, o): y for o, y in zip(c.outputs, c.get(c.outputs),
                                                                   strict=True)})
-            for j, (cn, var) in enumerate(rec_split):
-                values[k, j] = known[(cn, var)] if (cn, var) in known else comps[cn].get([var])[0]
+            for cn, names in extra.items():
+                known.update({(cn, v): y for v, y in zip(names, comps[cn].get(names),
+                                                         strict=True)})
+            values[k] = [known[key] for key in rec_split]
             done = k + 1
             if k == n_steps:
                 break
