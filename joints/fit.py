@@ -339,33 +339,71 @@ def _scan_candidates(nl: _Nonlinear, unit: str) -> Array:
     """Starting values to try: fractions of the data scale of the parameter."""
     if unit == "m":  # a gap: where the stiffness rises, anywhere up to 0.9 of the stroke
         return nl.scale * np.linspace(0.05, 0.9, 18)
-    if unit == "m/s":  # a microslip ramp: small against the velocity range
-        return nl.scale * np.array([0.0, 0.0025, 0.005, 0.01, 0.02, 0.04, 0.08, 0.16, 0.32])
+    if unit == "m/s":  # a microslip ramp: from none to most of the velocity range
+        return nl.scale * np.array([0.0, 0.0025, 0.005, 0.01, 0.02, 0.04, 0.08, 0.16, 0.32,
+                                    0.5, 0.7, 0.9])
     return np.array([nl.start])
 
 
 def _search(design: _Design, x: Array, v: Array, y: Array, a: Array | None,
             w: Array | None) -> tuple[Array, int, str]:
-    """Nonlinear parameters by a scan for starting values, then trust-region LM."""
+    """Nonlinear parameters: scans for the basin, a 1-D refinement, then trust-region LM.
+
+    The projected residual is not smooth in a gap or a ramp width (every sample that
+    crosses the contact edge or the ramp's end makes a small jump), so a gradient method
+    started a scan step away can stop in a nearby dip.  Coordinate scans (two rounds, so
+    that each parameter is chosen knowing the others), then a bounded scalar search of each
+    inside its scan bracket, bring it to the bottom of the basin first; LM then polishes all
+    of them together, and is kept only if it improved the fit.
+    """
+    from scipy.optimize import minimize_scalar
+
     nls = design.nonlinear
     theta = np.array([q.start for q in nls], float)
     scale = np.array([q.scale for q in nls], float)
-    # the scan uses a thinner subsample: it only has to find the right basin
+    # the scans use a thinner subsample: they only have to find the right basin
     stride = max(1, x.size // 50_000)
     scan = _Projector(design, x[::stride], v[::stride], y[::stride],
                       None if a is None else a[::stride], None if w is None else w[::stride])
-    for i, q in enumerate(nls):
-        if q.given:
-            continue
-        unit = design.terms[q.term].UNITS.get(q.name, "")
-        cands = _scan_candidates(q, unit)
-        scores = []
-        for c in cands:
-            th = theta.copy()
-            th[i] = c
-            r = scan(th)
-            scores.append(float(r @ r))
-        theta[i] = cands[int(np.argmin(scores))]
+
+    def rss(th: Array) -> float:
+        r = scan(th)
+        return float(r @ r)
+
+    grids = {i: _scan_candidates(nls[i], design.terms[nls[i].term].UNITS.get(nls[i].name, ""))
+             for i, q in enumerate(nls) if not q.given}
+    grids = {i: g for i, g in grids.items() if g.size >= 2}
+    for _round in range(2 if len(grids) > 1 else 1):
+        for i, cands in grids.items():
+            scores = []
+            for c in cands:
+                th = theta.copy()
+                th[i] = c
+                scores.append(rss(th))
+            theta[i] = cands[int(np.argmin(scores))]
+    # coordinate descent: each parameter to the bottom of its bracket of grid neighbours,
+    # the others held, until nothing moves
+    for _round in range(4):
+        moved = 0.0
+        for i, cands in grids.items():
+            j = int(np.searchsorted(cands, theta[i]))
+            lo = float(cands[max(j - 1, 0)])
+            hi = float(cands[min(j + 1, cands.size - 1)])
+            if hi <= lo:
+                continue
+
+            def along(val: float, i: int = i) -> float:
+                th = theta.copy()
+                th[i] = val
+                return rss(th)
+
+            res = minimize_scalar(along, bounds=(lo, hi), method="bounded",
+                                  options={"xatol": 1e-5 * scale[i]})
+            if res.fun < along(theta[i]):
+                moved = max(moved, abs(float(res.x) - theta[i]) / scale[i])
+                theta[i] = float(res.x)
+        if moved < 1e-4:
+            break
 
     lower = np.array([0.0 if q.name in design.terms[q.term].NONNEGATIVE else -np.inf
                       for q in nls])
@@ -375,10 +413,12 @@ def _search(design: _Design, x: Array, v: Array, y: Array, a: Array | None,
         return proj(p * scale)
 
     p0 = np.maximum(theta / scale, lower)
+    r0 = fun(p0)
     sol = least_squares(fun, p0, bounds=(lower, np.full(len(nls), np.inf)), method="trf",
-                        x_scale=1.0, diff_step=1e-4, xtol=1e-8, ftol=1e-10, max_nfev=200)
+                        x_scale=1.0, diff_step=1e-3, xtol=1e-8, ftol=1e-10, max_nfev=200)
     msg = "" if sol.success else f"nonlinear search: {sol.message}"
-    return sol.x * scale, scan.nfev + proj.nfev, msg
+    best = sol.x if 2.0 * sol.cost <= float(r0 @ r0) else p0
+    return best * scale, scan.nfev + proj.nfev, msg
 
 
 # -- the accumulated final solve ----------------------------------------------------------------

@@ -48,7 +48,7 @@ MIN_IMPROVEMENT = 0.01
 N_FOLDS = 4
 #: selection runs on at most this many (evenly strided) samples: it compares models, the
 #: final fit uses every sample
-MAX_SAMPLES = 40_000
+MAX_SAMPLES = 20_000
 
 
 @dataclass(frozen=True)
