@@ -19,12 +19,13 @@ Differentiation -- :func:`differentiate`, method ``"savgol"`` (default)
 
 Integration -- :func:`integrate`, method ``"spectral"`` (default)
     The integral is computed exactly in the frequency domain (even extension of the record, so
-    there is no end jump), then the drift is handled as the accelerometer's is in practice: a
-    least-squares polynomial of degree ``degree`` (default 2: an offset and slope of the input
-    integrate to a quadratic) is removed, and the result is high-passed at ``f_low`` by a real,
-    hence zero-phase, weight (0 below ``f_low / 2``, raised cosine to 1 at ``f_low``) applied
-    to the record tapered over ``2 / f_low`` at each end (then un-tapered), so drift cannot
-    grow.  Content below ``f_low`` is lost, including the mean (a static offset of ``x``).
+    there is no end jump: a DCT-II to a DST-II), then the drift is handled as the
+    accelerometer's is in practice: a least-squares polynomial of degree ``degree`` (default
+    2: an offset and slope of the input integrate to a quadratic) is removed, and the result
+    is high-passed at ``f_low`` by a real, hence zero-phase, weight (0 below ``f_low / 2``,
+    raised cosine to 1 at ``f_low``) applied to the record tapered over ``2 / f_low`` at each
+    end (then un-tapered), so drift cannot grow.  Content below ``f_low`` is lost, including
+    the mean (a static offset of ``x``).
     Error on a 20 Hz sine sampled at 5 kHz, 60 cycles, ``f_low = 5 Hz`` (measured, farther
     than ``1 / f_low`` from the ends): velocity 2.1e-4 of its amplitude, displacement 1.4e-3;
     with an added drift of 1 % of the amplitude (offset, slope, and a 0.3 s exponential
@@ -298,27 +299,51 @@ def _periodic(arr: Array, dt: float, power: int) -> Array:
 
 
 def _even_spectrum_apply(arr: Array, dt: float, weight_fn) -> Array:
-    """Apply a frequency weight to the even extension of ``arr`` (no jump at the ends)."""
+    """Apply a real frequency weight to the even extension of ``arr`` (no jump at the ends).
+
+    The half-sample-symmetric extension ``[y, y[::-1]]`` is what a DCT-II expands; its
+    frequencies are ``k / (2 n dt)``, ``k = 0..n-1`` [Hz].
+    """
+    from scipy import fft as sfft
+
     n = arr.shape[0]
-    ext = np.concatenate([arr, arr[::-1]], axis=0)
-    spec = np.fft.rfft(ext, axis=0)
-    f = np.fft.rfftfreq(2 * n, dt)
-    shape = (-1,) + (1,) * (arr.ndim - 1)
-    return np.fft.irfft(spec * weight_fn(f).reshape(shape), 2 * n, axis=0)[:n]
+    c = sfft.dct(arr, type=2, axis=0)
+    f = np.arange(n) * (1.0 / (2 * n * dt))
+    c *= weight_fn(f).reshape((-1,) + (1,) * (arr.ndim - 1))
+    return sfft.idct(c, type=2, axis=0)
+
+
+def _even_integral(arr: Array, dt: float) -> Array:
+    """Exact integral of the even extension of ``arr`` with its mean dropped.
+
+    ``y = sum c_k cos(w_k t)`` (DCT-II, ``w_k = pi k / (n dt)``, samples at ``t = (i + 1/2) dt``)
+    integrates term by term to ``sum c_k sin(w_k t) / w_k``: a DST-II synthesis.
+    """
+    from scipy import fft as sfft
+
+    n = arr.shape[0]
+    c = sfft.dct(arr, type=2, axis=0)
+    om = np.arange(1, n) * (np.pi / (n * dt))
+    out = np.zeros_like(c)
+    out[:-1] = c[1:] / om.reshape((-1,) + (1,) * (arr.ndim - 1))
+    return sfft.idst(out, type=2, axis=0)
 
 
 def _raised_cosine(f: Array, f0: float, f1: float) -> Array:
     """0 below f0, 1 above f1, a raised cosine between (real, so zero phase)."""
-    w = np.clip((f - f0) / (f1 - f0), 0.0, 1.0)
-    return 0.5 - 0.5 * np.cos(np.pi * w)
+    w = (f >= f1).astype(float)
+    mid = (f > f0) & (f < f1)
+    w[mid] = 0.5 - 0.5 * np.cos(np.pi * (f[mid] - f0) / (f1 - f0))
+    return w
 
 
 def _poly_detrend(arr: Array, dt: float, degree: int) -> tuple[Array, Array]:
     """Remove the least-squares polynomial of ``degree`` in time; return (rest, trend)."""
     n = arr.shape[0]
-    s = np.linspace(-1.0, 1.0, n)  # scaled time keeps the fit well conditioned
+    s = np.linspace(-1.0, 1.0, n)  # scaled time and a Legendre basis: well conditioned
     basis = np.polynomial.legendre.legvander(s, degree)
-    coef, *_ = np.linalg.lstsq(basis, arr.reshape(n, -1), rcond=None)
+    flat = arr.reshape(n, -1)
+    coef = np.linalg.solve(basis.T @ basis, basis.T @ flat)
     trend = (basis @ coef).reshape(arr.shape)
     return arr - trend, trend
 
@@ -375,20 +400,11 @@ def integrate(y: ArrayLike, dt: float, order: int = 1, *, f_low: float | None = 
     # floor: the first samples are unreliable anyway (integration_margin); avoid dividing by ~0
     untaper = np.maximum(taper, 0.05).reshape(shape)
     for _ in range(order):
-        centred = out - out.mean(axis=0)
-        raw = _even_spectrum_apply(centred, dt, _integrator)
+        raw = _even_integral(out, dt)
         rest, _ = _poly_detrend(raw, dt, degree)
         out = _even_spectrum_apply(rest * taper_col, dt,
                                    lambda f: _raised_cosine(f, f_low / 2, f_low)) / untaper
     return out
-
-
-def _integrator(f: Array) -> Array:
-    jw = 2j * np.pi * f
-    jw[0] = 1.0
-    w = 1.0 / jw
-    w[0] = 0.0
-    return w
 
 
 def _end_taper(n: int, m: int) -> Array:
