@@ -19,6 +19,23 @@ fixed base) or for a joint inside a boom:
 5. **iterate** while a candidate still earns its place; stop and say so when nothing
    explains the residual better than noise, when the winner is a memory effect that a
    force-state surface cannot hold, or when no candidate shrinks the gap.
+
+Examples
+--------
+>>> import numpy as np
+>>> from joints.surface import Surface
+>>> from joints.terms import Coulomb, Linear
+>>> from structure.compare import rig_boom, virtual_test
+>>> from structure.excitation import Sampled
+>>> t = np.arange(0.0, 8.0005, 1e-3)
+>>> load = Sampled(t, 30.0 * np.sin(2 * np.pi * 15 * t) * np.sin(np.pi * t / 4) ** 2, (1,))
+>>> truth = rig_boom(Surface((Linear(k=9554.0, c=3.0), Coulomb(fc=4.0, v_slip=0.01))), 2.0)
+>>> rec = virtual_test(truth, load, 8.0, 1000.0, noise_rel=0.005, seed=1)
+>>> d = discover(rig_boom(Surface((Linear(k=9554.0, c=3.0),)), 2.0), rec)
+>>> [s.effect for s in d.accepted], round(d.accepted[0].params["fc"], 1)
+(['coulomb'], 4.0)
+>>> d.accepted[0].gap_after.overall < 0.5 * d.accepted[0].gap_before.overall
+True
 """
 
 from __future__ import annotations
