@@ -279,10 +279,10 @@ def _validate(table: _Table, used: list[str] | tuple[str, ...]) -> None:
                 node = int(np.flatnonzero(~finite[row])[0])
                 what, bad = f"column {name!r} (node {node + 1})", arr[row, node]
             raise InputError(f"{path}: {what}, {table.where(row)}: value {bad} is not finite")
-    steps = np.diff(cols["t"])
-    if not (steps > 0).all():
-        i = int(np.flatnonzero(~(steps > 0))[0]) + 1
-        t = cols["t"]
+    t = cols["t"]
+    increasing = t[1:] > t[:-1]  # no float temporary: this runs on every load
+    if not increasing.all():
+        i = int(np.flatnonzero(~increasing)[0]) + 1
         raise InputError(f"{path}: column 't' is not strictly increasing at {table.where(i)}: "
                          f"t = {float(t[i])!r} follows t = {float(t[i - 1])!r}")
 
