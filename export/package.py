@@ -28,6 +28,7 @@ import hashlib
 import html
 import json
 import math
+import os
 import re
 import shutil
 import tempfile
@@ -326,6 +327,10 @@ def export_fmu(boom: Boom, path: str | Path, *, fmi: int = 2, kind: str = "cs",
         with atomic_open(path, "wb") as fh, zipfile.ZipFile(fh, "w", zipfile.ZIP_DEFLATED) as zf:
             for name, data in files.items():
                 zf.writestr(name, data)
+        # the atomic write's temporary file is private (0600); an FMU is for other tools
+        mask = os.umask(0)
+        os.umask(mask)
+        os.chmod(path, 0o666 & ~mask)
         if res.scratch is not None:
             shutil.rmtree(res.scratch, ignore_errors=True)
     return ExportResult(path, fmi, kind, mid, token, float(step), float(v_reg), state,
