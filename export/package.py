@@ -194,7 +194,9 @@ Token {html.escape(res['token'])}. Start: {res['state']} ({'gravity off, at rest
 res['state'] == 'orbit' else 'gravity on, at the 1 g equilibrium'}).</p>
 <h2>Boom</h2>
 <p>Base: {boom.base}{f', base mass {boom.base_mass:g} kg' if boom.base == 'free' else ''};
-gravity g = {boom.g:g} m/s^2 along the boom axis, off-loaded fraction {boom.offload:g}.</p>
+the boom file's gravity g = {boom.g:g} m/s^2 along the boom axis, off-loaded fraction
+{boom.offload:g}; the FMU's parameter gravity.g starts at
+{lay.by_name['gravity.g'].start:g} m/s^2 ({res['state']}).</p>
 <table border="1"><tr><th>node / link</th><th>mass [kg]</th><th>kind</th><th>source</th>
 <th>law</th></tr>
 {chr(10).join(rows)}

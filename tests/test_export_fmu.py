@@ -410,6 +410,21 @@ def test_leaving_a_table_range_under_policy_error_is_a_discard(tmp_path):
     f.close()
 
 
+def test_leaving_a_table_range_under_clamp_or_linear_is_warned_once(fmu, tmp_path):
+    f = Fmu2(fmu("mixed", 2, "cs"), tmp_path)
+    f.f.enterInitializationMode()
+    f.f.exitInitializationMode()
+    f.set("force[3]", 400.0)  # pushes link 2 (the table) beyond its measured 22.5 mm
+    t = 0.0
+    for _ in range(30):
+        assert f.status(lambda t=t: f.f.doStep(t, 0.01)) == 0  # a warning, not an error
+        t += 0.01
+    warnings = [m for m in f.log if m[1] == "logStatusWarning"]
+    assert len(warnings) == 1 and "link 2" in warnings[0][2] and "linear" in warnings[0][2]
+    assert warnings[0][0] == 1
+    f.close()
+
+
 def test_a_diverging_integration_is_an_error_with_finite_outputs(tmp_path):
     boom = Boom((1.0,), (Link(Surface((Linear(k=4.0e4),))),))
     path = tmp_path / "div.fmu"
