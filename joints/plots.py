@@ -33,6 +33,7 @@ from joints.fsmap import ForceStateMap
 from joints.jointfile import JointLaw
 
 MM = 1e3  # m -> mm, m/s -> mm/s on the axes
+MAX_TRACE = 3000  # samples of the raw trace drawn behind a projection
 X_LABEL = "displacement x [mm]"
 V_LABEL = "velocity v [mm/s]"
 F_LABEL = "net force F - M a [N]"
@@ -109,7 +110,8 @@ def plot_projection(fsmap: ForceStateMap, ax: Axes | None = None,
     fsmap : ForceStateMap
     ax : axes, optional
     fitted : joint law, optional
-    samples : (x [m], f_net [N]), optional   at most 20 000 of them are drawn (evenly strided)
+    samples : (x [m], f_net [N]), optional   a contiguous stretch of at most
+        :data:`MAX_TRACE` around the largest displacement is drawn
     title : str, optional
     colorbar : bool   add a velocity colour bar
 
@@ -121,9 +123,13 @@ def plot_projection(fsmap: ForceStateMap, ax: Axes | None = None,
     arts: list[Any] = []
     if samples is not None:
         xs, fs = (np.asarray(s, float) for s in samples)
-        step = max(1, xs.size // 20_000)
-        arts += ax.plot(xs[::step] * MM, fs[::step], color="0.82", linewidth=0.3, alpha=0.6,
-                        zorder=0, label="samples")
+        # a contiguous stretch around the largest displacement: the loops of a few cycles
+        # at full amplitude stay readable (every cycle of a long record would paint the
+        # plane grey)
+        n = min(xs.size, MAX_TRACE)
+        i0 = int(np.clip(int(np.argmax(np.abs(xs))) - n // 2, 0, xs.size - n))
+        arts += ax.plot(xs[i0:i0 + n] * MM, fs[i0:i0 + n], color="0.75", linewidth=0.4,
+                        alpha=0.7, zorder=0, label="samples")
     vmax = max(abs(fsmap.v_range[0]), abs(fsmap.v_range[1])) * MM
     norm = TwoSlopeNorm(0.0, -vmax, vmax)
     import matplotlib as mpl
