@@ -326,6 +326,10 @@ def _read_csv(p: Path) -> _Table:
         for j, name in enumerate(names, start=1):
             if not name:
                 raise InputError(f"{p}: line {header_line}: header column {j} has no name")
+        if all(_is_number(name) for name in names):
+            raise InputError(f"{p}: line {header_line} holds numbers, not column names; the "
+                             f"first line that is not a comment must be the header "
+                             f"(t,force,x,v,a)")
         seen: dict[str, int] = {}
         for j, name in enumerate(names, start=1):
             if name in seen:
@@ -353,6 +357,14 @@ def _read_csv(p: Path) -> _Table:
         return f"row {row + 1} (line {_csv_line_of_row(p, header_line, row)})"
 
     return _Table(str(p), "csv", columns, where, meta)
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
 
 
 def _parse_meta(text: str) -> dict[str, Any]:

@@ -155,6 +155,11 @@ def test_error_missing_column(tmp_path):
     assert "missing column 't'" in msg and "'time'" in msg
 
 
+def test_error_header_missing(tmp_path):
+    msg = _error(_write(tmp_path / "n.csv", GOOD_ROWS))
+    assert "n.csv" in msg and "line 1" in msg and "not column names" in msg
+
+
 def test_error_no_motion_channel(tmp_path):
     rows = "".join(f"{i},{i}\n" for i in range(8))
     msg = _error(_write(tmp_path / "n.csv", "t,force\n" + rows))
