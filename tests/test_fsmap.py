@@ -191,3 +191,27 @@ def test_every_sample_is_counted_once(nx, nv, seed):
     m = force_state_map(x, v, np.ones(300), grid=(nx, nv), min_count=1)
     assert m.n == 300
     np.testing.assert_allclose(m.mean[m.count > 0], 1.0)
+
+
+def test_plots_draw_on_the_axes_they_are_given():
+    from matplotlib.figure import Figure
+
+    from joints.plots import plot_projection, plot_residual_map, plot_surface
+
+    _, x, v, f, law = spiral()
+    m = force_state_map(x, v, f)
+    fig = Figure()
+    ax3 = fig.add_subplot(1, 3, 1, projection="3d")
+    arts = plot_surface(m, ax=ax3, fitted=law)
+    assert len(arts) == 2 and arts[0].axes is ax3  # surface and wire frame
+    ax = fig.add_subplot(1, 3, 2)
+    arts = plot_projection(m, ax=ax, fitted=law, samples=(x, f), colorbar=False)
+    assert all(a.axes is ax for a in arts)
+    assert ax.get_xlabel() == "displacement x [mm]" and "[N]" in ax.get_ylabel()
+    # one line of cell means per velocity column with >= 2 valid cells, one fitted each
+    cols = int((m.valid.sum(axis=0) >= 2).sum())
+    assert len(arts) == 1 + 2 * cols
+    ax = fig.add_subplot(1, 3, 3)
+    mesh, _ = plot_residual_map(residual_map(m, x, v, f, law), ax=ax)
+    lo, hi = mesh.get_clim()
+    assert lo == -hi > -1.0  # symmetric colour scale; the true law leaves noise only
