@@ -27,7 +27,7 @@ than :data:`MIN_SAMPLES` samples.
 Speed: the CSV body is parsed in one call of numpy's C reader (``np.loadtxt`` on the open
 file; a Python parser only runs after a failure, to name the bad cell); NPZ is ``np.load``.
 ``benchmarks/bench_recordio.py`` measures both: for 10^6 rows x 5 columns at 17 digits,
-``load_record`` took 1.03-1.17 x the time of a bare ``np.loadtxt`` (1.1 s on an idle core),
+``load_record`` took 1.03-1.17 x the time of a bare ``np.loadtxt`` (1.06-1.64 s, shared cores),
 which beat reading the whole body with ``np.fromstring`` (1.3-1.6 x slower) and
 ``np.genfromtxt`` (4.2-5.4 x slower) in numpy 2.4; for 10^7 samples from NPZ, 1.2-2.4 x a bare
 ``np.load`` (0.5-0.6 s), a fraction of one derivative of the same record.
