@@ -153,12 +153,19 @@ def test_contents_names_units_and_token(fmu):
     assert fmu("mixed", 2, "cs") == path
 
 
-def test_fmi3_build_description_and_rebuild_from_sources(fmu):
-    path = fmu("mixed", 3, "cs")
+@pytest.mark.parametrize("fmi", [2, 3])
+def test_sources_rebuild_with_fmpy(fmu, fmi):
+    """The sources/ (FMI 2.0: listed in the model description; FMI 3.0: buildDescription.xml)
+    rebuild with fmpy's CMake build into a library exporting the same (FMI only) symbols."""
+    path = fmu("mixed", fmi, "cs")
     with zipfile.ZipFile(path) as zf:
-        bd = zf.read("sources/buildDescription.xml").decode()
-        assert "binaries/x86_64-linux/boom.so" in zf.namelist()
-    assert "fs_core.c" in bd and 'language="C99"' in bd
+        names = zf.namelist()
+        assert f"binaries/{'linux64' if fmi == 2 else 'x86_64-linux'}/boom.so" in names
+        if fmi == 3:
+            bd = zf.read("sources/buildDescription.xml").decode()
+            assert "fs_core.c" in bd and 'language="C99"' in bd
+        else:
+            assert "sources/buildDescription.xml" not in names
     if shutil.which("cmake") is None:
         pytest.skip("cmake is not installed: fmpy compile cannot be tried")
     v = validate(path, rebuild=True)
@@ -571,18 +578,88 @@ int main(int argc, char **argv)
 """
 
 
+CYCLES3_C = r"""
+#include <dlfcn.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include "fmi3Functions.h"
+
+static void logger(fmi3InstanceEnvironment e, fmi3Status s, fmi3String c, fmi3String m)
+{ (void)e; (void)s; (void)c; (void)m; }
+
+int main(int argc, char **argv)
+{
+    void *lib = dlopen(argv[1], RTLD_NOW);
+    const char *token = argv[2];
+    const int kind = atoi(argv[3]), cycles = atoi(argv[4]);
+#define LOAD(name) name##TYPE *name = (name##TYPE *)dlsym(lib, #name)
+    LOAD(fmi3InstantiateCoSimulation); LOAD(fmi3InstantiateModelExchange);
+    LOAD(fmi3FreeInstance); LOAD(fmi3EnterInitializationMode); LOAD(fmi3ExitInitializationMode);
+    LOAD(fmi3SetFloat64); LOAD(fmi3GetFloat64); LOAD(fmi3DoStep); LOAD(fmi3Terminate);
+    LOAD(fmi3GetFMUState); LOAD(fmi3SetFMUState); LOAD(fmi3FreeFMUState);
+    LOAD(fmi3SerializedFMUStateSize); LOAD(fmi3SerializeFMUState); LOAD(fmi3DeserializeFMUState);
+    LOAD(fmi3GetContinuousStateDerivatives); LOAD(fmi3UpdateDiscreteStates);
+    LOAD(fmi3EnterContinuousTimeMode); LOAD(fmi3GetEventIndicators);
+    int c, k;
+    if (!lib || !fmi3InstantiateCoSimulation) return 2;
+    for (c = 0; c < cycles; ++c) {
+        fmi3ValueReference vr[2] = {1, 2};
+        fmi3Float64 val[2] = {-1.0, -0.5}, out[2], dx[16], z[16], last;
+        fmi3FMUState st = NULL, st2 = NULL;
+        fmi3Boolean b1, b2, b3, b4, b5;
+        size_t n = 0;
+        fmi3Byte *bytes;
+        fmi3Instance inst = kind
+            ? fmi3InstantiateModelExchange("c", token, "", fmi3False, fmi3False, NULL, logger)
+            : fmi3InstantiateCoSimulation("c", token, "", fmi3False, fmi3False, fmi3False,
+                                          fmi3False, NULL, 0, NULL, logger, NULL);
+        if (!inst) return 3;
+        if (c % 7 == 0) { fmi3FreeInstance(inst); continue; }
+        fmi3SetFloat64(inst, vr, 1, val, 1);          /* rejected values log errors */
+        val[0] = 1.0;
+        fmi3EnterInitializationMode(inst, fmi3False, 0.0, 0.0, fmi3False, 0.0);
+        fmi3ExitInitializationMode(inst);
+        fmi3SetFloat64(inst, vr, 2, val, 2);
+        if (kind) {
+            fmi3UpdateDiscreteStates(inst, &b1, &b2, &b3, &b4, &b5, &last);
+            fmi3EnterContinuousTimeMode(inst);
+            fmi3GetContinuousStateDerivatives(inst, dx, 6);
+            fmi3GetEventIndicators(inst, z, 6);
+        } else {
+            for (k = 0; k < 5; ++k) fmi3DoStep(inst, k * 1e-3, 1e-3, fmi3True, &b1, &b2, &b3, &last);
+            fmi3DoStep(inst, 1.0, 1e-3, fmi3True, &b1, &b2, &b3, &last);  /* wrong time */
+        }
+        fmi3GetFMUState(inst, &st);
+        fmi3SerializedFMUStateSize(inst, st, &n);
+        bytes = (fmi3Byte *)malloc(n);
+        fmi3SerializeFMUState(inst, st, bytes, n);
+        fmi3DeserializeFMUState(inst, bytes, n, &st2);
+        fmi3SetFMUState(inst, st2);
+        fmi3GetFloat64(inst, vr, 2, out, 2);
+        free(bytes);
+        fmi3FreeFMUState(inst, &st);
+        fmi3FreeFMUState(inst, &st2);
+        if (c % 3) fmi3Terminate(inst);
+        fmi3FreeInstance(inst);
+    }
+    dlclose(lib);
+    return 0;
+}
+"""
+
+
 @pytest.mark.skipif(shutil.which("valgrind") is None, reason="valgrind is not installed")
-@pytest.mark.parametrize("kind", ["cs", "me"])
-def test_many_instantiate_free_cycles_leak_nothing(fmu, tmp_path, kind):
+@pytest.mark.parametrize("fmi,kind", [(2, "cs"), (2, "me"), (3, "cs"), (3, "me")])
+def test_many_instantiate_free_cycles_leak_nothing(fmu, tmp_path, fmi, kind):
     from fmpy import read_model_description
 
-    path = fmu("rough", 2, kind)
+    path = fmu("rough", fmi, kind)
     md = read_model_description(str(path))
     with zipfile.ZipFile(path) as zf:
         zf.extractall(tmp_path / "u")
-    lib = tmp_path / "u" / "binaries" / "linux64" / "boom.so"
+    lib = tmp_path / "u" / "binaries" / ("linux64" if fmi == 2 else "x86_64-linux") / "boom.so"
     src = tmp_path / "cycles.c"
-    src.write_text(CYCLES_C)
+    src.write_text(CYCLES_C if fmi == 2 else CYCLES3_C)
     exe = tmp_path / "cycles"
     subprocess.run(["cc", "-g", "-I", str(fmi_headers_dir()), "-o", str(exe), str(src), "-ldl"],
                    check=True, capture_output=True)
@@ -659,8 +736,14 @@ def test_fmi3_cs_interface_by_hand(fmu):
     _, terminate, early, last = s.doStep(0.0, 0.01)
     assert (terminate, early) == (False, False) and math.isclose(last, 0.01)
     assert s.getFloat64([vr["time"]]) == [0.01]
-    ctypes_state = s.getFMUState()
-    s.freeFMUState(ctypes_state)
+    state = s.getFMUState()
+    s.doStep(0.01, 0.02)
+    after = s.getFloat64([vr["x[3]"], vr["v[3]"], vr["link_force[3]"]])
+    s.setFMUState(state)
+    assert s.getFloat64([vr["time"]]) == [0.01]
+    s.doStep(0.01, 0.02)
+    assert s.getFloat64([vr["x[3]"], vr["v[3]"], vr["link_force[3]"]]) == after
+    s.freeFMUState(state)
     s.terminate()
     s.freeInstance()
     shutil.rmtree(d, ignore_errors=True)
