@@ -347,7 +347,10 @@ def discover(boom: Boom, record: Record | BoomRecord, *, estimate_mass: bool = F
             break
         kept: Step | None = None
         rejected: list[Step] = []
-        for link, cand in choices[:MAX_TRIES]:
+        tries = 0
+        for link, cand in choices:
+            if tries >= MAX_TRIES:
+                break
             j = link - 1
             if not cand.effect.addable:
                 lead = "the best explanation is" if not rejected else "next came"
@@ -358,7 +361,15 @@ def discover(boom: Boom, record: Record | BoomRecord, *, estimate_mass: bool = F
                                      None, False, reason, evidence, cand, cmp_cur, None, current))
                 break
             if not isinstance(current.links[j].law, Surface):
+                if any(r.link == link for r in rejected):
+                    continue   # the table's best candidate is already told
+                rejected.append(Step(cand.effect.type, link, dict(cand.params), cmp_cur.gap,
+                                     None, False, f"{cand.effect.name} on link {link} "
+                                     f"({cand.evidence}), but the link is a lookup table: a "
+                                     "term cannot be added to it (identify it as a surface)",
+                                     evidence, cand, cmp_cur, None, current))
                 continue
+            tries += 1
             say(f"step {it + 1}: adding {cand.effect.type} to link {link} and re-simulating")
             surf, mass, note = _refit(current, rec, j, cand, estimate_mass)
             trial = _with_link(current, j, surf, mass)
@@ -387,11 +398,8 @@ def discover(boom: Boom, record: Record | BoomRecord, *, estimate_mass: bool = F
             steps.append(kept)
             current, cmp_cur = kept.boom_after, kept.comparison_after  # type: ignore[assignment]
             continue
-        if rejected:
-            message = "stopped: " + "; ".join(r.reason for r in rejected)
-            steps.append(dataclasses.replace(rejected[-1], reason=message))
-        else:
-            message = "stopped: the candidates that earn their place are on lookup-table links"
+        message = "stopped: " + "; ".join(r.reason for r in rejected)
+        steps.append(dataclasses.replace(rejected[-1], reason=message))
         break
     added = [s for s in steps if s.accepted]
     if added:

@@ -115,3 +115,14 @@ def test_max_steps_zero_only_compares():
     d = discover(model(), run.record, max_steps=0)
     assert d.steps == () or all(not s.accepted for s in d.steps)
     assert np.isfinite(d.first.gap.overall)
+
+
+def test_lookup_table_link_is_ranked_but_not_changed():
+    from joints.fsmap import map_record
+
+    flexure_only = rig_record(None, seed=4).record
+    table = map_record(flexure_only, 2.0).to_table(extrapolation="linear")
+    run = rig_record(HIDDEN["coulomb"])
+    d = discover(rig_boom(table, 2.0), run.record)
+    assert d.accepted == () and d.boom.links[0].law is table
+    assert d.steps[-1].effect == "coulomb" and "lookup table" in d.message
