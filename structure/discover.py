@@ -399,7 +399,8 @@ def discover(boom: Boom, record: Record | BoomRecord, *, estimate_mass: bool = F
             current, cmp_cur = kept.boom_after, kept.comparison_after  # type: ignore[assignment]
             continue
         message = "stopped: " + "; ".join(r.reason for r in rejected)
-        steps.append(dataclasses.replace(rejected[-1], reason=message))
+        # the stopping step carries the best candidate, and the whole story as its reason
+        steps.append(dataclasses.replace(rejected[0], reason=message))
         break
     added = [s for s in steps if s.accepted]
     if added:
