@@ -273,7 +273,8 @@ class _Problem:
     blocks: NDArray[np.intp]   # contiguous block of every sample, 0..folds-1
     folds: int
     spans: tuple[slice, ...] = ()   # the blocks as slices (time is increasing)
-    gram0: tuple[Array, Array, Array, Array] | None = None   # per block X0'X0, X0'y, y'y; scale
+    gram0: tuple[Array, Array, Array, Array, Array] | None = None  # blocks' X0'X0, X0'y, y'y;
+    #                                                                   scale; scaled X0
 
 
 def _problem(x: ArrayLike, v: ArrayLike, force: ArrayLike, model: Surface | Table | None,
@@ -319,7 +320,7 @@ def _problem(x: ArrayLike, v: ArrayLike, force: ArrayLike, model: Surface | Tabl
     g0 = np.stack([X0s[sl].T @ ya[sl] for sl in spans])
     yy = np.array([ya[sl] @ ya[sl] for sl in spans])
     return _Problem(xa, va, ta, ya, X0, tuple(names), blocks, int(folds), spans,
-                    (G00, g0, yy, s0))
+                    (G00, g0, yy, s0, X0s))
 
 
 def _candidate_columns(eff: Effect, nl: float | None, p: _Problem) -> Array:
@@ -408,14 +409,13 @@ def _cv_sse(C: Array, p: _Problem) -> float:
     columns' blocks are formed once per problem, only the candidate's cross terms here.
     """
     assert p.gram0 is not None
-    G00, g0, yy, s0 = p.gram0
+    G00, g0, yy, _, X0s = p.gram0
     sc = np.sqrt(np.mean(C * C, axis=0))
     sc = np.where(sc > 0, sc, 1.0)
     Cs = C / sc
     K, p0, pc = p.folds, G00.shape[1], Cs.shape[1]
     G = np.zeros((K, p0 + pc, p0 + pc))
     g = np.zeros((K, p0 + pc))
-    X0s = p.X0 / s0
     for b, sl in enumerate(p.spans):
         Cb = Cs[sl]
         G[b, :p0, :p0] = G00[b]
