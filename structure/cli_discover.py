@@ -190,7 +190,9 @@ def _run(args: argparse.Namespace) -> int:
 def register(sub: argparse._SubParsersAction) -> None:
     """Add the ``discover`` verb."""
     p = sub.add_parser("discover", help="find what a model is missing, add it, show the gap shrink",
-                       description=__doc__, epilog=EPILOG,
+                       description="Find what a model is missing, name it, add it, and show "
+                                   "the gap between simulation and measurement shrink.",
+                       epilog=EPILOG,
                        formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("model", metavar="MODEL", help="joint file (.json) or boom file (.toml)")
     p.add_argument("measured", metavar="MEASURED", help="measured record (CSV, NPZ, MAT)")
