@@ -28,7 +28,11 @@ shrinks the estimates by ``var(noise) / var(signal)`` -- 2.5e-5 at 0.5 % noise, 
 while a time delay turns stiffness into damping: a displacement channel late by ``tau``
 (``x_m(t) = x(t - tau)``, so ``x ~ x_m + tau v``) adds ``k tau`` to ``c`` -- 4.8 N s/m for
 k = 9550 N/m and 0.5 ms, more than the damping itself (the instrument chain,
-:mod:`joints.calibration`, corrects delays).
+:mod:`joints.calibration`, corrects delays).  Noise on ``v`` also blurs a *sharp* friction
+step (``v_slip`` ~ 0) over the noise level: the fitted ramp absorbs most of it, but with 4 N
+of friction, 0.5 % noise on ``v`` and a ramped sine, ``fc`` came out 0.8 % (2 % with the
+benchmark's slower ramps) high and ``c`` 0.55 N s/m low (measured); a microslip ramp much
+wider than the noise (the paper's 50 mm/s) removes the effect.
 
 Examples
 --------

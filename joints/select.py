@@ -40,8 +40,9 @@ from joints.fit import fit_surface, resolve_terms
 
 Array = NDArray[np.float64]
 
-#: term types tried on top of the base model
-CANDIDATES = ("coulomb", "cubic", "deadband", "quadratic_damping", "constant")
+#: term types tried on top of the base model; Coulomb twice, because a rig rubs in more than
+#: one place (the device and the velocity transducer: two levels, two microslip widths)
+CANDIDATES = ("coulomb", "cubic", "deadband", "quadratic_damping", "constant", "coulomb")
 #: held-out cut of the rms an added term must make
 MIN_IMPROVEMENT = 0.01
 #: contiguous time blocks of the cross-validation
@@ -147,7 +148,8 @@ def select_terms(x: ArrayLike, v: ArrayLike, f: ArrayLike, *, a: ArrayLike | Non
     x, v : array (n,)  [m], [m/s]   state samples in time order
     f : array (n,)  [N]             net force (or the applied force, with ``a``)
     a : array (n,), optional  [m/s^2]  acceleration: the mass is fitted with every model
-    candidates : sequence of str    term types to try adding
+    candidates : sequence of str    term types to try adding (a type listed twice may be
+                                    added twice)
     base : sequence of str          terms every model has (default: linear)
     n_folds : int                   contiguous time blocks (>= 2)
     min_improvement : float         relative cut of the held-out rms an addition must make
@@ -192,7 +194,8 @@ def select_terms(x: ArrayLike, v: ArrayLike, f: ArrayLike, *, a: ArrayLike | Non
             stop = f"{current.label} already fits to rounding error"
             break
         step += 1
-        scored = [_score(current.terms + (c,), xs, vs, fs, as_, folds, step) for c in remaining]
+        scored = [_score(current.terms + (c,), xs, vs, fs, as_, folds, step)
+                  for c in dict.fromkeys(remaining)]  # a repeated type is one model per step
         tried.extend(scored)
         best = min(scored, key=lambda c: c.bic)
         gain = 1.0 - best.rms / current.rms if math.isfinite(best.rms) else -math.inf

@@ -44,6 +44,8 @@ def record(law, noise=0.0, seed=0, **kw):
 
 FRICTION = Surface((Linear(k=9500.0, c=3.0), Coulomb(fc=4.0, v_slip=0.02)))
 CUBIC = Surface((Linear(k=9500.0, c=3.0), Cubic(k3=4.5e8)))
+TWO_FRICTIONS = Surface((Linear(k=9500.0, c=3.0), Coulomb(fc=6.0, v_slip=0.05),
+                         Coulomb(fc=0.6, v_slip=0.002)))
 BUMPERS = Surface((Linear(k=9500.0, c=3.0), Coulomb(fc=4.0, v_slip=0.02),
                    Deadband(gap=1.5e-3, k=3e4, c=10.0)))
 
@@ -53,6 +55,7 @@ BUMPERS = Surface((Linear(k=9500.0, c=3.0), Coulomb(fc=4.0, v_slip=0.02),
     (Surface((Linear(k=9500.0, c=3.0),)), ("linear",)),
     (FRICTION, ("linear", "coulomb")),
     (CUBIC, ("linear", "cubic")),
+    (TWO_FRICTIONS, ("linear", "coulomb", "coulomb")),  # the device and the transducer
 ])
 def test_selection_finds_the_mechanism(law, want):
     rec = record(law, noise=0.01)
