@@ -198,7 +198,8 @@ def test_acceptance_on_the_virtual_rig(chains, config, seed):
 
     rig, terms, force, targets = _acceptance_setups()[config]
     inst, cal = chains[seed]
-    run = run_rig(rig, RampedSine(amplitude=force, frequency=5.0, ramp_period=2.0), inst,
+    # 10.618 cycles per ramp: successive spirals interleave and fill the (x, v) plane
+    run = run_rig(rig, RampedSine(amplitude=force, frequency=5.0, ramp_period=10.618 / 5.0), inst,
                   ACC_FS, ACC_DURATION, seed + 100)
     assert run.truth.drift, "the accelerometer must drift in this test"
     ident = identify(run.record, mass=MASS, calibration=cal, terms=list(terms))

@@ -37,6 +37,7 @@ from cases.paper.experiments import (
     Drive,
     Experiment,
     experiments,
+    ramp_period,
 )
 from cases.paper.figures import damper_figure, error_figure
 from cases.paper.report import write_report
@@ -133,7 +134,7 @@ def _cal_table(cal: Any) -> dict[str, dict[str, float]]:
 def _drive(d: Drive, s: Settings) -> RampedSine:
     # several carrier cycles per ramp at every frequency, the same ramp length otherwise
     return RampedSine(amplitude=d.amplitude, frequency=d.frequency,
-                      ramp_period=max(s.ramp, 10.0 / d.frequency))
+                      ramp_period=ramp_period(d.frequency, max(s.ramp, 10.0 / d.frequency)))
 
 
 def _plot_law(ident: Identification, flexure_removed: bool) -> tuple[Any, Surface, Any]:

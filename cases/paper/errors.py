@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 from scipy.interpolate import CubicSpline
 
+from cases.paper.experiments import ramp_period
 from joints.excitation import RampedSine
 from joints.fsmap import net_force
 from joints.identify import prepare
@@ -62,7 +63,7 @@ def net_force_error(rig: Rig, ratio: float, instruments: Instruments, calibratio
     c = sum(e.c for e in rig.elements if isinstance(e, Flexure))
     w = 2 * math.pi * f
     amp = AMPLITUDE * abs(k - rig.mass * w * w + 1j * c * w)
-    ramp = max(2.0, 20.0 / f)
+    ramp = ramp_period(f, max(2.0, 20.0 / f))
     run = run_rig(rig, RampedSine(amplitude=amp, frequency=f, ramp_period=ramp), instruments,
                   fs, duration, seed)
     rec, _ = prepare(run.record, calibration)

@@ -18,6 +18,7 @@ frequency above resonance, as in Figs. 6-8).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 from joints.rig import AirDashpot, Bumpers, CubicSpring, Friction, LVTFriction, Rig
@@ -100,3 +101,11 @@ def experiments(quick: bool) -> tuple[Experiment, ...]:
                    ("linear", "coulomb", "coulomb", "deadband"), drives["bumpers"],
                    flexure_removed=True),
     )
+
+
+def ramp_period(frequency: float, seconds: float) -> float:
+    """A ramp of about ``seconds`` [s] holding a whole number of drive cycles plus a golden
+    fraction, so that successive spirals interleave and fill the (x, v) plane instead of
+    retracing the same turns [s]."""
+    golden = (math.sqrt(5.0) - 1.0) / 2.0
+    return (max(2, round(seconds * frequency)) + golden) / frequency
