@@ -291,6 +291,9 @@ def run(out: Path, quick: bool = False, progress: Progress = None) -> dict[str, 
                              min(s.duration, 4.0), 3e-3, seed=11),
         "friction": free_decay(Rig(mass=MASS).attach(FRICTION, LVT), inst, cal, s.fs,
                                min(s.duration, 4.0), 12e-3, seed=12),
+        # the same decay with the transducer's friction taken off: what it does to the period
+        "spring_without_lvt": free_decay(Rig(mass=MASS), inst, cal, s.fs,
+                                         min(s.duration, 4.0), 3e-3, seed=13),
     }
     tables = _tables(results, decays)
 

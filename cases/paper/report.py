@@ -102,6 +102,11 @@ def write_report(path: str | os.PathLike[str], s: dict[str, Any]) -> None:
                  f"{fmt_pct(err)} |")
     L += ["", "The paper's Table 1: " + "; ".join(f"{n} {k} N/m, {f} Hz"
                                                  for n, k, f in PAPER_TABLE1) + ".", ""]
+    bare = s["decay"].get("spring_without_lvt") or {}
+    if bare.get("f") is not None:
+        L += [f"The free decay runs slow because the transducer rubs: its microslip band acts "
+              f"as a stiff damper near every turning point. The same decay without the "
+              f"transducer's friction gives {bare['f']:.3f} Hz ({bare['k']:.1f} N/m).", ""]
     L += ["## Table 2 analogue: air damper, light damping", "",
           "The dashpot is a Maxwell element (an air column of 3000 N/m in series with an "
           "orifice of 6 N s/m), so a planar fit at one frequency finds its equivalent "
