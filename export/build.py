@@ -15,6 +15,7 @@ compiles only the unit that includes its data header.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import os
 import re
@@ -22,7 +23,7 @@ import shutil
 import subprocess
 import tempfile
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -208,3 +209,32 @@ def exported_symbols(library: Path) -> list[str]:
         if len(parts) >= 3 and parts[1] in "TtDdBbRrVvWwi":
             out.append(parts[2])
     return sorted(out)
+
+
+@contextlib.contextmanager
+def captured_output() -> Iterator[Path]:
+    """Send what native code writes to the process's stdout and stderr (build tools, FMU
+    loaders such as ecospy's) to a temporary file, yielded; it is removed afterwards."""
+    import sys
+
+    sys.stdout.flush()
+    sys.stderr.flush()
+    with tempfile.NamedTemporaryFile(prefix="fs-build-", suffix=".log", delete=False) as fh:
+        log = Path(fh.name)
+    saved = os.dup(1), os.dup(2)
+    fd = os.open(log, os.O_WRONLY)
+    try:
+        os.dup2(fd, 1)
+        os.dup2(fd, 2)
+        yield log
+    finally:
+        # C stdio buffers what native code printed: flush it into the file, not the terminal
+        import ctypes
+
+        with contextlib.suppress(OSError, AttributeError):
+            ctypes.CDLL(None).fflush(None)
+        os.dup2(saved[0], 1)
+        os.dup2(saved[1], 2)
+        for f in (fd, *saved):
+            os.close(f)
+        log.unlink(missing_ok=True)

@@ -10,12 +10,9 @@
 
 from __future__ import annotations
 
-import contextlib
-import os
 import shutil
 import tempfile
 import zipfile
-from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -102,29 +99,6 @@ def validate(path: str | Path, rebuild: bool = False) -> Validation:
     return Validation(p, fmi, kinds, problems, exported, non_fmi, rebuilt, msg)
 
 
-@contextlib.contextmanager
-def _quiet() -> Iterator[Path]:
-    """Send the build tools' output (they write to the process's stdout) to a file."""
-    import sys
-
-    sys.stdout.flush()
-    sys.stderr.flush()
-    with tempfile.NamedTemporaryFile(prefix="fs-build-", suffix=".log", delete=False) as fh:
-        log = Path(fh.name)
-    saved = os.dup(1), os.dup(2)
-    fd = os.open(log, os.O_WRONLY)
-    try:
-        os.dup2(fd, 1)
-        os.dup2(fd, 2)
-        yield log
-    finally:
-        os.dup2(saved[0], 1)
-        os.dup2(saved[1], 2)
-        for f in (fd, *saved):
-            os.close(f)
-        log.unlink(missing_ok=True)
-
-
 def _rebuild(unzipped: Path, lib: Path, exported: tuple[str, ...]) -> tuple[bool, str]:
     """Rebuild the binary from sources with FMPy's build (as ``fmpy compile``)."""
     from fmpy.build import build_platform_binary
@@ -132,7 +106,7 @@ def _rebuild(unzipped: Path, lib: Path, exported: tuple[str, ...]) -> tuple[bool
     if shutil.which("cmake") is None:
         return False, "cmake is not installed: the rebuild could not be tried"
     lib.unlink()
-    with tempfile.TemporaryDirectory(prefix="fs-rebuild-") as bdir, _quiet() as log:
+    with tempfile.TemporaryDirectory(prefix="fs-rebuild-") as bdir, build.captured_output() as log:
         try:
             build_platform_binary(unzipped, build_dir=bdir)
         except Exception as exc:  # noqa: BLE001 - report any build failure as a finding

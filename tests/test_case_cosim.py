@@ -8,6 +8,9 @@ from closeness import COSIM_MIN_ORDER, FMU_CS_REL, FMU_ME_SMOOTH_REL
 
 from cases.cli import main
 
+# the study exports, validates and co-simulates four FMUs: about 6 s in the quick setting
+pytestmark = pytest.mark.slow
+
 
 @pytest.fixture(scope="module")
 def study(tmp_path_factory):

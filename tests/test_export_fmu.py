@@ -6,6 +6,7 @@ FMUs are compiled once per session (and cached by content hash by export.build).
 from __future__ import annotations
 
 import math
+import os
 import shutil
 import subprocess
 import zipfile
@@ -716,6 +717,23 @@ def test_ecospy_runs_the_fmu_with_results_equal_to_fmpy(fmu, fmi):
     assert got.shape == ref.values.shape
     assert np.max(np.abs(got - ref.values)) <= tol.FMU_ECOSPY_ABS
     assert np.max(np.abs(got[:, 2])) > 1e-4  # it moved
+
+
+def test_captured_output_keeps_native_prints_off_stdout(capfd):
+    """ecospy's loader prints to the process's stdout; the case runs it inside this."""
+    import ctypes
+
+    from export.build import captured_output
+
+    libc = ctypes.CDLL(None)
+    with captured_output() as log:
+        libc.printf(b"from C printf\n")
+        os.write(1, b"from fd 1\n")
+        os.write(2, b"from fd 2\n")
+        inside = log
+    out, err = capfd.readouterr()
+    assert "from" not in out and "from" not in err
+    assert not inside.exists()
 
 
 def test_fmi3_cs_interface_by_hand(fmu):

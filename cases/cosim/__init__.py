@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 from matplotlib.figure import Figure
 
+from export.build import captured_output
 from export.cosim import (
     Connection,
     FmuComponent,
@@ -170,7 +171,8 @@ def _ecospy_check(fmus: dict[str, dict[str, Any]], step: float, n_steps: int) ->
                          load=Sampled(t, f[:, None], (n,)), load_target="boom", ramp=False,
                          record=[f"boom.{c}" for c in cols])
         rows = []
-        with ecospy.EcosSimulationStructure() as ss:
+        # ecospy's loader prints notes on the process's stdout: keep --json output clean
+        with captured_output(), ecospy.EcosSimulationStructure() as ss:
             ss.add_model("boom", str(path))
             with ecospy.EcosSimulation(structure=ss, step_size=step) as sim:
                 sim.init()
