@@ -79,7 +79,8 @@ def write_report(path: str | os.PathLike[str], s: dict[str, Any]) -> None:
         "(`joints.identify`). Each identified number is set beside the rig's truth.",
         "",
         f"Sampling {st['fs']:g} Hz, {st['duration']:g} s per record, ramped-sine drives at "
-        "constant force amplitude as in the paper.",
+        "constant force amplitude as in the paper (except the friction test at 50 Hz, driven "
+        "harder so that the mass leaves the 50 mm/s microslip band).",
         "",
         "## Calibration of the instrument chain",
         "",
