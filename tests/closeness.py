@@ -270,3 +270,20 @@ CAL_FNET_REL = 5e-4
 # grows like omega H per cycle; omega H = 7e-3 at H = 1e-4 s over ~3 cycles of the stiffer
 # mode gives the observed 7.7e-3 of the response.
 COSIM_SPRING_REL_H1E4 = 1e-2
+# Model Exchange with the ideal Coulomb step regularised to a ramp of width v_reg, against the
+# stepped law integrated by simulate at dt = 5e-6 s: the gap scales with v_reg (observed 4.8e-3
+# at 1e-3 m/s, 4.9e-4 at 1e-4 m/s, 3.7e-5 at 1e-5 m/s of a 5 mm free decay).
+FMU_ME_VREG_REL_1E4 = 1e-3
+FMU_ME_VREG_MIN_GAIN_10X = 5.0
+# The same ME run at CVode rtol 1e-8 and 1e-11 with friction and contact events: the event
+# sequence does not change, only CVode's error (observed 6.7e-7).
+FMU_ME_RTOL_INDEP_REL = 1e-5
+# An FMU exported in the 'earth' state starts at the 1 g equilibrium and stays there: only the
+# equilibrium solver's residual moves it (observed 5.6e-15 of the sag).
+FMU_EARTH_STILL_REL = 1e-10
+# cases/cosim (quick): Model Exchange (CVode rtol 1e-10) against RK4 at 1e-4 s across friction
+# and bumper kinks, observed 2.9e-8; FMI 3.0 holding the sampled impulse for each 1e-4 s step,
+# observed 3.0e-3; the closed loop at H = 1e-4 s against the monolithic loop, observed 3.4e-4.
+CASE_COSIM_ME_REL = 1e-7
+CASE_COSIM_FMI3_HELD_REL = 1e-2
+CASE_COSIM_H1_REL = 1e-3

@@ -4,7 +4,13 @@ import json
 import re
 
 import pytest
-from closeness import COSIM_MIN_ORDER, FMU_CS_REL, FMU_ME_SMOOTH_REL
+from closeness import (
+    CASE_COSIM_FMI3_HELD_REL,
+    CASE_COSIM_H1_REL,
+    CASE_COSIM_ME_REL,
+    COSIM_MIN_ORDER,
+    FMU_CS_REL,
+)
 
 from cases.cli import main
 
@@ -44,9 +50,9 @@ def test_open_loop_agrees_with_the_in_process_simulation(study):
     runs = json.loads((study / "summary.json").read_text())["open_loop"]["runs"]
     assert runs["fmi2_cs"]["rel_diff"] < FMU_CS_REL
     assert runs["fmi2_cs_table"]["rel_diff"] < FMU_CS_REL
-    assert runs["fmi2_me"]["rel_diff"] < 10 * FMU_ME_SMOOTH_REL  # RK4 across friction kinks
+    assert runs["fmi2_me"]["rel_diff"] < CASE_COSIM_ME_REL  # RK4 across friction kinks
     # FMI 3.0 holds the sampled impulse: off by the step's order, yet close
-    assert FMU_CS_REL < runs["fmi3_cs"]["rel_diff"] < 0.05
+    assert FMU_CS_REL < runs["fmi3_cs"]["rel_diff"] < CASE_COSIM_FMI3_HELD_REL
 
 
 def test_co_simulation_converges_to_the_monolithic_closed_loop(study):
@@ -54,5 +60,5 @@ def test_co_simulation_converges_to_the_monolithic_closed_loop(study):
     errs = cl["rel_errors"]
     assert all(b > a for a, b in zip(errs[:-1], errs[1:], strict=True))  # grows with the step
     assert cl["observed_order"] > COSIM_MIN_ORDER
-    assert errs[0] < 1e-3
+    assert errs[0] < CASE_COSIM_H1_REL
     assert cl["fmi3_vs_fmi2_max_abs"] == 0.0  # both hold the exchanged force alike

@@ -239,7 +239,7 @@ def test_earth_state_starts_at_the_1g_equilibrium(tmp_path):
     x_eq = np.asarray(equilibrium(boom).x).reshape(-1)
     assert res.values[0, 3] == 9.81
     # at rest at the equilibrium it stays there (to the equilibrium solver's precision)
-    assert np.max(np.abs(res.values[:, :3] - x_eq)) < 1e-9 * np.max(np.abs(x_eq))
+    assert np.max(np.abs(res.values[:, :3] - x_eq)) < tol.FMU_EARTH_STILL_REL * np.max(np.abs(x_eq))
 
 
 @pytest.mark.parametrize("fmi", [2, 3])
@@ -286,7 +286,7 @@ def test_me_tolerance_independent_with_events(fmu):
     path = str(fmu("rough", 2, "me", start=[*ROUGH_X0, 0, 0, 0]))
     runs = [grid(simulate_fmu(path, stop_time=1.0, output_interval=0.01, output=["x[2]"],
                               relative_tolerance=rt), 0.01)["x[2]"] for rt in (1e-8, 1e-11)]
-    assert rel(runs[0], runs[1]) < 1e-5
+    assert rel(runs[0], runs[1]) < tol.FMU_ME_RTOL_INDEP_REL
 
 
 def test_ideal_coulomb_needs_a_regularisation_for_me(fmu, tmp_path):
@@ -295,12 +295,16 @@ def test_ideal_coulomb_needs_a_regularisation_for_me(fmu, tmp_path):
     assert not (tmp_path / "x.fmu").exists()
     from fmpy import simulate_fmu
 
-    # with it, the regularised ME follows the stepped ideal law of simulate closely
-    path = fmu("ideal", 2, "me", v_reg=1e-4)
-    o = grid(simulate_fmu(str(path), stop_time=0.5, output_interval=0.01, output=["x[1]"],
-                          relative_tolerance=1e-9, start_values={"x[1]": 0.005}), 0.01)
-    r = simulate(ideal_boom(), None, 0.5, x0=[0.005, 0.0], dt=2e-5, output_interval=0.01)
-    assert rel(o["x[1]"], r.x[:, 0]) < 0.05
+    # the regularised ME approaches the stepped ideal law of simulate as v_reg shrinks
+    r = simulate(ideal_boom(), None, 0.5, x0=[0.005, 0.0], dt=5e-6, output_interval=0.01)
+    errs = []
+    for v_reg in (1e-3, 1e-4):
+        path = fmu("ideal", 2, "me", v_reg=v_reg)
+        o = grid(simulate_fmu(str(path), stop_time=0.5, output_interval=0.01, output=["x[1]"],
+                              relative_tolerance=1e-9, start_values={"x[1]": 0.005}), 0.01)
+        errs.append(rel(o["x[1]"], r.x[:, 0]))
+    assert errs[1] < tol.FMU_ME_VREG_REL_1E4
+    assert errs[0] / errs[1] > tol.FMU_ME_VREG_MIN_GAIN_10X
 
 
 # -- robustness inside the FMU ---------------------------------------------------------------
