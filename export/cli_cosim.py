@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import re
 import sys
 from pathlib import Path
 
 import numpy as np
 
+from joints.cliargs import number
 from joints.errors import InputError, NumericalError
 
 EPILOG = """\
@@ -33,18 +33,6 @@ e.g. --set link[1].linear.k=8000 --set x[3]=0.01.
 OUT.csv: the response CSV of 'forcestate simulate': t, [x[0], v[0] for a free base],
 x[1..N], v[1..N], link_force[1..N] at the communication points, written atomically.
 --json prints {"output", "fmu", "fmi", "step", "n_outputs", "t_end", "max_abs_x"}."""
-
-
-def _positive(flag: str, text: str | None) -> float | None:
-    if text is None:
-        return None
-    try:
-        val = float(text)
-    except ValueError:
-        raise InputError(f"{flag} must be a number, got {text!r}") from None
-    if not (math.isfinite(val) and val > 0):
-        raise InputError(f"{flag} must be > 0, got {text!r}")
-    return val
 
 
 def _settings(items: list[str] | None) -> dict[str, float]:
@@ -100,8 +88,8 @@ def run(fmu: str | Path, t_end: float, step: float | None = None, forces: str | 
 def _run(args: argparse.Namespace) -> int:
     from joints.files import atomic_open
 
-    t_end = _positive("--t-end", args.t_end)
-    step = _positive("--step", args.step)
+    t_end = number("--t-end", args.t_end, positive=True)
+    step = number("--step", args.step, positive=True)
     chatty = sys.stderr.isatty() and not args.json
 
     def progress(msg: str) -> None:

@@ -5,12 +5,12 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
-import math
 import os
 import sys
 import tempfile
 from pathlib import Path
 
+from joints.cliargs import number
 from joints.errors import InputError
 
 EPILOG = """\
@@ -39,25 +39,13 @@ from its sources with fmpy's CMake build.  --json prints {"fmu", "fmi", "kind", 
 "step", "v_reg", "inputs", "outputs", "parameters", "event_indicators", "validation": {..}}."""
 
 
-def _number(flag: str, text: str | None, allow_zero: bool = False) -> float | None:
-    if text is None:
-        return None
-    try:
-        val = float(text)
-    except ValueError:
-        raise InputError(f"{flag} must be a number, got {text!r}") from None
-    if not math.isfinite(val) or val < 0 or (val == 0 and not allow_zero):
-        raise InputError(f"{flag} must be {'>= 0' if allow_zero else '> 0'}, got {text!r}")
-    return val
-
-
 def _run(args: argparse.Namespace) -> int:
     from export.package import export_fmu
     from export.validate import validate
     from structure.boomfile import load_boom
 
-    step = _number("--step", args.step)
-    v_reg = _number("--v-reg", args.v_reg, allow_zero=True)
+    step = number("--step", args.step, positive=True)
+    v_reg = number("--v-reg", args.v_reg, nonnegative=True)
     out = Path(args.output)
     if out.suffix != ".fmu":
         raise InputError(f"-o {out}: an FMU file name ends in .fmu")

@@ -10,6 +10,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from joints.cliargs import number
 from joints.errors import InputError
 
 EPILOG = """\
@@ -29,20 +30,6 @@ suspension) the Earth state solves f(x0, 0) = P (1 - F); with friction it is a b
 printed as such.  SI units throughout."""
 
 
-def _number(text: str | None, flag: str, *, positive: bool = False, unit: str = "") -> float | None:
-    if text is None:
-        return None
-    try:
-        val = float(text)
-    except ValueError:
-        raise InputError(f"{flag} must be a number{f' [{unit}]' if unit else ''}, got {text!r}") from None
-    if not math.isfinite(val):
-        raise InputError(f"{flag} must be finite, got {text!r}")
-    if positive and val <= 0.0:
-        raise InputError(f"{flag} must be > 0{f' {unit}' if unit else ''}, got {text!r}")
-    return val
-
-
 def _fmt(v: float | None, unit: str = "", std: float | None = None) -> str:
     if v is None or not math.isfinite(v):
         return "undefined"
@@ -54,11 +41,11 @@ def _fmt(v: float | None, unit: str = "", std: float | None = None) -> str:
 
 def _check_args(args: argparse.Namespace) -> dict[str, Any]:
     """Every argument checked before the joint file is read; returns the parsed values."""
-    x0 = _number(args.x0, "--x0", unit="m")
-    preload = _number(args.preload, "--preload", unit="N")
-    offload = _number(args.offload, "--offload")
-    amplitude = _number(args.amplitude, "--amplitude", positive=True, unit="m")
-    frequency = _number(args.frequency, "--frequency", positive=True, unit="Hz")
+    x0 = number("--x0", args.x0, unit="m")
+    preload = number("--preload", args.preload, unit="N")
+    offload = number("--offload", args.offload)
+    amplitude = number("--amplitude", args.amplitude, positive=True, unit="m")
+    frequency = number("--frequency", args.frequency, positive=True, unit="Hz")
     if x0 is not None and preload is not None:
         raise InputError("give either --x0 or --preload, not both")
     if offload is not None:

@@ -90,11 +90,11 @@ def write_figures(eo: Any, out: Path, progress: Any = None) -> list[str]:
 
 
 def _run(args: argparse.Namespace) -> int:
+    from joints.cliargs import number
     from structure.boomfile import load_boom
-    from structure.cli_modes import positive_float
     from structure.earthorbit import earth_orbit
 
-    amp = positive_float("--amplitude", args.amplitude)
+    amp = number("--amplitude", args.amplitude, positive=True)
     boom = load_boom(args.boom)
     eo = earth_orbit(boom, amp, rule=args.rule)
     figures: list[str] = []

@@ -7,7 +7,7 @@ import json
 import math
 from typing import Any
 
-from joints.errors import InputError
+from joints.cliargs import number
 
 EPILOG = """\
 examples:
@@ -20,19 +20,6 @@ Without --amplitude the links are linearized by their tangent (local slopes); wi
 their secant at that amplitude [m] of each link's relative motion, at each mode's own
 frequency.  JSON: {"state", "modes": [{"frequency" Hz, "damping_ratio", "shape", ..}]} in
 ascending frequency, shapes over "dofs" (x[0] is a free base)."""
-
-
-def positive_float(flag: str, text: str | None) -> float | None:
-    """Parse an optional positive number given on the command line."""
-    if text is None:
-        return None
-    try:
-        val = float(text)
-    except ValueError:
-        raise InputError(f"{flag} must be a number, got {text!r}") from None
-    if not (math.isfinite(val) and val > 0):
-        raise InputError(f"{flag} must be > 0, got {text!r}")
-    return val
 
 
 def format_modes(res: Any) -> str:
@@ -59,7 +46,7 @@ def _run(args: argparse.Namespace) -> int:
     from structure.boomfile import load_boom
     from structure.modes import boom_modes
 
-    amp = positive_float("--amplitude", args.amplitude)
+    amp = number("--amplitude", args.amplitude, positive=True)
     boom = load_boom(args.boom)
     res = boom_modes(boom, args.state, amp, rule=args.rule)
     if args.json:

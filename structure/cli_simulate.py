@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 from pathlib import Path
 
-from joints.errors import InputError, NumericalError
+from joints.cliargs import number
+from joints.errors import NumericalError
 
 EPILOG = """\
 examples:
@@ -40,28 +40,16 @@ output interval, written atomically.  --json prints {"output", "success", "metho
 "n_steps", "n_outputs", "t_end", "max_abs_x", "max_abs_link_force", "energy": {..}}."""
 
 
-def _positive(flag: str, text: str | None) -> float | None:
-    if text is None:
-        return None
-    try:
-        val = float(text)
-    except ValueError:
-        raise InputError(f"{flag} must be a number, got {text!r}") from None
-    if not (math.isfinite(val) and val > 0):
-        raise InputError(f"{flag} must be > 0, got {text!r}")
-    return val
-
-
 def _run(args: argparse.Namespace) -> int:
     from structure import excitation
     from structure.boomfile import load_boom
     from structure.responsefile import write_response
     from structure.simulate import simulate
 
-    t_end = _positive("--t-end", args.t_end)
-    dt = _positive("--dt", args.dt)
-    oi = _positive("--output-interval", args.output_interval)
-    rtol = _positive("--rtol", args.rtol)
+    t_end = number("--t-end", args.t_end, positive=True)
+    dt = number("--dt", args.dt, positive=True)
+    oi = number("--output-interval", args.output_interval, positive=True)
+    rtol = number("--rtol", args.rtol, positive=True)
     boom = load_boom(args.boom)
     if args.input:
         load = excitation.load_forces_csv(args.input)
