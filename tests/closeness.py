@@ -287,3 +287,13 @@ FMU_EARTH_STILL_REL = 1e-10
 CASE_COSIM_ME_REL = 1e-7
 CASE_COSIM_FMI3_HELD_REL = 1e-2
 CASE_COSIM_H1_REL = 1e-3
+
+# --- Earth versus space on the paper study's joints (cases/paper, issue 3) ----------------
+# Tangents of a surface are analytic: the identified cubic joint's Earth minus space tangent
+# stiffness is 3 k3 (x0e^2 - x0s^2) (its microslip friction has no slope in x), the friction
+# joint's slopes do not depend on x, the bumper joint in contact adds the contact k.  Sums of
+# a few terms of ~1e4 N/m: rounding only.
+PAPER_EARTH_SPACE_REL = 1e-9
+# Ends of the friction band |k x - P| = F and the centre P / k: Brent roots polished to
+# xtol ~1e-15 m on states of ~1e-3 m, rounding of k x - P beside P ~ 20 N: ~1e-12 relative.
+PAPER_BAND_REL = 1e-9

@@ -1,4 +1,4 @@
-"""The reference paper's experiments rerun on the virtual rig: Tables 1-3, Figs. 6-12, error analysis.
+"""The reference paper's experiments rerun on the virtual rig: Tables 1-3, Figs. 6-13, error analysis.
 
 Crawley and Aubert's force-state mapping paper tested a 2 kg mass on 11 Hz flexures with a
 light air dashpot, a friction device, a cubic wire spring and rubber bumpers, at 5, 20 and
@@ -10,10 +10,16 @@ force-state mapping (:func:`joints.identify.identify`) and sets each identified 
 the rig's truth.  It writes the analogues of the paper's tables and figures, the error
 analysis (net-force error against the ratio of drive to natural frequency), ``summary.json``
 and ``report.md`` into ``out``.
+
+Every identified joint is written as a joint file, ``out/joints/<experiment>_<freq>hz.json``
+(surface and table), for ``forcestate linearize``; the cubic, friction and bumper joints are
+linearized about their 1 g and orbit states, the analogue of the paper's Fig. 13
+(:mod:`cases.paper.linearization`, ``fig13_<experiment>.png``).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import time
@@ -40,12 +46,14 @@ from cases.paper.experiments import (
     ramp_period,
 )
 from cases.paper.figures import damper_figure, error_figure
+from cases.paper.linearization import carrying, earth_vs_space_study
 from cases.paper.report import write_report
 from joints.excitation import RampedSine
 from joints.files import write_json
 from joints.fsmap import force_state_map
 from joints.identify import Identification, identify
 from joints.instruments import Instruments, paper_instruments
+from joints.jointfile import save_joint
 from joints.plots import plot_projection, plot_surface, save_png
 from joints.rig import PAPER_FN, Rig, calibration_run, run_rig
 from joints.surface import Surface
@@ -168,7 +176,7 @@ def _figures(exp: Experiment, d: Drive, ident: Identification, out: Path) -> dic
 
 
 def _run_one(exp: Experiment, d: Drive, inst: Instruments, cal: Any, s: Settings, seed: int,
-             out: Path, figures: bool) -> dict[str, Any]:
+             out: Path, figures: bool, quick: bool) -> dict[str, Any]:
     run = run_rig(exp.rig, _drive(d, s), inst, s.fs, s.duration, seed)
     ident = identify(run.record, mass=MASS, calibration=cal, terms=list(exp.terms))
     truth = run.truth.effective_surface
@@ -188,7 +196,18 @@ def _run_one(exp: Experiment, d: Drive, inst: Instruments, cal: Any, s: Settings
         res["dashpot_equivalent"] = {"k": eq.k, "c": eq.c}
     if figures:
         res["figures"] = _figures(exp, d, ident, out)
+    res["joint_file"] = _save_joint(exp, d, ident, out, quick)
     return res
+
+
+def _save_joint(exp: Experiment, d: Drive, ident: Identification, out: Path, quick: bool) -> str:
+    """Write the identified joint (surface and table) where ``forcestate linearize`` reads it."""
+    name = f"joints/{exp.key}_{d.frequency:g}hz.json"
+    meta = {**ident.joint.meta, "study": "paper", "quick": quick, "experiment": exp.key,
+            "title": exp.title, "drive_hz": d.frequency, "force_amplitude": d.amplitude,
+            "mass": MASS}
+    save_joint(dataclasses.replace(ident.joint, meta=meta), out / name)
+    return name
 
 
 def _row_dict(rows: list[Row]) -> dict[str, Any]:
@@ -283,7 +302,8 @@ def run(out: Path, quick: bool = False, progress: Progress = None) -> dict[str, 
         for i, d in enumerate(exp.drives):
             say(f"{exp.title}: {d.frequency:g} Hz")
             seed += 1
-            results.append(_run_one(exp, d, inst, cal, s, seed, out, s.figures or i == 0))
+            results.append(_run_one(exp, d, inst, cal, s, seed, out, s.figures or i == 0,
+                                   quick))
 
     say("free transient decay tests")
     decays = {
@@ -315,6 +335,22 @@ def run(out: Path, quick: bool = False, progress: Progress = None) -> dict[str, 
                                   "c_std": kd["c_std"]})
     save_png(damper_figure(DAMPER, damper_points), out / "damper_vs_frequency.png")
 
+    say("Earth versus space linearization of the identified joints")
+    # each joint from its lowest-frequency test (below resonance): the widest tested range
+    lowest = {}
+    for r in results:
+        if r["experiment"] not in lowest or r["drive_hz"] < lowest[r["experiment"]]["drive_hz"]:
+            lowest[r["experiment"]] = r
+    titles = {e.key: e.title for e in experiments(quick)}
+    earth_space = earth_vs_space_study(
+        {k: {"file": r["joint_file"], "drive_hz": r["drive_hz"], "title": titles[k]}
+         for k, r in lowest.items()}, out, mass=MASS, offload=0.0, say=say)
+    load = earth_space["setting"]
+    joint_files = [{"file": r["joint_file"], "experiment": r["experiment"],
+                    "drive_hz": r["drive_hz"],
+                    **carrying(out / r["joint_file"], load["preload"], load["offload"])}
+                   for r in results]
+
     acceptance = _acceptance(results)
     summary: dict[str, Any] = {
         "study": "paper", "quick": quick,
@@ -332,6 +368,7 @@ def run(out: Path, quick: bool = False, progress: Progress = None) -> dict[str, 
                          "map_fit": None if r["map_fit"] is None else _row_dict(r["map_fit"])}
                         for r in results],
         "decay": decays, "tables": tables, "error_analysis": errors,
+        "joint_files": joint_files, "earth_vs_space": earth_space,
         "acceptance": acceptance,
         "acceptance_met": all(a["met"] for a in acceptance),
         "figures": sorted(p.name for p in out.glob("*.png")),

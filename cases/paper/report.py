@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import os
 from typing import Any
 
@@ -53,6 +54,166 @@ def _experiment_section(exps: list[dict[str, Any]], key: str, title: str, text: 
                       f"peak v {1e3 * e['v_peak']:.0f} mm/s, fit rms {e['fit']['rms']:.3g} N).*",
                       ""]
     return lines
+
+
+def _mm(x: float | None, digits: int = 4) -> str:
+    return "–" if x is None else fmt(1e3 * x, digits)
+
+
+def _identified(s: dict[str, Any], key: str, hz: float, name: str) -> float | None:
+    """An identified value of the run ``key`` at ``hz`` from the summary (None if absent)."""
+    for e in s["experiments"]:
+        if e["experiment"] == key and e["drive_hz"] == hz and name in e["identified"]:
+            return e["identified"][name]["value"]
+    return None
+
+
+def _diff(d: float | None, a: float | None, b: float | None, digits: int = 4) -> str:
+    """Earth minus space; a difference at rounding level of the values shows as 0."""
+    if d is None:
+        return "–"
+    scale = max(abs(a or 0.0), abs(b or 0.0))
+    return "0" if abs(d) <= 1e-9 * scale else fmt(d, digits)
+
+
+def _state_rows(name: str, j: dict[str, Any]) -> list[str]:
+    rows = []
+    for which, label in (("earth", "Earth (1 g)"), ("space", "space (orbit)")):
+        st, t, q = j[which]["state"], j[which]["tangent"], j[which]["secant"]
+        lo, hi = st["band"]
+        band = "–" if hi <= lo else f"{_mm(lo)} .. {_mm(hi)}" + (" (stick)" if st["set_valued"]
+                                                                  else "")
+        out = "" if q["in_range"] else " (orbit leaves the tested range)"
+        rows.append(f"| {name} | {label} | {_mm(st['x0'])} | {band} | "
+                    f"{_pm(t['k'], t['k_std'], 5)} | {_pm(t['c'], t['c_std'])} | "
+                    f"{_pm(q['k'], q['k_std'], 5)}{out} | {_pm(q['c'], q['c_std'])} | "
+                    f"{fmt(q['energy_per_cycle'], 3)} | {fmt(q['loss_factor'], 3)} |")
+        name = ""
+    d, e, s = j["difference"], j["earth"], j["space"]
+    cells = [_diff(d["tangent"][k], e["tangent"][k], s["tangent"][k], 5 if k == "k" else 4)
+             for k in ("k", "c")]
+    cells += [_diff(d["secant"][k], e["secant"][k], s["secant"][k], 5 if k == "k" else 3)
+              for k in ("k", "c", "energy_per_cycle", "loss_factor")]
+    rows.append(f"| | Earth − space | {_mm(d['x0'])} | | " + " | ".join(cells) + " |")
+    return rows
+
+
+def _earth_space_text(s: dict[str, Any], key: str, j: dict[str, Any]) -> str:
+    """What the numbers of one joint say, from the study's own values."""
+    hz = j["drive_hz"]
+    e, sp = j["earth"], j["space"]
+    k_lin = _identified(s, key, hz, "linear.k")
+    amp = f"{_mm(e['secant']['amplitude'], 2)} mm"
+    if key == "cubic":
+        k3 = _identified(s, key, hz, "cubic.k3")
+        if k3 is None:
+            return ""
+        x0 = e["state"]["x0"]
+        ratio = e["tangent"]["k"] / sp["tangent"]["k"]
+        return (f"The wire hardens: at the Earth state x0 = {_mm(x0)} mm the tangent stiffness "
+                f"exceeds the orbit value by 3 k3 x0² = {fmt(3 * k3 * x0**2, 5)} N/m (identified "
+                f"k3 = {fmt(k3, 5)} N/m³), {fmt(ratio, 3)} times the orbit stiffness, and the "
+                "secant adds (3/4) k3 A² to both. For small motion the test mass on this "
+                f"joint rings {fmt(math.sqrt(ratio), 3)} times faster on the ground than in "
+                "orbit: a model tuned to the ground test would be wrong in orbit by that much. "
+                "The damping is the transducer's friction: its microslip slope at rest "
+                f"(tangent c), much less over a {amp} orbit (c_eq), the same in both states.")
+    if key == "friction":
+        lo, hi = e["state"]["band"]
+        return (f"A spring plus friction is the same law at every x: the weight moves the rest "
+                f"state to x0 = {_mm(e['state']['x0'])} mm (P / k) but changes no slope, so "
+                "Earth and orbit give the same tangent and secant (differences zero to "
+                "rounding). What gravity changes is where the joint can rest: with "
+                f"{fmt(e['state']['friction'], 3)} N of friction an ideal Coulomb joint holds "
+                f"still anywhere in {_mm(lo)} .. {_mm(hi)} mm (a band {_mm(hi - lo, 3)} mm "
+                "wide, 2 F / k), so the Earth state is a set, not a point; this joint's "
+                "microslip creeps to the band's centre. Its large tangent damping is the "
+                f"microslip slope fc / v_slip; a {amp} orbit at {hz:g} Hz stays inside the "
+                "microslip band, so there the friction acts as a viscous damper; c_eq falls "
+                "with amplitude once the mass slides (lower right).")
+    if key == "bumpers":
+        gap = _identified(s, key, hz, "deadband.gap")
+        kc = _identified(s, key, hz, "deadband.k")
+        if gap is None or kc is None or k_lin is None:
+            return ""
+        x0 = e["state"]["x0"]
+        where = ("beyond the clearance: it rests on a bumper, so its tangent stiffness is "
+                 f"flexure plus contact, {fmt(k_lin, 5)} + {fmt(kc, 5)} N/m"
+                 if x0 > gap else "inside the clearance")
+        return (f"The weight pushes the mass to x0 = {_mm(x0)} mm, {where} (identified gap "
+                f"{_mm(gap, 3)} mm), where in orbit it floats on the flexure alone: the Earth "
+                f"tangent stiffness is {fmt(e['tangent']['k'] / sp['tangent']['k'], 3)} times "
+                "the orbit value, and the contact damping adds to c. With growing amplitude "
+                "the orbit about the space state reaches the bumpers, the one about the Earth "
+                "state leaves its bumper, and the two secant curves approach each other.")
+    return ""
+
+
+def _cannot_carry(s: dict[str, Any]) -> str:
+    bad = [f"`{j['file']}`" for j in s.get("joint_files", []) if not j["carries"]]
+    if not bad:
+        return ""
+    return (f" The joints of the other tests cannot all carry it: {', '.join(bad)} would leave "
+            "their tested range (section Joint files); a lighter carried mass or an "
+            "off-loading fraction would be needed to linearize those about 1 g.")
+
+
+def _earth_space_section(s: dict[str, Any]) -> list[str]:
+    es = s["earth_vs_space"]
+    st = es["setting"]
+    off = (f", of which an off-loading suspension carries {100 * st['offload']:g} %"
+           if st["offload"] else ", no off-loading suspension")
+    L = ["## Earth versus space: the identified joints linearized (paper Eq. 4, Fig. 13)", "",
+         "The joints the study identified, read back from their joint files, linearized "
+         "about their 1 g state and their orbit state (`joints.reference.earth_vs_space`). "
+         f"Preload: the weight of the {st['mass']:g} kg test mass, P = M g = "
+         f"{st['preload']:.6g} N{off} -- the rig stood with its flexure axis vertical, so the "
+         "joint carries the mass it holds. Each joint is the one identified at the lowest "
+         "drive frequency (below resonance): that test moved the mass furthest, and the Earth "
+         "state, its friction band and the secant orbits must lie inside the range a joint was "
+         "tested over (a surface is not valid beyond it)." + _cannot_carry(s), "",
+         "Tangent: k = df/dx and c = df/dv at (x0, 0). Secant: the first harmonic of the "
+         f"force for x = x0 + A cos(w t), A = {1e3 * st['amplitude']:g} mm, at the frequency "
+         "the joint was identified at, with the energy it dissipates per cycle and the loss "
+         "factor. ± one standard uncertainty from the fitted terms. Rest band: where the "
+         "joint could rest if its friction were ideal Coulomb (with microslip it creeps to "
+         "x0).", "",
+         "| joint | state | x0 [mm] | rest band [mm] | tangent k [N/m] | tangent c [N s/m] | "
+         "secant k_eq [N/m] | secant c_eq [N s/m] | energy per cycle [J] | loss factor |",
+         "|---|---|---|---|---|---|---|---|---|---|"]
+    names = {"cubic": "cubic spring", "friction": "Coulomb friction",
+             "bumpers": "friction + bumpers"}
+    for key, j in es["joints"].items():
+        L += _state_rows(f"{names.get(key, key)} ({j['drive_hz']:g} Hz)", j)
+    L.append("")
+    for key, j in es["joints"].items():
+        L += [f"**{names.get(key, key).capitalize()}.** {_earth_space_text(s, key, j)}", "",
+              _img(j["figure"], f"Earth versus space, {names.get(key, key)}"), ""]
+    L += ["The same numbers from the command line, in the study's output folder (the CLI "
+          "reads the same joint files with the same functions):", "", "```"]
+    L += [j["command"] for j in es["joints"].values()]
+    L += ["```", "", "Add `--json` for the machine-readable form, `--sweep A1:A2:N` for the "
+          "k_eq(A), c_eq(A) curves, `--plot DIR` for the figure.", ""]
+    return L
+
+
+def _joint_files_section(s: dict[str, Any]) -> list[str]:
+    P = s["earth_vs_space"]["setting"]["load"]
+    L = ["## Joint files", "",
+         "Every identified joint is written as a joint file (`forcestate/joint`: the fitted "
+         "surface and the lookup table of cell means, with the tested range) for "
+         "`forcestate linearize`, `simulate` and the boom files. The last columns: the force "
+         "the joint gives at rest over its tested range, and whether it can carry the "
+         f"{P:.4g} N weight within it.", "",
+         "| joint file | drive | tested x [mm] | tested v [mm/s] | f(x, 0) over the range [N] | "
+         f"carries {P:.4g} N |", "|---|---|---|---|---|---|"]
+    for j in s["joint_files"]:
+        xr, vr, fr = j["x_range"], j["v_range"], j["load_range"]
+        L.append(f"| `{j['file']}` | {j['drive_hz']:g} Hz | "
+                 f"{_mm(xr[0], 3)} .. {_mm(xr[1], 3)} | {_mm(vr[0], 3)} .. {_mm(vr[1], 3)} | "
+                 f"{fmt(fr[0], 3)} .. {fmt(fr[1], 3)} | {'yes' if j['carries'] else 'no'} |")
+    L.append("")
+    return L
 
 
 def write_report(path: str | os.PathLike[str], s: dict[str, Any]) -> None:
@@ -161,6 +322,10 @@ def write_report(path: str | os.PathLike[str], s: dict[str, Any]) -> None:
     }
     for k, title, text in texts.values():
         L += _experiment_section(s["experiments"], k, title, text)
+
+    if s.get("earth_vs_space"):
+        L += _earth_space_section(s)
+        L += _joint_files_section(s)
 
     ea = s["error_analysis"]
     L += ["## Error analysis: net-force error against frequency ratio", "",
