@@ -78,9 +78,9 @@ def _tidy(fig: Any, amplitude: float) -> None:
     ax3.xaxis.set_major_locator(MaxNLocator(5))
     ax3.yaxis.set_major_locator(MaxNLocator(5))
     for ax in (ax_k, ax_c):
-        ax.axvline(amplitude * 1e3, color="0.35", linestyle=":", linewidth=1.0)
-        ax.text(amplitude * 1e3, 0.02, f" A = {amplitude * 1e3:g} mm (report table)",
-                transform=ax.get_xaxis_transform(), fontsize=7, color="0.3", va="bottom")
+        ax.axvline(amplitude * 1e3, color="0.35", linestyle=":", linewidth=1.0,
+                   label=f"A = {amplitude * 1e3:g} mm of the report's table")
+    ax_k.legend(fontsize=7)  # again, with the amplitude line
 
 
 def earth_vs_space_study(files: dict[str, dict[str, Any]], out: Path, mass: float,

@@ -153,8 +153,9 @@ def _cannot_carry(s: dict[str, Any]) -> str:
     bad = [f"`{j['file']}`" for j in s.get("joint_files", []) if not j["carries"]]
     if not bad:
         return ""
-    return (f" The joints of the other tests cannot all carry it: {', '.join(bad)} would leave "
-            "their tested range (section Joint files); a lighter carried mass or an "
+    n = len(s["joint_files"])
+    return (f" {len(bad)} of the {n} joint files cannot carry this weight within their tested "
+            f"range ({', '.join(bad)}; section Joint files): a lighter carried mass or an "
             "off-loading fraction would be needed to linearize those about 1 g.")
 
 
