@@ -1,4 +1,4 @@
-"""Read, validate and write measured records: CSV, NPZ and MATLAB ``.mat``.
+"""Read, validate and write measured records: CSV, NPZ, MATLAB ``.mat``; read UFF 58.
 
 File layout (DESIGN.md, "Measured record"): one column per channel, named
 
@@ -16,7 +16,9 @@ CSV: the first line that is not a comment (``#``) or blank is the header of colu
 data rows follow, comma separated, comment lines allowed anywhere.  NPZ: arrays with the same
 names (loaded with ``allow_pickle=False``: no code runs on load).  MAT (v4 to v7, via
 ``scipy.io.loadmat``): variables with the same names, column or row vectors.  Other names
-are ignored (listed in ``meta["ignored_columns"]``).
+are ignored (listed in ``meta["ignored_columns"]``).  UFF (``.uff``, ``.unv``, read only):
+one dataset 58 / 58b time response per channel, mapped by :mod:`joints.uff` (channel from the
+data type, node from the response node, dataset 164 units applied).
 
 Every problem raises :class:`~joints.errors.InputError` naming the file, the column, the row
 (the 1-based data row; for CSV also the line number of the file) and the bad value: a file that
@@ -60,6 +62,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from joints import uff
 from joints.errors import InputError
 from joints.files import atomic_open
 from joints.record import BOOM_CHANNELS, CHANNELS, BoomRecord, Record
@@ -69,7 +72,8 @@ Array = NDArray[np.float64]
 #: The fewest samples a record may have: the shortest derivative stencil of
 #: :mod:`joints.channels` (Savitzky-Golay, polynomial order 4) spans 5 samples.
 MIN_SAMPLES = 5
-SUFFIXES = (".csv", ".npz", ".mat")
+SUFFIXES = (".csv", ".npz", ".mat")  # written and read
+READ_SUFFIXES = (*SUFFIXES, *uff.SUFFIXES)
 MOTION = ("x", "v", "a")
 UNITS = {"t": "s", "force": "N", "x": "m", "v": "m/s", "a": "m/s^2", "link_force": "N"}
 
@@ -100,7 +104,7 @@ def load_record(path: str | os.PathLike[str]) -> Record:
     Parameters
     ----------
     path : path-like
-        ``.csv``, ``.npz`` or ``.mat`` file.
+        ``.csv``, ``.npz``, ``.mat``, or ``.uff`` / ``.unv`` (UFF 58) file.
 
     Returns
     -------
@@ -114,7 +118,7 @@ def load_record(path: str | os.PathLike[str]) -> Record:
     InputError
         Naming the file, column, row and value (see the module docstring).
     """
-    table = _read_table(path)
+    table = _read_table(path, boom=False)
     cols = table.columns
     if "force" not in cols and any(_INDEXED.match(n) for n in cols):
         raise InputError(f"{table.path}: missing column 'force'; the columns "
@@ -144,7 +148,8 @@ def load_boom_record(path: str | os.PathLike[str]) -> BoomRecord:
     Parameters
     ----------
     path : path-like
-        ``.csv``, ``.npz`` or ``.mat`` file.
+        ``.csv``, ``.npz``, ``.mat``, or ``.uff`` / ``.unv`` (UFF 58, nodes numbered as
+        :mod:`joints.uff` says) file.
 
     Returns
     -------
@@ -157,7 +162,7 @@ def load_boom_record(path: str | os.PathLike[str]) -> BoomRecord:
         Naming the file, column, row and value; also for a motion channel given for some
         nodes only, or a node number below 1.
     """
-    table = _read_table(path)
+    table = _read_table(path, boom=True)
     cols = table.columns
     _require(table, ("t",))
     # (channel, node) -> column name; node None for a whole 2-D array
@@ -291,7 +296,8 @@ def _validate(table: _Table, used: list[str] | tuple[str, ...]) -> None:
                          f"t = {float(t[i])!r} follows t = {float(t[i - 1])!r}")
 
 
-def _read_table(path: str | os.PathLike[str]) -> _Table:
+def _read_table(path: str | os.PathLike[str], *, boom: bool) -> _Table:
+    """The columns of a file; ``boom`` only matters to UFF, whose names come from nodes."""
     p = Path(path)
     if not p.exists():
         raise InputError(f"{p}: no such file")
@@ -304,8 +310,11 @@ def _read_table(path: str | os.PathLike[str]) -> _Table:
         return _read_npz(p)
     if suffix == ".mat":
         return _read_mat(p)
+    if suffix in uff.SUFFIXES:
+        columns, meta = uff.read_columns(p, boom=boom)
+        return _Table(str(p), "uff", columns, lambda row: f"sample {row + 1}", meta)
     raise InputError(f"{p}: unknown extension {p.suffix!r}; a record is one of "
-                     f"{', '.join(SUFFIXES)}")
+                     f"{', '.join(READ_SUFFIXES)}")
 
 
 def _is_skipped(line: str) -> bool:
@@ -511,6 +520,9 @@ def save_record(record: Record | BoomRecord, path: str | os.PathLike[str]) -> No
     """
     p = Path(path)
     suffix = p.suffix.lower()
+    if suffix in uff.SUFFIXES:
+        raise InputError(f"{p}: UFF records are read, not written (a UFF file keeps 6 digits "
+                         f"of the time axis); save as one of {', '.join(SUFFIXES)}")
     if suffix not in SUFFIXES:
         raise InputError(f"{p}: unknown extension {p.suffix!r}; a record is one of "
                          f"{', '.join(SUFFIXES)}")
