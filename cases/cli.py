@@ -15,6 +15,7 @@ import os
 import pkgutil
 import sys
 from collections.abc import Sequence
+from typing import NoReturn
 
 PACKAGES = ("joints", "structure", "export", "cases")
 EXIT_INPUT = 2
@@ -27,9 +28,21 @@ def _use_headless_matplotlib() -> None:
         os.environ.setdefault("MPLBACKEND", "Agg")
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with its usage errors as one line on stderr (the CLI's error contract).
+
+    Stock argparse prints the usage block before the error; a checker reading stderr would
+    see several lines.  The usage stays one ``--help`` away, and the message names it.
+    """
+
+    def error(self, message: str) -> NoReturn:
+        first = message.splitlines()[0] if message else "bad arguments"
+        self.exit(EXIT_INPUT, f"{self.prog}: error: {first} (see '{self.prog} --help')\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every verb found in the packages."""
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="forcestate",
         description="Force-state mapping of nonlinear joints, and what they do in a structure.")
     sub = parser.add_subparsers(dest="verb", metavar="VERB")

@@ -73,6 +73,9 @@ def run(fmu: str | Path, t_end: float, step: float | None = None, forces: str | 
         if de is None or de.stepSize is None:
             raise InputError(f"{fmu}: the FMU gives no default step: pass --step")
         step = float(de.stepSize)
+    if step > t_end * (1 + 1e-12):
+        # fmpy would return the start point alone: a response with nothing in it
+        raise InputError(f"communication step {step:g} s is longer than --t-end {t_end:g} s")
     cols = _columns(comp.outputs)
     load = load_forces_csv(forces) if forces else None
     if load is not None:

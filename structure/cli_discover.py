@@ -59,6 +59,11 @@ def _load(args: argparse.Namespace) -> tuple[Any, Any, bool, Any]:
         if getattr(args, name) < (0 if name == "max_steps" else 1):
             raise InputError(f"--{name.replace('_', '-')} must be >= "
                              f"{0 if name == 'max_steps' else 1}, got {getattr(args, name)}")
+    if not (math.isfinite(args.min_gap_gain) and 0.0 <= args.min_gap_gain < 1.0):
+        raise InputError(f"--min-gap-gain must be within [0, 1), got {args.min_gap_gain!r}")
+    out = Path(args.output)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"-o {out}: exists and is not a folder (REPORT_DIR is a folder)")
     model = Path(args.model)
     suffix = model.suffix.lower()
     if suffix == ".json":
