@@ -42,23 +42,10 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.interpolate import CubicSpline
 from scipy.signal import chirp as _chirp
 
+from joints.checks import number
 from joints.errors import InputError
 
 Array = NDArray[np.float64]
-
-
-def _number(owner: str, name: str, value: Any, *, positive: bool = False,
-            nonnegative: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise InputError(f"{owner}: {name} must be a number, got {value!r}")
-    val = float(value)
-    if not math.isfinite(val):
-        raise InputError(f"{owner}: {name} must be finite, got {value!r}")
-    if positive and val <= 0.0:
-        raise InputError(f"{owner}: {name} must be > 0, got {value!r}")
-    if nonnegative and val < 0.0:
-        raise InputError(f"{owner}: {name} must be >= 0, got {value!r}")
-    return val
 
 
 def sample_times(fs: float, duration: float) -> Array:
@@ -69,8 +56,8 @@ def sample_times(fs: float, duration: float) -> Array:
     fs : float  [Hz]   sample rate
     duration : float  [s]
     """
-    fs = _number("sample_times", "fs", fs, positive=True)
-    duration = _number("sample_times", "duration", duration, positive=True)
+    fs = number("sample_times", "fs", fs, positive=True)
+    duration = number("sample_times", "duration", duration, positive=True)
     n = int(round(duration * fs))
     if n < 2:
         raise InputError(f"sample_times: duration * fs must give at least 2 samples, got "
@@ -128,10 +115,10 @@ class Sine(Excitation):
     phase: float = 0.0
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "amplitude", _number("Sine", "amplitude", self.amplitude))
+        object.__setattr__(self, "amplitude", number("Sine", "amplitude", self.amplitude))
         object.__setattr__(self, "frequency",
-                           _number("Sine", "frequency", self.frequency, positive=True))
-        object.__setattr__(self, "phase", _number("Sine", "phase", self.phase))
+                           number("Sine", "frequency", self.frequency, positive=True))
+        object.__setattr__(self, "phase", number("Sine", "phase", self.phase))
 
     def force(self, t: ArrayLike) -> Array:
         t = np.asarray(t, dtype=float)
@@ -180,15 +167,15 @@ class RampedSine(Excitation):
     envelope: str = "hann"
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "amplitude", _number("RampedSine", "amplitude", self.amplitude))
+        object.__setattr__(self, "amplitude", number("RampedSine", "amplitude", self.amplitude))
         object.__setattr__(self, "frequency",
-                           _number("RampedSine", "frequency", self.frequency, positive=True))
+                           number("RampedSine", "frequency", self.frequency, positive=True))
         if self.ramp_period is None:
             golden = (math.sqrt(5.0) - 1.0) / 2.0
             cycles = max(2, round(4.0 * self.frequency)) + golden
             object.__setattr__(self, "ramp_period", cycles / self.frequency)
         object.__setattr__(self, "ramp_period",
-                           _number("RampedSine", "ramp_period", self.ramp_period, positive=True))
+                           number("RampedSine", "ramp_period", self.ramp_period, positive=True))
         if self.envelope not in ("hann", "triangle"):
             raise InputError(f"RampedSine: envelope must be 'hann' or 'triangle', "
                              f"got {self.envelope!r}")
@@ -246,11 +233,11 @@ class Chirp(Excitation):
     taper: float = 0.0
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "amplitude", _number("Chirp", "amplitude", self.amplitude))
+        object.__setattr__(self, "amplitude", number("Chirp", "amplitude", self.amplitude))
         for name in ("f0", "f1", "duration"):
-            object.__setattr__(self, name, _number("Chirp", name, getattr(self, name),
-                                                   positive=True))
-        object.__setattr__(self, "taper", _number("Chirp", "taper", self.taper, nonnegative=True))
+            object.__setattr__(self, name, number("Chirp", name, getattr(self, name),
+                                                  positive=True))
+        object.__setattr__(self, "taper", number("Chirp", "taper", self.taper, nonnegative=True))
         if self.method not in ("linear", "logarithmic"):
             raise InputError(f"Chirp: method must be 'linear' or 'logarithmic', got "
                              f"{self.method!r}")
@@ -309,11 +296,11 @@ class BandLimitedRandom(Excitation):
 
     def __post_init__(self) -> None:
         owner = "BandLimitedRandom"
-        object.__setattr__(self, "rms", _number(owner, "rms", self.rms, nonnegative=True))
-        object.__setattr__(self, "f_lo", _number(owner, "f_lo", self.f_lo, nonnegative=True))
-        object.__setattr__(self, "f_hi", _number(owner, "f_hi", self.f_hi, positive=True))
+        object.__setattr__(self, "rms", number(owner, "rms", self.rms, nonnegative=True))
+        object.__setattr__(self, "f_lo", number(owner, "f_lo", self.f_lo, nonnegative=True))
+        object.__setattr__(self, "f_hi", number(owner, "f_hi", self.f_hi, positive=True))
         object.__setattr__(self, "duration",
-                           _number(owner, "duration", self.duration, positive=True))
+                           number(owner, "duration", self.duration, positive=True))
         if not self.f_lo < self.f_hi:
             raise InputError(f"{owner}: need f_lo < f_hi, got f_lo={self.f_lo!r} Hz, "
                              f"f_hi={self.f_hi!r} Hz")

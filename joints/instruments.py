@@ -52,6 +52,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy import signal as _sig
 
+from joints.checks import number
 from joints.errors import InputError
 
 Array = NDArray[np.float64]
@@ -59,20 +60,6 @@ Signal = Callable[[Array], Array]
 CHANNELS = ("force", "x", "v", "a")
 #: units of the channels, for messages and docs
 UNITS = {"force": "N", "x": "m", "v": "m/s", "a": "m/s^2"}
-
-
-def _number(owner: str, name: str, value: Any, *, positive: bool = False,
-            nonnegative: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise InputError(f"{owner}: {name} must be a number, got {value!r}")
-    val = float(value)
-    if not math.isfinite(val):
-        raise InputError(f"{owner}: {name} must be finite, got {value!r}")
-    if positive and val <= 0.0:
-        raise InputError(f"{owner}: {name} must be > 0, got {value!r}")
-    if nonnegative and val < 0.0:
-        raise InputError(f"{owner}: {name} must be >= 0, got {value!r}")
-    return val
 
 
 # --------------------------------------------------------------------------------------
@@ -101,8 +88,8 @@ class Drift:
 
     def __post_init__(self) -> None:
         for name in ("offset", "slope", "warmup"):
-            object.__setattr__(self, name, _number("Drift", name, getattr(self, name)))
-        object.__setattr__(self, "tau", _number("Drift", "tau", self.tau, positive=True))
+            object.__setattr__(self, name, number("Drift", name, getattr(self, name)))
+        object.__setattr__(self, "tau", number("Drift", "tau", self.tau, positive=True))
 
     def __call__(self, t: ArrayLike) -> Array:
         """Drift [unit] at record times ``t`` [s]."""
@@ -133,7 +120,7 @@ class BesselFilter:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "cutoff",
-                           _number("BesselFilter", "cutoff", self.cutoff, positive=True))
+                           number("BesselFilter", "cutoff", self.cutoff, positive=True))
         if isinstance(self.order, bool) or not isinstance(self.order, (int, np.integer)) \
                 or not 1 <= int(self.order) <= 10:
             raise InputError(f"BesselFilter: order must be an integer 1..10, got {self.order!r}")
@@ -173,7 +160,7 @@ class BesselFilter:
         ``C (zI - Ad)^-1 B + D`` from the characteristic polynomials (``det(zI - Ad + B C)``),
         which avoids scipy's badly-conditioned tf conversion.
         """
-        step = _number("BesselFilter.sos", "step", step, positive=True)
+        step = number("BesselFilter.sos", "step", step, positive=True)
         z, p, k = self.zpk()
         a, b, c, d = _sig.zpk2ss(z, p, k)
         ad, bd, cd, dd, _ = _sig.cont2discrete((a, b, c, d), step, method="foh")
@@ -197,17 +184,17 @@ class Quantizer:
     full_scale: float | None = None
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "lsb", _number("Quantizer", "lsb", self.lsb, positive=True))
+        object.__setattr__(self, "lsb", number("Quantizer", "lsb", self.lsb, positive=True))
         if self.full_scale is not None:
-            object.__setattr__(self, "full_scale", _number("Quantizer", "full_scale",
-                                                           self.full_scale, positive=True))
+            object.__setattr__(self, "full_scale", number("Quantizer", "full_scale",
+                                                          self.full_scale, positive=True))
 
     @classmethod
     def from_bits(cls, bits: int, full_scale: float) -> Quantizer:
         """An ADC of ``bits`` over ``+- full_scale``: ``lsb = 2 full_scale / 2**bits``."""
         if isinstance(bits, bool) or not isinstance(bits, (int, np.integer)) or not 1 <= bits <= 32:
             raise InputError(f"Quantizer.from_bits: bits must be an integer 1..32, got {bits!r}")
-        fs = _number("Quantizer.from_bits", "full_scale", full_scale, positive=True)
+        fs = number("Quantizer.from_bits", "full_scale", full_scale, positive=True)
         return cls(lsb=2.0 * fs / 2.0 ** int(bits), full_scale=fs)
 
     def apply(self, y: ArrayLike) -> tuple[Array, int]:
@@ -247,12 +234,12 @@ class Channel:
     drift: Drift | None = None
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "gain", _number("Channel", "gain", self.gain))
+        object.__setattr__(self, "gain", number("Channel", "gain", self.gain))
         if self.gain == 0.0:
             raise InputError("Channel: gain must be non-zero, got 0.0")
         for name in ("delay", "noise_rms", "noise_rel"):
-            object.__setattr__(self, name, _number("Channel", name, getattr(self, name),
-                                                   nonnegative=True))
+            object.__setattr__(self, name, number("Channel", name, getattr(self, name),
+                                                  nonnegative=True))
         for name, cls in (("filter", BesselFilter), ("quantizer", Quantizer), ("drift", Drift)):
             val = getattr(self, name)
             if val is not None and not isinstance(val, cls):
@@ -513,9 +500,9 @@ def paper_instruments(seed: int, *, noise_rel: float = 0.005, max_delay: float =
     """
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
         raise InputError(f"paper_instruments: seed must be an integer, got {seed!r}")
-    noise_rel = _number("paper_instruments", "noise_rel", noise_rel, nonnegative=True)
-    max_delay = _number("paper_instruments", "max_delay", max_delay, nonnegative=True)
-    gain_error = _number("paper_instruments", "gain_error", gain_error, nonnegative=True)
+    noise_rel = number("paper_instruments", "noise_rel", noise_rel, nonnegative=True)
+    max_delay = number("paper_instruments", "max_delay", max_delay, nonnegative=True)
+    gain_error = number("paper_instruments", "gain_error", gain_error, nonnegative=True)
     if gain_error >= 1.0:
         raise InputError(f"paper_instruments: gain_error must be < 1, got {gain_error!r}")
     rng = np.random.default_rng(int(seed))
