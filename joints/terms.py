@@ -13,7 +13,7 @@ is a sum of the terms defined here.  Every term gives
 Examples
 --------
 >>> t = Cubic(k3=2.0e8)
->>> float(t.force(0.01, 0.0))
+>>> round(float(t.force(0.01, 0.0)), 9)  # k3 x^3 [N] at x = 10 mm
 200.0
 >>> bool(Coulomb(fc=5.0).kinks(0.0, 0.0))
 True
