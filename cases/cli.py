@@ -13,9 +13,10 @@ import argparse
 import importlib
 import os
 import pkgutil
+import re
 import sys
 from collections.abc import Sequence
-from typing import NoReturn
+from typing import Any, NoReturn
 
 PACKAGES = ("joints", "structure", "export", "cases")
 EXIT_INPUT = 2
@@ -33,7 +34,14 @@ class _Parser(argparse.ArgumentParser):
 
     Stock argparse prints the usage block before the error; a checker reading stderr would
     see several lines.  The usage stays one ``--help`` away, and the message names it.
+    Negative numbers with an exponent (``--step -1e-3``) are values, not options: stock
+    argparse's pattern knows no exponent and would answer "expected one argument" instead
+    of the check that names the value.
     """
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$")
 
     def error(self, message: str) -> NoReturn:
         first = message.splitlines()[0] if message else "bad arguments"
