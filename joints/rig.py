@@ -15,7 +15,7 @@ rig lives by role in
   :class:`Motion`, :func:`choose_oversample` (exact for a linear rig, else RK4);
 * :mod:`joints.rig_rk4` -- the event-located RK4 inner loop.
 
-Every public name of those modules is importable from here as well.
+Their user-facing names (``__all__`` below) are importable from here too.
 
 The rig is ground truth, so it is integrated accurately (a test shows it converges): the
 grid is chosen a priori from the rig's rates, and after the run the rates met along the
