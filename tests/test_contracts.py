@@ -741,3 +741,29 @@ def test_an_output_folder_that_is_a_file(verb, args, d, tmp_path, capfd):
     code, text, err = cli(capfd, *_argv(verb, args, d, None, out))
     one_line_error(verb, code, text, err, ["taken"])
     assert out.read_bytes() == b"a file, not a folder\n"
+
+
+NODE = '[[boom.node]]\nmass = 1.0\nk = 1000.0\n'
+BAD_BOOMS = [
+    ('[boom]\nbase = "fixed"\n' + NODE + '[gravity]\ng = 9.81\noffload = 1.5\n',
+     ["offload", "1.5"]),
+    ('[boom]\nbase = "wobbly"\n' + NODE + '[gravity]\ng = 9.81\n', ["base", "'wobbly'"]),
+    ('[boom]\nbase = "free"\n' + NODE + '[gravity]\ng = 9.81\n', ["base_mass"]),
+    ('[boom]\nbase = "fixed"\n[[boom.node]]\nk = 1.0\n[gravity]\ng = 9.81\n',
+     ["node 1", "'mass'"]),
+    ('[boom]\nbase = "fixed"\n' + NODE + 'spring = 3\n[gravity]\ng = 9.81\n',
+     ["node 1", "'spring'"]),
+    ('[boom]\nbase = "fixed"\n' + NODE, ["[gravity]"]),
+    ('[boom]\nbase = "fixed"\n[[boom.node]]\nmass = 1.0\njoint = "gone.json"\n'
+     '[gravity]\ng = 0.0\n', ["node 1", "gone.json"]),
+]
+
+
+@pytest.mark.parametrize("text, words", BAD_BOOMS, ids=[w[0] for _, w in BAD_BOOMS])
+def test_a_boom_file_with_a_bad_field(text, words, tmp_path, capfd):
+    boom = tmp_path / "b.toml"
+    boom.write_text(text)
+    out = tmp_path / "resp.csv"
+    code, stdout, err = cli(capfd, "simulate", boom, "--t-end", "0.01", "-o", out)
+    one_line_error("simulate", code, stdout, err, ["b.toml", *words])
+    assert not out.exists() and _leftovers(tmp_path, "resp.csv") == []
