@@ -39,6 +39,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from joints.checks import number
 from joints.errors import InputError
 
 Array = NDArray[np.float64]
@@ -58,20 +59,6 @@ class Load(Protocol):
     def resolution(self) -> float: ...
 
     def forces(self, t: ArrayLike) -> Array: ...
-
-
-def _num(name: str, value: float, where: str, positive: bool = False,
-         nonneg: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
-        raise InputError(f"{where}: {name} must be a number, got {value!r}")
-    v = float(value)
-    if not math.isfinite(v):
-        raise InputError(f"{where}: {name} must be finite, got {value!r}")
-    if positive and v <= 0:
-        raise InputError(f"{where}: {name} must be > 0, got {value!r}")
-    if nonneg and v < 0:
-        raise InputError(f"{where}: {name} must be >= 0, got {value!r}")
-    return v
 
 
 def _node(node: int, where: str) -> int:
@@ -163,9 +150,9 @@ class Sine:
     def __post_init__(self) -> None:
         w = "sine"
         object.__setattr__(self, "node", _node(self.node, w))
-        object.__setattr__(self, "amp", _num("amp", self.amp, w))
-        object.__setattr__(self, "freq", _num("freq", self.freq, w, positive=True))
-        object.__setattr__(self, "phase", _num("phase", self.phase, w))
+        object.__setattr__(self, "amp", number(w, "amp", self.amp))
+        object.__setattr__(self, "freq", number(w, "freq", self.freq, positive=True))
+        object.__setattr__(self, "phase", number(w, "phase", self.phase))
 
     @property
     def nodes(self) -> tuple[int, ...]:
@@ -208,9 +195,9 @@ class Sweep:
     def __post_init__(self) -> None:
         w = "sweep"
         object.__setattr__(self, "node", _node(self.node, w))
-        object.__setattr__(self, "amp", _num("amp", self.amp, w))
+        object.__setattr__(self, "amp", number(w, "amp", self.amp))
         for name in ("f0", "f1", "duration"):
-            object.__setattr__(self, name, _num(name, getattr(self, name), w, positive=True))
+            object.__setattr__(self, name, number(w, name, getattr(self, name), positive=True))
 
     @property
     def nodes(self) -> tuple[int, ...]:
@@ -254,9 +241,9 @@ class Impulse:
     def __post_init__(self) -> None:
         w = "impulse"
         object.__setattr__(self, "node", _node(self.node, w))
-        object.__setattr__(self, "area", _num("area", self.area, w))
-        object.__setattr__(self, "t0", _num("t0", self.t0, w, nonneg=True))
-        object.__setattr__(self, "width", _num("width", self.width, w, positive=True))
+        object.__setattr__(self, "area", number(w, "area", self.area))
+        object.__setattr__(self, "t0", number(w, "t0", self.t0, nonnegative=True))
+        object.__setattr__(self, "width", number(w, "width", self.width, positive=True))
 
     @property
     def nodes(self) -> tuple[int, ...]:
@@ -296,9 +283,9 @@ def random_load(node: int, rms: float, fmax: float, duration: float, seed: int) 
     """
     w = "random"
     node = _node(node, w)
-    rms = _num("rms", rms, w, nonneg=True)
-    fmax = _num("fmax", fmax, w, positive=True)
-    duration = _num("duration", duration, w, positive=True)
+    rms = number(w, "rms", rms, nonnegative=True)
+    fmax = number(w, "fmax", fmax, positive=True)
+    duration = number(w, "duration", duration, positive=True)
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
         raise InputError(f"random: seed must be an integer, got {seed!r}")
     dt = 0.5 / fmax
