@@ -21,8 +21,9 @@ The rig is ground truth, so it is integrated accurately (a test shows it converg
 grid is chosen a priori from the rig's rates, and after the run the rates met along the
 trajectory (tangent stiffness and damping) are checked and the run is repeated on a finer
 grid if they exceeded the bound twice over (a hardening cubic spring at large amplitude).
-Speed (one core): a 60 s record at 5 kHz through :func:`paper_instruments` takes ~0.5 s of
-CPU for a linear rig and ~1 s with friction, bumpers and LVT friction.
+Speed (one core, measured 2026-12-16, best of 3): a 60 s record at 5 kHz of a 5 Hz ramped sine
+through :func:`paper_instruments` takes ~1.1 s of CPU for a linear rig and ~3.2 s with
+friction, bumpers and LVT friction (every contact and slip switch is located).
 
 Outputs: :func:`run_rig` gives a :class:`RigRun` with ``.record`` (a
 :class:`joints.record.Record` of the measured channels) and ``.truth`` (a :class:`Truth`:
