@@ -20,7 +20,7 @@ examples:
 Without --mass the applied force is fitted as F = M a + f(x, v): the mass comes out with its
 standard error and is written to the joint file as test_mass.  --terms auto compares models
 on held-out time blocks and prints why the winner won.  Terms: linear, cubic, coulomb,
-deadband, quadratic_damping, constant (comma separated)."""
+deadband, quadratic_damping, constant, quadratic_stiffness (comma separated)."""
 
 
 def _grid(text: str) -> int | tuple[int, int]:
@@ -156,7 +156,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                     "terms with uncertainties, and write the joint file (surface, lookup table, "
                     "estimated test mass).",
         epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("record", help="test record: CSV, NPZ or MAT with t, force and x / v / a")
+    p.add_argument("record", help="test record (CSV, NPZ, MAT, UFF 58) with t, force and x / v / a")
     p.add_argument("--mass", metavar="M", help="test mass M [kg]; estimated when omitted")
     p.add_argument("--calibration", metavar="CAL",
                    help="calibration record of a proof mass (delays and gains of the channels)")

@@ -200,7 +200,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                        epilog=EPILOG,
                        formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("model", metavar="MODEL", help="joint file (.json) or boom file (.toml)")
-    p.add_argument("measured", metavar="MEASURED", help="measured record (CSV, NPZ, MAT)")
+    p.add_argument("measured", metavar="MEASURED", help="measured record (CSV, NPZ, MAT, UFF 58)")
     p.add_argument("-o", "--output", required=True, metavar="REPORT_DIR",
                    help="folder for report.json, the updated model and the figures")
     p.add_argument("--mass", help="rig test mass [kg] (joint file only)")
