@@ -20,12 +20,12 @@ examples:
   forcestate cosim boom.fmu --input forces.csv --t-end 1 --set mass[2]=1.5 -o resp.csv
 
 FORCES.csv: the file 'forcestate simulate --input' reads (a 't' column and 'force[i]' columns,
-i = 1..N), linearly interpolated; it must cover 0..t_end.  The FMU (Co-Simulation, FMI 2.0 or
-3.0) is stepped by fmpy at the fixed communication step --step (default: the FMU's default
-experiment step).  FMI 2.0: the force's slope over each step is passed as an input
-derivative, so the FMU sees the same linear interpolation as 'forcestate simulate' when the
-samples lie on the step grid (use --hold to hold it instead).  FMI 3.0 Co-Simulation has no
-input derivatives: the force is held over each step.
+i = 1..N, and force[0] for a free base), linearly interpolated; it must cover 0..t_end.  The
+FMU (Co-Simulation, FMI 2.0 or 3.0) is stepped by fmpy at the fixed communication step --step
+(default: the FMU's default experiment step).  FMI 2.0: the force's slope over each step is
+passed as an input derivative, so the FMU sees the same linear interpolation as 'forcestate
+simulate' when the samples lie on the step grid (use --hold to hold it instead).  FMI 3.0
+Co-Simulation has no input derivatives: the force is held over each step.
 
 --set NAME=VALUE (repeatable) sets a parameter or an initial state before initialization,
 e.g. --set link[1].linear.k=8000 --set x[3]=0.01.

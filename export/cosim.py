@@ -357,7 +357,8 @@ def cosimulate(components: Sequence[Component], connections: Sequence[Connection
     step : float  [s]   communication step ``H``
     t0 : float  [s]   start time
     load : structure.excitation load, optional   external forces ``force[i]`` on
-        ``load_target``'s inputs (``load.nodes`` are the node numbers i)
+        ``load_target``'s inputs (``load.nodes`` are the node numbers i; 0 is a free base,
+        input ``force[0]``)
     load_target : str, optional   the component that receives the load
     ramp : bool   pass the load's secant slopes as input derivatives (FMI 2.0, see notes)
     record : sequence of str, optional   ``"component.variable"`` to record (default: every
@@ -393,8 +394,10 @@ def cosimulate(components: Sequence[Component], connections: Sequence[Connection
         load_inputs = [f"force[{n}]" for n in load.nodes]
         for n in load_inputs:
             if n not in comps[load_target].inputs:
+                why = " (force[0] is a free base's: this boom's base is fixed)" \
+                    if n == "force[0]" else ""
                 raise InputError(f"cosim: the load drives {n!r}, which {load_target} does not "
-                                 f"have (inputs: {', '.join(comps[load_target].inputs)})")
+                                 f"have{why} (inputs: {', '.join(comps[load_target].inputs)})")
     rec = list(record) if record is not None else [f"{c.name}.{o}" for c in components
                                                    for o in c.outputs]
     rec_split = [_split(r, comps, "recorded variable") for r in rec]

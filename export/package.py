@@ -145,8 +145,8 @@ def _start_state(boom: Boom, state: str) -> tuple[Boom, list[float] | None]:
     if boom.g_eff == 0.0:
         raise InputError(f"{boom.source}: state 'earth' needs gravity (g != 0 and offload < 1)")
     if boom.base == "free":
-        raise InputError(f"{boom.source}: state 'earth' needs a fixed base (the FMU has no input "
-                         "for the fixture that would hold a free base in 1 g)")
+        raise InputError(f"{boom.source}: state 'earth' needs a fixed base (the FMU does not "
+                         "start a free base held in 1 g by its fixture)")
     from structure.statics import equilibrium
 
     x = np.asarray(equilibrium(boom).x, float).reshape(-1)
@@ -203,6 +203,11 @@ the boom file's gravity g = {boom.g:g} m/s^2 along the boom axis, off-loaded fra
 </table>
 <p>Link j joins node j-1 (0: the base) to node j; its force f_j(d, w) over d = x_j - x_(j-1),
 w = v_j - v_(j-1) acts -f_j on node j and +f_j on node j-1.</p>
+<p>Inputs: force[i] [N] is the external force on node i along the boom axis{
+'; force[0] [N] is the external force on the free base (node 0), e.g. the push of a '
+'spacecraft position or attitude actuator' if boom.base == 'free' else
+' (the base is fixed: it has no force input)'}. A FORCES.csv of <code>forcestate simulate</code>
+drives the FMU unchanged (<code>forcestate cosim --input</code>).</p>
 <h2>Numerics</h2>
 {notes}
 <p>Errors (bad parameter values, non-finite inputs, a communication point that does not match

@@ -10,6 +10,9 @@ name                       causality    unit       meaning
 =========================  ===========  =========  ======================================
 ``time``                   independent  s          FMI 3.0 only
 ``force[i]``               input        N          external force on node i
+``force[0]``               input        N          external force on the free base (node 0,
+                                                   e.g. a spacecraft's actuator), free base
+                                                   only
 ``x[i]``, ``v[i]``         output       m, m/s     node i (continuous states; the start
                                                    value is the initial state)
 ``x[0]``, ``v[0]``         output       m, m/s     the free base (node 0), free base only
@@ -30,7 +33,10 @@ name                       causality    unit       meaning
 =========================  ===========  =========  ======================================
 
 Value references are blocks in that order (the ``FS_VR_*`` macros of the data header):
-0 time, then ``force`` (N), the state (2 n_dof, in the core's order), its derivatives,
+0 time, then ``force`` (n_dof = N + 1 for a free base, N for a fixed one, in the core's order
+of ``f_ext``: ``force[0]`` first, so ``force[i]`` is ``FS_VR_FORCE + i`` with a free base and
+``FS_VR_FORCE + i - 1`` with a fixed one), the state (2 n_dof, in the core's order), its
+derivatives,
 ``link_force`` (N), ``mass`` (N), base mass, g, offload, v_reg, the term parameters
 (3 per term, ``FS_VR_PARAM + 3 t + p``), the event indicators.  Numbers that a variable of
 this FMU does not use stay unused (there are no aliases).
@@ -46,6 +52,9 @@ Examples
 ['force[1]', 'x[1]', 'v[1]', 'link_force[1]']
 >>> lay.by_name["link[1].linear.k"].start
 100.0
+>>> free = Boom((1.0,), (Link(Surface((Linear(k=100.0, c=0.5),))),), base="free", base_mass=5.0)
+>>> [(v.name, v.vr) for v in layout(free, fmi=2, kind="cs").inputs]
+[('force[0]', 1), ('force[1]', 2)]
 """
 
 from __future__ import annotations
@@ -170,7 +179,7 @@ class Layout:
 
     @property
     def inputs(self) -> list[Variable]:
-        """The inputs ``force[i]``."""
+        """The inputs ``force[i]`` (``force[0]`` first for a free base)."""
         return [v for v in self.variables if v.causality == "input"]
 
     @property
@@ -284,7 +293,8 @@ def layout(boom: Boom, fmi: int, kind: str, start: Sequence[float] | None = None
     ne = n_event_indicators(packed)
     me = kind == "me"
     b: dict[str, int] = {"TIME": 0, "FORCE": 1}
-    b["STATE"] = b["FORCE"] + n
+    nd = ns // 2  # degrees of freedom: N nodes and a free base
+    b["STATE"] = b["FORCE"] + nd  # one input force[i] per degree of freedom
     b["DER"] = b["STATE"] + ns
     b["LINK_FORCE"] = b["DER"] + ns
     b["MASS"] = b["LINK_FORCE"] + n
@@ -300,15 +310,18 @@ def layout(boom: Boom, fmi: int, kind: str, start: Sequence[float] | None = None
     if len(nom) != ns or not all(math.isfinite(a) and a > 0 for a in nom):
         raise InputError(f"export: nominal must be {ns} positive finite values, got {nominal!r}")
     snames = state_names(packed)
-    nd = ns // 2
 
     out: list[Variable] = []
     if fmi == 3:
         out.append(Variable("time", 0, "independent", "continuous", None, None, "s",
                             "simulation time"))
+    if packed.base_free:
+        out.append(Variable("force[0]", b["FORCE"], "input", "continuous", None, 0.0, "N",
+                            "external force on the free base (node 0) along the boom axis"))
     for i in range(n):
-        out.append(Variable(f"force[{i + 1}]", b["FORCE"] + i, "input", "continuous", None, 0.0,
-                            "N", f"external force on node {i + 1} along the boom axis"))
+        out.append(Variable(f"force[{i + 1}]", b["FORCE"] + packed.base_free + i, "input",
+                            "continuous", None, 0.0, "N",
+                            f"external force on node {i + 1} along the boom axis"))
     for k, name in enumerate(snames):
         pos = k < nd
         node = "the free base" if name[2:-1] == "0" else f"node {name[2:-1]}"

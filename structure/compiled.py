@@ -288,6 +288,14 @@ def link_forces(model: CModel, state: ArrayLike) -> Array:
 def derivatives(model: CModel, state: ArrayLike, f_ext: ArrayLike) -> tuple[Array, Array]:
     """State derivative and energy rates (``fs_energy_rates``).
 
+    Parameters
+    ----------
+    model : CModel
+    state : array (n_state,)   positions then velocities (a free base first)
+    f_ext : array (N,) or, with a free base, (N + 1,)  [N]   external forces on the nodes;
+        N + 1 values put the free base's force first (the core's order, ``boom_core.h``),
+        N values leave the base unloaded
+
     Returns
     -------
     dstate : ndarray (n_state,)
@@ -295,8 +303,12 @@ def derivatives(model: CModel, state: ArrayLike, f_ext: ArrayLike) -> tuple[Arra
     """
     s = np.ascontiguousarray(state, dtype=np.float64)
     fe = np.ascontiguousarray(f_ext, dtype=np.float64)
-    if s.shape != (model.n_state,) or fe.shape != (model.packed.n_nodes,):
-        raise InputError(f"state must have {model.n_state} and f_ext {model.packed.n_nodes} "
+    n, nd = model.packed.n_nodes, model.n_state // 2
+    if fe.ndim == 1 and fe.size == n and nd > n:
+        fe = np.concatenate([[0.0], fe])  # no force on the free base
+    if s.shape != (model.n_state,) or fe.shape != (nd,):
+        want = f"{n}" if nd == n else f"{n} (nodes) or {nd} (free base first)"
+        raise InputError(f"state must have {model.n_state} and f_ext {want} "
                          f"entries, got {s.shape} and {fe.shape}")
     ds, er = np.zeros(model.n_state), np.zeros(model.n_energy)
     code = model.lib.fs_energy_rates(model.ref, _dptr(s), _dptr(fe), _dptr(ds), _dptr(er), None)
@@ -336,7 +348,7 @@ def run(model: CModel, h: float, n_steps: int, driven: ArrayLike, f_drv: ArrayLi
     model : CModel
     h : float  [s]   step
     n_steps : int   a multiple of ``out_every``
-    driven : array (n_driven,) int   0-based nodes carrying external forces
+    driven : array (n_driven,) int   0-based nodes carrying external forces, -1 a free base
     f_drv : array (n_steps + 1, n_driven)  [N]   their forces at the step boundaries
     out_every : int   steps between outputs
     state0 : array (n_state,)   initial state

@@ -347,7 +347,8 @@ def _column_node(name: str, prefix: str) -> int | None:
 
 
 def load_forces_csv(path: str | os.PathLike[str]) -> Sampled:
-    """Read a FORCES.csv: a ``t`` column and ``force[i]`` columns (1-based nodes).
+    """Read a FORCES.csv: a ``t`` column and ``force[i]`` columns (1-based nodes; ``force[0]``
+    is a free base, which the simulation refuses for a fixed base).
 
     Lines starting with ``#`` are comments.  Columns ``x[i]``, ``v[i]``, ``a[i]`` (a boom
     record) are ignored; any other column is an error.
@@ -379,8 +380,6 @@ def load_forces_csv(path: str | os.PathLike[str]) -> Sampled:
             continue
         node = _column_node(name, "force")
         if node is not None:
-            if node < 1:
-                raise InputError(f"{p}: column {name!r}: nodes are numbered from 1")
             force_cols.append((c, node))
         elif not any(_column_node(name, k) is not None for k in _RECORD_COLUMNS):
             raise InputError(f"{p}: unknown column {name!r} (expected 't' and 'force[i]')")

@@ -22,6 +22,9 @@
 #define NT FS_DATA_N_TERMS
 #define NE FS_DATA_N_EVENT
 #define ND (NS / 2)
+/* inputs force[i]: one per degree of freedom, in the state's order (force[0], a free
+ * base's, first), exactly the core's f_ext[n_dof] (boom_core.h) */
+#define NF ND
 #define ALEN(n) ((n) > 0 ? (n) : 1)
 
 /* buf layout */
@@ -30,8 +33,8 @@ enum { B_TIME = 0, B_TERMINATED, B_BASE_MASS, B_G, B_OFFLOAD, B_V_REG, B_HEAD };
 #define B_MASS (B_STATE + NS)
 #define B_PARAM (B_MASS + N)
 #define B_FORCE (B_PARAM + FS_NPARAM * NT)
-#define B_DFORCE (B_FORCE + N)
-#define B_MODE (B_DFORCE + N)
+#define B_DFORCE (B_FORCE + NF)
+#define B_MODE (B_DFORCE + NF)
 #define B_LEN (B_MODE + NT)
 
 /* variable classes, by value reference */
@@ -65,7 +68,7 @@ struct fsi_instance {
     int me_link[ALEN(2 * NT)], me_type[ALEN(2 * NT)];
     double me_param[ALEN(2 * NT * FS_NPARAM)];
     double buf[B_LEN];
-    double flink[N], dstate[NS], work[5 * NS + 4 * N], save[NS], f0[N], f1[N];
+    double flink[N], dstate[NS], work[5 * NS + 4 * N], save[NS], f0[NF], f1[NF];
 };
 
 /* ------------------------------------------------------------------ generated data */
@@ -488,7 +491,7 @@ static int vr_class(unsigned vr, int *index)
         *index = (int)(vr - (unsigned)(start));                \
         return cls;                                            \
     }
-    RANGE(FS_VR_FORCE, N, C_FORCE)
+    RANGE(FS_VR_FORCE, NF, C_FORCE)
     RANGE(FS_VR_STATE, NS, C_STATE)
     RANGE(FS_VR_DER, NS, C_DER)
     RANGE(FS_VR_LINK_FORCE, N, C_LINK_FORCE)
@@ -709,7 +712,7 @@ int fsi_do_step(fsi_instance *inst, double t, double h, int *terminated, double 
     hs = h / (double)n;
     for (k = 0; k < n; ++k) {
         const double ta = (double)k * hs, tb = (k + 1 == n) ? h : (double)(k + 1) * hs;
-        for (i = 0; i < N; ++i) {
+        for (i = 0; i < NF; ++i) {
             inst->f0[i] = b[B_FORCE + i] + b[B_DFORCE + i] * ta;
             inst->f1[i] = b[B_FORCE + i] + b[B_DFORCE + i] * tb;
         }

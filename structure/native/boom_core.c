@@ -305,19 +305,19 @@ int fs_link_forces(const fs_model *m, const double *state, double *f_link)
 }
 
 /* Derivative of the state for link forces f already computed:
- *     m_i a_i = (f_ext_i + m_i g) - f_i + f_{i+1},   m_0 a_0 = (m_0 g + f_base) + f_1 (free base);
- * f_base is an external force on a free base (fs_run only; 0 elsewhere). */
-static int accelerate(const fs_model *m, const double *s, const double *fext, double fbase,
-                      const double *f, double *ds)
+ *     m_i a_i = (f_ext_i + m_i g) - f_i + f_{i+1},   m_0 a_0 = (m_0 g + f_ext_0) + f_1 (free base);
+ * fext[n_dof] in the state's order: fext[0] is a free base's force, node i's is fext[bf + i - 1]. */
+static int accelerate(const fs_model *m, const double *s, const double *fext, const double *f,
+                      double *ds)
 {
     const int n = m->n_nodes, bf = m->base_free ? 1 : 0, nd = n_dof(m);
     int i;
     for (i = 0; i < n; ++i) {
-        double net = (fext[i] + m->mass[i] * m->g_eff) - f[i];
+        double net = (fext[bf + i] + m->mass[i] * m->g_eff) - f[i];
         if (i + 1 < n) net += f[i + 1];
         ds[nd + bf + i] = net / m->mass[i];
     }
-    if (bf) ds[nd] = ((m->base_mass * m->g_eff + fbase) + f[0]) / m->base_mass;
+    if (bf) ds[nd] = ((m->base_mass * m->g_eff + fext[0]) + f[0]) / m->base_mass;
     for (i = 0; i < nd; ++i) ds[i] = s[nd + i];
     for (i = 0; i < 2 * nd; ++i)
         if (!isfinite(ds[i])) return FS_NONFINITE;
@@ -325,8 +325,8 @@ static int accelerate(const fs_model *m, const double *s, const double *fext, do
 }
 
 /* f[N] may alias ds[0..N): accelerate reads f only before it writes ds[0..n_dof). */
-static int deriv(const fs_model *m, const double *s, const double *fext, double fbase, double *ds,
-                 double *f, double *erate, int *fail)
+static int deriv(const fs_model *m, const double *s, const double *fext, double *ds, double *f,
+                 double *erate, int *fail)
 {
     const int n = m->n_nodes, bf = m->base_free ? 1 : 0, nd = n_dof(m);
     int st, j;
@@ -338,14 +338,14 @@ static int deriv(const fs_model *m, const double *s, const double *fext, double 
         st = forces(m, s, f, NULL, fail);
     }
     if (st != FS_OK) return st;
-    st = accelerate(m, s, fext, fbase, f, ds);
+    st = accelerate(m, s, fext, f, ds);
     if (st != FS_OK) return st;
     if (erate) {
-        double p_ext = bf ? fbase * s[nd] : 0.0, p_grav = bf ? m->base_mass * s[nd] : 0.0;
+        double p_ext = bf ? fext[0] * s[nd] : 0.0, p_grav = bf ? m->base_mass * s[nd] : 0.0;
         for (j = 0; j < n; ++j) {
             const double v = s[nd + bf + j];
             double d, w;
-            p_ext += fext[j] * v;
+            p_ext += fext[bf + j] * v;
             p_grav += m->mass[j] * v;
             link_state(m, s, j, &d, &w);
             erate[2 + j] *= w;
@@ -368,14 +368,14 @@ int fs_derivatives(const fs_model *m, const double *state, const double *f_ext, 
     double *f = f_link ? f_link : dstate;
     st = forces(m, state, f, NULL, &fail);
     if (st != FS_OK) return st;
-    return accelerate(m, state, f_ext, 0.0, f, dstate);
+    return accelerate(m, state, f_ext, f, dstate);
 }
 
 int fs_energy_rates(const fs_model *m, const double *state, const double *f_ext, double *dstate,
                     double *erate, double *f_link)
 {
     int fail;
-    return deriv(m, state, f_ext, 0.0, dstate, f_link ? f_link : dstate, erate, &fail);
+    return deriv(m, state, f_ext, dstate, f_link ? f_link : dstate, erate, &fail);
 }
 
 /* ----------------------------------------------------------------------- RK4 */
@@ -383,18 +383,19 @@ int fs_energy_rates(const fs_model *m, const double *state, const double *f_ext,
 /* One classical RK4 step with the external force linear across the step:
  *     k1 = F(t, y, f0), k2 = F(t + h/2, y + h/2 k1, fm), k3 = F(t + h/2, y + h/2 k2, fm),
  *     k4 = F(t + h, y + h k3, f1),   y+ = y + h/6 (k1 + 2 k2 + 2 k3 + k4),  fm = (f0 + f1)/2.
- * work: ytmp, k, acc [ns each], fmid, f [N each], then (energy only) erate, eacc [ne each].
+ * f0, f1, fm have n_dof entries (a free base's first).  work: ytmp, k, acc [ns each], fmid
+ * [n_dof], f [N], then (energy only) erate, eacc [ne each]; 3 ns + n_dof + N <= 5 ns.
  * The same stages integrate the energy rates (augmented state). */
-static int rk4(const fs_model *m, double h, const double *f0, const double *f1, double fb0,
-               double fb1, double *y, double *e, double *work, int *fail)
+static int rk4(const fs_model *m, double h, const double *f0, const double *f1, double *y,
+               double *e, double *work, int *fail)
 {
-    const int ns = fs_n_state(m), n = m->n_nodes, ne = fs_n_energy(m);
+    const int ns = fs_n_state(m), n = m->n_nodes, nd = n_dof(m), ne = fs_n_energy(m);
     double *ytmp = work, *k = work + ns, *acc = work + 2 * ns, *fmid = work + 3 * ns;
-    double *f = fmid + n;
+    double *f = fmid + nd;
     double *erate = e ? f + n : NULL, *eacc = e ? f + n + ne : NULL;
-    const double h2 = 0.5 * h, h3 = h / 3.0, h6 = h / 6.0, fbm = 0.5 * (fb0 + fb1);
+    const double h2 = 0.5 * h, h3 = h / 3.0, h6 = h / 6.0;
     int i, st, stage;
-    for (i = 0; i < n; ++i) fmid[i] = 0.5 * (f0[i] + f1[i]);
+    for (i = 0; i < nd; ++i) fmid[i] = 0.5 * (f0[i] + f1[i]);
     for (i = 0; i < ns; ++i)
         if (!isfinite(y[i])) return FS_NONFINITE;
     for (stage = 0; stage < 4; ++stage) {
@@ -402,8 +403,7 @@ static int rk4(const fs_model *m, double h, const double *f0, const double *f1, 
         const double *fe = stage == 0 ? f0 : (stage == 3 ? f1 : fmid);
         const double wacc = (stage == 0 || stage == 3) ? h6 : h3;
         const double wnext = stage < 2 ? h2 : h;
-        const double fb = stage == 0 ? fb0 : (stage == 3 ? fb1 : fbm);
-        st = deriv(m, ys, fe, fb, k, f, erate, fail);
+        st = deriv(m, ys, fe, k, f, erate, fail);
         if (st != FS_OK) return st;
         if (stage == 0) {
             for (i = 0; i < ns; ++i) acc[i] = y[i] + wacc * k[i];
@@ -429,7 +429,7 @@ int fs_step(const fs_model *m, double h, const double *f_ext0, const double *f_e
 {
     int fail;
     if (!isfinite(h) || !(h > 0.0)) return FS_BAD_MODEL;
-    return rk4(m, h, f_ext0, f_ext1, 0.0, 0.0, state, NULL, work, &fail);
+    return rk4(m, h, f_ext0, f_ext1, state, NULL, work, &fail);
 }
 
 int fs_step_energy(const fs_model *m, double h, const double *f_ext0, const double *f_ext1,
@@ -437,7 +437,7 @@ int fs_step_energy(const fs_model *m, double h, const double *f_ext0, const doub
 {
     int fail;
     if (!isfinite(h) || !(h > 0.0)) return FS_BAD_MODEL;
-    return rk4(m, h, f_ext0, f_ext1, 0.0, 0.0, state, energy, work, &fail);
+    return rk4(m, h, f_ext0, f_ext1, state, energy, work, &fail);
 }
 
 /* --------------------------------------------------------------------- driver */
@@ -456,36 +456,32 @@ int fs_run(const fs_model *m, double h, long n_steps, int n_driven, const int *d
            double *out_state, double *out_flink, double *out_energy, long *n_done,
            int *fail_link)
 {
-    const int ns = fs_n_state(m), n = m->n_nodes, ne = fs_n_energy(m);
+    const int ns = fs_n_state(m), n = m->n_nodes, nd = n_dof(m), ne = fs_n_energy(m);
+    const int bf = m->base_free ? 1 : 0;
     double *work, *fa, *fb;
     long step;
     int st = FS_OK, i;
     *n_done = 0;
     *fail_link = -1;
     if (!isfinite(h) || !(h > 0.0) || n_steps < 0 || out_every < 1 || n_steps % out_every != 0
-        || n_driven < 0 || n_driven > n)
+        || n_driven < 0 || n_driven > nd)
         return FS_BAD_MODEL;
     for (i = 0; i < n_driven; ++i)
-        if (driven[i] < (m->base_free ? -1 : 0) || driven[i] >= n) return FS_BAD_MODEL;
-    work = (double *)calloc((size_t)(5 * ns + 2 * ne + 2 * n), sizeof(double));
+        if (driven[i] < -bf || driven[i] >= n) return FS_BAD_MODEL;
+    work = (double *)calloc((size_t)(5 * ns + 2 * ne + 2 * nd), sizeof(double));
     if (!work) return FS_NO_MEMORY;
-    fa = work + 5 * ns + 2 * ne;   /* full external force vectors at the step ends */
-    fb = fa + n;
+    fa = work + 5 * ns + 2 * ne;   /* full external force vectors f_ext[n_dof] at the step ends */
+    fb = fa + nd;
     record(m, state, energy, 0, out_state, out_flink, out_energy, fail_link, &st);
     if (st != FS_OK) *n_done = -1;   /* not even the initial output is valid */
     for (step = 0; step < n_steps && st == FS_OK; ++step) {
         const double *r0 = f_drv + (size_t)step * n_driven, *r1 = r0 + n_driven;
-        double ba = 0.0, bb = 0.0;   /* force on a free base (driven index -1) */
         for (i = 0; i < n_driven; ++i) {
-            if (driven[i] < 0) {
-                ba = r0[i];
-                bb = r1[i];
-                continue;
-            }
-            fa[driven[i]] = r0[i];
-            fb[driven[i]] = r1[i];
+            /* node driven[i] is entry bf + driven[i]; a free base (-1) is entry 0 */
+            fa[bf + driven[i]] = r0[i];
+            fb[bf + driven[i]] = r1[i];
         }
-        st = rk4(m, h, fa, fb, ba, bb, state, energy, work, fail_link);
+        st = rk4(m, h, fa, fb, state, energy, work, fail_link);
         if (st != FS_OK) break;
         *n_done = step + 1;
         if ((step + 1) % out_every == 0) {

@@ -14,11 +14,15 @@
  * carries the force  f_j = sum of its terms (d_j, w_j) + its table (d_j, w_j)  [N],
  * the joint law's restoring force (rig: m a = F - f(x, v)): f_j acts -f_j on node j
  * and +f_j on node j-1.  Every node i >= 1 also carries  mass * g_eff  (gravity along
- * the boom axis reduced by the off-loading suspension, g_eff = g (1 - offload)) and the
- * external force  f_ext[i-1]  (FMU input force[i]).  A free base carries g_eff too.
+ * the boom axis reduced by the off-loading suspension, g_eff = g (1 - offload)) and an
+ * external force (FMU input force[i]).  A free base carries g_eff too, and an external
+ * force of its own (FMU input force[0], e.g. a spacecraft's thruster or actuator).
  *
  * State vector (n_state = 2 * n_dof, n_dof = N + base_free):
  *     [x_0 (free base only), x_1 .. x_N, v_0 (free base only), v_1 .. v_N]
+ * External forces f_ext[n_dof] [N], in the same order as the positions:
+ *     [f_0 (free base only), f_1 .. f_N]
+ * so node i's force is f_ext[base_free + i - 1]; with a fixed base f_ext has N entries.
  *
  * Term types and their params[FS_NPARAM] (as in the joint file):
  *     FS_LINEAR     k, c                 f = k d + c w
@@ -89,11 +93,13 @@ int fs_check(const fs_model *m, char *msg, size_t msg_len);
 /* Link forces f_link[N] at a state; returns an fs_status. */
 int fs_link_forces(const fs_model *m, const double *state, double *f_link);
 
-/* State derivative dstate[n_state] for external forces f_ext[N]; f_link[N] may be NULL. */
+/* State derivative dstate[n_state] for external forces f_ext[n_dof] (a free base's first);
+ * f_link[N] may be NULL. */
 int fs_derivatives(const fs_model *m, const double *state, const double *f_ext,
                    double *dstate, double *f_link);
 
-/* One RK4 step of size h [s], in place; work holds at least 5 * n_state doubles. */
+/* One RK4 step of size h [s], in place; f_ext0, f_ext1 [n_dof] as for fs_derivatives;
+ * work holds at least 5 * n_state doubles. */
 int fs_step(const fs_model *m, double h, const double *f_ext0, const double *f_ext1,
             double *state, double *work);
 
@@ -118,7 +124,7 @@ int fs_step(const fs_model *m, double h, const double *f_ext0, const double *f_e
 /* Number of energy accumulators, 2 + 3 N. */
 int fs_n_energy(const fs_model *m);
 
-/* State derivative and energy rates erate[n_energy]; f_link[N] may be NULL. */
+/* State derivative and energy rates erate[n_energy] for f_ext[n_dof]; f_link[N] may be NULL. */
 int fs_energy_rates(const fs_model *m, const double *state, const double *f_ext,
                     double *dstate, double *erate, double *f_link);
 
@@ -129,7 +135,8 @@ int fs_step_energy(const fs_model *m, double h, const double *f_ext0, const doub
 
 /* Run n_steps RK4 steps of size h [s] in one call.
  *   driven[n_driven]       node indices 0..N-1 that carry external forces (others: none);
- *                          -1 is a free base (e.g. the support of a fixture in 1 g)
+ *                          -1 is a free base (e.g. the support of a fixture in 1 g, or an
+ *                          actuator's push); n_driven <= n_dof
  *   f_drv[(n_steps + 1) * n_driven]  their forces [N] at the step boundaries t_k = k h,
  *                          row k = time; interpolated linearly across each step
  *   out_every              write an output every out_every steps (n_steps a multiple of it)
