@@ -19,11 +19,11 @@ examples:
   forcestate export boom.toml -o boom3.fmu --fmi 3 --step 1e-4
   forcestate export boom.toml -o boom_me.fmu --kind me --v-reg 1e-4
 
-The FMU: inputs force[i] [N] (external force on node i, 1 next to the base); outputs x[i] [m],
-v[i] [m/s] (x[0], v[0]: a free base) and link_force[j] [N]; tunable parameters mass[i],
-base_mass, gravity.g, gravity.offload and the surface terms' coefficients named after the
-joint file, e.g. link[2].linear.k, link[3].coulomb.fc (link[j].<type>[n].<p> when a link has
-several terms of one type).  Tables are embedded at full precision.
+The FMU: inputs force[i] [N] (external force on node i, 1 next to the base; force[0]: on a
+free base); outputs x[i] [m], v[i] [m/s] (x[0], v[0]: a free base) and link_force[j] [N];
+tunable parameters mass[i], base_mass, gravity.g, gravity.offload and the surface terms'
+coefficients named after the joint file, e.g. link[2].linear.k, link[3].coulomb.fc
+(link[j].<type>[n].<p> when a link has several terms of one type).  Tables are embedded at full precision.
 
 Co-Simulation integrates with the fixed-step RK4 of 'forcestate simulate' at --step (default:
 the step 'forcestate simulate' would choose), cutting any communication step into equal
