@@ -36,7 +36,9 @@ width --v-reg [m/s] (required then).
 earth: the boom file's gravity, starting from the 1 g equilibrium (fixed base).
 The FMU is validated with fmpy before it is written (atomically); --rebuild also rebuilds it
 from its sources with fmpy's CMake build.  --json prints {"fmu", "fmi", "kind", "token",
-"step", "v_reg", "inputs", "outputs", "parameters", "event_indicators", "validation": {..}}."""
+"step", "v_reg", "inputs", "base_input", "outputs", "parameters", "event_indicators",
+"validation": {..}} ("inputs": the node forces force[1..N]; "base_input": true when the FMU
+also has force[0], a free base's)."""
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -78,7 +80,8 @@ def _run(args: argparse.Namespace) -> int:
         print(json.dumps(summary, allow_nan=False))
     else:
         kind = "Co-Simulation" if res.kind == "cs" else "Model Exchange"
-        print(f"export: wrote {out} (FMI {res.fmi}.0 {kind}, {res.n_inputs} inputs, "
+        base = " + force[0] on the free base" if res.base_input else ""
+        print(f"export: wrote {out} (FMI {res.fmi}.0 {kind}, {res.n_inputs} node inputs{base}, "
               f"{res.n_outputs} outputs, {res.n_parameters} parameters"
               + (f", {res.n_event_indicators} event indicators" if res.kind == "me" else "")
               + ")")

@@ -69,7 +69,10 @@ class ExportResult:
     step : float  [s]   fixed internal RK4 step (Co-Simulation)
     v_reg : float  [m/s]   Model Exchange regularisation of ideal Coulomb steps (0: none needed)
     state : str   "orbit" or "earth" (start values of gravity and state)
-    n_inputs, n_outputs, n_parameters, n_event_indicators : int
+    n_inputs : int   node force inputs ``force[1..N]`` (N, as before ``force[0]`` existed:
+        callers take it for the node count)
+    base_input : bool   the FMU also has ``force[0]``, the force on its free base
+    n_outputs, n_parameters, n_event_indicators : int
     exported : tuple of str   functions the shared library exports
     compiled : bool   False when the library came from the build cache
     compile_seconds : float  [s]
@@ -84,6 +87,7 @@ class ExportResult:
     v_reg: float
     state: str
     n_inputs: int
+    base_input: bool
     n_outputs: int
     n_parameters: int
     n_event_indicators: int
@@ -96,7 +100,8 @@ class ExportResult:
         return {"fmu": str(self.path), "fmi": self.fmi, "kind": self.kind,
                 "model_identifier": self.model_identifier, "token": self.token,
                 "step": self.step, "v_reg": self.v_reg, "state": self.state,
-                "inputs": self.n_inputs, "outputs": self.n_outputs,
+                "inputs": self.n_inputs, "base_input": self.base_input,
+                "outputs": self.n_outputs,
                 "parameters": self.n_parameters, "event_indicators": self.n_event_indicators,
                 "exported_functions": len(self.exported), "compiled": self.compiled,
                 "compile_seconds": self.compile_seconds}
@@ -341,7 +346,8 @@ def export_fmu(boom: Boom, path: str | Path, *, fmi: int = 2, kind: str = "cs",
         if res.scratch is not None:
             shutil.rmtree(res.scratch, ignore_errors=True)
     return ExportResult(path, fmi, kind, mid, token, float(step), float(v_reg), state,
-                        len(lay.inputs), len(lay.outputs), len(lay.parameters),
+                        len(lay.inputs) - lay.packed.base_free, bool(lay.packed.base_free),
+                        len(lay.outputs), len(lay.parameters),
                         lay.n_event if kind == "me" else 0,
                         exported, not res.cached, res.seconds)
 

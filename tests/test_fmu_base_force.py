@@ -133,6 +133,14 @@ def test_force0_is_an_input_of_a_free_base_only(fmus, fmi, kind):
         assert "it has no force input" in zf.read("documentation/index.html").decode()
 
 
+def test_export_result_counts_the_node_inputs_and_flags_the_base_input(tmp_path):
+    free = export_fmu(base_boom(), tmp_path / "free.fmu", step=STEP)
+    fixed = export_fmu(base_boom("fixed"), tmp_path / "fixed.fmu", step=STEP)
+    assert (free.n_inputs, free.base_input) == (2, True)
+    assert (fixed.n_inputs, fixed.base_input) == (2, False)
+    assert free.to_dict()["base_input"] is True and free.to_dict()["inputs"] == 2
+
+
 @pytest.mark.parametrize("fmi,kind", [(2, "cs"), (2, "me"), (3, "cs"), (3, "me")])
 def test_fmpy_validates_the_free_base_fmus(fmus, fmi, kind):
     v = validate(fmus(fmi, kind))
