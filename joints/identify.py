@@ -117,8 +117,8 @@ def _positive_mass(mass: Any, name: str) -> float:
     return m
 
 
-def prepare(record: Record, calibration: Any = None, drift: bool = True) -> tuple[Record,
-                                                                                  list[str]]:
+def prepare(record: Record, calibration: Any = None, drift: bool = True, *,
+            refine_delay: bool = True) -> tuple[Record, list[str]]:
     """Steps 1-3 of the pipeline: calibration, accelerometer drift, missing channels.
 
     Parameters
@@ -126,6 +126,8 @@ def prepare(record: Record, calibration: Any = None, drift: bool = True) -> tupl
     record : Record
     calibration : joints.calibration.Calibration, optional
     drift : bool   remove the accelerometer's drift (when x and a are both measured)
+    refine_delay : bool   with a calibration, refine the delay of x on this record from
+        ``v = dx/dt`` (:func:`joints.sync.refine_x_delay`) when x and v are both measured
 
     Returns
     -------
@@ -138,9 +140,15 @@ def prepare(record: Record, calibration: Any = None, drift: bool = True) -> tupl
         from joints.calibration import apply_calibration
 
         n0 = record.n
+        if refine_delay:
+            from joints.sync import refine_x_delay
+
+            calibration, sync = refine_x_delay(record, calibration)
         record = apply_calibration(record, calibration)
         steps.append(f"calibration applied (delays and gains; {n0 - record.n} end samples "
                      "trimmed)")
+        if refine_delay and sync.applied:
+            steps.append(sync.message)
     if drift and record.a is not None and record.x is not None:
         from joints.channels import remove_drift
 
@@ -159,7 +167,7 @@ def identify(record: Record, mass: float | None = None, calibration: Any = None,
              terms: Sequence[TermSpec] | str = ("linear",), grid: int | tuple[int, int]
              = DEFAULT_GRID, *, min_count: int = DEFAULT_MIN_COUNT, drift: bool = True,
              fill: str = "nearest", extrapolation: str = "clamp", fit_cells: bool = True,
-             progress: Progress = None) -> Identification:
+             refine_delay: bool = True, progress: Progress = None) -> Identification:
     """Identify a joint from a test record by force-state mapping.
 
     Parameters
@@ -172,6 +180,8 @@ def identify(record: Record, mass: float | None = None, calibration: Any = None,
     grid : int or (int, int)   cells of the force-state map (default 20 x 20)
     min_count : int   cells with fewer samples are masked in the map and table
     drift : bool      remove accelerometer drift
+    refine_delay : bool   with a calibration, refine the delay of x on the record itself
+        from ``v = dx/dt`` (:mod:`joints.sync`)
     fill, extrapolation : str   how the table fills sparse cells and extrapolates
     fit_cells : bool  also fit the cell means (the paper's way), for comparison
     progress : callable(str), optional   told about each step
@@ -189,7 +199,7 @@ def identify(record: Record, mass: float | None = None, calibration: Any = None,
     force_state_map(np.array([0.0, 1.0]), np.array([0.0, 1.0]), np.zeros(2), grid,
                     min_count=min_count)  # fail on a bad grid before any work
     say("preparing channels")
-    rec, steps = prepare(record, calibration, drift)
+    rec, steps = prepare(record, calibration, drift, refine_delay=refine_delay)
     x, v, a, F = rec.x, rec.v, rec.a, rec.force
     assert x is not None and v is not None and a is not None
 
