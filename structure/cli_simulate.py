@@ -17,8 +17,8 @@ examples:
   forcestate simulate boom.toml --state earth --excitation impulse:node=4,area=0.2,t0=0.01,width=0.002 \\
       --excitation random:node=2,rms=1,fmax=200,seed=1 --t-end 0.5 -o r.csv --plot figs --json
 
-FORCES.csv: a 't' column and 'force[i]' columns (i = 1..N, 1 next to the base) for the driven
-nodes, linearly interpolated between samples; it must cover 0..t_end.
+FORCES.csv: a 't' column and 'force[i]' columns (i = 1..N, 1 next to the base; force[0] on a
+free base) for the driven nodes, linearly interpolated between samples; it must cover 0..t_end.
 
 --excitation SPEC (repeatable; forces add), parameters in SI units:
   sine:node=I,amp=N,freq=HZ[,phase=RAD]           amp sin(2 pi freq t + phase)
