@@ -28,6 +28,7 @@ from numpy.typing import ArrayLike
 
 from joints.errors import InputError
 from joints.linearize import Law, Linearization, Sweep, secant_sweep, valid_range
+from joints.plots import quad_surface
 from joints.reference import EarthSpace, StateLinearization, earth_vs_space
 from joints.table import Table
 
@@ -98,9 +99,8 @@ def plot_tangent_planes(law: Law, states: Mapping[str, Linearization | StateLine
     else:
         X, V = np.meshgrid(np.linspace(*xr, n), np.linspace(*vr, n), indexing="ij")
         Z = np.asarray(law.force(X, V), float)
-    arts: list[Any] = [ax.plot_surface(X * MM, V * MM, np.ma.masked_invalid(Z), cmap="Greys", alpha=0.45,
-                                       edgecolor="0.45", linewidth=0.25, rstride=1, cstride=1,
-                                       antialiased=True, zorder=1)]
+    arts: list[Any] = [quad_surface(ax, X * MM, V * MM, Z, cmap="Greys", alpha=0.45,
+                                    edgecolor="0.45", linewidth=0.25, zorder=1)]
     hx, hv = patch * (xr[1] - xr[0]), patch * (vr[1] - vr[0])
     for i, (name, t) in enumerate(_states(states)):
         col = _colour(name, i)

@@ -50,6 +50,47 @@ def _centres(fsmap: ForceStateMap) -> tuple[np.ndarray, np.ndarray]:
     return np.meshgrid(fsmap.x, fsmap.v, indexing="ij")
 
 
+def quad_surface(ax: Any, X: ArrayLike, Y: ArrayLike, Z: ArrayLike, *, cmap: str | None = None,
+                 norm: Normalize | None = None, color: Any = None, **kwargs: Any) -> Any:
+    """A 3-D surface of the grid cells whose four corners are all finite (holes elsewhere).
+
+    Used instead of ``plot_surface`` on a masked array: matplotlib builds ragged polygons for
+    masked grids and projects their unused (uninitialised) vertices too, which can overflow
+    and warn at draw time, at random.  Here every face is a full quad of finite numbers.
+
+    Parameters
+    ----------
+    ax : 3-D axes
+    X, Y, Z : arrays (nx, ny)   grid coordinates and heights (NaN: no data)
+    cmap, norm : colour map and normalisation of the face colours by the mean height
+    color : a single face colour instead of ``cmap``
+    **kwargs : passed to :class:`mpl_toolkits.mplot3d.art3d.Poly3DCollection`
+
+    Returns
+    -------
+    Poly3DCollection
+    """
+    from matplotlib import colormaps
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+    X, Y, Z = (np.asarray(a, float) for a in (X, Y, Z))
+    corners = [(slice(None, -1), slice(None, -1)), (slice(1, None), slice(None, -1)),
+               (slice(1, None), slice(1, None)), (slice(None, -1), slice(1, None))]
+    quads = np.stack([np.stack([A[c] for c in corners], axis=-1) for A in (X, Y, Z)], axis=-1)
+    quads = quads.reshape(-1, 4, 3)
+    quads = quads[np.isfinite(quads).all(axis=(1, 2))]
+    if color is None:
+        zc = quads[:, :, 2].mean(axis=1)
+        nrm = norm or Normalize(*(np.percentile(zc, [1, 99]) if zc.size else (0.0, 1.0)))
+        color = colormaps[cmap or "viridis"](nrm(zc))
+    poly = Poly3DCollection(quads, facecolors=color, **kwargs)
+    ax.add_collection3d(poly)
+    finite = np.isfinite(Z)
+    if finite.any():
+        ax.auto_scale_xyz(X[finite], Y[finite], Z[finite], had_data=ax.has_data())
+    return poly
+
+
 def plot_surface(fsmap: ForceStateMap, ax: Axes | None = None, fitted: JointLaw | None = None,
                  *, title: str | None = None, cmap: str = "viridis",
                  elev: float = 28.0, azim: float = -125.0) -> list[Any]:
@@ -75,9 +116,8 @@ def plot_surface(fsmap: ForceStateMap, ax: Axes | None = None, fitted: JointLaw 
     Z = np.where(fsmap.valid, fsmap.mean, np.nan)
     finite = Z[np.isfinite(Z)]
     norm = Normalize(*(np.percentile(finite, [1, 99]) if finite.size else (0.0, 1.0)))
-    arts: list[Any] = [ax.plot_surface(X * MM, V * MM, np.ma.masked_invalid(Z), cmap=cmap,
-                                       norm=norm, edgecolor="0.25", linewidth=0.3,
-                                       antialiased=True, alpha=0.95, rstride=1, cstride=1)]
+    arts: list[Any] = [quad_surface(ax, X * MM, V * MM, Z, cmap=cmap, norm=norm,
+                                    edgecolor="0.25", linewidth=0.3, alpha=0.95)]
     if fitted is not None:
         F = np.where(fsmap.valid, fitted.force(X, V), np.nan)
         arts.append(ax.plot_wireframe(X * MM, V * MM, np.ma.masked_invalid(F), color="k",
