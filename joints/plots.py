@@ -52,11 +52,12 @@ def _centres(fsmap: ForceStateMap) -> tuple[np.ndarray, np.ndarray]:
 
 def quad_surface(ax: Any, X: ArrayLike, Y: ArrayLike, Z: ArrayLike, *, cmap: str | None = None,
                  norm: Normalize | None = None, color: Any = None, **kwargs: Any) -> Any:
-    """A 3-D surface of the grid cells whose four corners are all finite (holes elsewhere).
+    """A 3-D surface of the grid cells with at least three finite corners (holes elsewhere).
 
     Used instead of ``plot_surface`` on a masked array: matplotlib builds ragged polygons for
     masked grids and projects their unused (uninitialised) vertices too, which can overflow
-    and warn at draw time, at random.  Here every face is a full quad of finite numbers.
+    and warn at draw time, at random.  Here every face is a quad (or a triangle, as a quad
+with a repeated corner) of finite numbers.
 
     Parameters
     ----------
@@ -78,7 +79,13 @@ def quad_surface(ax: Any, X: ArrayLike, Y: ArrayLike, Z: ArrayLike, *, cmap: str
                (slice(1, None), slice(1, None)), (slice(None, -1), slice(1, None))]
     quads = np.stack([np.stack([A[c] for c in corners], axis=-1) for A in (X, Y, Z)], axis=-1)
     quads = quads.reshape(-1, 4, 3)
-    quads = quads[np.isfinite(quads).all(axis=(1, 2))]
+    ok = np.isfinite(quads).all(axis=2)                      # (n_quads, 4) corners with data
+    quads = quads[ok.sum(axis=1) >= 3].copy()                # full quads and triangles
+    ok = ok[ok.sum(axis=1) >= 3]
+    # a triangle as a quad whose missing corner repeats the next one (as plot_surface does
+    # with a masked corner, the edge of the measured region is cut diagonally)
+    rows, miss = np.nonzero(~ok)
+    quads[rows, miss] = quads[rows, (miss + 1) % 4]
     if color is None:
         zc = quads[:, :, 2].mean(axis=1)
         nrm = norm or Normalize(*(np.percentile(zc, [1, 99]) if zc.size else (0.0, 1.0)))
