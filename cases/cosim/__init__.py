@@ -90,7 +90,8 @@ def _exports(out: Path, boom_file: Path, table_file: Path, step: float,
         val = validate(path)
         done[name] = {"path": path, "fmu": path.name, "fmi": fmi, "kind": kind,
                       "boom": src.name, "token": res.token, "export_seconds": seconds,
-                      "inputs": res.n_inputs, "outputs": res.n_outputs,
+                      "inputs": res.n_inputs, "base_input": res.base_input,
+                      "outputs": res.n_outputs,
                       "parameters": res.n_parameters, "event_indicators": res.n_event_indicators,
                       "problems": list(val.problems), "exported_functions": len(val.exported),
                       "non_fmi_symbols": list(val.non_fmi)}
@@ -376,13 +377,15 @@ def _report(s: dict[str, Any]) -> str:
         "",
         "## Exports",
         "",
-        "| FMU | FMI | kind | boom | inputs | outputs | parameters | event indicators | "
+        "| FMU | FMI | kind | boom | inputs (node forces + base) | outputs | parameters | "
+        "event indicators | "
         "fmpy problems | exported functions (all FMI) | export [s] |",
         "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for v in ex.values():
         lines.append(f"| {v['fmu']} | {v['fmi']}.0 | {v['kind'].upper()} | {v['boom']} | "
-                     f"{v['inputs']} | {v['outputs']} | {v['parameters']} | "
+                     f"{v['inputs']}{' + force[0]' if v.get('base_input') else ''} | "
+                     f"{v['outputs']} | {v['parameters']} | "
                      f"{v['event_indicators']} | {len(v['problems'])} | "
                      f"{v['exported_functions']} ({'yes' if not v['non_fmi_symbols'] else 'no'})"
                      f" | {v['export_seconds']:.2f} |")
