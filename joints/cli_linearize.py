@@ -5,7 +5,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import re
 import sys
 from pathlib import Path
 from typing import Any
@@ -214,9 +213,6 @@ def register(sub: argparse._SubParsersAction) -> None:
                     "c = df/dv (paper Eq. 4) and the secant (first-harmonic) k_eq, c_eq at an "
                     "amplitude; with --preload, about its 1 g state and its orbit state side by side.",
         epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
-    # argparse takes "-1e-3" for an option (its negative-number pattern knows no exponent);
-    # states and amplitudes are written that way, so widen the pattern for this verb
-    p._negative_number_matcher = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$")
     p.add_argument("joint", metavar="JOINT.json", help="joint file (forcestate identify writes it)")
     p.add_argument("--x0", metavar="X", help="reference displacement x0 [m] (v0 = 0)")
     p.add_argument("--preload", metavar="P", help="weight the joint carries in 1 g [N]: Earth vs space")

@@ -57,7 +57,7 @@ def quad_surface(ax: Any, X: ArrayLike, Y: ArrayLike, Z: ArrayLike, *, cmap: str
     Used instead of ``plot_surface`` on a masked array: matplotlib builds ragged polygons for
     masked grids and projects their unused (uninitialised) vertices too, which can overflow
     and warn at draw time, at random.  Here every face is a quad (or a triangle, as a quad
-with a repeated corner) of finite numbers.
+    with a repeated corner) of finite numbers.
 
     Parameters
     ----------
