@@ -22,12 +22,12 @@ import time
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from joints.surface import Surface
-from joints.table import Table
-from joints.terms import Coulomb, Cubic, Deadband, Linear, QuadraticDamping
+from joints.laws.surface import Surface
+from joints.laws.table import Table
+from joints.laws.terms import Coulomb, Cubic, Deadband, Linear, QuadraticDamping
 from structure.boom import Boom, Link
-from structure.excitation import Sampled
-from structure.simulate import simulate
+from structure.simulate.integrate import simulate
+from structure.simulate.loads import Sampled
 
 KNOT = 1e-3        # [s] load knots and output interval
 

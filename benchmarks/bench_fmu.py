@@ -3,7 +3,7 @@
 Prints, in one run, on one 10-joint nonlinear boom with table and surface joints, the time
 of the same simulation (RK4 at the same fixed step, the same piecewise-linear load):
 
-* the in-process compiled path (``structure.simulate``, the C core in one ctypes call):
+* the in-process compiled path (``structure.simulate.integrate``, the C core in one ctypes call):
   the baseline;
 * the FMI 2.0 Co-Simulation FMU in fmpy's ``simulate_fmu`` (fmpy's loop, the load held at
   each communication point), at two communication steps (10 internal steps, and 1);
@@ -27,12 +27,12 @@ import numpy as np
 
 from export.cosim import FmuComponent, cosimulate
 from export.package import export_fmu
-from joints.surface import Surface
-from joints.table import Table
-from joints.terms import Coulomb, Cubic, Deadband, Linear, QuadraticDamping
+from joints.laws.surface import Surface
+from joints.laws.table import Table
+from joints.laws.terms import Coulomb, Cubic, Deadband, Linear, QuadraticDamping
 from structure.boom import Boom, Link
-from structure.excitation import Sampled
-from structure.simulate import simulate
+from structure.simulate.integrate import simulate
+from structure.simulate.loads import Sampled
 
 STEP = 1e-4      # [s] the fixed internal RK4 step of both paths
 COMM = 1e-3      # [s] communication step / output interval (load knots)
@@ -99,7 +99,7 @@ def main() -> None:
 
     base, ref = best_of(lambda: simulate(boom, load, args.t_end, dt=STEP, output_interval=COMM,
                                          method="compiled", energy=False), args.repeat)
-    rows = [("in-process compiled (structure.simulate)", base, "")]
+    rows = [("in-process compiled (structure.simulate.integrate)", base, "")]
 
     def fmpy_cs(name: str, interval: float):
         return simulate_fmu(str(fmus[name].path), stop_time=args.t_end, output_interval=interval,

@@ -6,7 +6,7 @@ Times, on one record held in memory (a ramped 5 Hz sine at 5 kHz, 2000 s, with n
   ``numpy.histogram2d`` doing the same job (three weighted calls: count, sum, sum of squares)
   and beside a single ``histogram2d`` call (counts only);
 * ``fit_surface`` for linear terms, and for linear + Coulomb (one nonlinear parameter);
-* loading the record from NPZ (``joints.recordio.load_record``).
+* loading the record from NPZ (``joints.io.recordio.load_record``).
 
 Ratios are against baselines measured in the same run.  Usage::
 
@@ -25,10 +25,10 @@ from pathlib import Path
 
 import numpy as np
 
-from joints.fit import fit_surface
-from joints.fsmap import force_state_map, net_force
-from joints.record import Record
-from joints.recordio import load_record, save_record
+from joints.identify.fit import fit_surface
+from joints.identify.fsmap import force_state_map, net_force
+from joints.io.record import Record
+from joints.io.recordio import load_record, save_record
 
 
 def best(fn: Callable[[], object], repeat: int) -> tuple[float, object]:

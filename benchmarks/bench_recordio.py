@@ -26,9 +26,9 @@ from pathlib import Path
 
 import numpy as np
 
-from joints.channels import differentiate, integrate, remove_drift
-from joints.record import Record
-from joints.recordio import load_record, save_record
+from joints.io.record import Record
+from joints.io.recordio import load_record, save_record
+from joints.measure.channels import differentiate, integrate, remove_drift
 
 
 def best(fn: Callable[[], object], repeat: int) -> tuple[float, object]:

@@ -17,8 +17,8 @@ file so that a change meant to move numbers can say which moved and by how much.
 from __future__ import annotations
 
 import json
-import os
 import math
+import os
 import subprocess
 import sys
 from pathlib import Path

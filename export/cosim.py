@@ -356,7 +356,7 @@ def cosimulate(components: Sequence[Component], connections: Sequence[Connection
     t_end : float  [s]   end time; the last communication point is the last ``t_k <= t_end``
     step : float  [s]   communication step ``H``
     t0 : float  [s]   start time
-    load : structure.excitation load, optional   external forces ``force[i]`` on
+    load : structure.simulate.loads load, optional   external forces ``force[i]`` on
         ``load_target``'s inputs (``load.nodes`` are the node numbers i; 0 is a free base,
         input ``force[0]``)
     load_target : str, optional   the component that receives the load

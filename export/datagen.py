@@ -21,7 +21,7 @@ from collections.abc import Iterable
 
 from export.variables import Layout
 from joints.errors import InputError
-from structure.pack import NPARAM
+from structure.simulate.pack import NPARAM
 
 #: placeholder replaced by the token once the FMU's hash is known
 TOKEN_PLACEHOLDER = "@FS_TOKEN@"

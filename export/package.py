@@ -15,7 +15,7 @@ The GUID / instantiation token is a hash of the data header (every number of the
 every variable) and of the C sources, so two FMUs share a token only if they compute the
 same thing.  The FMU needs no Python at run time.
 
-Co-Simulation integrates with the fixed-step RK4 of ``structure.simulate`` (the same
+Co-Simulation integrates with the fixed-step RK4 of ``structure.simulate.integrate`` (the same
 ``fs_step``), so at the same step and input it reproduces ``forcestate simulate`` to
 round-off.  Model Exchange exposes the state derivatives; its treatment of Coulomb steps and
 deadband contacts is described in ``export/fmi/fs_instance.h`` (modes and event indicators;
@@ -45,9 +45,9 @@ from export.datagen import TOKEN_PLACEHOLDER, data_header
 from export.model_description import build_description, model_description
 from export.variables import Layout, layout
 from joints.errors import InputError
-from joints.files import atomic_open
-from joints.surface import Surface
-from joints.table import Table
+from joints.io.files import atomic_open
+from joints.laws.surface import Surface
+from joints.laws.table import Table
 from structure.boom import Boom
 
 FMI_DIR = Path(__file__).resolve().parent / "fmi"
@@ -242,7 +242,7 @@ def export_fmu(boom: Boom, path: str | Path, *, fmi: int = 2, kind: str = "cs",
     fmi : int   2 (default) or 3
     kind : str   "cs" (Co-Simulation, default) or "me" (Model Exchange)
     step : float, optional  [s]   fixed internal RK4 step of Co-Simulation (default
-        :func:`structure.simulate.suggest_dt` of the boom as started)
+        :func:`structure.simulate.integrate.suggest_dt` of the boom as started)
     state : str   "orbit" (default): gravity parameter 0, at rest, as ``forcestate simulate``;
         "earth": the boom's gravity, starting at its 1 g equilibrium (fixed base)
     v_reg : float, optional  [m/s]   Model Exchange: ramp width replacing ideal Coulomb steps;
@@ -256,7 +256,7 @@ def export_fmu(boom: Boom, path: str | Path, *, fmi: int = 2, kind: str = "cs",
     -------
     ExportResult
     """
-    from structure.simulate import suggest_dt
+    from structure.simulate.integrate import suggest_dt
 
     if not isinstance(boom, Boom):
         raise InputError(f"export: boom must be a structure.boom.Boom, got {type(boom).__name__}")

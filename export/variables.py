@@ -43,8 +43,8 @@ this FMU does not use stay unused (there are no aliases).
 
 Examples
 --------
->>> from joints.surface import Surface
->>> from joints.terms import Linear
+>>> from joints.laws.surface import Surface
+>>> from joints.laws.terms import Linear
 >>> from structure.boom import Boom, Link
 >>> boom = Boom((1.0,), (Link(Surface((Linear(k=100.0, c=0.5),))),))
 >>> lay = layout(boom, fmi=2, kind="cs")
@@ -67,9 +67,9 @@ from functools import cached_property
 import numpy as np
 
 from joints.errors import InputError
-from joints.terms import TERM_TYPES
+from joints.laws.terms import TERM_TYPES
 from structure.boom import Boom
-from structure.pack import NPARAM, TERM_CODES, TERM_PARAMS, PackedBoom, pack
+from structure.simulate.pack import NPARAM, TERM_CODES, TERM_PARAMS, PackedBoom, pack
 
 _BASE = {"N": {"kg": 1, "m": 1, "s": -2}, "kg": {"kg": 1}, "m": {"m": 1}, "s": {"s": 1}}
 
@@ -95,7 +95,7 @@ def fmi_unit(unit: str) -> tuple[str, dict[str, int]]:
     return name, {k: e for k, e in exps.items() if e}
 
 
-#: the FMU's own units (the term parameters' come from joints.terms through fmi_unit, see
+#: the FMU's own units (the term parameters' come from joints.laws.terms through fmi_unit, see
 #: Layout.units)
 UNITS: dict[str, dict[str, int]] = {
     name: fmi_unit(text)[1] for name, text in

@@ -1,6 +1,6 @@
 """Checks of numeric arguments: errors name the function, the argument and the bad value.
 
-(:mod:`joints.cliargs` parses command-line *text*; this checks values passed in Python, where
+(:mod:`cases.cli.args` parses command-line *text*; this checks values passed in Python, where
 a string or a bool is a mistake, not something to parse.)
 
 Examples

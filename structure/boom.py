@@ -15,8 +15,8 @@ from dataclasses import dataclass
 from typing import Any
 
 from joints.errors import InputError
-from joints.surface import Surface
-from joints.table import Table
+from joints.laws.surface import Surface
+from joints.laws.table import Table
 
 
 @dataclass(frozen=True)

@@ -52,11 +52,11 @@ from pathlib import Path
 from typing import Any
 
 from joints.errors import InputError
-from joints.files import write_text
-from joints.jointfile import load_joint
-from joints.surface import Surface
-from joints.table import Table
-from joints.terms import Linear, term_from_dict
+from joints.io.files import write_text
+from joints.io.jointfile import load_joint
+from joints.laws.surface import Surface
+from joints.laws.table import Table
+from joints.laws.terms import Linear, term_from_dict
 from structure.boom import Boom, Link
 
 TOP_KEYS = {"boom", "gravity"}

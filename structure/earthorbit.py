@@ -12,8 +12,8 @@ Differences are ``orbit - earth``, and relative ones ``(orbit - earth) / earth``
 
 Examples
 --------
->>> from joints.surface import Surface
->>> from joints.terms import Linear, Cubic
+>>> from joints.laws.surface import Surface
+>>> from joints.laws.terms import Linear, Cubic
 >>> from structure.boom import Boom, Link
 >>> boom = Boom((2.0,), (Link(Surface((Linear(k=8000.0), Cubic(k3=4.5e9)))),), g=9.81)
 >>> eo = earth_orbit(boom)
@@ -31,8 +31,8 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from joints.errors import InputError
-from joints.linearize import Linearization, tangent
-from joints.reference import EarthSpace, StateLinearization
+from joints.linearize.linearization import Linearization, tangent
+from joints.linearize.reference import EarthSpace, StateLinearization
 from structure.boom import Boom
 from structure.linear import LinearBoom
 from structure.modes import ModalResult, Mode, boom_modes
@@ -54,7 +54,7 @@ class LinkProperties:
     frequency : float or None  [Hz]   secant frequency (that of the boom's first flexible mode)
     kink : bool   a tangent taken where the law is not differentiable (see ``message``)
     message : str   notes of the static state and the linearization ("" when all is well)
-    linearization : joints.linearize.Linearization or None   the link's linearization itself
+    linearization : joints.linearize.linearization.Linearization or None   the link's linearization itself
     """
 
     x0: float
@@ -152,9 +152,9 @@ class EarthOrbit:
         return out
 
     def joint_states(self, link: int) -> EarthSpace:
-        """Link ``link`` (1-based) as a :class:`joints.reference.EarthSpace`: its static states
+        """Link ``link`` (1-based) as a :class:`joints.linearize.reference.EarthSpace`: its static states
         and linearizations in 1 g and in orbit, for the joint-level figures of
-        :mod:`joints.linearize_plot` (the paper's Fig. 13)."""
+        :mod:`joints.plots.linearization` (the paper's Fig. 13)."""
         if not 1 <= link <= self.boom.n_nodes:
             raise InputError(f"link must be within 1..{self.boom.n_nodes}, got {link!r}")
         law = self.boom.links[link - 1].law

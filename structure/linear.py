@@ -1,7 +1,7 @@
 """Linearized M, K, C of a boom about a reference state (tangent, or secant at an amplitude).
 
 Each link's law is replaced by a spring and a damper about its static state ``d0`` (the
-paper's Eq. 4 and Fig. 13), by :mod:`joints.linearize`:
+paper's Eq. 4 and Fig. 13), by :mod:`joints.linearize.linearization`:
 
 * **tangent** -- the local slopes ``k = df/dx (d0, 0)``, ``c = df/dv (d0, 0)``.  Where the
   law is not differentiable at the state (an ideal Coulomb step at ``v = 0``, a deadband
@@ -22,8 +22,8 @@ The chain assembles as ``K[j-1, j-1] += k_j``, ``K[j, j] += k_j``, ``K[j-1, j] -
 
 Examples
 --------
->>> from joints.surface import Surface
->>> from joints.terms import Linear
+>>> from joints.laws.surface import Surface
+>>> from joints.laws.terms import Linear
 >>> from structure.boom import Boom, Link
 >>> from structure.statics import equilibrium
 >>> b = Boom((1.0, 2.0), (Link(Surface((Linear(k=3.0, c=0.1),))), Link(Surface((Linear(k=5.0),)))))
@@ -42,9 +42,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from joints.errors import InputError, NumericalError
-from joints.linearize import Linearization, secant, tangent
-from joints.surface import Surface
-from joints.table import Table
+from joints.laws.surface import Surface
+from joints.laws.table import Table
+from joints.linearize.linearization import Linearization, secant, tangent
 from structure.boom import Boom
 from structure.statics import Equilibrium
 
@@ -69,7 +69,7 @@ class LinearBoom:
     kinks : ndarray (N,) bool   a tangent taken where the law is not differentiable
         (the tangent is meaningless there; use the secant)
     base_free : bool   the base is a degree of freedom (a rigid-body mode exists)
-    links : tuple of joints.linearize.Linearization   per link, with its uncertainties and
+    links : tuple of joints.linearize.linearization.Linearization   per link, with its uncertainties and
         messages
     """
 

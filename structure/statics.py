@@ -7,14 +7,14 @@ outward) and a static external force ``F_i``; link ``j`` pushes ``-f_j`` on node
     P_j = sum_{i >= j} (m_i g_eff + F_i)                                         [N]
 
 and each link's state solves one scalar equation, ``f_j(d_j, 0) = P_j``
-(:func:`joints.reference.static_state`: a bracketed root of the law at rest), exact and
+(:func:`joints.linearize.reference.static_state`: a bracketed root of the law at rest), exact and
 robust.  Node positions are ``x_i = sum_{j <= i} d_j`` relative to the base.
 
 **Set-valued friction.**  At rest an ideal Coulomb term can carry any force in
 ``[-fc, fc]``, so a link with friction rests anywhere in its *stick band*
 ``{d : |g(d) - P| <= Fc}`` (``g`` the law without friction at ``v = 0``, ``Fc`` the sum of
 the Coulomb levels).  Each link reports the band and the representative state that is
-linearized about, chosen by ``rule`` (:mod:`joints.reference`): ``"centre"`` (default,
+linearized about, chosen by ``rule`` (:mod:`joints.linearize.reference`): ``"centre"`` (default,
 ``g(d) = P``, friction carrying nothing: where a joint settles once it has been shaken, as in
 a vibration test) or ``"loaded"`` (the band's end nearer ``d = 0``: the load applied slowly
 from rest).  Microslip friction (``v_slip > 0``) creeps at rest, so its state is a point.
@@ -27,8 +27,8 @@ orbit a free base needs zero net external force.
 
 Examples
 --------
->>> from joints.surface import Surface
->>> from joints.terms import Linear, Coulomb
+>>> from joints.laws.surface import Surface
+>>> from joints.laws.terms import Linear, Coulomb
 >>> from structure.boom import Boom, Link
 >>> boom = Boom((1.0,), (Link(Surface((Linear(k=1000.0), Coulomb(fc=2.0)))),), g=9.81)
 >>> eq = equilibrium(boom)
@@ -49,7 +49,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from joints.errors import InputError
-from joints.reference import RULES, StaticState, static_state
+from joints.linearize.reference import RULES, StaticState, static_state
 from structure.boom import Boom
 
 Array = NDArray[np.float64]
@@ -61,7 +61,7 @@ class Equilibrium:
 
     Parameters
     ----------
-    links : tuple of joints.reference.StaticState   link ``j`` is ``links[j-1]``: its
+    links : tuple of joints.linearize.reference.StaticState   link ``j`` is ``links[j-1]``: its
         representative ``x0`` (here the link displacement ``d_j`` [m]), ``load`` [N], stick
         ``band`` [m], ``friction`` [N], ``rule``, ``stable``, ``message``
     x : ndarray (N,)  [m]   node positions relative to the base, ``x_i = sum_{j<=i} d_j``

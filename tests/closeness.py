@@ -15,7 +15,7 @@ IDENT_GAP_REL = 0.05     # deadband gap
 IDENT_KCONTACT_REL = 0.05  # deadband contact stiffness
 
 # --- candidate effects and the discrepancy workflow (issue 6) ----------------------------
-# Synthetic residuals built from joints.terms with 0.5 % white noise on the force: a linear
+# Synthetic residuals built from joints.laws.terms with 0.5 % white noise on the force: a linear
 # least-squares fit recovers a parameter to ~noise / (signal * sqrt(n_eff)) ~ 1e-4; the
 # nonlinear ones (gap, v_slip, Maxwell tau) are searched on a grid and refined by a bounded
 # scalar search to ~1e-3 of their bracket, so 1 % holds for all with a wide margin.
@@ -44,7 +44,7 @@ DISCOVER_MAXWELL_K_REL = 0.1
 # Silverbox: simulated output at every level not used for fitting within 5 % NRMS (issue 6)
 SILVERBOX_NRMS_MAX = 0.05
 
-# --- force-state maps and fitting (joints.fsmap, joints.fit, joints.select) -----------------
+# --- force-state maps and fitting (joints.identify: fsmap, fit, select) ------------------------
 # Cell statistics by bincount versus a per-cell loop: the same sums in another order, so they
 # agree to rounding (1e-15 per operation, a few thousand samples per cell).
 FSMAP_STAT_REL = 1e-10
@@ -73,10 +73,10 @@ MODES_REL = 1e-9
 # Shapes compared after normalisation (largest component +1).
 MODES_SHAPE_ABS = 1e-9
 # The amplitude-dependent (secant) modes are a fixed point iterated to 1e-10 in frequency, on
-# secants that joints.linearize integrates to ~1e-11.
+# secants that joints.linearize.linearization integrates to ~1e-11.
 SECANT_MODE_REL = 1e-8
 
-# --- time integration (structure.simulate, structure.compiled, structure.energy; issue 4) ----
+# --- time integration (structure.simulate: integrate, compiled, energy) ------------------------
 # A linear boom against its matrix-exponential solution: the requested rtol is met by the
 # step halving (Richardson, order 4); the true error may exceed the estimate by the estimate's
 # own error, O(h) relative to it: allow 1.5 x the request.
@@ -112,7 +112,7 @@ ENERGY_POTENTIAL_REL = 1e-6
 ENERGY_STICK_COEF = 0.4
 ENERGY_SWITCH_PER_STEP = 0.05
 
-# --- linearization (joints.linearize, joints.reference, joints.energy; issue 3) ------------
+# --- linearization (joints.linearize, joints.laws.passivity) -----------------------------------
 # Secant against the closed forms (cubic, Coulomb, deadband, quadratic damping, microslip).
 # The issue asks for 1e-6; the break-point-aware Gauss-Legendre quadrature is converged to
 # 1e-11 of integral |f - f(x0, 0)|, which is at most ~100 times the first harmonic in these
@@ -139,7 +139,7 @@ LIN_TABLE_STD_RATIO = 0.14
 # state equals the load to ~1e-12 relative.
 LIN_STATIC_REL = 1e-10
 
-# --- derived channels and drift (joints.channels; issue 2, records) ----------------------
+# --- derived channels and drift (joints.measure.channels; issue 2, records) ----------------------
 # Zero phase: the interior stencils are exactly odd/even, so the phase of a derived sine is
 # zero to rounding of a least-squares phase fit over ~2e4 samples.
 CHAN_DERIV_PHASE_RAD = 1e-9
@@ -165,7 +165,7 @@ CHAN_DRIFT_EDGE_REL = 3e-3
 CHAN_DRIFT_INSIDE_REL = 1.2e-3
 
 # --- FMU export and co-simulation (issue 5) --------------------------------------------------
-# Co-Simulation runs fs_step of the shared core at the same step and input as structure.simulate:
+# Co-Simulation runs fs_step of the shared core at the same step and input as structure.simulate.integrate:
 # the two differ only by the rounding of the sub-step length (h = H / n) -- observed ~1e-14.
 FMU_CS_REL = 1e-8
 # Model Exchange by CVode (rtol 1e-12) against simulate's RK4 at dt = 1e-4 on smooth laws: the
@@ -185,7 +185,7 @@ FMU_ECOSPY_ABS = 0.0
 # error falls like H^p; a zero-order hold gives p ~ 1.  Required observed order at least 0.8.
 COSIM_MIN_ORDER = 0.8
 
-# --- virtual rig and instruments (issue 2: joints.rig, joints.instruments) -----------------
+# --- virtual rig and instruments (issue 2: joints.rig, joints.measure.instruments) -----------------
 # Linear SDOF (2 kg, 11 Hz) against its closed forms (sine from rest, free decay): the exact
 # modal path measured 1.8e-10 of the amplitude (the force's quadratic interpolation), RK4 at
 # 0.2 ms 4.4e-9 (20 Hz drive, 5 s) and 5.2e-9 (10 s decay).  Bound ~20x the larger.
@@ -243,7 +243,7 @@ INSTR_GROUP_DELAY_FLAT_REL = 1e-3
 # in-band below resonance); a factor 1.3 either way.
 PAPER_ERROR_CLOSED_FORM_RATIO = 1.3
 
-# --- synchronisation and calibration (joints.calibration; issue 2, records) --------------
+# --- synchronisation and calibration (joints.measure.calibration; issue 2, records) --------------
 # Relative delays from a proof-mass record, 0.5 % noise on every channel: the issue's target
 # is "well below 10 us".  Measured on synthetic 5 kHz records (20 seeds x 3 channels):
 # 0.78 us rms, 1.9 us at most over 60 s; 1.8 us rms, 3.6 us at most over 20 s (the tests'

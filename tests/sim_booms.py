@@ -5,9 +5,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from joints.surface import Surface
-from joints.table import Table
-from joints.terms import Constant, Coulomb, Cubic, Deadband, Linear, QuadraticDamping
+from joints.laws.surface import Surface
+from joints.laws.table import Table
+from joints.laws.terms import Constant, Coulomb, Cubic, Deadband, Linear, QuadraticDamping
 from structure.boom import Boom, Link
 
 

@@ -1,4 +1,4 @@
-"""The boom TOML reader (structure.boomfile) and the packed arrays of the C core (structure.pack)."""
+"""The boom TOML reader (structure.boomfile) and the packed arrays of the C core (structure.simulate.pack)."""
 
 import json
 
@@ -6,13 +6,13 @@ import numpy as np
 import pytest
 
 from joints.errors import InputError
-from joints.jointfile import Joint, save_joint
-from joints.surface import Surface
-from joints.table import Table
-from joints.terms import Constant, Coulomb, Cubic, Deadband, Linear, QuadraticDamping
+from joints.io.jointfile import Joint, save_joint
+from joints.laws.surface import Surface
+from joints.laws.table import Table
+from joints.laws.terms import Constant, Coulomb, Cubic, Deadband, Linear, QuadraticDamping
 from structure.boom import Boom, Link
 from structure.boomfile import boom_to_toml, load_boom, save_boom
-from structure.pack import PackedBoom, link_forces, pack
+from structure.simulate.pack import PackedBoom, link_forces, pack
 
 
 def _table(extrapolation: str) -> Table:

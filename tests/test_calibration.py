@@ -17,7 +17,9 @@ from closeness import (
     CAL_Z_MAX,
 )
 
-from joints.calibration import (
+from joints.errors import InputError, NumericalError
+from joints.io.record import Record
+from joints.measure.calibration import (
     Calibration,
     apply_calibration,
     calibrate,
@@ -26,8 +28,6 @@ from joints.calibration import (
     shift,
     shift_margin,
 )
-from joints.errors import InputError, NumericalError
-from joints.record import Record
 
 FS = 5000.0
 DT = 1.0 / FS
@@ -168,7 +168,7 @@ def test_two_channels_only():
 
 
 def test_calibration_recovers_the_virtual_rig_instruments():
-    from joints.instruments import paper_instruments
+    from joints.measure.instruments import paper_instruments
     from joints.rig import calibration_run
 
     inst = paper_instruments(seed=4)

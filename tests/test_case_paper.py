@@ -10,8 +10,8 @@ import sys
 import pytest
 
 from cases.cli import main
-from joints.jointfile import load_joint
-from joints.terms import Coulomb, Cubic, Deadband, Linear
+from joints.io.jointfile import load_joint
+from joints.laws.terms import Coulomb, Cubic, Deadband, Linear
 from tests.closeness import (
     IDENT_C_REL,
     IDENT_FC_REL,

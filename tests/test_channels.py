@@ -19,7 +19,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.signal import savgol_coeffs
 
-from joints.channels import (
+from joints.errors import InputError
+from joints.io.record import BoomRecord, Record
+from joints.measure.channels import (
     _savgol_centre,
     complete,
     differentiate,
@@ -31,8 +33,6 @@ from joints.channels import (
     savgol_design,
     uniform_dt,
 )
-from joints.errors import InputError
-from joints.record import BoomRecord, Record
 
 FS = 5000.0
 DT = 1.0 / FS
@@ -86,7 +86,7 @@ def test_savgol_design_meets_its_tolerance(f_rel, tol, deriv):
     s = savgol_design(DT, f_rel * FS, deriv, tol)
     assert s.error <= tol and s.window % 2 == 1 and s.window > s.polyorder
     # a one-step wider window of the same order must break the tolerance (else it was wider)
-    from joints.channels import SAVGOL_MAX_WINDOW, _stencil_error
+    from joints.measure.channels import SAVGOL_MAX_WINDOW, _stencil_error
     if s.window + 2 <= SAVGOL_MAX_WINDOW:
         assert _stencil_error(s.window + 2, s.polyorder, deriv, DT, s.f_max) > tol
 

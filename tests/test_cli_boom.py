@@ -6,9 +6,9 @@ import pytest
 from closeness import MODES_REL
 
 from cases.cli import main
-from joints.jointfile import Joint, save_joint
-from joints.surface import Surface
-from joints.terms import Cubic, Linear
+from joints.io.jointfile import Joint, save_joint
+from joints.laws.surface import Surface
+from joints.laws.terms import Cubic, Linear
 
 BOOM = """
 [boom]

@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 
 from cases.cli import main
-from joints.jointfile import load_joint
-from joints.record import Record
-from joints.recordio import save_record
-from joints.surface import Surface
-from joints.terms import Coulomb, Linear
+from joints.io.jointfile import load_joint
+from joints.io.record import Record
+from joints.io.recordio import save_record
+from joints.laws.surface import Surface
+from joints.laws.terms import Coulomb, Linear
 
 MASS = 2.0
 LAW = Surface((Linear(k=9500.0, c=3.0), Coulomb(fc=4.0, v_slip=0.02)))

@@ -7,12 +7,12 @@ import numpy as np
 import pytest
 
 from cases.cli import main
-from joints.jointfile import Joint, save_joint
-from joints.linearize import secant, tangent
-from joints.reference import earth_state
-from joints.surface import Surface
-from joints.table import Table
-from joints.terms import Coulomb, Cubic, Linear
+from joints.io.jointfile import Joint, save_joint
+from joints.laws.surface import Surface
+from joints.laws.table import Table
+from joints.laws.terms import Coulomb, Cubic, Linear
+from joints.linearize.linearization import secant, tangent
+from joints.linearize.reference import earth_state
 
 K, K3, FC, P = 8291.0, 4.5e9, 5.05, 19.6133
 RANGE = ((-4e-3, 4e-3), (-0.5, 0.5))

@@ -9,9 +9,9 @@ import pytest
 
 from cases.cli import main
 from structure.boomfile import load_boom
-from structure.excitation import load_forces_csv, parse
-from structure.responsefile import columns, read_response
-from structure.simulate import simulate
+from structure.simulate.integrate import simulate
+from structure.simulate.loads import load_forces_csv, parse
+from structure.simulate.responsefile import columns, read_response
 
 BOOM = """\
 [boom]

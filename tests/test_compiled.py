@@ -10,8 +10,8 @@ import pytest
 from sim_booms import linear_chain, nonsmooth_boom, smooth_boom
 
 from joints.errors import InputError
-from structure import compiled
-from structure.pack import pack
+from structure.simulate import compiled
+from structure.simulate.pack import pack
 
 pytestmark = pytest.mark.skipif(not compiled.available(), reason="no C compiler")
 
@@ -215,7 +215,7 @@ def test_cache_dir_follows_the_environment(monkeypatch, tmp_path):
     assert compiled.cache_dir() == tmp_path / "x"
 
 
-# -- compiled against the numpy reference (structure.simulate) ------------------------------
+# -- compiled against the numpy reference (structure.simulate.integrate) ------------------------------
 def _max_rel(a, b):
     return max(np.max(np.abs(a.x - b.x)) / np.max(np.abs(b.x)),
                np.max(np.abs(a.v - b.v)) / np.max(np.abs(b.v)),
@@ -227,8 +227,8 @@ def _max_rel(a, b):
 def test_compiled_and_reference_agree_on_a_smooth_boom(base, state):
     from closeness import SIM_PATHS_REL
 
-    from structure.excitation import Sine
-    from structure.simulate import simulate
+    from structure.simulate.integrate import simulate
+    from structure.simulate.loads import Sine
 
     boom = smooth_boom(base=base, g=9.81)
     load = Sine(node=4, amp=30.0, freq=20.0)
@@ -245,8 +245,8 @@ def test_compiled_and_reference_agree_on_a_smooth_boom(base, state):
 def test_compiled_and_reference_differ_on_a_non_smooth_boom_by_less_than_the_scheme_error():
     from closeness import NONSMOOTH_PATHS_FACTOR
 
-    from structure.excitation import Sine
-    from structure.simulate import simulate
+    from structure.simulate.integrate import simulate
+    from structure.simulate.loads import Sine
 
     boom = nonsmooth_boom(base="free")
     load = Sine(node=4, amp=40.0, freq=15.0)
@@ -277,11 +277,11 @@ def test_core_compiles_without_warnings(tmp_path):
 
 def test_quadratic_stiffness_term_agrees_between_c_and_numpy():
     """The asymmetric spring k2 d^2 (added for discovery) is in the C core too."""
-    from joints.surface import Surface
-    from joints.terms import Linear, QuadraticStiffness
+    from joints.laws.surface import Surface
+    from joints.laws.terms import Linear, QuadraticStiffness
     from structure.boom import Boom, Link
-    from structure.excitation import Sine
-    from structure.simulate import simulate
+    from structure.simulate.integrate import simulate
+    from structure.simulate.loads import Sine
 
     law = Surface((Linear(k=9000.0, c=4.0), QuadraticStiffness(k2=2.0e5)))
     boom = Boom(masses=(2.0, 1.0), links=(Link(law), Link(Surface((Linear(k=5e4, c=2.0),)))))

@@ -37,13 +37,13 @@ import scipy.linalg
 from closeness import FMU_CS_REL
 
 from cases.cli import main
-from joints.excitation import RampedSine
-from joints.instruments import Instruments
-from joints.jointfile import Joint, save_joint
-from joints.recordio import save_record
+from joints.io.jointfile import Joint, save_joint
+from joints.io.recordio import save_record
+from joints.laws.surface import Surface
+from joints.laws.terms import Coulomb, Cubic, Linear
+from joints.measure.instruments import Instruments
 from joints.rig import Friction, Rig, paper_flexure, run_rig
-from joints.surface import Surface
-from joints.terms import Coulomb, Cubic, Linear
+from joints.rig.drives import RampedSine
 
 # --- small known inputs -----------------------------------------------------------------------
 

@@ -15,12 +15,12 @@ from export.cosim import (
 )
 from export.package import export_fmu
 from joints.errors import InputError
-from joints.surface import Surface
-from joints.table import Table
-from joints.terms import Linear
+from joints.laws.surface import Surface
+from joints.laws.table import Table
+from joints.laws.terms import Linear
 from structure.boom import Boom, Link
-from structure.excitation import Sampled
-from structure.simulate import simulate
+from structure.simulate.integrate import simulate
+from structure.simulate.loads import Sampled
 
 K1, C1, K2, C2 = 4000.0, 1.0, 2500.0, 0.8
 M1, M2 = 1.0, 0.5

@@ -4,14 +4,14 @@ import numpy as np
 import pytest
 
 from joints.errors import InputError
-from joints.excitation import BandLimitedRandom, RampedSine
-from joints.instruments import Channel, Instruments
-from joints.jointfile import Joint, TestMass
+from joints.io.jointfile import Joint, TestMass
+from joints.laws.surface import Surface
+from joints.laws.terms import QuadraticDamping
+from joints.measure.instruments import Channel, Instruments
 from joints.rig import AirDashpot, Bumpers, CubicSpring, Flexure, Friction, Rig, paper_flexure, run_rig
-from joints.surface import Surface
-from joints.terms import QuadraticDamping
-from structure.compare import compare, rig_boom
-from structure.discover import discover, discover_joint
+from joints.rig.drives import BandLimitedRandom, RampedSine
+from structure.discover.compare import compare, rig_boom
+from structure.discover.loop import discover, discover_joint
 from tests.closeness import DISCOVER_GAP_RATIO_MAX, DISCOVER_MAXWELL_K_REL, DISCOVER_PARAM_REL
 
 # the paper's 2 kg, 11 Hz article with a little flexure damping (an undamped article
@@ -118,7 +118,7 @@ def test_max_steps_zero_only_compares():
 
 
 def test_lookup_table_link_is_ranked_but_not_changed():
-    from joints.fsmap import map_record
+    from joints.identify.fsmap import map_record
 
     flexure_only = rig_record(None, seed=4).record
     table = map_record(flexure_only, 2.0).to_table(extrapolation="linear")

@@ -4,16 +4,16 @@ import numpy as np
 import pytest
 
 from joints.errors import InputError
-from joints.excitation import RampedSine
-from joints.record import BoomRecord
-from joints.surface import Surface
-from joints.terms import Coulomb, Cubic, Linear
+from joints.io.record import BoomRecord
+from joints.laws.surface import Surface
+from joints.laws.terms import Coulomb, Cubic, Linear
+from joints.rig.drives import RampedSine
 from structure.boom import Boom, Link
-from structure.compare import compare, gap, virtual_test
-from structure.discover import discover
-from structure.excitation import Sampled
-from structure.insitu import insitu, outboard_sum
-from structure.simulate import simulate
+from structure.discover.compare import compare, gap, virtual_test
+from structure.discover.insitu import insitu, outboard_sum
+from structure.discover.loop import discover
+from structure.simulate.integrate import simulate
+from structure.simulate.loads import Sampled
 from tests.closeness import DISCOVER_GAP_RATIO_MAX, DISCOVER_PARAM_REL
 
 LINEAR = (Linear(k=2.0e4, c=3.0), Linear(k=1.5e4, c=2.0), Linear(k=1.0e4, c=2.0))

@@ -6,17 +6,17 @@ import numpy as np
 import pytest
 
 from cases.cli import main
-from joints.excitation import RampedSine
-from joints.instruments import Channel, Instruments
-from joints.jointfile import Joint, TestMass, load_joint, save_joint
-from joints.recordio import save_record
+from joints.io.jointfile import Joint, TestMass, load_joint, save_joint
+from joints.io.recordio import save_record
+from joints.laws.surface import Surface
+from joints.laws.terms import Coulomb, Linear
+from joints.measure.instruments import Channel, Instruments
 from joints.rig import Flexure, Friction, Rig, paper_flexure, run_rig
-from joints.surface import Surface
-from joints.terms import Coulomb, Linear
+from joints.rig.drives import RampedSine
 from structure.boom import Boom, Link
 from structure.boomfile import load_boom
-from structure.compare import virtual_test
-from structure.excitation import Sampled
+from structure.discover.compare import virtual_test
+from structure.simulate.loads import Sampled
 from tests.closeness import DISCOVER_PARAM_REL
 
 FLEXURE = Flexure(k=paper_flexure().k, c=3.0)

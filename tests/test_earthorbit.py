@@ -1,4 +1,4 @@
-"""1 g versus orbit (structure.earthorbit) and the boom figures (structure.plots)."""
+"""1 g versus orbit (structure.earthorbit) and the boom figures (structure.plots.boom)."""
 
 import json
 import math
@@ -8,12 +8,12 @@ import pytest
 from closeness import MODES_REL, STATICS_CLOSED_REL
 from matplotlib.figure import Figure
 
-from joints.reference import EarthSpace
-from joints.surface import Surface
-from joints.terms import Coulomb, Cubic, Deadband, Linear
+from joints.laws.surface import Surface
+from joints.laws.terms import Coulomb, Cubic, Deadband, Linear
+from joints.linearize.reference import EarthSpace
 from structure.boom import Boom, Link
 from structure.earthorbit import earth_orbit
-from structure.plots import (
+from structure.plots.boom import (
     plot_link_properties,
     plot_mode_comparison,
     plot_mode_shapes,

@@ -1,11 +1,11 @@
-"""Candidate effects and residual maps on synthetic residuals built from joints.terms."""
+"""Candidate effects and residual maps on synthetic residuals built from joints.laws.terms."""
 
 import math
 
 import numpy as np
 import pytest
 
-from joints.effects import (
+from joints.effects.library import (
     LIBRARY,
     MaxwellElement,
     _maxwell_state,
@@ -15,9 +15,9 @@ from joints.effects import (
     refit_surface,
 )
 from joints.errors import InputError
-from joints.residual import residual_force, residual_map
-from joints.surface import Surface
-from joints.terms import (
+from joints.identify.residual import residual_force, residual_map
+from joints.laws.surface import Surface
+from joints.laws.terms import (
     Constant,
     Coulomb,
     Cubic,

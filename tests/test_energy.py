@@ -5,11 +5,11 @@ import json
 import numpy as np
 import pytest
 
-from joints.energy import check_energy
 from joints.errors import InputError
-from joints.surface import Surface
-from joints.table import Table
-from joints.terms import Coulomb, Cubic, Deadband, Linear, QuadraticDamping
+from joints.laws.passivity import check_energy
+from joints.laws.surface import Surface
+from joints.laws.table import Table
+from joints.laws.terms import Coulomb, Cubic, Deadband, Linear, QuadraticDamping
 
 RANGE = ((-3e-3, 3e-3), (-0.3, 0.3))
 K = 8291.0

@@ -12,12 +12,12 @@ from closeness import (
 )
 from sim_booms import linear_chain, nonsmooth_boom, smooth_boom
 
-from joints.surface import Surface
-from joints.terms import Coulomb, Linear
-from structure import energy
+from joints.laws.surface import Surface
+from joints.laws.terms import Coulomb, Linear
 from structure.boom import Boom, Link
-from structure.excitation import Sine
-from structure.simulate import simulate
+from structure.simulate import energy
+from structure.simulate.integrate import simulate
+from structure.simulate.loads import Sine
 
 
 def _link_states(r):
@@ -144,7 +144,7 @@ def test_energy_terms_start_at_zero_and_summary_is_json_ready():
 
 
 def test_split_classifies_the_terms():
-    from joints.terms import Constant, Coulomb, Cubic, Deadband, QuadraticDamping
+    from joints.laws.terms import Constant, Coulomb, Cubic, Deadband, QuadraticDamping
 
     law = Surface((Linear(k=1.0, c=2.0), Cubic(k3=3.0), Coulomb(fc=4.0),
                    Deadband(gap=0.1, k=5.0, c=6.0), QuadraticDamping(c2=7.0), Constant(f0=8.0)))

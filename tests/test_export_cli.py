@@ -9,8 +9,8 @@ import pytest
 from closeness import FMU_CS_REL
 
 from cases.cli import main
-from joints.jointfile import Joint, save_joint
-from joints.table import Table
+from joints.io.jointfile import Joint, save_joint
+from joints.laws.table import Table
 
 BOOM = """\
 [boom]

@@ -1,4 +1,4 @@
-"""The exported FMU: validation, contents, agreement with structure.simulate, robustness,
+"""The exported FMU: validation, contents, agreement with structure.simulate.integrate, robustness,
 FMU state, memory (valgrind) and an independent importer (ecospy).
 
 FMUs are compiled once per session (and cached by content hash by export.build)."""
@@ -21,12 +21,12 @@ from export.cosim import FmuComponent, cosimulate
 from export.package import export_fmu
 from export.validate import validate
 from joints.errors import InputError
-from joints.surface import Surface
-from joints.table import Table
-from joints.terms import Coulomb, Cubic, Deadband, Linear, QuadraticStiffness
+from joints.laws.surface import Surface
+from joints.laws.table import Table
+from joints.laws.terms import Coulomb, Cubic, Deadband, Linear, QuadraticStiffness
 from structure.boom import Boom, Link
-from structure.excitation import Sampled
-from structure.simulate import simulate
+from structure.simulate.integrate import simulate
+from structure.simulate.loads import Sampled
 
 STEP = 1e-4
 
@@ -174,7 +174,7 @@ def test_sources_rebuild_with_fmpy(fmu, fmi):
     assert v.ok
 
 
-# -- agreement with structure.simulate -------------------------------------------------------
+# -- agreement with structure.simulate.integrate -------------------------------------------------------
 def _run_cs(path, load, t_end, h, ramp):
     res = cosimulate([FmuComponent(path, "b")], [], t_end, h, load=load, load_target="b",
                      ramp=ramp, record=["b.x[1]", "b.x[2]", "b.x[3]", "b.v[3]", "b.link_force[2]"])

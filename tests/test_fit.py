@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 
 from joints.errors import InputError, NumericalError
-from joints.fit import fit_map, fit_surface, resolve_terms
-from joints.fsmap import force_state_map
-from joints.surface import Surface
-from joints.terms import Constant, Coulomb, Cubic, Deadband, Linear, QuadraticDamping
+from joints.identify.fit import fit_map, fit_surface, resolve_terms
+from joints.identify.fsmap import force_state_map
+from joints.laws.surface import Surface
+from joints.laws.terms import Constant, Coulomb, Cubic, Deadband, Linear, QuadraticDamping
 from tests.closeness import FIT_EIV_REL, FIT_EXACT_REL, FIT_SIGMAS, FIT_STD_RATIO
 
 FS = 2000.0

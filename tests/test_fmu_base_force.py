@@ -2,7 +2,7 @@
 by its position / attitude actuator), in FMI 2.0 / 3.0, Co-Simulation / Model Exchange.
 
 Each comparison drives the base and node 2 with sines together, from a FORCES.csv of
-``forcestate simulate`` (the file drives the FMU unchanged), against ``structure.simulate`` at
+``forcestate simulate`` (the file drives the FMU unchanged), against ``structure.simulate.integrate`` at
 the FMU's internal step.  Independent of the shared core, the boom's momentum checks that the
 base force acts with its sign and size: in orbit the internal link forces cancel, so
 ``sum m_i v_i`` changes only by the impulse of the external forces, which RK4 integrates
@@ -20,18 +20,18 @@ import closeness as tol
 import numpy as np
 import pytest
 
-from export import cli_cosim
+from cases.cli import cosim as cli_cosim
 from export.cosim import FmuComponent, cosimulate, observed_order
 from export.package import export_fmu
 from export.validate import validate
 from joints.errors import InputError
-from joints.surface import Surface
-from joints.table import Table
-from joints.terms import Cubic, Linear
-from structure import compiled
+from joints.laws.surface import Surface
+from joints.laws.table import Table
+from joints.laws.terms import Cubic, Linear
 from structure.boom import Boom, Link
-from structure.excitation import Sampled, load_forces_csv
-from structure.simulate import simulate
+from structure.simulate import compiled
+from structure.simulate.integrate import simulate
+from structure.simulate.loads import Sampled, load_forces_csv
 
 STEP = 1e-4  # internal RK4 step of the FMUs and of simulate [s]
 H = 0.01  # communication step and FORCES.csv sample interval [s]
@@ -148,7 +148,7 @@ def test_fmpy_validates_the_free_base_fmus(fmus, fmi, kind):
     assert v.kinds == (kind,)
 
 
-# -- agreement with structure.simulate --------------------------------------------------------
+# -- agreement with structure.simulate.integrate --------------------------------------------------------
 def test_fmi2_cs_driven_by_a_forces_csv_with_force0_matches_simulate(fmus, tmp_path):
     """FMI 2.0 ramps the inputs: the FMU runs simulate's arithmetic (closeness.FMU_CS_REL;
     observed 1.8e-15 on x, 9.5e-15 on v, with the base moving up to 95 mm)."""
@@ -389,7 +389,7 @@ def test_force0_on_a_fixed_base_is_refused_with_a_clear_message(fmus, tmp_path):
 @pytest.mark.skipif(not compiled.available(), reason="no C compiler")
 def test_core_takes_the_base_force_first():
     """boom_core.h: f_ext[n_dof] in the state's order, a free base's force first."""
-    from structure.pack import pack
+    from structure.simulate.pack import pack
 
     model = compiled.CModel(pack(base_boom()))
     s = np.zeros(model.n_state)

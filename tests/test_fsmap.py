@@ -6,7 +6,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from joints.errors import InputError
-from joints.fsmap import (
+from joints.identify.fsmap import (
     DEFAULT_GRID,
     DEFAULT_MIN_COUNT,
     ForceStateMap,
@@ -15,9 +15,9 @@ from joints.fsmap import (
     net_force,
     residual_map,
 )
-from joints.record import Record
-from joints.surface import Surface
-from joints.terms import Coulomb, Linear
+from joints.io.record import Record
+from joints.laws.surface import Surface
+from joints.laws.terms import Coulomb, Linear
 from tests.closeness import FSMAP_STAT_REL
 
 
@@ -196,7 +196,7 @@ def test_every_sample_is_counted_once(nx, nv, seed):
 def test_plots_draw_on_the_axes_they_are_given():
     from matplotlib.figure import Figure
 
-    from joints.plots import plot_projection, plot_residual_map, plot_surface
+    from joints.plots.maps import plot_projection, plot_residual_map, plot_surface
 
     _, x, v, f, law = spiral()
     m = force_state_map(x, v, f)

@@ -4,12 +4,12 @@ import numpy as np
 import pytest
 
 from joints.errors import InputError
-from joints.identify import identify
-from joints.jointfile import load_joint, save_joint
-from joints.record import Record
-from joints.select import select_terms
-from joints.surface import Surface
-from joints.terms import Coulomb, Cubic, Deadband, Linear
+from joints.identify.pipeline import identify
+from joints.identify.select import select_terms
+from joints.io.jointfile import load_joint, save_joint
+from joints.io.record import Record
+from joints.laws.surface import Surface
+from joints.laws.terms import Coulomb, Cubic, Deadband, Linear
 from tests.closeness import (
     IDENT_C_REL,
     IDENT_FC_REL,
@@ -177,8 +177,8 @@ ACC_FS, ACC_DURATION = 2500.0, 8.0
 @pytest.fixture(scope="module")
 def chains():
     """Three instrument chains (delays and gains differ) and their calibrations."""
-    from joints.calibration import calibrate
-    from joints.instruments import paper_instruments
+    from joints.measure.calibration import calibrate
+    from joints.measure.instruments import paper_instruments
     from joints.rig import calibration_run
 
     out = {}
@@ -193,8 +193,8 @@ def chains():
 @pytest.mark.parametrize("config", ["linear", "friction", "cubic", "bumpers"])
 def test_acceptance_on_the_virtual_rig(chains, config, seed):
     from cases.paper.compare import keyed
-    from joints.excitation import RampedSine
     from joints.rig import run_rig
+    from joints.rig.drives import RampedSine
 
     rig, terms, force, targets = _acceptance_setups()[config]
     inst, cal = chains[seed]

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from joints.errors import InputError
-from joints.instruments import (
+from joints.measure.instruments import (
     CHANNELS,
     PAPER_ACCEL_DRIFT,
     BesselFilter,

@@ -8,10 +8,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from joints.errors import InputError, OutOfRangeError
-from joints.jointfile import Joint, TestMass, load_joint, save_joint
-from joints.surface import Surface
-from joints.table import Table
-from joints.terms import (
+from joints.io.jointfile import Joint, TestMass, load_joint, save_joint
+from joints.laws.surface import Surface
+from joints.laws.table import Table
+from joints.laws.terms import (
     TERM_TYPES,
     Constant,
     Coulomb,

@@ -9,7 +9,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from joints.errors import InputError, OutOfRangeError
-from joints.linearize import (
+from joints.laws.surface import Surface
+from joints.laws.table import Table
+from joints.laws.terms import Constant, Coulomb, Cubic, Deadband, Linear, QuadraticDamping
+from joints.linearize.linearization import (
     Linearization,
     bilinear_weights,
     parse_sweep,
@@ -17,9 +20,6 @@ from joints.linearize import (
     secant_sweep,
     tangent,
 )
-from joints.surface import Surface
-from joints.table import Table
-from joints.terms import Constant, Coulomb, Cubic, Deadband, Linear, QuadraticDamping
 from tests.closeness import (
     LIN_FD_REL,
     LIN_LINEAR_REL,

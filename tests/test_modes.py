@@ -8,8 +8,8 @@ import scipy.linalg
 from closeness import MODES_REL, MODES_SHAPE_ABS, SECANT_MODE_REL
 
 from joints.errors import InputError
-from joints.surface import Surface
-from joints.terms import Coulomb, Cubic, Deadband, Linear
+from joints.laws.surface import Surface
+from joints.laws.terms import Coulomb, Cubic, Deadband, Linear
 from structure.boom import Boom, Link
 from structure.linear import assemble, linearize, link_linearization
 from structure.modes import boom_modes, eigenmodes

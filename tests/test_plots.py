@@ -1,4 +1,4 @@
-"""joints.plots.quad_surface: faces of finite numbers only, holes where the map has no data."""
+"""joints.plots.maps.quad_surface: faces of finite numbers only, holes where the map has no data."""
 
 import matplotlib
 
@@ -7,7 +7,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from joints.plots import quad_surface  # noqa: E402
+from joints.plots.maps import quad_surface  # noqa: E402
 
 
 def test_quad_surface_faces():

@@ -10,8 +10,8 @@ import pytest
 import scipy.io
 
 from joints.errors import InputError
-from joints.record import BoomRecord, Record
-from joints.recordio import MIN_SAMPLES, load_boom_record, load_record, save_record
+from joints.io.record import BoomRecord, Record
+from joints.io.recordio import MIN_SAMPLES, load_boom_record, load_record, save_record
 
 
 def _record(rng: np.random.Generator, n: int = 50, **drop: bool) -> Record:

@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 from joints.errors import InputError
-from joints.reference import earth_state, earth_vs_space, space_state, static_state
-from joints.surface import Surface
-from joints.table import Table
-from joints.terms import Constant, Coulomb, Cubic, Deadband, Linear
+from joints.laws.surface import Surface
+from joints.laws.table import Table
+from joints.laws.terms import Constant, Coulomb, Cubic, Deadband, Linear
+from joints.linearize.reference import earth_state, earth_vs_space, space_state, static_state
 from tests.closeness import LIN_SECANT_CLOSED_REL, LIN_STATIC_REL
 
 K, K3, FC = 8291.0, 4.5e9, 5.05
@@ -173,9 +173,9 @@ def test_full_offload_is_the_space_state():
 
 def test_loaded_rule_stays_at_rest_while_friction_holds_the_load():
     """Loaded slowly from rest, a friction joint does not move until the load exceeds fc."""
-    from joints.reference import static_state
-    from joints.surface import Surface
-    from joints.terms import Coulomb, Linear
+    from joints.laws.surface import Surface
+    from joints.laws.terms import Coulomb, Linear
+    from joints.linearize.reference import static_state
 
     s = Surface((Linear(k=8000.0), Coulomb(fc=4.0)))
     assert static_state(s, 2.0, rule="loaded").x0 == 0.0          # |P| < fc: held at rest

@@ -13,8 +13,9 @@ from hypothesis import strategies as st
 from scipy.interpolate import CubicSpline
 
 from joints.errors import InputError, NumericalError
-from joints.excitation import BandLimitedRandom, Chirp, RampedSine, Sine
-from joints.instruments import Channel, Instruments, paper_instruments
+from joints.laws.surface import Surface
+from joints.laws.terms import Constant, Coulomb, Cubic, Deadband, Linear, QuadraticDamping
+from joints.measure.instruments import Channel, Instruments, paper_instruments
 from joints.rig import (
     PAPER_FN,
     PAPER_MASS,
@@ -30,8 +31,7 @@ from joints.rig import (
     run_rig,
     simulate,
 )
-from joints.surface import Surface
-from joints.terms import Constant, Coulomb, Cubic, Deadband, Linear, QuadraticDamping
+from joints.rig.drives import BandLimitedRandom, Chirp, RampedSine, Sine
 
 M, K = 2.0, 9553.0          # the paper's article: 2 kg, ~11 Hz
 

@@ -15,11 +15,11 @@ from closeness import (
 from sim_booms import linear_chain, nonsmooth_boom, smooth_boom
 
 from joints.errors import InputError
-from joints.surface import Surface
-from joints.terms import Coulomb, Cubic, Linear
+from joints.laws.surface import Surface
+from joints.laws.terms import Coulomb, Cubic, Linear
 from structure.boom import Boom, Link
-from structure.excitation import Impulse, Sampled, Sine
-from structure.simulate import simulate, suggest_dt
+from structure.simulate.integrate import simulate, suggest_dt
+from structure.simulate.loads import Impulse, Sampled, Sine
 
 
 def _matrices(boom: Boom):

@@ -5,10 +5,10 @@ import pytest
 from closeness import STATICS_CLOSED_REL, STATICS_RESIDUAL_REL
 
 from joints.errors import InputError
-from joints.reference import static_state
-from joints.surface import Surface
-from joints.table import Table
-from joints.terms import Coulomb, Cubic, Deadband, Linear
+from joints.laws.surface import Surface
+from joints.laws.table import Table
+from joints.laws.terms import Coulomb, Cubic, Deadband, Linear
+from joints.linearize.reference import static_state
 from structure.boom import Boom, Link
 from structure.statics import equilibrium, link_loads, reference_state
 

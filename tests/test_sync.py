@@ -1,14 +1,14 @@
-"""joints.sync: the delay of x refined on the test record from v = dx/dt."""
+"""joints.measure.sync: the delay of x refined on the test record from v = dx/dt."""
 
 import dataclasses
 
 import numpy as np
 import pytest
 
-from joints.calibration import Calibration
 from joints.errors import InputError
-from joints.record import Record
-from joints.sync import refine_x_delay
+from joints.io.record import Record
+from joints.measure.calibration import Calibration
+from joints.measure.sync import refine_x_delay
 
 FS, DURATION, F_DRIVE = 2500.0, 8.0, 5.0
 
@@ -96,11 +96,11 @@ def test_identified_damping_on_rig_chains_the_calibration_alone_misses(seed):
     the chain's true delays): the paper's dashpot c came out -3.02 % and +3.88 % without the
     refinement (measured), outside the issue's 3 %; with it, inside."""
     from cases.paper.compare import keyed
-    from joints.calibration import calibrate
-    from joints.excitation import RampedSine
-    from joints.identify import identify
-    from joints.instruments import paper_instruments
+    from joints.identify.pipeline import identify
+    from joints.measure.calibration import calibrate
+    from joints.measure.instruments import paper_instruments
     from joints.rig import Flexure, LVTFriction, Rig, calibration_run, paper_flexure, run_rig
+    from joints.rig.drives import RampedSine
 
     mass = 2.0
     inst = paper_instruments(seed=seed)

@@ -12,10 +12,10 @@ import pytest
 import pyuff
 
 from cases.cli import main
-from joints.channels import complete
 from joints.errors import InputError
-from joints.record import Record
-from joints.recordio import load_boom_record, load_record, save_record
+from joints.io.record import Record
+from joints.io.recordio import load_boom_record, load_record, save_record
+from joints.measure.channels import complete
 from tests.test_cli_identify import rig_record
 
 # ASCII 58 in double precision is written 4E20.12 by the specification, %20.11e by pyuff:

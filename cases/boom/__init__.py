@@ -34,19 +34,18 @@ from typing import Any
 import numpy as np
 from matplotlib.figure import Figure
 
-from joints.excitation import RampedSine
-from joints.files import write_json, write_text
-from joints.identify import identify
-from joints.instruments import paper_instruments
-from joints.jointfile import save_joint
-from joints.linearize_plot import plot_static_states, plot_tangent_planes
-from joints.plots import plot_projection, plot_surface, save_png
+from joints.identify.pipeline import identify
+from joints.io.files import write_json, write_text
+from joints.io.jointfile import save_joint
+from joints.measure.instruments import paper_instruments
+from joints.plots.linearization import plot_static_states, plot_tangent_planes
+from joints.plots.maps import plot_projection, plot_surface, save_png
 from joints.rig import Bumpers, CubicSpring, Friction, Rig, run_rig
+from joints.rig.drives import RampedSine
 from structure.boomfile import load_boom
 from structure.earthorbit import EarthOrbit, earth_orbit
-from structure.excitation import Impulse
 from structure.modes import boom_modes
-from structure.plots import (
+from structure.plots.boom import (
     node_motion,
     plot_link_properties,
     plot_mode_comparison,
@@ -54,7 +53,8 @@ from structure.plots import (
     plot_responses,
     plot_static_deflection,
 )
-from structure.simulate import simulate
+from structure.simulate.integrate import simulate
+from structure.simulate.loads import Impulse
 
 Progress = Callable[[str], None] | None
 
@@ -405,7 +405,7 @@ def _report(s: dict[str, Any], facts: dict[str, Any], eo: EarthOrbit, eo_sec: Ea
           "Each joint was tested on the paper's reference article (2 kg on flexures, 11 Hz) "
           "with the element attached, driven by a ramped sine at 20 Hz, measured with "
           "instruments adding 0.5 % noise and accelerometer drift (delays and gains taken as "
-          "calibrated), and identified by force-state mapping (`joints.identify`) with the "
+          "calibrated), and identified by force-state mapping (`joints.identify.pipeline`) with the "
           "terms named. The identified linear term includes the rig's flexures: it is part "
           "of the joint as mounted.", ""]
     L += _ident_table(facts)
@@ -438,7 +438,7 @@ def _report(s: dict[str, Any], facts: dict[str, Any], eo: EarthOrbit, eo_sec: Ea
     for r, (a, b, c, d) in enumerate(zip(_flexible_freqs(eo.earth), tab["earth"],
                                          _flexible_freqs(eo.orbit), tab["orbit"], strict=False), start=1):
         L.append(f"| {r} | {a:.4g} | {b:.4g} | {c:.4g} | {d:.4g} |")
-    L += ["", "A table's slopes come from a local fit over its cells (`joints.linearize`), so "
+    L += ["", "A table's slopes come from a local fit over its cells (`joints.linearize.linearization`), so "
           "they smooth the friction ramp and the contact corner over a cell.", ""]
     sw = s["offload_sweep"]
     L += ["## 5. Off-loading", "",
@@ -452,7 +452,7 @@ def _report(s: dict[str, Any], facts: dict[str, Any], eo: EarthOrbit, eo_sec: Ea
     L += ["", "![offload](offload_sweep.png)", "", "## 6. Time response to the same disturbance", "",
           f"A half-sine impulse of {IMPULSE['area']:g} N s ({IMPULSE['width'] * 1e3:g} ms) on the "
           "tip, from the 1 g equilibrium with gravity acting and from rest in orbit; the full "
-          "nonlinear boom integrated by `structure.simulate`.", "",
+          "nonlinear boom integrated by `structure.simulate.integrate`.", "",
           "Tip motion is taken relative to the spacecraft (the impulse also sets the whole boom "
           "drifting, a rigid-body motion of no interest here).", "",
           "| state | path | step [s] | peak tip motion [mm] | spectral peak [Hz] | "

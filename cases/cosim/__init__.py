@@ -8,7 +8,7 @@ Coulomb friction, friction with bumpers, linear tube segments between; a free sp
    validated with fmpy (schema, names, units, model structure) and checked to export only
    FMI functions;
 2. run open loop under the same tip disturbance (a half-sine impulse) through fmpy and
-   compared with the in-process ``structure.simulate`` at the same step (and, when ecospy
+   compared with the in-process ``structure.simulate.integrate`` at the same step (and, when ecospy
    is installed, run in ecospy too);
 3. co-simulated with a sampled PD tip-position controller (a Python model exchanging
    ``x[N]``, ``v[N]`` and ``force[N]`` with the FMU at a fixed communication step ``H``),
@@ -40,13 +40,13 @@ from export.cosim import (
 from export.cosim_plots import plot_difference, plot_overlay, plot_step_convergence
 from export.package import export_fmu
 from export.validate import validate
-from joints.files import write_json, write_text
-from joints.plots import save_png
+from joints.io.files import write_json, write_text
+from joints.plots.maps import save_png
 from structure.boomfile import load_boom
-from structure.compiled import CModel, derivatives
-from structure.excitation import Impulse, Sampled
-from structure.pack import pack
-from structure.simulate import simulate, suggest_dt
+from structure.simulate.compiled import CModel, derivatives
+from structure.simulate.integrate import simulate, suggest_dt
+from structure.simulate.loads import Impulse, Sampled
+from structure.simulate.pack import pack
 
 Progress = Callable[[str], None] | None
 
@@ -104,7 +104,7 @@ def _rel(a: np.ndarray, b: np.ndarray) -> float:
 
 def _open_loop(fmus: dict[str, dict[str, Any]], boom_file: Path, table_file: Path, step: float,
                t_end: float, progress: Progress) -> dict[str, Any]:
-    """FMUs under the tip impulse against structure.simulate at the same step."""
+    """FMUs under the tip impulse against structure.simulate.integrate at the same step."""
     boom, boom_tab = load_boom(boom_file), load_boom(table_file)
     n = boom.n_nodes
     # the impulse sampled on the step grid: the load both sides integrate (simulate ramps
@@ -271,7 +271,7 @@ def _figures(out: Path, ol: dict[str, Any], cl: dict[str, Any], step: float, n: 
     runs = {k: (v["t"], v["x"][:, n] - v["x"][:, 0]) for k, v in ol["runs"].items()
             if k != "fmi2_cs_table"}
     plot_overlay((ref.t, tip), runs, ax1, ylabel="tip relative to the spacecraft [mm]",
-                 reference_label="structure.simulate")
+                 reference_label="structure.simulate.integrate")
     ax1.set_title("Open loop: tip impulse, FMUs through fmpy against the in-process simulation")
     diffs = {}
     for k, v in ol["runs"].items():

@@ -11,12 +11,13 @@ from typing import Any
 import numpy as np
 from matplotlib.figure import Figure
 
-from joints.calibration import calibrate
-from joints.excitation import BandLimitedRandom, RampedSine
-from joints.files import write_json, write_text
-from joints.identify import prepare
-from joints.instruments import paper_instruments
-from joints.plots import save_png
+from joints.identify.pipeline import prepare
+from joints.io.files import write_json, write_text
+from joints.laws.surface import Surface
+from joints.laws.terms import Coulomb, Cubic, Linear, QuadraticDamping
+from joints.measure.calibration import calibrate
+from joints.measure.instruments import paper_instruments
+from joints.plots.maps import save_png
 from joints.rig import (
     AirDashpot,
     Bumpers,
@@ -28,13 +29,12 @@ from joints.rig import (
     paper_flexure,
     run_rig,
 )
-from joints.surface import Surface
-from joints.terms import Coulomb, Cubic, Linear, QuadraticDamping
-from structure import discover_plot as dp
+from joints.rig.drives import BandLimitedRandom, RampedSine
 from structure.boom import Boom, Link
-from structure.compare import compare, rig_boom, virtual_test
-from structure.discover import Discovery, discover
-from structure.excitation import Sampled
+from structure.discover.compare import compare, rig_boom, virtual_test
+from structure.discover.loop import Discovery, discover
+from structure.plots import discover as dp
+from structure.simulate.loads import Sampled
 
 Progress = Callable[[str], None] | None
 

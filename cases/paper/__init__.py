@@ -3,10 +3,10 @@
 Crawley and Aubert's force-state mapping paper tested a 2 kg mass on 11 Hz flexures with a
 light air dashpot, a friction device, a cubic wire spring and rubber bumpers, at 5, 20 and
 50 Hz.  This study builds each configuration on :mod:`joints.rig`, measures it through the
-paper's kind of instrument chain (:func:`joints.instruments.paper_instruments`: 0.5 % noise
+paper's kind of instrument chain (:func:`joints.measure.instruments.paper_instruments`: 0.5 % noise
 on every channel, delays up to 0.5 ms, 1 % gain errors, Bessel filters, accelerometer drift),
 calibrates the chain on a 1 kg proof mass as the paper did, identifies every joint by
-force-state mapping (:func:`joints.identify.identify`) and sets each identified value beside
+force-state mapping (:func:`joints.identify.pipeline.identify`) and sets each identified value beside
 the rig's truth.  It writes the analogues of the paper's tables and figures, the error
 analysis (net-force error against the ratio of drive to natural frequency), ``summary.json``
 and ``report.md`` into ``out``.
@@ -48,16 +48,16 @@ from cases.paper.experiments import (
 from cases.paper.figures import damper_figure, error_figure
 from cases.paper.linearization import carrying, earth_vs_space_study
 from cases.paper.report import write_report
-from joints.excitation import RampedSine
-from joints.files import write_json
-from joints.fsmap import force_state_map
-from joints.identify import Identification, identify
-from joints.instruments import Instruments, paper_instruments
-from joints.jointfile import save_joint
-from joints.plots import plot_projection, plot_surface, save_png
+from joints.identify.fsmap import force_state_map
+from joints.identify.pipeline import Identification, identify
+from joints.io.files import write_json
+from joints.io.jointfile import save_joint
+from joints.laws.surface import Surface
+from joints.laws.terms import Linear
+from joints.measure.instruments import Instruments, paper_instruments
+from joints.plots.maps import plot_projection, plot_surface, save_png
 from joints.rig import PAPER_FN, Rig, calibration_run, run_rig
-from joints.surface import Surface
-from joints.terms import Linear
+from joints.rig.drives import RampedSine
 
 Progress = Callable[[str], None] | None
 
@@ -114,7 +114,7 @@ LABELS = {
 
 def _calibrate(inst: Instruments, s: Settings, seed: int) -> tuple[Any, dict[str, Any]]:
     """The paper's calibration: a proof mass measured through the chain."""
-    from joints.calibration import calibrate
+    from joints.measure.calibration import calibrate
 
     cal_run = calibration_run(inst, s.fs, s.cal_duration, seed, proof_mass=PROOF_MASS)
     cal = calibrate(cal_run.record, PROOF_MASS)

@@ -7,8 +7,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from joints.surface import Surface
-from joints.terms import Coulomb
+from joints.laws.surface import Surface
+from joints.laws.terms import Coulomb
 
 
 @dataclass(frozen=True)

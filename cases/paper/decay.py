@@ -17,10 +17,10 @@ from typing import Any
 
 import numpy as np
 
-from joints.excitation import Sine
-from joints.identify import prepare
-from joints.instruments import Instruments
+from joints.identify.pipeline import prepare
+from joints.measure.instruments import Instruments
 from joints.rig import Rig, run_rig
+from joints.rig.drives import Sine
 
 
 def _crossings(t: np.ndarray, x: np.ndarray) -> np.ndarray:

@@ -27,11 +27,11 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 
 from cases.paper.experiments import ramp_period
-from joints.excitation import RampedSine
-from joints.fsmap import net_force
-from joints.identify import prepare
-from joints.instruments import Instruments
+from joints.identify.fsmap import net_force
+from joints.identify.pipeline import prepare
+from joints.measure.instruments import Instruments
 from joints.rig import PAPER_FN, Flexure, Rig, paper_flexure, run_rig
+from joints.rig.drives import RampedSine
 
 ZETA = 0.01  # damping ratio of the error-analysis rig (the paper's "linear undamped" + a bit)
 AMPLITUDE = 2e-3  # [m] response amplitude the drive force is scaled to

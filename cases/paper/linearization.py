@@ -5,7 +5,7 @@ The paper's closing section: a joint tested on the ground carries the weight of 
 and sits at another state than the same joint in orbit, so its local slopes (stiffness and
 damping) differ.  Here the joints the study identified are read back from their joint files
 (exactly what ``forcestate linearize`` reads) and linearized with
-:func:`joints.reference.earth_vs_space`.
+:func:`joints.linearize.reference.earth_vs_space`.
 
 The setting: the rig stood with its flexure axis vertical, so every joint carries the weight
 of the 2 kg test mass, ``P = M g`` (no off-loading suspension).  Each joint is taken from its
@@ -24,11 +24,11 @@ import numpy as np
 from matplotlib.ticker import MaxNLocator
 
 from joints.errors import InputError
-from joints.jointfile import load_joint
-from joints.linearize import valid_range
-from joints.linearize_plot import plot_earth_space
-from joints.plots import save_png
-from joints.reference import earth_state, earth_vs_space
+from joints.io.jointfile import load_joint
+from joints.linearize.linearization import valid_range
+from joints.linearize.reference import earth_state, earth_vs_space
+from joints.plots.linearization import plot_earth_space
+from joints.plots.maps import save_png
 
 G = 9.80665  # [m/s^2] standard gravity (the preload is a 1 g weight)
 #: secant amplitude [m]: keeps the Earth orbit of the cubic joint (x0 = 1.21 mm, tested to

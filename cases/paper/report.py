@@ -7,7 +7,7 @@ import os
 from typing import Any
 
 from cases.paper.compare import fmt, fmt_pct
-from joints.files import write_text
+from joints.io.files import write_text
 
 PAPER_TABLE1 = [("Static stiffness", 7931, 10.90), ("Free transient vibration test", 8416, 11.23),
                 ("Force-state-map fit", 8291, 11.14)]
@@ -166,7 +166,7 @@ def _earth_space_section(s: dict[str, Any]) -> list[str]:
            if st["offload"] else ", no off-loading suspension")
     L = ["## Earth versus space: the identified joints linearized (paper Eq. 4, Fig. 13)", "",
          "The joints the study identified, read back from their joint files, linearized "
-         "about their 1 g state and their orbit state (`joints.reference.earth_vs_space`). "
+         "about their 1 g state and their orbit state (`joints.linearize.reference.earth_vs_space`). "
          f"Preload: the weight of the {st['mass']:g} kg test mass, P = M g = "
          f"{st['preload']:.6g} N{off} -- the rig stood with its flexure axis vertical, so the "
          "joint carries the mass it holds. Each joint is the one identified at the lowest "
@@ -230,7 +230,7 @@ def write_report(path: str | os.PathLike[str], s: dict[str, Any]) -> None:
         "The reference test article is simulated (`joints.rig`): a "
         f"{st['mass']:g} kg mass on steel flexures at {st['natural_frequency']:g} Hz, to which "
         "the paper's elements are attached one configuration at a time. Every record goes "
-        "through an instrument chain like the paper's (`joints.instruments.paper_instruments`, "
+        "through an instrument chain like the paper's (`joints.measure.instruments.paper_instruments`, "
         f"seed {st['instrument_seed']}): white noise of {100 * st['noise_rel']:.1f} % of each "
         f"channel's RMS, pure delays up to {1e3 * st['max_delay']:.1f} ms that differ between "
         "channels, 4-pole Bessel anti-alias filters, gain errors up to 1 % on force, velocity "
@@ -238,7 +238,7 @@ def write_report(path: str | os.PathLike[str], s: dict[str, Any]) -> None:
         "with 0.6 N of friction in every test (the paper's Fig. 8). The chain is calibrated on "
         "a 1 kg proof mass, then every test record is corrected (delays, gains, drift), mapped "
         f"on a {st['grid'][0]} x {st['grid'][1]} grid and fitted with the rig's terms "
-        "(`joints.identify`). Each identified number is set beside the rig's truth.",
+        "(`joints.identify.pipeline`). Each identified number is set beside the rig's truth.",
         "",
         f"Sampling {st['fs']:g} Hz, {st['duration']:g} s per record, ramped-sine drives at "
         "constant force amplitude as in the paper (except the friction test at 50 Hz, driven "

@@ -14,13 +14,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from joints.errors import InputError
-from joints.files import atomic_open, write_json, write_text
-from joints.fit import fit_surface
-from joints.plots import save_png
-from joints.record import Record
-from structure import discover_plot as dp
-from structure.compare import Comparison, compare, rig_boom
-from structure.discover import Discovery, discover
+from joints.identify.fit import fit_surface
+from joints.io.files import atomic_open, write_json, write_text
+from joints.io.record import Record
+from joints.plots.maps import save_png
+from structure.discover.compare import Comparison, compare, rig_boom
+from structure.discover.loop import Discovery, discover
+from structure.plots import discover as dp
 
 Array = NDArray[np.float64]
 Progress = Callable[[str], None] | None

@@ -1,6 +1,6 @@
 """The hand-written C core of the boom (``boom_core.h``, ``boom_core.c``), shared as files.
 
-``structure.compiled`` builds and loads it through ctypes; ``export`` copies the same two
+``structure.simulate.compiled`` builds and loads it through ctypes; ``export`` copies the same two
 files into an FMU's sources.  This package holds only the files and their location.
 """
 

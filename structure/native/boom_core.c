@@ -2,9 +2,9 @@
  * boom_core.c -- the physics of the lumped boom (see boom_core.h for the model).
  *
  * Hand-written and reviewed; it reads the boom as data (fs_model).  structure/ calls it
- * through ctypes (structure/compiled.py), export/ compiles the same file into FMUs.
+ * through ctypes (structure/simulate/compiled.py), export/ compiles the same file into FMUs.
  * Portable C99 with libm only.  The order of the floating point operations mirrors the
- * numpy reference in structure/simulate.py so that the two paths agree to round-off.
+ * numpy reference in structure/simulate/integrate.py so that the two paths agree to round-off.
  */
 #include "boom_core.h"
 

@@ -1,0 +1,123 @@
+"""``forcestate simulate``: time response of a boom file under a force history or excitation."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from cases.cli.args import number
+from joints.errors import NumericalError
+
+EPILOG = """\
+examples:
+  forcestate simulate boom.toml --excitation sine:node=3,amp=10,freq=5 --t-end 2 -o resp.csv
+  forcestate simulate boom.toml --input forces.csv --t-end 1 --output-interval 1e-3 -o r.csv
+  forcestate simulate boom.toml --state earth --excitation impulse:node=4,area=0.2,t0=0.01,width=0.002 \\
+      --excitation random:node=2,rms=1,fmax=200,seed=1 --t-end 0.5 -o r.csv --plot figs --json
+
+FORCES.csv: a 't' column and 'force[i]' columns (i = 1..N, 1 next to the base; force[0] on a
+free base) for the driven nodes, linearly interpolated between samples; it must cover 0..t_end.
+
+--excitation SPEC (repeatable; forces add), parameters in SI units:
+  sine:node=I,amp=N,freq=HZ[,phase=RAD]           amp sin(2 pi freq t + phase)
+  sweep:node=I,amp=N,f0=HZ,f1=HZ[,duration=S]     linear chirp f0 -> f1 over duration (default
+                                                  t_end), zero after
+  impulse:node=I,area=NS,t0=S,width=S             half-sine pulse of impulse area [N s]
+  random:node=I,rms=N,fmax=HZ,seed=K[,duration=S] Gaussian samples every 1/(2 fmax) s, linearly
+                                                  interpolated, seeded (same seed: same history)
+
+--state orbit (default): no gravity, from rest.  --state earth: the boom file's gravity acting,
+from the 1 g equilibrium (a free base is held by a soft fixture carrying the weight).
+Scheme: fixed-step classical RK4 (the C core, or numpy with --method reference), the force
+linear across each step; --dt defaults to a step from the boom's stiffness and the load's
+time scale, lowered to divide --output-interval (default: the step).  --rtol halves the step
+until a Richardson estimate of the relative error meets it.
+
+RESPONSE.csv: t, [x[0], v[0] for a free base], x[1..N], v[1..N], link_force[1..N] at the
+output interval, written atomically.  --json prints {"output", "success", "method", "dt",
+"n_steps", "n_outputs", "t_end", "max_abs_x", "max_abs_link_force", "energy": {..}}."""
+
+
+def _run(args: argparse.Namespace) -> int:
+    from structure.boomfile import load_boom
+    from structure.simulate import loads as excitation
+    from structure.simulate.integrate import simulate
+    from structure.simulate.responsefile import write_response
+
+    t_end = number("--t-end", args.t_end, positive=True)
+    dt = number("--dt", args.dt, positive=True)
+    oi = number("--output-interval", args.output_interval, positive=True)
+    rtol = number("--rtol", args.rtol, positive=True)
+    boom = load_boom(args.boom)
+    if args.input:
+        load = excitation.load_forces_csv(args.input)
+    else:
+        load = excitation.combine([excitation.parse(s, t_end) for s in args.excitation or []])
+    chatty = sys.stderr.isatty() and not args.json
+    if chatty:
+        print(f"  .. simulating {boom.n_nodes} nodes to t = {t_end:g} s", file=sys.stderr)
+    r = simulate(boom, load, t_end, state=args.state, dt=dt, output_interval=oi,
+                 method=args.method, rtol=rtol)
+    if not r.success:
+        raise NumericalError(r.message)
+    write_response(args.output, r)
+    if args.plot:
+        _plots(r, Path(args.plot))
+    summary = {"output": str(args.output), **r.summary()}
+    if args.json:
+        print(json.dumps(summary, allow_nan=False))
+    else:
+        e = r.energy.summary() if r.energy is not None else {}
+        print(f"simulate: wrote {args.output} ({r.t.size} outputs to t = {r.t[-1]:g} s, "
+              f"dt = {r.dt:.4g} s, {r.method} path, {r.n_steps} steps)")
+        if e:
+            print(f"  energy [J]: work in {e['work_external'] + e['work_gravity']:.6g} = kinetic "
+                  f"{e['kinetic_change']:.6g} + stored {e['stored']:.6g} + dissipated "
+                  f"{e['dissipated']:.6g} + tables {e['unsplit']:.6g} (closure {e['closure']:.2e})")
+        if r.message != "ok":
+            print(f"  note: {r.message.removeprefix('ok; ')}")
+    return 0
+
+
+def _plots(r, folder: Path) -> None:
+    from matplotlib.figure import Figure
+
+    from joints.io.files import atomic_open
+    from structure.plots.response import plot_displacements, plot_energy, plot_link_forces
+
+    folder.mkdir(parents=True, exist_ok=True)
+    for name, fn in (("displacements", plot_displacements), ("link_forces", plot_link_forces),
+                     ("energy", plot_energy)):
+        if name == "energy" and r.energy is None:
+            continue
+        fig = Figure(figsize=(7.5, 4.0), layout="constrained")
+        fn(r, fig.add_subplot())
+        with atomic_open(folder / f"{name}.png", "wb") as fh:
+            fig.savefig(fh, format="png", dpi=120)
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add the ``simulate`` verb."""
+    p = sub.add_parser("simulate", help="time response of a boom (fixed-step RK4, compiled)",
+                       description="Integrate the nonlinear boom under a force history.",
+                       epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("boom", help="boom file (TOML)")
+    src = p.add_mutually_exclusive_group()
+    src.add_argument("--input", metavar="FORCES.csv", help="force history: t, force[i] columns")
+    src.add_argument("--excitation", metavar="SPEC", action="append",
+                     help="built-in excitation (repeatable), see below")
+    p.add_argument("--t-end", required=True, metavar="T", help="simulated time [s]")
+    p.add_argument("--state", choices=("orbit", "earth"), default="orbit",
+                   help="orbit (default, no gravity, from rest) or earth (1 g equilibrium)")
+    p.add_argument("--output-interval", metavar="DT", help="output interval [s] (default: step)")
+    p.add_argument("--dt", metavar="H", help="RK4 step [s] (default: from the boom and load)")
+    p.add_argument("--rtol", metavar="R", help="requested relative error (halves the step)")
+    p.add_argument("--method", choices=("compiled", "reference"), default="compiled",
+                   help="compiled C core (default; falls back when no compiler) or reference")
+    p.add_argument("-o", "--output", required=True, metavar="RESPONSE.csv",
+                   help="response CSV to write")
+    p.add_argument("--plot", metavar="DIR", help="write displacement, link force, energy PNGs")
+    p.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
+    p.set_defaults(func=_run)

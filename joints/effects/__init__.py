@@ -1,0 +1,1 @@
+"""The library of candidate effects a joint model may be missing."""

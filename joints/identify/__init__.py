@@ -1,0 +1,1 @@
+"""Identification: force-state maps, fitted surfaces of named terms, term choice, residuals."""

@@ -1,0 +1,750 @@
+"""Fitting a force-state surface of named terms to measured net force, with uncertainties.
+
+The joint force is a sum of terms (:mod:`joints.laws.terms`) whose parameters enter either
+linearly (``k``, ``c``, ``k3``, ``fc``, ...: the columns of ``term.basis``) or nonlinearly
+(the Coulomb microslip width ``v_slip``, the deadband ``gap``).  :func:`fit_surface` solves
+
+    min  sum_t ( y_t - A(x_t, v_t; theta) beta )^2
+
+by variable projection: for given nonlinear parameters ``theta`` the linear ones ``beta``
+follow by linear least squares, and ``theta`` is found by a bounded trust-region
+Levenberg-Marquardt search (``scipy.optimize.least_squares``, method "trf") on the
+projected residual, started from a scan of the data (where the stiffness rises for a gap,
+how wide the friction ramp is for a microslip).  ``y`` is the net force ``F - M a`` when the
+test mass is known; when it is not, ``y = F`` and the acceleration ``a`` is one more linear
+column, ``F = M a + f(x, v)`` (the mass is returned with its standard error).
+
+The final solve runs over every sample with the normal equations accumulated in chunks, so
+10^7 samples fit in memory and in about a second.  Standard errors come from the
+Gauss-Newton covariance ``s^2 (J^T J)^-1`` (``s^2`` the residual variance).  Because
+neighbouring samples of a test record are correlated (a filtered noise, an unmodelled
+periodic force), that formula can be too optimistic; the residual scores are therefore also
+summed over contiguous time blocks (a batch-means "sandwich" estimate,
+``(J^T J)^-1 (sum_b g_b g_b^T) (J^T J)^-1`` with ``g_b = J_b^T r_b``) and each parameter
+carries the larger of the two standard errors.
+
+Bias that no standard error shows: noise on the regressors ``x``, ``v`` (errors in variables)
+shrinks the estimates by ``var(noise) / var(signal)`` -- 2.5e-5 at 0.5 % noise, negligible --
+while a time delay turns stiffness into damping: a displacement channel late by ``tau``
+(``x_m(t) = x(t - tau)``, so ``x ~ x_m + tau v``) adds ``k tau`` to ``c`` -- 4.8 N s/m for
+k = 9550 N/m and 0.5 ms, more than the damping itself (the instrument chain,
+:mod:`joints.measure.calibration`, corrects delays).  Noise on ``v`` also blurs a *sharp* friction
+step (``v_slip`` ~ 0) over the noise level: the fitted ramp absorbs most of it, but with 4 N
+of friction, 0.5 % noise on ``v`` and a ramped sine, ``fc`` came out 0.8 % (2 % with the
+benchmark's slower ramps) high and ``c`` 0.55 N s/m low (measured); a microslip ramp much
+wider than the noise (the paper's 50 mm/s) removes the effect.
+
+Examples
+--------
+>>> import numpy as np
+>>> t = np.linspace(0.0, 2.0, 4001)
+>>> x = 2e-3 * np.sin(2 * np.pi * 5 * t)
+>>> v = 2e-3 * 2 * np.pi * 5 * np.cos(2 * np.pi * 5 * t)
+>>> fit = fit_surface(x, v, 8000.0 * x + 5.0 * v, ["linear"])
+>>> round(fit.surface.terms[0].k, 6), round(fit.surface.terms[0].c, 6)
+(8000.0, 5.0)
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Collection, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.optimize import least_squares
+
+from joints.errors import InputError, NumericalError
+from joints.identify.fsmap import ForceStateMap
+from joints.io.jointfile import TestMass
+from joints.laws.surface import Surface
+from joints.laws.terms import TERM_TYPES, Term
+
+Array = NDArray[np.float64]
+TermSpec = str | Term | type[Term]
+
+#: samples per chunk of the accumulated normal equations (memory ~ chunk x columns x 8 B)
+CHUNK = 1 << 18
+#: the nonlinear search runs on at most this many samples (evenly strided), the final
+#: linear solve and the covariance on all of them
+SEARCH_SAMPLES = 200_000
+#: contiguous time blocks for the batch-means standard errors; below MIN_BLOCK_SAMPLES per
+#: block the blocks would be shorter than a slow drive period and only the Gauss-Newton
+#: (independent samples) formula is used
+N_BLOCKS = 20
+MIN_BLOCK_SAMPLES = 500
+#: the scaled design matrix is treated as singular above this condition number
+COND_LIMIT = 1e10
+#: an estimated mass whose variance inflation exceeds this is flagged in the message: at a
+#: single drive frequency ``a = -w^2 x``, and 0.5 % noise on x then biases the mass by ~1 %
+VIF_WARN = 50.0
+
+
+@dataclass(frozen=True)
+class SurfaceFit:
+    """Result of fitting a surface of named terms.
+
+    Parameters
+    ----------
+    surface : Surface      fitted terms, each with ``std``; ``valid`` = the data range
+    mass : TestMass or None  [kg]   mass estimated with the joint (None when it was given)
+    names : tuple of str   free parameters, ``"<type>.<param>"`` (``"mass"`` for the mass)
+    values : ndarray (p,)  their values [SI units]
+    cov : ndarray (p, p)   covariance whose diagonal gives the attached ``std``
+    rms : float  [N]       root mean square residual
+    r2 : float             coefficient of determination of the fitted force
+    n : int                samples (or cells) fitted
+    cond : float           condition number of the column-scaled Jacobian
+    success : bool
+    message : str          what was done and anything to watch (held parameters, ...)
+    std_method : str       "blocks" (batch means over time blocks, or Gauss-Newton when
+                           larger) or "iid" (Gauss-Newton, independent residuals)
+    method : str           "samples" (raw samples) or "cells" (cell means of a map)
+    nfev : int             evaluations of the projected residual in the nonlinear search
+    """
+
+    surface: Surface
+    mass: TestMass | None
+    names: tuple[str, ...]
+    values: Array
+    cov: Array
+    rms: float
+    r2: float
+    n: int
+    cond: float
+    success: bool
+    message: str
+    std_method: str = "iid"
+    method: str = "samples"
+    nfev: int = 0
+
+    @property
+    def std(self) -> Array:
+        """Standard errors of ``values`` [SI units]."""
+        return np.sqrt(np.clip(np.diag(self.cov), 0.0, None))
+
+    @property
+    def params(self) -> dict[str, tuple[float, float]]:
+        """``{name: (value, std)}`` of the free parameters."""
+        return {n: (float(v), float(s)) for n, v, s in zip(self.names, self.values, self.std,
+                                                           strict=True)}
+
+    def predict(self, x: ArrayLike, v: ArrayLike, a: ArrayLike | None = None) -> Array:
+        """Fitted force [N]: ``f(x, v)``, plus ``M a`` when the mass was estimated."""
+        f = self.surface.force(x, v)
+        if self.mass is not None:
+            if a is None:
+                raise InputError("predict: the mass was fitted, so 'a' [m/s^2] is needed")
+            f = f + self.mass.value * np.asarray(a, float)
+        return f
+
+    def replace(self, **changes: Any) -> SurfaceFit:
+        """A copy with fields changed (``dataclasses.replace``)."""
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready summary: terms with values and std, mass, and the fit quality."""
+        d: dict[str, Any] = {
+            "terms": [t.to_dict() for t in self.surface.terms],
+            "mass": None if self.mass is None else {"value": self.mass.value,
+                                                    "std": self.mass.std, "unit": "kg"},
+            "quality": {"rms": self.rms, "r2": self.r2, "n": self.n, "cond": self.cond,
+                        "std_method": self.std_method, "method": self.method,
+                        "success": self.success, "message": self.message},
+        }
+        if self.surface.valid is not None:
+            d["valid_range"] = {"x": list(self.surface.valid[0]), "v": list(self.surface.valid[1])}
+        return d
+
+
+# -- terms --------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class _Nonlinear:
+    """One nonlinear parameter being fitted."""
+
+    term: int
+    name: str
+    start: float
+    scale: float
+    given: bool
+
+
+def resolve_terms(terms: Sequence[TermSpec] | str) -> tuple[list[Term], list[bool]]:
+    """Term instances for a list of term types, classes or instances.
+
+    Returns the terms and, per term, whether it was given as an instance (its nonlinear
+    parameters are then starting values; for types they are chosen from the data).
+
+    Examples
+    --------
+    >>> ts, given = resolve_terms("linear,coulomb")
+    >>> [t.type for t in ts], given
+    (['linear', 'coulomb'], [False, False])
+    """
+    if isinstance(terms, str):
+        terms = [s.strip() for s in terms.split(",") if s.strip()]
+    out: list[Term] = []
+    given: list[bool] = []
+    for spec in terms:
+        if isinstance(spec, Term):
+            out.append(spec)
+            given.append(True)
+        elif isinstance(spec, type) and issubclass(spec, Term) and spec.type in TERM_TYPES:
+            out.append(spec())
+            given.append(False)
+        elif isinstance(spec, str) and spec in TERM_TYPES:
+            out.append(TERM_TYPES[spec]())
+            given.append(False)
+        else:
+            raise InputError(f"unknown term {spec!r} (known: {', '.join(TERM_TYPES)})")
+    if not out:
+        raise InputError("terms: at least one term is needed")
+    return out, given
+
+
+def _names(terms: Sequence[Term]) -> list[str]:
+    """``type`` per term, with ``#2``, ``#3`` for repeated types."""
+    seen: dict[str, int] = {}
+    out = []
+    for t in terms:
+        seen[t.type] = seen.get(t.type, 0) + 1
+        out.append(t.type if seen[t.type] == 1 else f"{t.type}#{seen[t.type]}")
+    return out
+
+
+def _is_fixed(fixed: Collection[str], tname: str, pname: str) -> bool:
+    return pname in fixed or f"{tname}.{pname}" in fixed
+
+
+# -- the design matrix -----------------------------------------------------------------------
+class _Design:
+    """Linear columns of a list of terms for given nonlinear parameters."""
+
+    def __init__(self, terms: Sequence[Term], nonlinear: Sequence[_Nonlinear], with_mass: bool,
+                 active: NDArray[np.bool_] | None = None):
+        self.terms = list(terms)
+        self.nonlinear = list(nonlinear)
+        self.with_mass = with_mass
+        self.widths = [len(t.LINEAR) for t in terms]
+        self.offsets = np.concatenate([[0], np.cumsum(self.widths)]).astype(int)
+        self.p = int(self.offsets[-1]) + int(with_mass)
+        self.active = np.ones(self.p, bool) if active is None else active
+
+    def with_theta(self, theta: Array) -> list[Term]:
+        ts = list(self.terms)
+        for q, nl in zip(self.nonlinear, theta, strict=True):
+            ts[q.term] = dataclasses.replace(ts[q.term], **{q.name: float(nl)})
+        return ts
+
+    def columns(self, terms: Sequence[Term], x: Array, v: Array, a: Array | None,
+                cache: dict[int, Array] | None = None) -> Array:
+        """The active linear columns; ``cache`` holds the bases that do not change."""
+        cache = cache or {}
+        cols = [cache[i] if i in cache else t.basis(x, v) for i, t in enumerate(terms)]
+        if self.with_mass:
+            cols.append(a[:, None])  # type: ignore[index]
+        A = np.concatenate(cols, axis=1)
+        return A if self.active.all() else A[:, self.active]
+
+    def derivative_columns(self, terms: Sequence[Term], x: Array, v: Array) -> list[Array]:
+        """d(basis of its term)/d theta_q per nonlinear parameter, by central differences.
+
+        The step is 1e-3 of the parameter's data scale: long enough that a jump of the term
+        (the contact damping switching on at the gap) is smeared over a band of samples
+        instead of hitting none or one with an infinite slope.
+        """
+        out = []
+        for q in self.nonlinear:
+            t = terms[q.term]
+            th = getattr(t, q.name)
+            h = 1e-3 * q.scale
+            lo = max(th - h, 0.0) if q.name in t.NONNEGATIVE else th - h
+            hi = th + h
+            bp = dataclasses.replace(t, **{q.name: hi}).basis(x, v)
+            bm = dataclasses.replace(t, **{q.name: lo}).basis(x, v)
+            out.append((bp - bm) / (hi - lo))
+        return out
+
+    def linear_index(self, q: _Nonlinear) -> NDArray[np.intp]:
+        """Active-column positions of the linear parameters of q's term."""
+        full = np.arange(self.offsets[q.term], self.offsets[q.term + 1])
+        pos = np.cumsum(self.active) - 1
+        return np.array([pos[j] for j in full if self.active[j]], dtype=np.intp)
+
+    def linear_active(self, q: _Nonlinear) -> NDArray[np.bool_]:
+        return self.active[self.offsets[q.term]:self.offsets[q.term + 1]]
+
+
+def _check_arrays(x: ArrayLike, v: ArrayLike, f: ArrayLike, a: ArrayLike | None,
+                  weights: ArrayLike | None) -> tuple[Array, Array, Array, Array | None,
+                                                       Array | None]:
+    arrs = {"x": np.asarray(x, float), "v": np.asarray(v, float), "f": np.asarray(f, float)}
+    if a is not None:
+        arrs["a"] = np.asarray(a, float)
+    if weights is not None:
+        arrs["weights"] = np.asarray(weights, float)
+    n = arrs["x"].shape
+    for name, arr in arrs.items():
+        if arr.ndim != 1 or arr.shape != n:
+            raise InputError(f"fit: {name!r} must be 1-D with the length of 'x' {n}, "
+                             f"got shape {arr.shape}")
+        if not np.all(np.isfinite(arr)):
+            i = int(np.flatnonzero(~np.isfinite(arr))[0])
+            raise InputError(f"fit: {name!r} has a non-finite value {float(arr[i])!r} at sample {i}")
+    if weights is not None and np.any(arrs["weights"] < 0):
+        raise InputError("fit: 'weights' must be >= 0")
+    return arrs["x"], arrs["v"], arrs["f"], arrs.get("a"), arrs.get("weights")
+
+
+# -- the nonlinear search -------------------------------------------------------------------
+def _matvec(A: Array, b: Array) -> Array:
+    """``A @ b`` for a tall matrix: einsum, because a threaded BLAS matrix-vector product of
+    a C-ordered tall matrix stalls (10x slower) when the cores are shared."""
+    return np.einsum("ij,j->i", A, b)
+
+
+class _Projector:
+    """Residual after the linear parameters are solved for (variable projection).
+
+    The bases of terms without a free nonlinear parameter are computed once.
+    """
+
+    def __init__(self, design: _Design, x: Array, v: Array, y: Array, a: Array | None,
+                 w: Array | None):
+        self.design, self.x, self.v, self.a = design, x, v, a
+        self.sw = None if w is None else np.sqrt(w)
+        self.y = y if w is None else y * self.sw
+        moving = {q.term for q in design.nonlinear}
+        self.cache = {i: t.basis(x, v) for i, t in enumerate(design.terms) if i not in moving}
+        self.nfev = 0
+
+    def __call__(self, theta: Array) -> Array:
+        self.nfev += 1
+        d = self.design
+        A = d.columns(d.with_theta(theta), self.x, self.v, self.a, self.cache)
+        if self.sw is not None:
+            A = A * self.sw[:, None]
+        # normal equations of the column-scaled design, solved by a pseudo-inverse: one BLAS
+        # product instead of LAPACK's SVD, whose many small threaded calls stall under load
+        G = A.T @ A
+        s = np.sqrt(np.diag(G))
+        s[s == 0] = 1.0
+        ev, evec = np.linalg.eigh(G / np.outer(s, s))
+        keep = ev > 1e-12 * ev[-1]
+        b = (self.y @ A) / s
+        beta = (evec[:, keep] @ ((evec[:, keep].T @ b) / ev[keep])) / s
+        return self.y - _matvec(A, beta)
+
+
+def _scan_candidates(nl: _Nonlinear, unit: str) -> Array:
+    """Starting values to try: fractions of the data scale of the parameter."""
+    if unit == "m":  # a gap: where the stiffness rises, anywhere up to 0.9 of the stroke
+        return nl.scale * np.linspace(0.05, 0.9, 18)
+    if unit == "m/s":  # a microslip ramp: from none to most of the velocity range
+        return nl.scale * np.array([0.0, 0.0025, 0.005, 0.01, 0.02, 0.04, 0.08, 0.16, 0.32,
+                                    0.5, 0.7, 0.9])
+    return np.array([nl.start])
+
+
+def _search(design: _Design, x: Array, v: Array, y: Array, a: Array | None,
+            w: Array | None) -> tuple[Array, int, str]:
+    """Nonlinear parameters: scans for the basin, a 1-D refinement, then trust-region LM.
+
+    The projected residual is not smooth in a gap or a ramp width (every sample that
+    crosses the contact edge or the ramp's end makes a small jump), so a gradient method
+    started a scan step away can stop in a nearby dip.  Coordinate scans (two rounds, so
+    that each parameter is chosen knowing the others), then a bounded scalar search of each
+    inside its scan bracket, bring it to the bottom of the basin first; LM then polishes all
+    of them together, and is kept only if it improved the fit.
+    """
+    from scipy.optimize import minimize_scalar
+
+    nls = design.nonlinear
+    theta = np.array([q.start for q in nls], float)
+    scale = np.array([q.scale for q in nls], float)
+    # the scans use a thinner subsample: they only have to find the right basin
+    stride = max(1, x.size // 50_000)
+    scan = _Projector(design, x[::stride], v[::stride], y[::stride],
+                      None if a is None else a[::stride], None if w is None else w[::stride])
+
+    def rss(th: Array) -> float:
+        r = scan(th)
+        return float(r @ r)
+
+    grids = {i: _scan_candidates(nls[i], design.terms[nls[i].term].UNITS.get(nls[i].name, ""))
+             for i, q in enumerate(nls) if not q.given}
+    grids = {i: g for i, g in grids.items() if g.size >= 2}
+    for _round in range(2 if len(grids) > 1 else 1):
+        for i, cands in grids.items():
+            scores = []
+            for c in cands:
+                th = theta.copy()
+                th[i] = c
+                scores.append(rss(th))
+            theta[i] = cands[int(np.argmin(scores))]
+    # coordinate descent: each parameter to the bottom of its bracket of grid neighbours,
+    # the others held, until nothing moves
+    for _round in range(4):
+        moved = 0.0
+        for i, cands in grids.items():
+            j = int(np.searchsorted(cands, theta[i]))
+            lo = float(cands[max(j - 1, 0)])
+            hi = float(cands[min(j + 1, cands.size - 1)])
+            if hi <= lo:
+                continue
+
+            def along(val: float, i: int = i) -> float:
+                th = theta.copy()
+                th[i] = val
+                return rss(th)
+
+            res = minimize_scalar(along, bounds=(lo, hi), method="bounded",
+                                  options={"xatol": 1e-5 * scale[i]})
+            if res.fun < along(theta[i]):
+                moved = max(moved, abs(float(res.x) - theta[i]) / scale[i])
+                theta[i] = float(res.x)
+        if moved < 1e-4:
+            break
+
+    lower = np.array([0.0 if q.name in design.terms[q.term].NONNEGATIVE else -np.inf
+                      for q in nls])
+    proj = _Projector(design, x, v, y, a, w)
+
+    def fun(p: Array) -> Array:
+        return proj(p * scale)
+
+    p0 = np.maximum(theta / scale, lower)
+    r0 = fun(p0)
+    sol = least_squares(fun, p0, bounds=(lower, np.full(len(nls), np.inf)), method="trf",
+                        x_scale=1.0, diff_step=1e-3, xtol=1e-8, ftol=1e-10, max_nfev=200)
+    msg = "" if sol.success else f"nonlinear search: {sol.message}"
+    best = sol.x if 2.0 * sol.cost <= float(r0 @ r0) else p0
+    return best * scale, scan.nfev + proj.nfev, msg
+
+
+# -- the accumulated final solve ----------------------------------------------------------------
+@dataclass
+class _Sums:
+    """Normal-equation sums of the extended columns Z = [A, dA/dtheta] per time block."""
+
+    ZZ: list[Array]
+    Zy: list[Array]
+    yy: list[float]
+    n: list[float]
+    ysum: list[float]
+    yss: list[float]
+
+
+def _accumulate(design: _Design, terms: Sequence[Term], x: Array, v: Array, y: Array,
+                a: Array | None, w: Array | None, n_blocks: int, chunk: int,
+                y_shift: float) -> _Sums:
+    bounds = np.linspace(0, x.size, n_blocks + 1).astype(int)
+    sums = _Sums([], [], [], [], [], [])
+    for b0, b1 in zip(bounds[:-1], bounds[1:], strict=True):
+        ZZ = Zy = None
+        yy = ysum = yss = nn = 0.0
+        for c0 in range(b0, b1, chunk):
+            s = slice(c0, min(c0 + chunk, b1))
+            xc, vc, yc = x[s], v[s], y[s]
+            A = design.columns(terms, xc, vc, None if a is None else a[s])
+            Z = np.concatenate([A, *design.derivative_columns(terms, xc, vc)], axis=1)
+            if w is not None:
+                sw = np.sqrt(w[s])
+                Zw, yw = Z * sw[:, None], yc * sw
+                ysh = (yc - y_shift)
+                ysum += float(w[s] @ ysh)
+                yss += float(w[s] @ (ysh * ysh))
+                nn += float(w[s].sum())
+            else:
+                Zw, yw = Z, yc
+                ysh = yc - y_shift
+                ysum += float(ysh.sum())
+                yss += float(ysh @ ysh)
+                nn += yc.size
+            zz, zy = Zw.T @ Zw, yw @ Zw
+            ZZ = zz if ZZ is None else ZZ + zz
+            Zy = zy if Zy is None else Zy + zy
+            yy += float(yw @ yw)
+        sums.ZZ.append(ZZ)  # type: ignore[arg-type]
+        sums.Zy.append(Zy)  # type: ignore[arg-type]
+        sums.yy.append(yy)
+        sums.n.append(nn)
+        sums.ysum.append(ysum)
+        sums.yss.append(yss)
+    return sums
+
+
+def _solve_scaled(G: Array, b: Array, labels: Sequence[str]) -> tuple[Array, Array, float]:
+    """Solve ``G beta = b`` with column scaling; return beta, G^-1 and cond of the design."""
+    d = np.sqrt(np.diag(G))
+    zero = d <= 0
+    if np.any(zero):
+        raise NumericalError(
+            f"fit: column(s) {[labels[i] for i in np.flatnonzero(zero)]} are zero over the "
+            "data, so their parameters cannot be identified (a gap wider than every |x|, "
+            "a term the motion never exercises?)")
+    Gs = G / np.outer(d, d)
+    ev, evec = np.linalg.eigh(Gs)
+    cond = float(np.sqrt(ev[-1] / ev[0])) if ev[0] > 0 else math.inf
+    if not cond < COND_LIMIT:
+        worst = np.argsort(-np.abs(evec[:, 0]))[:2]
+        raise NumericalError(
+            f"fit: the columns {[labels[i] for i in worst]} are nearly collinear over the data "
+            f"(condition number {cond:.3g}); drop one of their terms or excite the joint more")
+    Ginv_s = (evec / ev) @ evec.T
+    beta = (Ginv_s @ (b / d)) / d
+    return beta, Ginv_s / np.outer(d, d), cond
+
+
+def _final(design: _Design, theta: Array, x: Array, v: Array, y: Array, a: Array | None,
+           w: Array | None, chunk: int, blocks: bool, labels: list[str]) -> dict[str, Any]:
+    terms = design.with_theta(theta)
+    n = x.size
+    n_blocks = N_BLOCKS if blocks and n >= N_BLOCKS * MIN_BLOCK_SAMPLES else 1
+    y_shift = float(y[: min(n, 10_000)].mean())
+    S = _accumulate(design, terms, x, v, y, a, w, n_blocks, chunk, y_shift)
+    ZZ, Zy = sum(S.ZZ), sum(S.Zy)
+    P = int(design.active.sum())
+    Q = len(design.nonlinear)
+    beta, Ginv, cond_lin = _solve_scaled(ZZ[:P, :P], Zy[:P], labels[:P])
+    nw = sum(S.n)
+    yy = sum(S.yy)
+    rss = yy - 2.0 * beta @ Zy[:P] + beta @ ZZ[:P, :P] @ beta
+    if rss < 1e-9 * yy:  # the sums cancel to noise: recompute the residual explicitly
+        r = y - _matvec(design.columns(terms, x, v, a), beta)
+        rss = float(r @ r) if w is None else float(w @ (r * r))
+    rss = max(float(rss), 0.0)
+    ysum, yss = sum(S.ysum), sum(S.yss)
+    tss = yss - ysum * ysum / nw
+    r2 = 1.0 - rss / tss if tss > 0 else (1.0 if rss == 0 else 0.0)
+
+    # Jacobian J = Z T: columns for beta are A; for theta_q, (dA_q/dtheta) beta_q
+    ncols = ZZ.shape[0]
+    T = np.zeros((ncols, P + Q))
+    T[:P, :P] = np.eye(P)
+    col = P
+    for i, q in enumerate(design.nonlinear):
+        width = design.widths[q.term]
+        idx = design.linear_index(q)
+        act = design.linear_active(q)
+        bq = np.zeros(width)
+        bq[act] = beta[idx]
+        T[col:col + width, P + i] = bq
+        col += width
+    JJ = T.T @ ZZ @ T
+    if Q:
+        _, JJinv, cond = _solve_scaled(JJ, np.zeros(P + Q), labels)
+    else:
+        JJinv, cond = Ginv, cond_lin
+    # residual variance per sample (per unit weight for count-weighted cell means)
+    s2 = rss / max(x.size - (P + Q), 1)
+    cov_iid = s2 * JJinv
+    cov = cov_iid
+    method = "iid"
+    if n_blocks > 1:
+        g = np.array([T.T @ (Zy_b - ZZ_b[:, :P] @ beta) for ZZ_b, Zy_b in zip(S.ZZ, S.Zy,
+                                                                             strict=True)])
+        g -= g.mean(axis=0)  # the block scores sum to ~0 at the optimum; centre exactly
+        meat = g.T @ g * n_blocks / (n_blocks - 1)
+        cov_blocks = JJinv @ meat @ JJinv
+        # the larger standard error of the two, with the correlations of the block estimate
+        sd = np.sqrt(np.maximum(np.diag(cov_iid), np.diag(cov_blocks)))
+        db = np.sqrt(np.clip(np.diag(cov_blocks), 1e-300, None))
+        corr = cov_blocks / np.outer(db, db)
+        cov = corr * np.outer(sd, sd)
+        method = "blocks"
+    rms = math.sqrt(rss / nw)
+    # variance inflation of each parameter: how much its collinearity with the others
+    # multiplies its variance (and any bias of the regressors, such as noise on x)
+    vif = np.diag(JJinv) * np.diag(JJ)
+    return {"terms": terms, "beta": beta, "cov": cov, "rms": rms, "r2": float(r2),
+            "cond": cond, "std_method": method, "vif": vif}
+
+
+def _ranges(x: Array, v: Array) -> tuple[tuple[float, float], tuple[float, float]] | None:
+    xr, vr = (float(x.min()), float(x.max())), (float(v.min()), float(v.max()))
+    if xr[0] < xr[1] and vr[0] < vr[1]:
+        return (xr, vr)
+    return None
+
+
+def _fit(x: Array, v: Array, y: Array, a: Array | None, w: Array | None,
+         terms: Sequence[TermSpec] | str, fixed: Collection[str], chunk: int, blocks: bool,
+         search_samples: int, method: str,
+         valid: tuple[tuple[float, float], tuple[float, float]] | None) -> SurfaceFit:
+    ts, given = resolve_terms(terms)
+    if x.size < 2:
+        raise InputError(f"fit: need at least 2 samples, got {x.size}")
+    tnames = _names(ts)
+    fixed = set(fixed)
+    known = {p for t in ts for p in t.nonlinear_params} | {
+        f"{tn}.{p}" for tn, t in zip(tnames, ts, strict=True) for p in t.nonlinear_params}
+    unknown = fixed - known
+    if unknown:
+        raise InputError(f"fit: fixed parameter(s) {sorted(unknown)} are not nonlinear "
+                         f"parameters of the terms (have: {sorted(known) or 'none'})")
+    xmax, vmax = float(np.max(np.abs(x))), float(np.max(np.abs(v)))
+    nonlinear = []
+    for i, (t, tn) in enumerate(zip(ts, tnames, strict=True)):
+        for p in t.nonlinear_params:
+            if _is_fixed(fixed, tn, p):
+                continue
+            unit = t.UNITS.get(p, "")
+            scale = {"m": xmax, "m/s": vmax}.get(unit, max(abs(getattr(t, p)), 1.0))
+            nonlinear.append(_Nonlinear(i, p, float(getattr(t, p)), scale or 1.0, given[i]))
+    with_mass = a is not None
+    labels_lin = [f"{tn}.{p}" for tn, t in zip(tnames, ts, strict=True) for p in t.LINEAR]
+    labels_lin += ["mass"] if with_mass else []
+    design = _Design(ts, nonlinear, with_mass)
+
+    notes: list[str] = []
+    nfev = 0
+    theta = np.array([q.start for q in nonlinear], float)
+    if nonlinear:
+        stride = max(1, x.size // search_samples)
+        sub = slice(None, None, stride)
+        theta, nfev, msg = _search(design, x[sub], v[sub], y[sub],
+                                   None if a is None else a[sub], None if w is None else w[sub])
+        if msg:
+            notes.append(msg)
+        if stride > 1:
+            notes.append(f"nonlinear parameters searched on every {stride}th sample")
+
+    # a parameter that must be >= 0 (a friction level) and comes out negative is held at 0
+    while True:
+        labels = [lb for lb, act in zip(labels_lin, design.active, strict=True) if act]
+        labels += [f"{tnames[q.term]}.{q.name}" for q in nonlinear]
+        out = _final(design, theta, x, v, y, a, w, chunk, blocks, labels)
+        beta = out["beta"]
+        bad = None
+        for j, lb in enumerate(labels[: len(beta)]):
+            tn, _, pn = lb.partition(".")
+            t = ts[tnames.index(tn)] if tn in tnames else None
+            if t is not None and pn in t.NONNEGATIVE and beta[j] < 0:
+                bad = lb
+                break
+        if bad is None:
+            break
+        full = labels_lin.index(bad)
+        active = design.active.copy()
+        active[full] = False
+        if not active.any():
+            raise NumericalError("fit: every parameter was held at 0")
+        notes.append(f"{bad} came out negative and is held at 0 (the data show no such effect)")
+        # a term with no linear parameter left has no force, so its nonlinear ones go too
+        keep = [i for i, q in enumerate(nonlinear)
+                if active[design.offsets[q.term]:design.offsets[q.term + 1]].any()]
+        nonlinear = [nonlinear[i] for i in keep]
+        theta = theta[keep]
+        design = _Design(ts, nonlinear, with_mass, active)
+
+    # build the fitted terms with their standard errors
+    std = np.sqrt(np.clip(np.diag(out["cov"]), 0.0, None))
+    P = int(design.active.sum())
+    values_full = np.zeros(len(labels_lin))
+    std_full = np.zeros(len(labels_lin))
+    values_full[design.active] = beta
+    std_full[design.active] = std[:P]
+    fitted = []
+    k = 0
+    for i, t in enumerate(out["terms"]):
+        lin = {p: float(values_full[k + j]) for j, p in enumerate(t.LINEAR)}
+        sd = {p: float(std_full[k + j]) for j, p in enumerate(t.LINEAR)
+              if design.active[k + j]}
+        k += len(t.LINEAR)
+        for qi, q in enumerate(nonlinear):
+            if q.term == i:
+                sd[q.name] = float(std[P + qi])
+        fitted.append(dataclasses.replace(t, **lin, std=sd))
+    mass = None
+    if with_mass:
+        if not design.active[-1]:
+            raise NumericalError("fit: the mass column was dropped")
+        mass = TestMass(float(values_full[-1]), float(std_full[-1]))
+    success = True
+    if mass is not None and not mass.value > 0:
+        success = False
+        notes.append(f"the estimated mass {mass.value:.4g} kg is not positive: the record "
+                     "does not determine the mass (drive nearer resonance or give the mass)")
+    if mass is not None and out["vif"][P - 1] > VIF_WARN:
+        notes.append(f"the mass is nearly collinear with the joint terms (variance inflation "
+                     f"{out['vif'][P - 1]:.0f}, as at a single drive frequency, where a = "
+                     "-w^2 x): noise on x biases it and the stiffness (errors in variables); "
+                     "give the mass or drive broadband")
+    if any("nonlinear search" in s for s in notes):
+        success = False
+    values = np.concatenate([beta, theta])
+    surface = Surface(tuple(fitted), valid if valid is not None else _ranges(x, v))
+    return SurfaceFit(surface, mass, tuple(labels), values, out["cov"], out["rms"], out["r2"],
+                      int(x.size), out["cond"], success, "; ".join(notes) or "ok",
+                      out["std_method"], method, nfev)
+
+
+def fit_surface(x: ArrayLike, v: ArrayLike, f: ArrayLike, terms: Sequence[TermSpec] | str,
+                *, a: ArrayLike | None = None, fixed: Collection[str] = (),
+                chunk: int = CHUNK, search_samples: int = SEARCH_SAMPLES) -> SurfaceFit:
+    """Fit a sum of named terms to force samples over the state (x, v).
+
+    Without ``a``:  ``f_t = sum_i basis_i(x_t, v_t; theta_i) . beta_i + r_t``
+    (``f`` is the net force ``F - M a`` of the paper's Eq. 3).
+
+    With ``a``:  ``F_t = M a_t + sum_i basis_i(x_t, v_t; theta_i) . beta_i + r_t``
+    (``f`` is the applied force ``F``; the mass ``M`` is estimated with the joint).
+
+    Parameters
+    ----------
+    x : array (n,)  [m]       displacement samples
+    v : array (n,)  [m/s]     velocity samples
+    f : array (n,)  [N]       net force, or the applied force when ``a`` is given
+    terms : sequence or comma-separated str
+        Term types (``"linear"``, ``"coulomb"``, ...), classes, or :class:`~joints.laws.terms.Term`
+        instances whose nonlinear parameters (``gap``, ``v_slip``) are the starting values.
+    a : array (n,), optional  [m/s^2]   acceleration: estimate the mass too
+    fixed : collection of str
+        Nonlinear parameters held at their given value (``"v_slip"`` or ``"coulomb.v_slip"``).
+    chunk : int             samples per chunk of the accumulated normal equations
+    search_samples : int    at most this many (strided) samples in the nonlinear search
+
+    Returns
+    -------
+    SurfaceFit
+        Terms with values and ``std``, the mass (with ``a``), residual rms, R^2, condition
+        number, ``success`` and ``message``.
+
+    Raises
+    ------
+    InputError
+        Bad arrays (shapes, NaN), an unknown term.
+    NumericalError
+        A parameter the data cannot determine (a zero or collinear column).
+    """
+    xa, va, fa, aa, _ = _check_arrays(x, v, f, a, None)
+    if isinstance(chunk, bool) or not isinstance(chunk, (int, np.integer)) or chunk < 16:
+        raise InputError(f"fit: chunk must be an integer >= 16, got {chunk!r}")
+    return _fit(xa, va, fa, aa, None, terms, fixed, int(chunk), True, int(search_samples),
+                "samples", None)
+
+
+def fit_map(fsmap: ForceStateMap, terms: Sequence[TermSpec] | str, *,
+            fixed: Collection[str] = (), weighted: bool = True) -> SurfaceFit:
+    """Fit a sum of named terms to the cell means of a force-state map (the paper's way).
+
+    ``mean_ij = f(x_i, v_j) + r_ij`` over the valid cells, each weighted by its sample
+    count (``weighted``) so that a mean of many samples counts as much as those samples.
+
+    Parameters
+    ----------
+    fsmap : ForceStateMap
+    terms, fixed : see :func:`fit_surface`
+    weighted : bool   weight the cells by their counts (else equally)
+    """
+    ok = fsmap.valid
+    if ok.sum() < 2:
+        raise InputError(f"fit_map: the map has {int(ok.sum())} valid cell(s); need >= 2")
+    X, V = np.meshgrid(fsmap.x, fsmap.v, indexing="ij")
+    w = fsmap.count[ok].astype(float) if weighted else None
+    return _fit(X[ok], V[ok], fsmap.mean[ok], None, w, terms, fixed, CHUNK, False,
+                SEARCH_SAMPLES, "cells", (fsmap.x_range, fsmap.v_range))

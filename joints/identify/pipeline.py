@@ -1,0 +1,258 @@
+"""The identification pipeline: a test record in, a joint (surface, table, mass) out.
+
+Steps, in the paper's order:
+
+1. **calibration** (optional): shift each channel by its delay and scale it by its gain, as
+   found from a proof-mass calibration record (:func:`joints.measure.calibration.apply_calibration`);
+2. **drift**: remove the secular drift of the accelerometer against the displacement
+   (:func:`joints.measure.channels.remove_drift`; only when both ``x`` and ``a`` were measured);
+3. **channels**: derive the missing velocity or acceleration (:func:`joints.measure.channels.complete`);
+4. **terms**: given, or chosen on held-out data (``terms="auto"``, :mod:`joints.identify.select`);
+5. **fit**: the surface on the raw samples (:func:`joints.identify.fit.fit_surface`); without a
+   mass the applied force is fitted as ``F = M a + f(x, v)`` and the mass comes out with the
+   joint;
+6. **map**: the net force ``F - M a`` over a grid of (x, v) (:mod:`joints.identify.fsmap`), its
+   lookup table, the paper's fit to the cell means, and the map of the fit's residual.
+
+Examples
+--------
+>>> import numpy as np
+>>> from joints.io.record import Record
+>>> t = np.arange(0.0, 4.0, 1e-3)
+>>> x = 2e-3 * np.sin(np.pi * t / 4) * np.sin(2 * np.pi * 5 * t)
+>>> v = np.gradient(x, t); a = np.gradient(v, t)
+>>> rec = Record(t, 2.0 * a + 9000.0 * x + 3.0 * v, x, v, a)
+>>> ident = identify(rec, mass=2.0, terms=["linear"], drift=False, grid=10)
+>>> round(ident.joint.surface.terms[0].k)
+9000
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from joints.errors import InputError, NumericalError
+from joints.identify.fit import SurfaceFit, TermSpec, fit_map, fit_surface, resolve_terms
+from joints.identify.fsmap import (
+    DEFAULT_GRID,
+    DEFAULT_MIN_COUNT,
+    ForceStateMap,
+    force_state_map,
+    net_force,
+    residual_map,
+)
+from joints.identify.select import Selection, select_terms
+from joints.io.jointfile import Joint
+from joints.io.record import Record
+
+Array = NDArray[np.float64]
+Progress = Callable[[str], None] | None
+
+
+@dataclass(frozen=True, eq=False)
+class Identification:
+    """Everything :func:`identify` found.
+
+    Parameters
+    ----------
+    joint : Joint              surface, table and (when estimated) test mass, ready to save
+    fit : SurfaceFit           the fit to the raw samples (the joint's surface)
+    fsmap : ForceStateMap      net force over the (x, v) grid
+    map_fit : SurfaceFit or None   the paper's fit to the cell means (None if it failed)
+    residual : ForceStateMap   mean residual of ``fit`` per cell
+    selection : Selection or None  the term choice, with ``terms="auto"``
+    record : Record            the corrected, completed record that was fitted
+    f_net : ndarray (n,)  [N]  net force ``F - M a`` of ``record``
+    mass : float  [kg]         the test mass used for the net force
+    mass_estimated : bool      True when ``mass`` came out of the fit
+    steps : tuple of str       what the pipeline did, in order
+    """
+
+    joint: Joint
+    fit: SurfaceFit
+    fsmap: ForceStateMap
+    map_fit: SurfaceFit | None
+    residual: ForceStateMap
+    selection: Selection | None
+    record: Record
+    f_net: Array
+    mass: float
+    mass_estimated: bool
+    steps: tuple[str, ...] = field(default=())
+
+    def replace(self, **changes: Any) -> Identification:
+        """A copy with fields changed (``dataclasses.replace``)."""
+        return dataclasses.replace(self, **changes)
+
+    def summary(self) -> dict[str, Any]:
+        """JSON-ready summary: terms with values and std, mass, fit quality, map, steps."""
+        d = self.fit.to_dict()
+        d["mass"] = {"value": self.mass, "unit": "kg", "estimated": self.mass_estimated,
+                     "std": self.fit.mass.std if self.fit.mass is not None else 0.0}
+        d["map"] = {"grid": list(self.fsmap.shape), "valid_cells": int(self.fsmap.valid.sum()),
+                    "min_count": self.fsmap.min_count, "n": self.fsmap.n,
+                    "x_range": list(self.fsmap.x_range), "v_range": list(self.fsmap.v_range)}
+        if self.map_fit is not None:
+            d["map_fit"] = {"terms": [t.to_dict() for t in self.map_fit.surface.terms],
+                            "rms": self.map_fit.rms, "r2": self.map_fit.r2}
+        if self.selection is not None:
+            d["selection"] = self.selection.to_dict()
+        d["steps"] = list(self.steps)
+        return d
+
+
+def _positive_mass(mass: Any, name: str) -> float:
+    try:
+        m = float(mass)
+    except (TypeError, ValueError):
+        raise InputError(f"{name} must be a number [kg], got {mass!r}") from None
+    if not (np.isfinite(m) and m > 0):
+        raise InputError(f"{name} must be finite and > 0 [kg], got {mass!r}")
+    return m
+
+
+def prepare(record: Record, calibration: Any = None, drift: bool = True, *,
+            refine_delay: bool = True) -> tuple[Record, list[str]]:
+    """Steps 1-3 of the pipeline: calibration, accelerometer drift, missing channels.
+
+    Parameters
+    ----------
+    record : Record
+    calibration : joints.measure.calibration.Calibration, optional
+    drift : bool   remove the accelerometer's drift (when x and a are both measured)
+    refine_delay : bool   with a calibration, refine the delay of x on this record from
+        ``v = dx/dt`` (:func:`joints.measure.sync.refine_x_delay`) when x and v are both measured
+
+    Returns
+    -------
+    (Record, list of str)   the record ready to map, and the steps taken
+    """
+    steps: list[str] = []
+    if record.n < 2:
+        raise InputError(f"{record.source}: a record needs at least 2 samples, got {record.n}")
+    if calibration is not None:
+        from joints.measure.calibration import apply_calibration
+
+        n0 = record.n
+        if refine_delay:
+            from joints.measure.sync import refine_x_delay
+
+            calibration, sync = refine_x_delay(record, calibration)
+        record = apply_calibration(record, calibration)
+        steps.append(f"calibration applied (delays and gains; {n0 - record.n} end samples "
+                     "trimmed)")
+        if refine_delay and sync.applied:
+            steps.append(sync.message)
+    if drift and record.a is not None and record.x is not None:
+        from joints.measure.channels import remove_drift
+
+        record = remove_drift(record)
+        steps.append("accelerometer drift removed against d2x/dt2")
+    missing = [c for c in ("x", "v", "a") if getattr(record, c) is None]
+    if missing:
+        from joints.measure.channels import complete
+
+        record = complete(record)
+        steps.append(f"derived channel(s) {', '.join(missing)}")
+    return record, steps
+
+
+def identify(record: Record, mass: float | None = None, calibration: Any = None,
+             terms: Sequence[TermSpec] | str = ("linear",), grid: int | tuple[int, int]
+             = DEFAULT_GRID, *, min_count: int = DEFAULT_MIN_COUNT, drift: bool = True,
+             fill: str = "nearest", extrapolation: str = "clamp", fit_cells: bool = True,
+             refine_delay: bool = True, progress: Progress = None) -> Identification:
+    """Identify a joint from a test record by force-state mapping.
+
+    Parameters
+    ----------
+    record : Record   ``t`` [s], ``force`` [N] and at least one of ``x`` [m], ``v`` [m/s],
+        ``a`` [m/s^2]
+    mass : float, optional  [kg]   the test mass M; None: estimated with the joint
+    calibration : Calibration, optional   from :func:`joints.measure.calibration.calibrate`
+    terms : term types, Terms, or ``"auto"``   the surface to fit (default: linear)
+    grid : int or (int, int)   cells of the force-state map (default 20 x 20)
+    min_count : int   cells with fewer samples are masked in the map and table
+    drift : bool      remove accelerometer drift
+    refine_delay : bool   with a calibration, refine the delay of x on the record itself
+        from ``v = dx/dt`` (:mod:`joints.measure.sync`)
+    fill, extrapolation : str   how the table fills sparse cells and extrapolates
+    fit_cells : bool  also fit the cell means (the paper's way), for comparison
+    progress : callable(str), optional   told about each step
+
+    Returns
+    -------
+    Identification
+    """
+    say = progress or (lambda _msg: None)
+    if mass is not None:
+        mass = _positive_mass(mass, "mass")
+    auto = isinstance(terms, str) and terms.strip() == "auto"
+    if not auto:
+        resolve_terms(terms)  # fail on an unknown term before any work
+    force_state_map(np.array([0.0, 1.0]), np.array([0.0, 1.0]), np.zeros(2), grid,
+                    min_count=min_count)  # fail on a bad grid before any work
+    say("preparing channels")
+    rec, steps = prepare(record, calibration, drift, refine_delay=refine_delay)
+    x, v, a, F = rec.x, rec.v, rec.a, rec.force
+    assert x is not None and v is not None and a is not None
+
+    selection = None
+    if auto:
+        say("choosing terms on held-out time blocks")
+        if mass is None:
+            selection = select_terms(x, v, F, a=a)
+        else:
+            selection = select_terms(x, v, net_force(F, a, mass))
+        terms = list(selection.terms)
+        steps.append(f"terms chosen: {selection.explanation}")
+
+    say("fitting the surface to the samples")
+    if mass is None:
+        fit = fit_surface(x, v, F, terms, a=a)
+        assert fit.mass is not None
+        if not fit.mass.value > 0:
+            raise NumericalError(
+                f"{record.source}: the estimated mass {fit.mass.value:.4g} kg is not "
+                "positive; the record does not determine the mass (give --mass, or drive "
+                "nearer resonance)")
+        m_used, estimated = fit.mass.value, True
+        steps.append(f"mass estimated with the joint: {fit.mass.value:.6g} "
+                     f"+- {fit.mass.std:.2g} kg")
+    else:
+        fit = None
+        m_used, estimated = mass, False
+    f_net = net_force(F, a, m_used)
+    if fit is None:
+        fit = fit_surface(x, v, f_net, terms)
+    steps.append(f"surface fitted to {fit.n} samples: rms {fit.rms:.4g} N, R^2 {fit.r2:.6f}")
+
+    say("mapping the net force")
+    fsmap = force_state_map(x, v, f_net, grid, min_count=min_count, mass=m_used)
+    map_fit = None
+    if fit_cells:
+        try:
+            map_fit = fit_map(fsmap, [t.type for t in fit.surface.terms])
+        except (NumericalError, InputError) as exc:
+            steps.append(f"fit to the cell means failed: {exc}")
+    residual = residual_map(fsmap, x, v, f_net, fit.surface)
+    table = fsmap.to_table(fill=fill, extrapolation=extrapolation)
+    meta: dict[str, Any] = {
+        "source": str(record.source), "samples": int(rec.n), "grid": list(fsmap.shape),
+        "min_count": fsmap.min_count, "mass_used": m_used, "mass_estimated": estimated,
+        "fit": {"rms": fit.rms, "r2": fit.r2, "cond": fit.cond, "std_method": fit.std_method,
+                "message": fit.message},
+        "steps": steps,
+    }
+    if selection is not None:
+        meta["selection"] = selection.explanation
+    joint = Joint(surface=fit.surface, table=table,
+                  test_mass=fit.mass if estimated else None, meta=meta)
+    return Identification(joint, fit, fsmap, map_fit, residual, selection, rec, f_net, m_used,
+                          estimated, tuple(steps))

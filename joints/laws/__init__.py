@@ -1,0 +1,1 @@
+"""Joint laws: the registry of term types, surfaces of named terms, lookup tables."""

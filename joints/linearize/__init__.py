@@ -1,0 +1,1 @@
+"""Linearization of a joint law about its 1 g (Earth) and unloaded (space) states."""

@@ -1,0 +1,1 @@
+"""The instrument chain: transducer models, proof-mass calibration, derived channels, sync."""

@@ -1,0 +1,1 @@
+"""Figures of one joint: force-state maps in the paper's style and linearizations."""

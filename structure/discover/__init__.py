@@ -1,0 +1,1 @@
+"""Model versus measurement: the gap, in-situ link maps and the discrepancy workflow."""

@@ -1,0 +1,466 @@
+"""Find what a model is missing, name it, add it, and show the gap shrink.
+
+The discrepancy workflow after a test, for a single joint on the rig (a one-node boom on a
+fixed base) or for a joint inside a boom:
+
+1. **compare** (:mod:`structure.discover.compare`): simulate the model with the measured force from
+   the measured start; the gap is the normalised RMS error of displacement and velocity,
+   ``sqrt((g_x^2 + g_v^2) / 2)`` with ``g_x = rms(x_sim - x_meas) / rms(x_meas)`` (about
+   its mean), overall and per time window;
+2. **locate** (:mod:`structure.discover.insitu`, :mod:`joints.identify.residual`): every link's measured force
+   in situ (the external and inertial forces of the nodes outboard of it) against its
+   relative motion, minus the link's law: a residual force-state map per link;
+3. **name** (:mod:`joints.effects.library`): every candidate effect fitted on every link with the
+   link's terms refitted, ranked by held-out score with a complexity penalty;
+4. **add**: the best candidate that earns its place is added to its link's surface and all
+   that link's terms are refitted (:func:`joints.identify.fit.fit_surface`, with standard errors;
+   the test mass too on the rig when it was estimated), the model is re-simulated and the
+   step is kept only if the gap shrinks by at least ``min_gap_gain``;
+5. **iterate** while a candidate still earns its place; stop and say so when nothing
+   explains the residual better than noise, when the winner is a memory effect that a
+   force-state surface cannot hold, or when no candidate shrinks the gap.
+
+Examples
+--------
+>>> import numpy as np
+>>> from joints.laws.surface import Surface
+>>> from joints.laws.terms import Coulomb, Linear
+>>> from structure.discover.compare import rig_boom, virtual_test
+>>> from structure.simulate.loads import Sampled
+>>> t = np.arange(0.0, 8.0005, 1e-3)
+>>> load = Sampled(t, 30.0 * np.sin(2 * np.pi * 15 * t) * np.sin(np.pi * t / 4) ** 2, (1,))
+>>> truth = rig_boom(Surface((Linear(k=9554.0, c=3.0), Coulomb(fc=4.0, v_slip=0.01))), 2.0)
+>>> rec = virtual_test(truth, load, 8.0, 1000.0, noise_rel=0.005, seed=1)
+>>> d = discover(rig_boom(Surface((Linear(k=9554.0, c=3.0),)), 2.0), rec)
+>>> [s.effect for s in d.accepted], round(d.accepted[0].params["fc"], 1)
+(['coulomb'], 4.0)
+>>> d.accepted[0].gap_after.overall < 0.5 * d.accepted[0].gap_before.overall
+True
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from joints.effects.library import (
+    DEFAULT_FOLDS,
+    DEFAULT_MIN_GAIN,
+    Candidate,
+    Ranking,
+    rank_effects,
+    refit_surface,
+)
+from joints.errors import InputError, NumericalError
+from joints.identify.residual import ResidualMap, residual_map
+from joints.io.jointfile import Joint, TestMass
+from joints.io.record import BoomRecord, Record
+from joints.laws.surface import Surface
+from joints.laws.table import Table
+from structure.boom import Boom, Link
+from structure.discover.compare import (
+    DEFAULT_SUBSTEPS,
+    DEFAULT_WINDOWS,
+    Comparison,
+    Gap,
+    as_boom_record,
+    compare,
+)
+from structure.discover.insitu import insitu
+
+Array = NDArray[np.float64]
+
+#: default smallest relative cut of the gap for a step to be kept: a term that changes the
+#: simulated response by less than a tenth of its error is not what the model is missing
+DEFAULT_MIN_GAP_GAIN = 0.1
+#: default most effects added
+DEFAULT_MAX_STEPS = 4
+#: candidates tried (re-simulated) per step before giving up on that step
+MAX_TRIES = 3
+
+
+@dataclass(frozen=True, eq=False)
+class LinkEvidence:
+    """What one link's residual says at one step.
+
+    Parameters
+    ----------
+    link : int   1-based link index
+    residual : ResidualMap   measured in-situ force minus the link's law
+    ranking : Ranking or None   candidates ranked on this link (None: not observable)
+    note : str   why a link was not ranked or cannot take a term
+    """
+
+    link: int
+    residual: ResidualMap | None
+    ranking: Ranking | None
+    note: str = ""
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready form."""
+        return {"link": self.link, "note": self.note,
+                "residual": None if self.residual is None else self.residual.to_dict(),
+                "ranking": None if self.ranking is None else self.ranking.to_dict()}
+
+
+@dataclass(frozen=True, eq=False)
+class Step:
+    """One iteration of the workflow.
+
+    Parameters
+    ----------
+    effect : str or None   term type added (as in the joint file), None when nothing was
+    link : int or None     1-based link it was added to
+    params : dict          the added term's refitted parameters
+    gap_before, gap_after : Gap   before the step and after it (``gap_after`` None when
+        nothing was tried)
+    accepted : bool        the model kept the term
+    reason : str           why it was kept or not
+    evidence : tuple of LinkEvidence   every link's residual and ranking at this step
+    chosen : Candidate or None
+    comparison_before, comparison_after : Comparison
+    boom_after : Boom      the model after the step (the same as before when not accepted)
+    mass_after : float or None  [kg]   the rig's refitted test mass, when estimated
+    """
+
+    effect: str | None
+    link: int | None
+    params: dict[str, float]
+    gap_before: Gap
+    gap_after: Gap | None
+    accepted: bool
+    reason: str
+    evidence: tuple[LinkEvidence, ...]
+    chosen: Candidate | None
+    comparison_before: Comparison
+    comparison_after: Comparison | None
+    boom_after: Boom
+    mass_after: float | None = None
+
+    def to_dict(self, rig: bool = False) -> dict[str, Any]:
+        """The report.json entry: effect, link (boom only), params, gaps, and the evidence."""
+        d: dict[str, Any] = {"effect": self.effect}
+        if not rig:
+            d["link"] = self.link
+        d["params"] = self.params
+        d["gap_before"] = self.gap_before.overall
+        d["gap_after"] = None if self.gap_after is None else self.gap_after.overall
+        d["accepted"] = self.accepted
+        d["reason"] = self.reason
+        if self.chosen is not None:
+            d["name"] = self.chosen.effect.name
+            d["evidence"] = self.chosen.evidence
+            d["gain"] = self.chosen.gain
+            d["score"] = self.chosen.score
+        if self.mass_after is not None:
+            d["mass"] = self.mass_after
+        d["gap_before_detail"] = self.gap_before.to_dict()
+        d["gap_after_detail"] = None if self.gap_after is None else self.gap_after.to_dict()
+        d["links"] = [e.to_dict() for e in self.evidence]
+        return d
+
+
+@dataclass(frozen=True, eq=False)
+class Discovery:
+    """The result of the workflow.
+
+    Parameters
+    ----------
+    boom_before : Boom   the model as given
+    boom : Boom          the model with every accepted effect
+    steps : tuple of Step   accepted steps, then the step that stopped the loop (if any)
+    message : str        the verdict
+    initial : Comparison   the model as given against the measurement
+    rig : bool           a single joint on the rig (one node, fixed base)
+    mass_before, mass : float or None  [kg]   the rig's test mass as given and as refitted
+    mass_estimated : bool   the rig's mass was estimated with the joint
+    """
+
+    boom_before: Boom
+    boom: Boom
+    steps: tuple[Step, ...]
+    message: str
+    initial: Comparison
+    rig: bool = False
+    mass_before: float | None = None
+    mass: float | None = None
+    mass_estimated: bool = False
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def accepted(self) -> tuple[Step, ...]:
+        """The steps that added an effect."""
+        return tuple(s for s in self.steps if s.accepted)
+
+    @property
+    def first(self) -> Comparison:
+        """The model as given, against the measurement."""
+        return self.initial
+
+    @property
+    def last(self) -> Comparison:
+        """The final model against the measurement."""
+        acc = self.accepted
+        return acc[-1].comparison_after if acc else self.first  # type: ignore[return-value]
+
+    def to_dict(self) -> dict[str, Any]:
+        """The content of ``report.json``: ``{"steps": [...], ...}`` (accepted steps)."""
+        return {"format": "forcestate/discover", "version": 1, "message": self.message,
+                "model": "rig" if self.rig else "boom",
+                "gap_initial": self.first.gap.overall, "gap_final": self.last.gap.overall,
+                "steps": [s.to_dict(self.rig) for s in self.accepted],
+                "stopped": None if not self.steps or self.steps[-1].accepted
+                else self.steps[-1].to_dict(self.rig),
+                "mass": self.mass, "mass_estimated": self.mass_estimated, **self.extra}
+
+
+# -- the workflow ------------------------------------------------------------------------------
+
+
+def _link_force_target(ins: Any, rec: BoomRecord, boom: Boom, j: int,
+                       estimate_mass: bool) -> tuple[Array, dict[str, Array] | None]:
+    """The force a link must explain, and the mass column when the rig's mass is estimated."""
+    if estimate_mass:
+        # rig: F = m (a - g) + f(x, v), the mass one more linear unknown
+        return rec.force[:, 0], {"mass": rec.a[:, 0] - boom.g_eff}
+    return ins.force[:, j], None
+
+
+def _evidence(boom: Boom, rec: BoomRecord, estimate_mass: bool, effects: Sequence[str] | None,
+              folds: int, min_gain: float, grid: int) -> tuple[LinkEvidence, ...]:
+    ins = insitu(boom, rec)
+    out = []
+    for j, link in enumerate(boom.links):
+        if not ins.observable[j]:
+            out.append(LinkEvidence(j + 1, None, None, "not observable: the free base's motion "
+                                                       "is not in the record"))
+            continue
+        d, w = ins.d[:, j], ins.w[:, j]
+        rmap = residual_map(d, w, ins.force[:, j], link.law, grid=grid, link=j + 1,
+                            label=f"link {j + 1}")
+        y, cols = _link_force_target(ins, rec, boom, j, estimate_mass)
+        cand = effects
+        note = ""
+        if isinstance(link.law, Table):
+            note = "a lookup table: its residual is ranked, but no term can be added to it"
+        ranking = rank_effects(d, w, y, link.law, t=rec.t, columns=cols, effects=cand,
+                               folds=folds, min_gain=min_gain)
+        out.append(LinkEvidence(j + 1, rmap, ranking, note))
+    return tuple(out)
+
+
+def _choices(evidence: Sequence[LinkEvidence]) -> list[tuple[int, Candidate]]:
+    """Candidates that earn their place, over all links, best score first."""
+    out = []
+    for e in evidence:
+        if e.ranking is None:
+            continue
+        out += [(e.link, c) for c in e.ranking.candidates if c.earns_place]
+    out.sort(key=lambda lc: lc[1].score)
+    return out
+
+
+def _refit(boom: Boom, rec: BoomRecord, j: int, cand: Candidate,
+           estimate_mass: bool) -> tuple[Surface, float | None, str]:
+    """The link's surface with the candidate added and every term refitted."""
+    from joints.identify.fit import fit_surface
+
+    law = boom.links[j].law
+    assert isinstance(law, Surface)
+    ins = insitu(boom, rec)
+    y, cols = _link_force_target(ins, rec, boom, j, estimate_mass)
+    terms = list(law.terms) + [cand.term]
+    try:
+        fit = fit_surface(ins.d[:, j], ins.w[:, j], y, terms,
+                          a=None if cols is None else cols["mass"])
+    except (InputError, NumericalError) as exc:
+        fit = None
+        note = f"refit failed ({exc}); the screening fit is used"
+    else:
+        note = "" if fit.success else f"refit: {fit.message}"
+    if fit is None or not fit.success:
+        quick = refit_surface(law, cand)
+        mass = cand.refit.get("mass") if estimate_mass else None
+        return quick, mass, note
+    return fit.surface, (fit.mass.value if fit.mass is not None else None), note
+
+
+def _with_link(boom: Boom, j: int, surface: Surface, mass: float | None) -> Boom:
+    links = list(boom.links)
+    links[j] = Link(surface, kind="joint", source="inline")
+    masses = list(boom.masses)
+    if mass is not None:
+        masses[j] = mass
+    return boom.replace(links=tuple(links), masses=tuple(masses))
+
+
+def discover(boom: Boom, record: Record | BoomRecord, *, estimate_mass: bool = False,
+             effects: Sequence[str] | None = None, max_steps: int = DEFAULT_MAX_STEPS,
+             min_gap_gain: float = DEFAULT_MIN_GAP_GAIN, min_gain: float = DEFAULT_MIN_GAIN,
+             folds: int = DEFAULT_FOLDS, n_windows: int = DEFAULT_WINDOWS,
+             substeps: int = DEFAULT_SUBSTEPS, grid: int = 20,
+             progress: Callable[[str], None] | None = None) -> Discovery:
+    """Run the discrepancy workflow (module docstring) on a model and a measured record.
+
+    Parameters
+    ----------
+    boom : Boom   the model; a rig is a one-node boom on a fixed base
+        (:func:`structure.discover.compare.rig_boom`)
+    record : BoomRecord, or a rig Record   ``force`` [N], ``x`` [m], ``v`` [m/s], ``a``
+        [m/s^2] of every node, uniformly sampled
+    estimate_mass : bool   rig only: refit the test mass with the joint (``F = m a + f``)
+    effects : sequence of str, optional   candidate effects (default: the whole library)
+    max_steps : int   most effects added
+    min_gap_gain : float   smallest relative cut of the gap for a step to be kept
+    min_gain : float   smallest share of held-out residual variance a candidate must explain
+    folds : int   held-out time blocks
+    n_windows : int   time windows of the gap
+    substeps : int   RK4 steps per sample in the simulations
+    grid : int   cells per axis of the residual maps
+    progress : callable(str), optional   progress messages
+
+    Returns
+    -------
+    Discovery
+    """
+    rec = as_boom_record(record)
+    if estimate_mass and boom.n_nodes != 1:
+        raise InputError("estimate_mass: only a rig (one node) estimates its mass with the joint")
+    for name, val, lo in (("max_steps", max_steps, 0), ("folds", folds, 2),
+                          ("n_windows", n_windows, 1), ("grid", grid, 2)):
+        if isinstance(val, bool) or not isinstance(val, (int, np.integer)) or val < lo:
+            raise InputError(f"{name} must be an integer >= {lo}, got {val!r}")
+    if not (0.0 <= min_gap_gain < 1.0):
+        raise InputError(f"min_gap_gain must be within [0, 1), got {min_gap_gain!r}")
+    say = progress or (lambda _m: None)
+    rig = boom.n_nodes == 1 and boom.base == "fixed"
+    current = boom
+    say("simulating the model with the measured force")
+    cmp_cur = compare(current, rec, n_windows=n_windows, substeps=substeps)
+    initial = cmp_cur
+    steps: list[Step] = []
+    message = f"stopped at max_steps = {max_steps}"
+    for it in range(int(max_steps)):
+        say(f"step {it + 1}: residual maps and candidate effects on {current.n_nodes} link(s)")
+        evidence = _evidence(current, rec, estimate_mass, effects, folds, min_gain, grid)
+        choices = _choices(evidence)
+        if not choices:
+            ranked = [e for e in evidence if e.ranking is not None]
+            why = ranked[0].ranking.message if len(ranked) == 1 else "; ".join(
+                f"link {e.link}: {e.ranking.message}" for e in ranked)
+            message = (why if len(ranked) == 1 else
+                       f"nothing explains the residual better than noise on any link ({why})")
+            steps.append(Step(None, None, {}, cmp_cur.gap, None, False, message, evidence,
+                              None, cmp_cur, None, current))
+            break
+        kept: Step | None = None
+        rejected: list[Step] = []
+        tries = 0
+        for link, cand in choices:
+            if tries >= MAX_TRIES:
+                break
+            j = link - 1
+            if not cand.effect.addable:
+                lead = "the best explanation is" if not rejected else "next came"
+                reason = (f"{lead} {cand.effect.name} on link {link} ({cand.evidence}): a "
+                          "memory effect that a force-state surface cannot hold (it needs an "
+                          "augmented state), so it is named, not added")
+                rejected.append(Step(cand.effect.type, link, dict(cand.params), cmp_cur.gap,
+                                     None, False, reason, evidence, cand, cmp_cur, None, current))
+                break
+            if not isinstance(current.links[j].law, Surface):
+                if any(r.link == link for r in rejected):
+                    continue   # the table's best candidate is already told
+                rejected.append(Step(cand.effect.type, link, dict(cand.params), cmp_cur.gap,
+                                     None, False, f"{cand.effect.name} on link {link} "
+                                     f"({cand.evidence}), but the link is a lookup table: a "
+                                     "term cannot be added to it (identify it as a surface)",
+                                     evidence, cand, cmp_cur, None, current))
+                continue
+            tries += 1
+            say(f"step {it + 1}: adding {cand.effect.type} to link {link} and re-simulating")
+            surf, mass, note = _refit(current, rec, j, cand, estimate_mass)
+            trial = _with_link(current, j, surf, mass)
+            try:
+                cmp_new = compare(trial, rec, n_windows=n_windows, substeps=substeps)
+            except (InputError, NumericalError) as exc:
+                rejected.append(Step(cand.effect.type, link, dict(cand.params), cmp_cur.gap,
+                                     None, False, f"simulation failed: {exc}", evidence, cand,
+                                     cmp_cur, None, current))
+                continue
+            g0, g1 = cmp_cur.gap.overall, cmp_new.gap.overall
+            ok = cmp_new.success and g1 <= (1.0 - min_gap_gain) * g0
+            sim_note = "" if cmp_new.success else f" (simulation: {cmp_new.message})"
+            reason = (f"{cand.effect.name} on link {link}: gap {g0:.4g} -> {g1:.4g}{sim_note}, "
+                      + ("kept" if ok else f"not kept (a step must cut the gap by at least "
+                                           f"{min_gap_gain:.0%})")
+                      + (f"; {note}" if note else ""))
+            step = Step(cand.effect.type, link, dict(surf.terms[-1].params), cmp_cur.gap,
+                        cmp_new.gap, ok, reason, evidence, cand, cmp_cur, cmp_new,
+                        trial if ok else current, mass)
+            if ok:
+                kept = step
+                break
+            rejected.append(step)
+        if kept is not None:
+            steps.append(kept)
+            current, cmp_cur = kept.boom_after, kept.comparison_after  # type: ignore[assignment]
+            continue
+        message = "stopped: " + "; ".join(r.reason for r in rejected)
+        # the stopping step carries the best candidate, and the whole story as its reason
+        steps.append(dataclasses.replace(rejected[0], reason=message))
+        break
+    added = [s for s in steps if s.accepted]
+    if added:
+        message = (f"added {', '.join(f'{s.effect} (link {s.link})' for s in added)}: gap "
+                   f"{initial.gap.overall:.4g} -> {added[-1].gap_after.overall:.4g}; "
+                   + message)
+    m0 = boom.masses[0] if rig else None
+    return Discovery(boom, current, tuple(steps), message, initial, rig, m0,
+                     current.masses[0] if rig else None, bool(estimate_mass))
+
+
+def discover_joint(joint: Joint, record: Record, mass: float | None = None,
+                   **kwargs: Any) -> tuple[Discovery, Joint]:
+    """The workflow for a single joint on the rig: a joint file's law and a rig record.
+
+    Parameters
+    ----------
+    joint : Joint   its surface (or table) is the model
+    record : Record   the rig record (``force``, ``x``, ``v``, ``a``)
+    mass : float, optional  [kg]   the test mass; when None the joint's ``test_mass`` is used
+        and refitted with the joint (it was estimated with it)
+    **kwargs : passed to :func:`discover`
+
+    Returns
+    -------
+    (Discovery, Joint)   the result, and the joint with every accepted effect (its
+        ``test_mass`` refitted when it was estimated)
+    """
+    from structure.discover.compare import rig_boom
+
+    estimate = mass is None
+    if estimate:
+        if joint.test_mass is None:
+            raise InputError("the rig's test mass is unknown: give the mass (--mass M) or a joint "
+                             "file with a 'test_mass'")
+        mass = joint.test_mass.value
+    if not (isinstance(mass, (int, float)) and math.isfinite(mass) and mass > 0):
+        raise InputError(f"mass must be a number > 0 kg, got {mass!r}")
+    law = joint.law("surface")
+    d = discover(rig_boom(law, float(mass)), record, estimate_mass=estimate, **kwargs)
+    new_law = d.boom.links[0].law
+    meta = dict(joint.meta)
+    meta["discover"] = {"added": [s.effect for s in d.accepted], "message": d.message}
+    tm = joint.test_mass
+    if estimate and d.accepted:
+        tm = TestMass(float(d.boom.masses[0]), 0.0)
+    new = Joint(surface=new_law if isinstance(new_law, Surface) else joint.surface,
+                table=joint.table, test_mass=tm, meta=meta)
+    return d, new

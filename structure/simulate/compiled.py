@@ -1,0 +1,387 @@
+"""The compiled path: the C core (``structure/native``) built on first use, cached, called by ctypes.
+
+The shared library is compiled with the system C compiler (``$CC``, else ``cc``, ``gcc`` or
+``clang``) as ``-O2 -fPIC -std=c99 -ffp-contract=off -shared ... -lm``: portable flags, and no
+fused multiply-adds, so that the compiled path, the numpy reference and an FMU built from the
+same file round alike.  The library is cached in ``$FORCESTATE_CACHE``, else
+``$XDG_CACHE_HOME/forcestate``, else ``~/.cache/forcestate``, under a name keyed by a hash of
+the sources, the compiler, its version and the flags, so that an edit or another compiler
+builds afresh and nothing stale is ever loaded.  A build is written beside its final name and
+renamed, so concurrent first uses never load half a file.
+
+Without a working compiler :func:`load` raises :class:`BuildError`; ``structure.simulate.integrate``
+then falls back to the reference path and says so on the result.
+
+One ctypes call runs a whole simulation (``fs_run``): the per-step cost is the C's alone.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import functools
+import hashlib
+import os
+import platform
+import shutil
+import subprocess
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from joints.errors import ForcestateError, InputError
+from structure.native import source_files
+from structure.simulate.pack import PackedBoom
+
+Array = NDArray[np.float64]
+
+#: compiler flags of the shared library (part of the cache key)
+CFLAGS = ("-O2", "-fPIC", "-std=c99", "-ffp-contract=off", "-shared")
+LIBS = ("-lm",)
+
+#: ``enum fs_status`` codes and what they mean
+STATUS = {0: "ok", 1: "a link state left a table's measured range (extrapolation 'error')",
+          2: "a non-finite state, input or force appeared", 3: "invalid model or arguments",
+          4: "out of memory"}
+FS_OK, FS_OUT_OF_RANGE, FS_NONFINITE, FS_BAD_MODEL, FS_NO_MEMORY = range(5)
+
+
+class BuildError(ForcestateError, RuntimeError):
+    """The C core could not be compiled or loaded (no compiler, a failed build)."""
+
+
+# -- building -------------------------------------------------------------------------------
+def cache_dir() -> Path:
+    """Folder of the cached libraries: ``$FORCESTATE_CACHE``, ``$XDG_CACHE_HOME/forcestate``
+    or ``~/.cache/forcestate``."""
+    if os.environ.get("FORCESTATE_CACHE"):
+        return Path(os.environ["FORCESTATE_CACHE"])
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "forcestate"
+
+
+def find_compiler() -> str | None:
+    """The C compiler to use: ``$CC`` when set (even if missing), else cc, gcc or clang."""
+    if os.environ.get("CC"):
+        return os.environ["CC"]
+    for name in ("cc", "gcc", "clang"):
+        path = shutil.which(name)
+        if path:
+            return path
+    return None
+
+
+def _compiler_version(cc: str) -> str:
+    try:
+        out = subprocess.run([cc, "--version"], capture_output=True, text=True, timeout=30)
+    except (OSError, subprocess.SubprocessError) as exc:
+        raise BuildError(f"C compiler {cc!r} does not run ({exc})") from None
+    if out.returncode != 0:
+        raise BuildError(f"C compiler {cc!r} --version failed: {out.stderr.strip()[:200]}")
+    return out.stdout
+
+
+def library_path(cc: str | None = None) -> Path:
+    """Build the core if it is not cached yet; the path of the shared library.
+
+    Parameters
+    ----------
+    cc : str, optional
+        Compiler command (default :func:`find_compiler`).
+
+    Raises
+    ------
+    BuildError
+        No compiler, or the compilation failed (its message is included).
+    """
+    cc = cc or find_compiler()
+    if not cc:
+        raise BuildError("no C compiler found (set CC, or install cc / gcc / clang)")
+    header, source = source_files()
+    h = hashlib.sha256()
+    for part in (header.read_bytes(), source.read_bytes(), cc.encode(),
+                 _compiler_version(cc).encode(), " ".join(CFLAGS + LIBS).encode(),
+                 platform.machine().encode()):
+        h.update(part)
+        h.update(b"\0")
+    folder = cache_dir()
+    target = folder / f"boom_core-{h.hexdigest()[:20]}.so"
+    if target.exists():
+        return target
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=".boom_core-", suffix=".so", dir=folder)
+        os.close(fd)
+    except OSError as exc:
+        raise BuildError(f"cache folder {folder} is not writable ({exc.strerror})") from None
+    cmd = [cc, *CFLAGS, "-I", str(header.parent), "-o", tmp, str(source), *LIBS]
+    try:
+        out = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+        if out.returncode != 0:
+            raise BuildError(f"compiling the C core failed ({' '.join(cmd)}): "
+                             f"{out.stderr.strip()[:500]}")
+        os.replace(tmp, target)
+    except OSError as exc:
+        raise BuildError(f"C compiler {cc!r} does not run ({exc.strerror})") from None
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    return target
+
+
+class _Table(ctypes.Structure):
+    _fields_ = [("nx", ctypes.c_int), ("nv", ctypes.c_int),
+                ("xc", ctypes.POINTER(ctypes.c_double)), ("vc", ctypes.POINTER(ctypes.c_double)),
+                ("f", ctypes.POINTER(ctypes.c_double)),
+                ("x_lo", ctypes.c_double), ("x_hi", ctypes.c_double),
+                ("v_lo", ctypes.c_double), ("v_hi", ctypes.c_double), ("extrap", ctypes.c_int)]
+
+
+class _Model(ctypes.Structure):
+    _fields_ = [("n_nodes", ctypes.c_int), ("base_free", ctypes.c_int),
+                ("base_mass", ctypes.c_double), ("g_eff", ctypes.c_double),
+                ("mass", ctypes.POINTER(ctypes.c_double)), ("n_terms", ctypes.c_int),
+                ("term_link", ctypes.POINTER(ctypes.c_int)),
+                ("term_type", ctypes.POINTER(ctypes.c_int)),
+                ("term_param", ctypes.POINTER(ctypes.c_double)), ("n_tables", ctypes.c_int),
+                ("tables", ctypes.POINTER(_Table)), ("link_table", ctypes.POINTER(ctypes.c_int))]
+
+
+_D = ctypes.POINTER(ctypes.c_double)
+_I = ctypes.POINTER(ctypes.c_int)
+_L = ctypes.POINTER(ctypes.c_long)
+_M = ctypes.POINTER(_Model)
+
+
+@functools.lru_cache(maxsize=8)
+def _load(cc: str | None) -> ctypes.CDLL:
+    lib = ctypes.CDLL(str(library_path(cc)))
+    sigs = {
+        "fs_n_state": ([_M], ctypes.c_int),
+        "fs_n_energy": ([_M], ctypes.c_int),
+        "fs_check": ([_M, ctypes.c_char_p, ctypes.c_size_t], ctypes.c_int),
+        "fs_link_forces": ([_M, _D, _D], ctypes.c_int),
+        "fs_derivatives": ([_M, _D, _D, _D, _D], ctypes.c_int),
+        "fs_energy_rates": ([_M, _D, _D, _D, _D, _D], ctypes.c_int),
+        "fs_step": ([_M, ctypes.c_double, _D, _D, _D, _D], ctypes.c_int),
+        "fs_step_energy": ([_M, ctypes.c_double, _D, _D, _D, _D, _D], ctypes.c_int),
+        "fs_run": ([_M, ctypes.c_double, ctypes.c_long, ctypes.c_int, _I, _D, ctypes.c_long, _D,
+                    _D, _D, _D, _D, _L, _I], ctypes.c_int),
+    }
+    for name, (args, res) in sigs.items():
+        fn = getattr(lib, name)
+        fn.argtypes, fn.restype = args, res
+    return lib
+
+
+def load(cc: str | None = None) -> ctypes.CDLL:
+    """The loaded core (built and cached on first use).
+
+    Raises
+    ------
+    BuildError
+        When no compiler works; callers that can fall back catch it.
+    """
+    try:
+        return _load(cc or find_compiler())
+    except OSError as exc:  # a library that exists but does not load
+        raise BuildError(f"cannot load the compiled core ({exc})") from None
+
+
+def available(cc: str | None = None) -> bool:
+    """True when the compiled path can be used."""
+    try:
+        load(cc)
+    except BuildError:
+        return False
+    return True
+
+
+# -- the model as ctypes ----------------------------------------------------------------------
+def _dptr(a: NDArray[np.float64]) -> ctypes._Pointer:
+    return a.ctypes.data_as(_D)
+
+
+def _iptr(a: NDArray[np.int32]) -> ctypes._Pointer:
+    return a.ctypes.data_as(_I)
+
+
+class CModel:
+    """A :class:`~structure.simulate.pack.PackedBoom` as an ``fs_model``, checked by ``fs_check``.
+
+    Holds the arrays the struct points into, so they live as long as it does.
+
+    Raises
+    ------
+    InputError
+        With ``fs_check``'s message when a parameter is invalid.
+    """
+
+    def __init__(self, packed: PackedBoom, lib: ctypes.CDLL | None = None) -> None:
+        self.lib = lib or load()
+        self.packed = packed
+        keep: list[object] = []
+
+        def darr(a: ArrayLike) -> NDArray[np.float64]:
+            out = np.ascontiguousarray(a, dtype=np.float64)
+            keep.append(out)
+            return out
+
+        def iarr(a: ArrayLike) -> NDArray[np.int32]:
+            out = np.ascontiguousarray(a, dtype=np.intc)
+            keep.append(out)
+            return out
+
+        # links that share one law carry equal copies of its table: give the C one copy, so
+        # that a long boom's tables stay in cache (the forces are the same either way)
+        unique: dict[tuple, int] = {}
+        remap = []
+        for t in packed.tables:
+            key = (t.xc.tobytes(), t.vc.tobytes(), t.f.tobytes(), t.x_lo, t.x_hi, t.v_lo,
+                   t.v_hi, t.extrap)
+            remap.append(unique.setdefault(key, len(unique)))
+        first: dict[int, object] = {}
+        for t, i in zip(packed.tables, remap, strict=True):
+            first.setdefault(i, t)
+        tables = (_Table * max(1, len(unique)))()
+        for k, t in first.items():
+            tables[k] = _Table(t.nx, t.nv, _dptr(darr(t.xc)), _dptr(darr(t.vc)), _dptr(darr(t.f)),
+                               t.x_lo, t.x_hi, t.v_lo, t.v_hi, t.extrap)
+        keep.append(tables)
+        link_table = [remap[i] if i >= 0 else -1 for i in packed.link_table.tolist()]
+        # empty arrays still need a valid pointer: give one element
+        tl = iarr(packed.term_link if packed.n_terms else [0])
+        tt = iarr(packed.term_type if packed.n_terms else [1])
+        tp = darr(packed.term_param if packed.n_terms else [0.0] * 3)
+        self.model = _Model(packed.n_nodes, packed.base_free, packed.base_mass, packed.g_eff,
+                            _dptr(darr(packed.mass)), packed.n_terms, _iptr(tl), _iptr(tt),
+                            _dptr(tp), len(unique), tables, _iptr(iarr(link_table)))
+        self._keep = keep
+        self.ref = ctypes.byref(self.model)
+        msg = ctypes.create_string_buffer(256)
+        if self.lib.fs_check(self.ref, msg, 256) != FS_OK:
+            raise InputError(f"boom: {msg.value.decode(errors='replace')}")
+        self.n_state = int(self.lib.fs_n_state(self.ref))
+        self.n_energy = int(self.lib.fs_n_energy(self.ref))
+
+
+def _status_error(code: int, what: str) -> ForcestateError:
+    from joints.errors import NumericalError
+
+    return NumericalError(f"{what}: {STATUS.get(code, f'status {code}')}")
+
+
+def link_forces(model: CModel, state: ArrayLike) -> Array:
+    """Link forces [N] at a state vector (``fs_link_forces``)."""
+    s = np.ascontiguousarray(state, dtype=np.float64)
+    if s.shape != (model.n_state,):
+        raise InputError(f"state must have {model.n_state} entries, got shape {s.shape}")
+    f = np.zeros(model.packed.n_nodes)
+    code = model.lib.fs_link_forces(model.ref, _dptr(s), _dptr(f))
+    if code != FS_OK:
+        raise _status_error(code, "fs_link_forces")
+    return f
+
+
+def derivatives(model: CModel, state: ArrayLike, f_ext: ArrayLike) -> tuple[Array, Array]:
+    """State derivative and energy rates (``fs_energy_rates``).
+
+    Parameters
+    ----------
+    model : CModel
+    state : array (n_state,)   positions then velocities (a free base first)
+    f_ext : array (N,) or, with a free base, (N + 1,)  [N]   external forces on the nodes;
+        N + 1 values put the free base's force first (the core's order, ``boom_core.h``),
+        N values leave the base unloaded
+
+    Returns
+    -------
+    dstate : ndarray (n_state,)
+    erate : ndarray (2 + 3 N,)  [W]   see ``boom_core.h``
+    """
+    s = np.ascontiguousarray(state, dtype=np.float64)
+    fe = np.ascontiguousarray(f_ext, dtype=np.float64)
+    n, nd = model.packed.n_nodes, model.n_state // 2
+    if fe.ndim == 1 and fe.size == n and nd > n:
+        fe = np.concatenate([[0.0], fe])  # no force on the free base
+    if s.shape != (model.n_state,) or fe.shape != (nd,):
+        want = f"{n}" if nd == n else f"{n} (nodes) or {nd} (free base first)"
+        raise InputError(f"state must have {model.n_state} and f_ext {want} "
+                         f"entries, got {s.shape} and {fe.shape}")
+    ds, er = np.zeros(model.n_state), np.zeros(model.n_energy)
+    code = model.lib.fs_energy_rates(model.ref, _dptr(s), _dptr(fe), _dptr(ds), _dptr(er), None)
+    if code != FS_OK:
+        raise _status_error(code, "fs_energy_rates")
+    return ds, er
+
+
+@dataclass(frozen=True, eq=False)
+class RunOutput:
+    """Raw output of ``fs_run``.
+
+    Parameters
+    ----------
+    state : ndarray (n_valid, n_state)   states at the valid outputs
+    link_force : ndarray (n_valid, N)  [N]
+    energy : ndarray (n_valid, 2 + 3 N) or None  [J]   accumulators (``boom_core.h``)
+    n_done : int   completed steps
+    status : int   ``enum fs_status``
+    fail_link : int   link (0-based) whose law failed, or -1
+    """
+
+    state: Array
+    link_force: Array
+    energy: Array | None
+    n_done: int
+    status: int
+    fail_link: int
+
+
+def run(model: CModel, h: float, n_steps: int, driven: ArrayLike, f_drv: ArrayLike,
+        out_every: int, state0: ArrayLike, energy: bool = True) -> RunOutput:
+    """Integrate ``n_steps`` RK4 steps in one call of ``fs_run``.
+
+    Parameters
+    ----------
+    model : CModel
+    h : float  [s]   step
+    n_steps : int   a multiple of ``out_every``
+    driven : array (n_driven,) int   0-based nodes carrying external forces, -1 a free base
+    f_drv : array (n_steps + 1, n_driven)  [N]   their forces at the step boundaries
+    out_every : int   steps between outputs
+    state0 : array (n_state,)   initial state
+    energy : bool   accumulate the energy balance
+
+    Returns
+    -------
+    RunOutput
+        Outputs at steps ``0, out_every, ..``, as far as the run got.
+    """
+    drv = np.ascontiguousarray(driven, dtype=np.intc).reshape(-1)
+    fd = np.ascontiguousarray(f_drv, dtype=np.float64)
+    if fd.shape != (n_steps + 1, drv.size):
+        raise InputError(f"f_drv must have shape {(n_steps + 1, drv.size)}, got {fd.shape}")
+    if n_steps % out_every:
+        raise InputError(f"n_steps={n_steps} must be a multiple of out_every={out_every}")
+    state = np.array(state0, dtype=np.float64)
+    if state.shape != (model.n_state,):
+        raise InputError(f"state0 must have {model.n_state} entries, got shape {state.shape}")
+    n_out = n_steps // out_every + 1
+    n = model.packed.n_nodes
+    out_s = np.zeros((n_out, model.n_state))
+    out_f = np.zeros((n_out, n))
+    e = np.zeros(model.n_energy) if energy else None
+    out_e = np.zeros((n_out, model.n_energy)) if energy else None
+    n_done = ctypes.c_long(0)
+    fail = ctypes.c_int(-1)
+    code = model.lib.fs_run(
+        model.ref, float(h), int(n_steps), int(drv.size), _iptr(drv) if drv.size else None,
+        _dptr(fd) if fd.size else None, int(out_every), _dptr(state),
+        _dptr(e) if e is not None else None, _dptr(out_s), _dptr(out_f),
+        _dptr(out_e) if out_e is not None else None, ctypes.byref(n_done), ctypes.byref(fail))
+    # n_done = -1 when even the initial output failed: floor division gives 0 valid outputs
+    valid = n_out if code == FS_OK else n_done.value // out_every + 1
+    return RunOutput(out_s[:valid], out_f[:valid], None if out_e is None else out_e[:valid],
+                     int(n_done.value), int(code), int(fail.value))

@@ -1,0 +1,226 @@
+"""Energy balance of a boom's time response: work in = kinetic + joint work (stored + dissipated).
+
+For the chain ``m_i a_i = f_ext_i + m_i g - f_i + f_{i+1}`` (``structure.boom``) the sum of
+``v_i`` times each equation gives, with ``w_j = v_j - v_{j-1}`` the link velocity,
+
+    d/dt KE = sum_i f_ext_i v_i + g sum_i m_i v_i - sum_j f_j w_j
+
+so that, integrated from 0 to t,
+
+    W_ext + W_grav = [KE(t) - KE(0)] + sum_j W_j,      W_j = int f_j w_j dt          [J]
+
+The joint work ``W_j`` splits where the law allows it: for a surface into the *stored* part
+(its conservative terms: ``k`` of linear and deadband terms, ``k3``, ``f0``; a potential
+``U(d)`` exists and ``int f_cons w dt = U(d(t)) - U(d(0))``) and the *dissipated* part (``c`` of
+linear and deadband terms, ``fc``, ``c2``; never negative for ``c, fc, c2 >= 0``).  A lookup
+table mixes both in its cells, so only its total is known (``unsplit``).
+
+The work terms are integrated by the same RK4 stages as the state (augmented states, see
+``boom_core.h``); the kinetic energy comes from the state.  The residual of the balance is then
+the integration error alone: ``O(h^4)`` on smooth laws (below 1e-6 of the input work at the
+default step).  On non-smooth laws it is first order: a *sticking* Coulomb step (``v_slip =
+0``) chatters, its relative velocity flipping by ~``h fc / mu`` each step (``mu`` the reduced
+mass of the link's two nodes), and books a spurious dissipation at the rate ~``0.31 h fc^2 /
+mu``; the stated bound over a run of length ``T`` is
+
+    max |residual| <= 0.4 h T sum_j fc_j^2 / mu_j  +  0.05 (h / 1 s) * energy scale
+
+(the second part for contacts, microslip ramps and table cells; ``tests/closeness.py``).
+
+Examples
+--------
+>>> from joints.laws.surface import Surface
+>>> from joints.laws.terms import Linear, Coulomb
+>>> cons, diss = split(Surface((Linear(k=100.0, c=2.0), Coulomb(fc=1.0))))
+>>> cons.types(), diss.types()
+(['linear'], ['linear', 'coulomb'])
+>>> float(potential(Surface((Linear(k=100.0, c=2.0),)), 0.5))
+12.5
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from joints.laws.surface import Surface
+from joints.laws.table import Table
+from joints.laws.terms import (
+    Constant,
+    Coulomb,
+    Cubic,
+    Deadband,
+    Linear,
+    QuadraticDamping,
+    QuadraticStiffness,
+    Term,
+)
+
+Array = NDArray[np.float64]
+
+
+def _split_term(t: Term) -> tuple[Term | None, Term | None] | None:
+    """(conservative, dissipative) parts of a term; None for a type not known here."""
+    if isinstance(t, Linear):
+        return Linear(k=t.k), Linear(c=t.c)
+    if isinstance(t, Deadband):
+        return Deadband(gap=t.gap, k=t.k), Deadband(gap=t.gap, c=t.c)
+    if isinstance(t, (Cubic, Constant, QuadraticStiffness)):
+        return t, None
+    if isinstance(t, (Coulomb, QuadraticDamping)):
+        return None, t
+    return None
+
+
+def split(law: Surface | Table) -> tuple[Surface, Surface] | None:
+    """The conservative and dissipative parts of a surface law, or None when unknown.
+
+    Parameters
+    ----------
+    law : Surface or Table
+
+    Returns
+    -------
+    (conservative, dissipative) : (Surface, Surface) or None
+        ``law.force == conservative.force + dissipative.force``; None for a table or a
+        surface with a term type this module does not classify (its work stays unsplit).
+    """
+    if not isinstance(law, Surface):
+        return None
+    cons: list[Term] = []
+    diss: list[Term] = []
+    for t in law.terms:
+        parts = _split_term(t)
+        if parts is None:
+            return None
+        if parts[0] is not None:
+            cons.append(parts[0])
+        if parts[1] is not None:
+            diss.append(parts[1])
+    return Surface(tuple(cons)), Surface(tuple(diss))
+
+
+def potential(law: Surface, d: ArrayLike) -> Array:
+    """Potential energy [J] of a surface's conservative terms at link displacement ``d`` [m].
+
+    ``U(d) = k d^2 / 2 + k2 d^3 / 3 + k3 d^4 / 4 + f0 d + k_c pen(d)^2 / 2`` (``pen``: penetration beyond
+    the deadband gap), zero at ``d = 0``; ``dU/dd`` is the conservative force.
+
+    Raises
+    ------
+    TypeError
+        For a table or a surface with a term type without a known potential.
+    """
+    parts = split(law)
+    if parts is None:
+        raise TypeError("potential: only surfaces of known term types have a potential")
+    d = np.asarray(d, float)
+    u = np.zeros(d.shape)
+    for t in parts[0].terms:
+        if isinstance(t, Linear):
+            u = u + 0.5 * t.k * d**2
+        elif isinstance(t, Cubic):
+            u = u + 0.25 * t.k3 * d**4
+        elif isinstance(t, Constant):
+            u = u + t.f0 * d
+        elif isinstance(t, QuadraticStiffness):
+            u = u + t.k2 * d**3 / 3.0
+        elif isinstance(t, Deadband):
+            pen = np.where(d > t.gap, d - t.gap, np.where(d < -t.gap, d + t.gap, 0.0))
+            u = u + 0.5 * t.k * pen**2
+    return u
+
+
+def kinetic(masses: ArrayLike, v: ArrayLike) -> Array:
+    """Kinetic energy ``sum_i m_i v_i^2 / 2`` [J] of velocities ``v`` (n, n_dof) [m/s]."""
+    m = np.asarray(masses, float)
+    v = np.asarray(v, float)
+    return 0.5 * np.sum(m * v**2, axis=-1)
+
+
+@dataclass(frozen=True, eq=False)
+class Energy:
+    """Energy terms of a response, time first, all zero at ``t = 0`` except ``kinetic``.
+
+    Parameters
+    ----------
+    t : ndarray (n,)  [s]
+    work_external : ndarray (n,)  [J]   ``int sum f_ext v dt`` (a free base's support included)
+    work_gravity : ndarray (n,)  [J]   ``int g_eff sum m v dt``
+    kinetic : ndarray (n,)  [J]   ``sum m v^2 / 2`` from the state (free base included)
+    stored : ndarray (n, N)  [J]   per link, work of the conservative surface terms
+    dissipated : ndarray (n, N)  [J]   per link, work of the dissipative surface terms
+    unsplit : ndarray (n, N)  [J]   per link, work of a table (or unclassified law): total only
+    split_known : ndarray (N,) bool   True where the link's work is split
+    """
+
+    t: Array
+    work_external: Array
+    work_gravity: Array
+    kinetic: Array
+    stored: Array
+    dissipated: Array
+    unsplit: Array
+    split_known: NDArray[np.bool_]
+
+    @property
+    def work_in(self) -> Array:
+        """Work put in by the external forces and gravity (n,) [J]."""
+        return self.work_external + self.work_gravity
+
+    @property
+    def joint_work(self) -> Array:
+        """Work done on all the links, stored + dissipated + unsplit (n,) [J]."""
+        return (self.stored.sum(axis=1) + self.dissipated.sum(axis=1)
+                + self.unsplit.sum(axis=1))
+
+    @property
+    def residual(self) -> Array:
+        """``W_in - (KE - KE(0)) - W_joints`` (n,) [J]; zero for an exact integration."""
+        return self.work_in - (self.kinetic - self.kinetic[0]) - self.joint_work
+
+    def scale(self) -> float:
+        """Energy scale of the response [J]: the largest of |work in|, KE, |joint work|."""
+        parts = [np.abs(self.work_in), self.kinetic, np.abs(self.joint_work)]
+        return float(max(np.max(p) for p in parts)) if self.t.size else 0.0
+
+    def closure(self) -> float:
+        """Largest residual relative to :meth:`scale` (0 when nothing moves)."""
+        s = self.scale()
+        return float(np.max(np.abs(self.residual)) / s) if s > 0 else 0.0
+
+    def summary(self) -> dict[str, float]:
+        """Final values [J] and the relative closure, JSON-ready."""
+        if not self.t.size:
+            return {}
+        return {
+            "work_external": float(self.work_external[-1]),
+            "work_gravity": float(self.work_gravity[-1]),
+            "kinetic_change": float(self.kinetic[-1] - self.kinetic[0]),
+            "stored": float(self.stored[-1].sum()),
+            "dissipated": float(self.dissipated[-1].sum()),
+            "unsplit": float(self.unsplit[-1].sum()),
+            "residual": float(self.residual[-1]),
+            "closure": self.closure(),
+        }
+
+
+def from_accumulators(t: ArrayLike, acc: ArrayLike, kinetic_energy: ArrayLike,
+                      split_known: ArrayLike) -> Energy:
+    """Energy terms from the accumulators of ``boom_core.h`` (n, 2 + 3 N).
+
+    Parameters
+    ----------
+    t : array (n,)  [s]
+    acc : array (n, 2 + 3 N)  [J]   ``[W_ext, W_grav, S_1..S_N, D_1..D_N, T_1..T_N]``
+    kinetic_energy : array (n,)  [J]
+    split_known : array (N,) bool
+    """
+    a = np.asarray(acc, float)
+    n = (a.shape[1] - 2) // 3
+    return Energy(np.asarray(t, float), a[:, 0].copy(), a[:, 1].copy(),
+                  np.asarray(kinetic_energy, float), a[:, 2:2 + n].copy(),
+                  a[:, 2 + n:2 + 2 * n].copy(), a[:, 2 + 2 * n:].copy(),
+                  np.asarray(split_known, bool))

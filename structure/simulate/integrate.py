@@ -1,0 +1,642 @@
+"""Time response of the nonlinear boom: fixed-step classical RK4, compiled (C core) or reference.
+
+Scheme
+------
+Classical fourth-order Runge-Kutta with a fixed step ``h`` on the first-order form
+``y = [x, v]``, ``y' = F(t, y)`` of the chain (``structure.boom``)::
+
+    m_i a_i = f_ext_i(t) + m_i g_eff - f_i(d_i, w_i) + f_{i+1}(d_{i+1}, w_{i+1})
+
+    k1 = F(t, y),  k2 = F(t + h/2, y + h/2 k1),  k3 = F(t + h/2, y + h/2 k2),
+    k4 = F(t + h, y + h k3),         y(t + h) = y + h/6 (k1 + 2 k2 + 2 k3 + k4)
+
+with the external force interpolated linearly across each step (from its values at the
+step's ends).  Why a fixed step:
+
+* the same arithmetic gives the same numbers in C (``structure/native/boom_core.c``), in the
+  numpy reference here and inside the exported FMU, which co-simulation tools step on a
+  fixed grid anyway: the three agree to round-off (tested to 1e-8 on smooth laws);
+* a step costs four evaluations of the link forces, O(N) for a chain of N links, with no
+  Jacobian, no linear solve and no step-size logic: cheap enough for long records and sweeps;
+* non-smooth laws (Coulomb steps, deadband contacts, table cells) are integrated as they are,
+  without event location: across a switch the local error drops to O(h^2) and the global
+  order to about 1.  Its accuracy is *demonstrated* instead of assumed: a convergence study
+  (``tests/test_simulate.py``) measures the observed order and bounds the error, and
+  ``rtol=`` here halves the step until a Richardson estimate of the error meets the request.
+  Sticking under Coulomb friction appears as chatter of the relative velocity about zero,
+  of size O(h fc / m), that vanishes with the step (and books a spurious dissipation of
+  ~0.31 h fc^2 / m per second, the energy balance's non-smooth bound, ``structure.simulate.energy``).
+  Measured (``tests/test_simulate.py``): order 4.0 on linear laws; 2.2 with bilinear tables
+  and quadratic damping (laws with kinks in their slopes), and 2 under a load that is not
+  linear within a step; 0.98 with Coulomb steps and deadband contacts (least-squares slope
+  over h = 5e-4 .. 1.6e-5 s on the test boom; error 1.0e-3 of the response range at
+  h = 1.25e-4 s).
+
+The energy terms (``structure.simulate.energy``) are integrated by the same RK4 stages as augmented
+states, so that the balance closes to the integration error.
+
+Two paths, one scheme: ``method="compiled"`` runs the whole simulation in one call of the C
+driver ``fs_run`` (``structure.simulate.compiled``); ``method="reference"`` is plain numpy, vectorised
+over the links that share a law, evaluating each law through its own ``law.force`` -- an
+independent check of the C and the fallback when no C compiler is present.
+
+Examples
+--------
+>>> from joints.laws.surface import Surface
+>>> from joints.laws.terms import Linear
+>>> from structure.boom import Boom, Link
+>>> boom = Boom((1.0,), (Link(Surface((Linear(k=400.0),)), kind="linear"),))
+>>> r = simulate(boom, None, 0.5, x0=[0.01], dt=1e-3, output_interval=0.05, method="reference")
+>>> r.success, r.x.shape, round(float(r.x[-1, 0]), 6)      # 0.01 cos(20 t) at t = 0.5
+(True, (11, 1), -0.008391)
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from joints.errors import InputError, OutOfRangeError
+from joints.laws.surface import Surface
+from joints.laws.table import Table
+from structure.boom import Boom
+from structure.simulate import compiled
+from structure.simulate import energy as energy_mod
+from structure.simulate.loads import Load
+
+Array = NDArray[np.float64]
+METHODS = ("compiled", "reference")
+STATES = ("orbit", "earth")
+#: steps per shortest period bound and damping bound of the default step (see suggest_dt)
+OMEGA_H = 0.15
+DAMPING_H = 0.5
+LOAD_STEPS = 10
+#: terms whose forces are smooth (RK4 keeps order 4); others are treated as non-smooth
+SMOOTH_TERMS = ("linear", "cubic", "constant", "quadratic_stiffness")
+
+
+@dataclass(frozen=True, eq=False)
+class Response:
+    """Time response of a boom, time first.
+
+    Parameters
+    ----------
+    t : ndarray (n,)  [s]   output times, multiples of the output interval from 0
+    x : ndarray (n, N)  [m]   node displacements
+    v : ndarray (n, N)  [m/s]   node velocities
+    link_force : ndarray (n, N)  [N]   link forces ``f_j`` (``structure.boom``)
+    energy : Energy or None   energy terms (``structure.simulate.energy``)
+    base_x, base_v : ndarray (n,) or None  [m], [m/s]   a free base's motion
+    success : bool   False when the integration stopped early (see ``message``)
+    message : str   "ok", or what went wrong and where; notes on fallbacks
+    method : str   the path that ran: "compiled" or "reference"
+    dt : float  [s]   the step used
+    state : str   "orbit" or "earth"
+    n_steps : int   completed steps
+    error_estimate : float or None   Richardson estimate of the relative error (``rtol=``)
+    """
+
+    t: Array
+    x: Array
+    v: Array
+    link_force: Array
+    energy: energy_mod.Energy | None
+    base_x: Array | None
+    base_v: Array | None
+    success: bool
+    message: str
+    method: str
+    dt: float
+    state: str
+    n_steps: int
+    error_estimate: float | None = None
+
+    @property
+    def n_nodes(self) -> int:
+        """Number of nodes N."""
+        return int(self.x.shape[1])
+
+    def summary(self) -> dict[str, Any]:
+        """JSON-ready summary: run facts, extremes, energy balance."""
+        out: dict[str, Any] = {
+            "success": self.success, "message": self.message, "method": self.method,
+            "state": self.state, "dt": self.dt, "n_steps": self.n_steps,
+            "n_outputs": int(self.t.size), "t_end": float(self.t[-1]) if self.t.size else 0.0,
+        }
+        if self.t.size:
+            out["max_abs_x"] = np.max(np.abs(self.x), axis=0).tolist()
+            out["max_abs_link_force"] = np.max(np.abs(self.link_force), axis=0).tolist()
+        if self.energy is not None and self.t.size:
+            out["energy"] = self.energy.summary()
+        if self.error_estimate is not None:
+            out["error_estimate"] = self.error_estimate
+        return out
+
+
+# -- step choice ------------------------------------------------------------------------------
+def _link_bounds(law: Surface | Table, d0: float, w0: float) -> tuple[float, float]:
+    """Upper bounds of a link's tangent stiffness [N/m] and damping [N s/m]."""
+    if isinstance(law, Table):
+        f = law.force_grid
+        kx = np.max(np.abs(np.diff(f, axis=0)) / np.diff(law.x)[:, None])
+        cv = np.max(np.abs(np.diff(f, axis=1)) / np.diff(law.v)[None, :])
+        return float(kx), float(cv)
+    d_ref, w_ref = abs(d0), abs(w0)
+    if law.valid is not None:
+        d_ref = max(d_ref, *map(abs, law.valid[0]))
+        w_ref = max(w_ref, *map(abs, law.valid[1]))
+    k = c = 0.0
+    for t in law.terms:
+        p = t.params
+        if t.type in ("linear", "deadband"):
+            k, c = k + abs(p["k"]), c + abs(p["c"])
+        elif t.type == "cubic":
+            k += 3 * abs(p["k3"]) * d_ref**2
+        elif t.type == "coulomb":
+            c += p["fc"] / p["v_slip"] if p["v_slip"] > 0 else 0.0
+        elif t.type == "quadratic_damping":
+            c += 2 * abs(p["c2"]) * w_ref
+        elif t.type != "constant":  # a term type added later: its slopes at the initial state
+            k += float(np.abs(t.dfdx(d0, w0)))
+            c += float(np.abs(t.dfdv(d0, w0)))
+    return k, c
+
+
+def suggest_dt(boom: Boom, x0: ArrayLike | None = None, v0: ArrayLike | None = None,
+               load: Load | None = None) -> float:
+    """A step for the boom: ``h = min(0.15 / omega_max, 0.5 / lambda_c, resolution / 10)``.
+
+    ``omega_max^2 <= max_i 2 (k_i + k_{i+1}) / m_i`` and ``lambda_c <= max_i 2 (c_i + c_{i+1})
+    / m_i`` bound the chain's highest frequency and damping rate (Gershgorin) with the links'
+    tangent stiffness ``k`` and damping ``c`` bounded over the initial state and, where a
+    surface states one, its valid range (cubic and quadratic terms grow with the amplitude:
+    a response far beyond both may need a smaller step; it then fails with a message).
+    ``0.15`` rad per step keeps RK4's phase error near ``(omega h)^4 / 120 ~ 4e-6`` per
+    radian; the load is resolved with 10 steps per quarter period (or pulse quarter).
+
+    Parameters
+    ----------
+    boom : Boom
+    x0, v0 : array (N,) or (N + 1,), optional  [m], [m/s]   initial state (see simulate)
+    load : Load, optional
+
+    Returns
+    -------
+    float  [s]
+
+    Raises
+    ------
+    InputError
+        When nothing bounds the step (no stiffness, damping or load feature): give ``dt``.
+    """
+    nd = boom.n_nodes + (boom.base == "free")
+    xs = _initial(boom, x0, nd, "x0") if x0 is not None else np.zeros(nd)
+    vs = _initial(boom, v0, nd, "v0") if v0 is not None else np.zeros(nd)
+    if boom.base == "fixed":
+        xs, vs = np.concatenate([[0.0], xs]), np.concatenate([[0.0], vs])
+    d, w = np.diff(xs), np.diff(vs)
+    kc = np.array([_link_bounds(lk.law, d[j], w[j]) for j, lk in enumerate(boom.links)])
+    k, c = np.append(kc[:, 0], 0.0), np.append(kc[:, 1], 0.0)
+    m = np.array(boom.masses)
+    om2 = np.max(2 * (k[:-1] + k[1:]) / m)
+    lam = np.max(2 * (c[:-1] + c[1:]) / m)
+    if boom.base == "free":
+        om2 = max(om2, 2 * k[0] / boom.base_mass)
+        lam = max(lam, 2 * c[0] / boom.base_mass)
+    bounds = []
+    if om2 > 0:
+        bounds.append(OMEGA_H / math.sqrt(om2))
+    if lam > 0:
+        bounds.append(DAMPING_H / lam)
+    if load is not None and math.isfinite(load.resolution):
+        bounds.append(load.resolution / LOAD_STEPS)
+    if not bounds:
+        raise InputError("dt: the boom has no stiffness or damping and the load no time scale "
+                         "to choose a step from; give dt")
+    return float(min(bounds))
+
+
+# -- set-up -----------------------------------------------------------------------------------
+def _initial(boom: Boom, a: ArrayLike, nd: int, name: str) -> Array:
+    """Node values (N,) or, with a free base, (N + 1,) base first -> (n_dof,)."""
+    arr = np.asarray(a, float).reshape(-1)
+    n = boom.n_nodes
+    if arr.size == n and nd == n + 1:
+        arr = np.concatenate([[0.0], arr])
+    if arr.size != nd:
+        want = f"{n}" if nd == n else f"{n} (nodes) or {n + 1} (base first)"
+        raise InputError(f"{name}: expected {want} values, got {arr.size}")
+    if not np.all(np.isfinite(arr)):
+        raise InputError(f"{name}: values must be finite, got {arr.tolist()}")
+    return arr
+
+
+@dataclass(frozen=True, eq=False)
+class _Plan:
+    boom: Boom            # the boom as simulated (gravity on or off)
+    h: float
+    n_steps: int
+    out_every: int
+    driven: NDArray[np.intc]   # 0-based nodes, -1 a free base
+    f_drv: Array          # (n_steps + 1, n_driven)
+    state0: Array
+    notes: tuple[str, ...]
+
+
+def _plan(boom: Boom, load: Load | None, t_end: float, state: str, x0: ArrayLike | None,
+          v0: ArrayLike | None, dt: float | None, output_interval: float | None) -> _Plan:
+    if not isinstance(boom, Boom):
+        raise InputError(f"boom must be a structure.boom.Boom, got {type(boom).__name__}")
+    if state not in STATES:
+        raise InputError(f"state must be 'orbit' or 'earth', got {state!r}")
+    if not (isinstance(t_end, (int, float)) and math.isfinite(t_end) and t_end > 0):
+        raise InputError(f"t_end must be a finite time > 0 s, got {t_end!r}")
+    for name, val in (("dt", dt), ("output_interval", output_interval)):
+        if val is not None and not (isinstance(val, (int, float)) and math.isfinite(val)
+                                    and val > 0):
+            raise InputError(f"{name} must be a finite time > 0 s, got {val!r}")
+    if load is not None and not isinstance(load, Load):
+        raise InputError(f"load must be a structure.simulate.loads load, got {type(load).__name__}")
+    nd = boom.n_nodes + (boom.base == "free")
+    notes: list[str] = []
+    support = 0.0
+    if state == "orbit":
+        sim = boom.in_orbit()
+        xs = _initial(boom, x0, nd, "x0") if x0 is not None else np.zeros(nd)
+    else:
+        if boom.g_eff == 0.0:
+            raise InputError(f"{boom.source}: state 'earth' needs gravity (g != 0 and offload < 1)")
+        sim = boom
+        if x0 is not None:
+            xs = _initial(boom, x0, nd, "x0")
+        else:
+            from structure.statics import equilibrium
+
+            eq = equilibrium(boom)
+            xs = _initial(boom, eq.x, nd, "x0")
+        if boom.base == "free":
+            # the 1 g fixture holds the whole weight on the base (structure.statics); it is
+            # soft, so the base stays free in the dynamics, with that support force acting
+            total = boom.base_mass + sum(boom.masses)
+            support = -total * boom.g_eff
+            notes.append(f"free base held in 1 g by a soft fixture ({support:g} N on the base)")
+    vs = _initial(boom, v0, nd, "v0") if v0 is not None else np.zeros(nd)
+
+    if load is not None:
+        for n in load.nodes:
+            if n == 0 and boom.base != "free":
+                raise InputError("load: node 0 (the base) can carry a force only with a free base")
+            if not 0 <= n <= boom.n_nodes:
+                raise InputError(f"load: node {n} does not exist (the boom has nodes "
+                                 f"1..{boom.n_nodes})")
+    h = dt if dt is not None else suggest_dt(sim, xs, vs, load)
+    oi = output_interval if output_interval is not None else h
+    k = max(1, math.ceil(oi / h - 1e-9))
+    h = oi / k
+    n_out = math.floor(t_end / oi + 1e-9)
+    if n_out < 1:
+        raise InputError(f"t_end={t_end!r} s is shorter than the output interval {oi!r} s")
+    if abs(n_out * oi - t_end) > 1e-9 * t_end:
+        notes.append(f"stops at t = {n_out * oi:g} s, the last output time <= t_end")
+    n_steps = n_out * k
+    t_grid = np.arange(n_steps + 1) * h
+    if load is not None and load.t_span is not None:
+        lo, hi = load.t_span
+        if lo > 1e-12 * max(1.0, t_end) or hi < t_grid[-1] * (1 - 1e-12):
+            raise InputError(f"load: samples cover t in [{lo:g}, {hi:g}] s; the simulation needs "
+                             f"[0, {t_grid[-1]:g}] s")
+    if load is not None and math.isfinite(load.resolution) and h > load.resolution:
+        notes.append(f"step {h:g} s is coarser than the load's features ({load.resolution:g} s): "
+                     "the load is sampled at the step boundaries")
+    if load is not None and load.nodes:
+        f_drv = np.asarray(load.forces(t_grid), float)
+        if f_drv.shape != (t_grid.size, len(load.nodes)):
+            raise InputError(f"load: forces() must return shape {(t_grid.size, len(load.nodes))}, "
+                             f"got {f_drv.shape}")
+        if not np.all(np.isfinite(f_drv)):
+            r, c = np.argwhere(~np.isfinite(f_drv))[0]
+            raise InputError(f"load: force on node {load.nodes[c]} is not finite at "
+                             f"t={t_grid[r]:g} s")
+        driven = [n - 1 for n in load.nodes]
+    else:
+        f_drv = np.zeros((t_grid.size, 0))
+        driven = []
+    if support != 0.0:
+        if -1 in driven:
+            f_drv[:, driven.index(-1)] += support
+        else:
+            driven.append(-1)
+            f_drv = np.column_stack([f_drv, np.full(t_grid.size, support)])
+    return _Plan(sim, float(h), int(n_steps), int(k), np.array(driven, dtype=np.intc),
+                 np.ascontiguousarray(f_drv), np.concatenate([xs, vs]), tuple(notes))
+
+
+# -- the numpy reference path -------------------------------------------------------------------
+class _LawFailure(Exception):
+    def __init__(self, status: int, link: int) -> None:
+        super().__init__(status, link)
+        self.status, self.link = status, link
+
+
+class _Reference:
+    """The chain's right-hand side in numpy, the links grouped by shared law."""
+
+    def __init__(self, boom: Boom) -> None:
+        self.n = boom.n_nodes
+        self.bf = int(boom.base == "free")
+        self.nd = self.n + self.bf
+        self.m = np.array(boom.masses)
+        self.m0 = float(boom.base_mass) if self.bf else 0.0
+        self.g = boom.g_eff
+        groups: dict[Any, list[int]] = {}
+        laws: dict[Any, Surface | Table] = {}
+        for j, lk in enumerate(boom.links):
+            key = lk.law if isinstance(lk.law, Surface) else id(lk.law)
+            groups.setdefault(key, []).append(j)
+            laws[key] = lk.law
+        self.groups = []
+        for key, idx in groups.items():
+            law = laws[key]
+            self.groups.append((law, np.array(idx), energy_mod.split(law)))
+
+    def _d_w(self, y: Array) -> tuple[Array, Array]:
+        x, v = y[:self.nd], y[self.nd:]
+        if not self.bf:
+            x, v = np.concatenate([[0.0], x]), np.concatenate([[0.0], v])
+        return np.diff(x), np.diff(v)
+
+    def forces(self, y: Array, split: bool) -> tuple[Array, Array | None]:
+        d, w = self._d_w(y)
+        f = np.zeros(self.n)
+        parts = np.zeros(3 * self.n) if split else None
+        for law, idx, halves in self.groups:
+            dj, wj = d[idx], w[idx]
+            bad = ~(np.isfinite(dj) & np.isfinite(wj))
+            if bad.any() and isinstance(law, Table):
+                raise _LawFailure(compiled.FS_NONFINITE, int(idx[np.flatnonzero(bad)[0]]))
+            try:
+                fj = law.force(dj, wj)
+            except OutOfRangeError:
+                (x0, x1), (v0, v1) = law.valid_range
+                out = (dj < x0) | (dj > x1) | (wj < v0) | (wj > v1)
+                raise _LawFailure(compiled.FS_OUT_OF_RANGE, int(idx[np.flatnonzero(out)[0]])) \
+                    from None
+            f[idx] = fj
+            if parts is not None:
+                if halves is None:
+                    parts[2 * self.n + idx] = fj
+                else:
+                    parts[idx] = halves[0].force(dj, wj)
+                    parts[self.n + idx] = halves[1].force(dj, wj)
+        bad = ~np.isfinite(f)
+        if bad.any():
+            raise _LawFailure(compiled.FS_NONFINITE, int(np.flatnonzero(bad)[0]))
+        return f, parts
+
+    def deriv(self, y: Array, fe: Array, fb: float, with_energy: bool
+              ) -> tuple[Array, Array | None]:
+        f, parts = self.forces(y, with_energy)
+        net = (fe + self.m * self.g) - f
+        net[:-1] = net[:-1] + f[1:]
+        a = net / self.m
+        if self.bf:
+            a = np.concatenate([[((self.m0 * self.g + fb) + f[0]) / self.m0], a])
+        dy = np.concatenate([y[self.nd:], a])
+        if not np.all(np.isfinite(dy)):
+            raise _LawFailure(compiled.FS_NONFINITE, -1)
+        if not with_energy:
+            return dy, None
+        v = y[self.nd:]
+        vn = v[self.bf:]
+        _, w = self._d_w(y)
+        p_ext = (fb * v[0] if self.bf else 0.0) + float(fe @ vn)
+        p_grav = self.g * ((self.m0 * v[0] if self.bf else 0.0) + float(self.m @ vn))
+        er = np.concatenate([[p_ext, p_grav], parts * np.tile(w, 3)])
+        if not np.all(np.isfinite(er)):
+            raise _LawFailure(compiled.FS_NONFINITE, -1)
+        return dy, er
+
+
+def _reference_run(plan: _Plan, with_energy: bool) -> compiled.RunOutput:
+    # a diverging state overflows on the way to non-finite: that is detected and reported
+    # (success=False), so numpy's warnings would only repeat it
+    with np.errstate(over="ignore", invalid="ignore"):
+        return _reference_steps(plan, with_energy)
+
+
+def _reference_steps(plan: _Plan, with_energy: bool) -> compiled.RunOutput:
+    ref = _Reference(plan.boom)
+    n, ns, ne = ref.n, 2 * ref.nd, 2 + 3 * ref.n
+    h = plan.h
+    h2, h3, h6 = 0.5 * h, h / 3.0, h / 6.0
+    n_out = plan.n_steps // plan.out_every + 1
+    out_s, out_f = np.zeros((n_out, ns)), np.zeros((n_out, n))
+    out_e = np.zeros((n_out, ne)) if with_energy else None
+    y = plan.state0.copy()
+    e = np.zeros(ne)
+    drv = plan.driven
+    node_cols = np.flatnonzero(drv >= 0)
+    base_col = np.flatnonzero(drv < 0)
+
+    def split_row(row: Array) -> tuple[Array, float]:
+        fe = np.zeros(n)
+        fe[drv[node_cols]] = row[node_cols]
+        return fe, float(row[base_col[0]]) if base_col.size else 0.0
+
+    def record(k: int) -> None:
+        out_s[k] = y
+        out_f[k] = ref.forces(y, False)[0]
+        if out_e is not None:
+            out_e[k] = e
+
+    done = 0
+    try:
+        try:
+            record(0)
+        except _LawFailure:
+            done = -1
+            raise
+        fe1, fb1 = split_row(plan.f_drv[0])
+        for step in range(plan.n_steps):
+            fe0, fb0 = fe1, fb1
+            fe1, fb1 = split_row(plan.f_drv[step + 1])
+            fem, fbm = 0.5 * (fe0 + fe1), 0.5 * (fb0 + fb1)
+            if not np.all(np.isfinite(y)):
+                raise _LawFailure(compiled.FS_NONFINITE, -1)
+            k, er = ref.deriv(y, fe0, fb0, with_energy)
+            acc = y + h6 * k
+            ytmp = y + h2 * k
+            eacc = e + h6 * er if er is not None else None
+            for fe, fb, wacc, wnext in ((fem, fbm, h3, h2), (fem, fbm, h3, h), (fe1, fb1, h6, None)):
+                k, er = ref.deriv(ytmp, fe, fb, with_energy)
+                acc = acc + wacc * k
+                if eacc is not None:
+                    eacc = eacc + wacc * er
+                if wnext is not None:
+                    ytmp = y + wnext * k
+            if not np.all(np.isfinite(acc)):
+                raise _LawFailure(compiled.FS_NONFINITE, -1)
+            y = acc
+            if eacc is not None:
+                e = eacc
+            done = step + 1
+            if done % plan.out_every == 0:
+                try:
+                    record(done // plan.out_every)
+                except _LawFailure:
+                    done = step
+                    raise
+    except _LawFailure as fail:
+        valid = done // plan.out_every + 1
+        return compiled.RunOutput(out_s[:valid], out_f[:valid],
+                                  None if out_e is None else out_e[:valid], done, fail.status,
+                                  fail.link)
+    return compiled.RunOutput(out_s, out_f, out_e, plan.n_steps, compiled.FS_OK, -1)
+
+
+# -- running ----------------------------------------------------------------------------------
+def _compiled_run(plan: _Plan, with_energy: bool) -> tuple[compiled.RunOutput | None, str]:
+    """Run in C; (None, reason) when the compiled path is not available for this boom."""
+    from structure.simulate.pack import pack
+
+    try:
+        packed = pack(plan.boom)
+    except InputError as exc:
+        return None, f"compiled path cannot pack this boom ({exc}); used the reference path"
+    try:
+        model = compiled.CModel(packed)
+    except compiled.BuildError as exc:
+        return None, f"compiled path unavailable ({exc}); used the reference path"
+    return compiled.run(model, plan.h, plan.n_steps, plan.driven, plan.f_drv, plan.out_every,
+                        plan.state0, energy=with_energy), ""
+
+
+def _failure_message(out: compiled.RunOutput, plan: _Plan) -> str:
+    t0 = max(out.n_done, 0) * plan.h
+    when = f"in the step from t = {t0:g} s" if out.n_done >= 0 else "at the initial state"
+    link = out.fail_link
+    if out.status == compiled.FS_OUT_OF_RANGE:
+        law = plan.boom.links[link].law
+        (x0, x1), (v0, v1) = law.valid_range
+        return (f"link {link + 1}: its state left the table's measured range x in [{x0:g}, {x1:g}] m, "
+                f"v in [{v0:g}, {v1:g}] m/s (extrapolation 'error') {when}")
+    if out.status == compiled.FS_NONFINITE:
+        where = f"link {link + 1}: " if link >= 0 else ""
+        return (f"{where}a non-finite state or force appeared {when} (diverging: try a smaller "
+                f"dt than {plan.h:g} s)")
+    return f"integration failed {when}: {compiled.STATUS.get(out.status, out.status)}"
+
+
+def _response(plan: _Plan, out: compiled.RunOutput, method: str, state: str,
+              notes: list[str], with_energy: bool) -> Response:
+    b = plan.boom
+    nd, bf = b.n_nodes + (b.base == "free"), int(b.base == "free")
+    s = out.state
+    t = np.arange(s.shape[0]) * (plan.out_every * plan.h)
+    en = None
+    if with_energy and out.energy is not None:
+        masses = np.concatenate([[b.base_mass], b.masses]) if bf else np.array(b.masses)
+        known = np.array([energy_mod.split(lk.law) is not None for lk in b.links])
+        en = energy_mod.from_accumulators(t, out.energy, energy_mod.kinetic(masses, s[:, nd:]),
+                                          known)
+    ok = out.status == compiled.FS_OK
+    msg = "ok" if ok else _failure_message(out, plan)
+    if notes:
+        msg += "; " + "; ".join(notes)
+    return Response(t, s[:, bf:nd].copy(), s[:, nd + bf:].copy(), out.link_force, en,
+                    s[:, 0].copy() if bf else None, s[:, nd].copy() if bf else None, ok, msg,
+                    method, plan.h, state, max(out.n_done, 0))
+
+
+def _run(plan: _Plan, method: str, state: str, with_energy: bool) -> Response:
+    notes = list(plan.notes)
+    out = None
+    used = method
+    if method == "compiled":
+        out, why = _compiled_run(plan, with_energy)
+        if out is None:
+            notes.append(why)
+            used = "reference"
+    if out is None:
+        out = _reference_run(plan, with_energy)
+    return _response(plan, out, used, state, notes, with_energy)
+
+
+def _smooth(boom: Boom) -> bool:
+    return all(isinstance(lk.law, Surface) and all(t.type in SMOOTH_TERMS for t in lk.law.terms)
+               for lk in boom.links)
+
+
+def _difference(a: Response, b: Response) -> float:
+    """Largest difference of x and v at the common outputs, each relative to its range."""
+    errs = []
+    for p, q in ((a.x, b.x), (a.v, b.v)):
+        scale = float(np.max(np.abs(q))) if q.size else 0.0
+        if scale > 0:
+            errs.append(float(np.max(np.abs(p - q))) / scale)
+    return max(errs, default=0.0)
+
+
+def simulate(boom: Boom, load: Load | None, t_end: float, *, state: str = "orbit",
+             x0: ArrayLike | None = None, v0: ArrayLike | None = None, dt: float | None = None,
+             output_interval: float | None = None, method: str = "compiled",
+             energy: bool = True, rtol: float | None = None, max_halvings: int = 10) -> Response:
+    """Integrate the nonlinear boom under a load from an initial state.
+
+    Parameters
+    ----------
+    boom : Boom
+    load : Load or None   external forces (``structure.simulate.loads``); None: free response
+    t_end : float  [s]   simulated time (outputs at multiples of the interval up to it)
+    state : str   "orbit" (default): no gravity, from rest; "earth": the boom's gravity
+        acting, from the 1 g equilibrium (``structure.statics.equilibrium``); a free base is
+        then held by a soft fixture carrying the boom's weight
+    x0 : array (N,) or (N + 1,), optional  [m]   initial displacements instead (base first
+        for a free base with N + 1 values)
+    v0 : array, optional  [m/s]   initial velocities (default rest)
+    dt : float, optional  [s]   RK4 step (default :func:`suggest_dt`); lowered, if needed, to
+        divide the output interval
+    output_interval : float, optional  [s]   default the step
+    method : str   "compiled" (C core; falls back to the reference path, saying so in the
+        message, when no compiler works) or "reference" (numpy)
+    energy : bool   integrate the energy balance
+    rtol : float, optional   requested relative error of x and v: the step is halved until a
+        Richardson estimate (order 4 on smooth laws, 1 on non-smooth ones) meets it
+    max_halvings : int   limit of those halvings
+
+    Returns
+    -------
+    Response
+        ``success=False`` with a message naming the link and the time when a table's range
+        is left under policy "error", or the state diverges; outputs up to there are kept.
+    """
+    if method not in METHODS:
+        raise InputError(f"method must be 'compiled' or 'reference', got {method!r}")
+    plan = _plan(boom, load, t_end, state, x0, v0, dt, output_interval)
+    if rtol is None:
+        return _run(plan, method, state, energy)
+    if not (isinstance(rtol, (int, float)) and math.isfinite(rtol) and rtol > 0):
+        raise InputError(f"rtol must be a number > 0, got {rtol!r}")
+    order = 4 if _smooth(plan.boom) else 1
+    coarse = _run(plan, method, state, energy)
+    for _ in range(max_halvings):
+        if not coarse.success:
+            return coarse
+        finer_plan = _plan(boom, load, t_end, state, x0, v0, plan.h / 2,
+                           plan.out_every * plan.h)
+        fine = _run(finer_plan, method, state, energy)
+        if not fine.success:
+            return fine
+        est = _difference(coarse, fine) / (2**order - 1)
+        fine = dataclasses.replace(fine, error_estimate=est)
+        if est <= rtol:
+            return fine
+        plan, coarse = finer_plan, fine
+    return dataclasses.replace(coarse, success=False, message=(
+        f"rtol={rtol:g} not reached after {max_halvings} halvings of the step (estimate "
+        f"{coarse.error_estimate:g} at dt={coarse.dt:g} s)"))
