@@ -19,6 +19,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -28,6 +29,8 @@ ROOT = Path(__file__).resolve().parents[1]
 #: the command line of the tree this script sits in, whatever is installed
 CLI = [sys.executable, "-m", "cases.cli"]
 ENV = {**os.environ, "PYTHONPATH": str(ROOT)}
+#: outputs that are not results: timings, and FMU tokens (a hash of the C sources)
+VOLATILE = re.compile(r"^(elapsed(_s)?|seconds|export_seconds|token)$")
 STUDIES = ("paper", "boom", "cosim", "discover", "silverbox")
 #: outputs compared: each study's summary, and the joint files of the walk-through
 WALK_FILES = ("cubic.json", "disc/joint.json", "disc/report.json")
@@ -37,6 +40,7 @@ def _walkthrough_records(out: Path) -> None:
     """The README's rig records (same seeds as the README)."""
     code = f"""
 import os
+import re
 os.chdir({str(out)!r})
 try:
     from joints.rig.drives import RampedSine
@@ -111,6 +115,8 @@ def compare(a: Path, b: Path) -> int:
         # report.json names its own output files and times nothing, so paths are the only text
         # that may legitimately differ between two folders
         diffs = [d for d in diffs if not (isinstance(d[2], str) and str(a) in d[2])]
+        # wall-clock times differ run to run, and an FMU's token hashes its C sources
+        diffs = [d for d in diffs if not VOLATILE.search(d[0].rsplit(".", 1)[-1])]
         if not diffs:
             print(f"{rel}: identical")
             continue

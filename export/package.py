@@ -117,8 +117,11 @@ def model_identifier_for(boom: Boom) -> str:
 def _has_ideal_coulomb(boom: Boom) -> list[int]:
     out = []
     for j, lk in enumerate(boom.links, start=1):
-        if isinstance(lk.law, Surface) and any(t.type == "coulomb" and t.fc > 0 and t.v_slip == 0
-                                               for t in lk.law.terms):
+        # a velocity step of zero width (ideal friction) that carries a force
+        if isinstance(lk.law, Surface) and any(
+                t.SWITCH is not None and t.SWITCH.variable == "v"
+                and getattr(t, t.SWITCH.band_param) == 0 and float(abs(t.force(0.0, 1.0))) > 0
+                for t in lk.law.terms):
             out.append(j)
     return out
 
@@ -134,10 +137,9 @@ def _nominals(boom: Boom, n_state: int, base_free: bool) -> list[float]:
             vs.append(max(abs(law.v_range[0]), abs(law.v_range[1])))
         else:
             for t in law.terms:
-                if t.type == "deadband" and t.gap > 0:
-                    xs.append(t.gap)
-                if t.type == "coulomb" and t.v_slip > 0:
-                    vs.append(t.v_slip)
+                tx, tv = t.nominals()
+                xs += tx
+                vs += tv
     xn, vn = min(a for a in xs if a > 0), min(a for a in vs if a > 0)
     nd = n_state // 2
     return [xn] * nd + [vn] * nd
@@ -292,11 +294,10 @@ def export_fmu(boom: Boom, path: str | Path, *, fmi: int = 2, kind: str = "cs",
     wrapper = f"fmi{fmi}_wrapper.c"
     # boom_core.c is compiled through fs_core.c, which gives it hidden visibility
     c_files = ["fs_core.c", "fs_instance.c", wrapper]
-    from structure.native import source_files
+    from structure.native import core_sources
 
-    core_h, core_c = source_files()
     texts: dict[str, bytes] = {
-        "boom_core.h": core_h.read_bytes(), "boom_core.c": core_c.read_bytes(),
+        **core_sources(),
         "fs_instance.h": (FMI_DIR / "fs_instance.h").read_bytes(),
         "fs_instance.c": (FMI_DIR / "fs_instance.c").read_bytes(),
         "fs_core.c": (FMI_DIR / "fs_core.c").read_bytes(),

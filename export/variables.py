@@ -108,8 +108,8 @@ def _term_unit(kind: str, param: str) -> str:
 
 
 _TYPE_BY_CODE = {code: kind for kind, code in TERM_CODES.items()}
-#: term codes of the non-smooth terms that get Model Exchange event indicators
-NONSMOOTH = (TERM_CODES["coulomb"], TERM_CODES["deadband"])
+#: term codes of the laws that switch pieces: each gets two Model Exchange event indicators
+NONSMOOTH = tuple(TERM_CODES[t] for t in TERM_CODES if TERM_TYPES[t].SWITCH is not None)
 
 
 @dataclass(frozen=True)
@@ -362,8 +362,7 @@ def layout(boom: Boom, fmi: int, kind: str, start: Sequence[float] | None = None
         t = slot // NPARAM
         kind_t = _TYPE_BY_CODE[int(packed.term_type[t])]
         pname = TERM_PARAMS[kind_t][slot % NPARAM]
-        lo = 0.0 if (kind_t, pname) in (("coulomb", "fc"), ("coulomb", "v_slip"),
-                                        ("deadband", "gap")) else None
+        lo = 0.0 if pname in TERM_TYPES[kind_t].NONNEGATIVE else None
         out.append(Variable(name, b["PARAM"] + slot, "parameter", "tunable", "exact",
                             float(params[slot]), unit,
                             f"{kind_t} term of link {int(packed.term_link[t]) + 1}: {pname}",
@@ -372,6 +371,6 @@ def layout(boom: Boom, fmi: int, kind: str, start: Sequence[float] | None = None
         for k in range(ne):
             out.append(Variable(f"event_indicator[{k + 1}]", b["EVENT"] + k, "local",
                                 "continuous", "calculated", None, None,
-                                "Model Exchange event indicator (a mode edge of a Coulomb or "
-                                "deadband term)"))
+                                "Model Exchange event indicator (an edge of a switching "
+                                "law's band: friction or contact)"))
     return Layout(tuple(out), b, packed, fmi, kind, ne, tuple(snames))

@@ -265,12 +265,13 @@ def test_core_compiles_without_warnings(tmp_path):
     """export/ builds the same file into FMUs with its own flags: keep it warning-free C99."""
     import subprocess
 
-    from structure.native import source_files
+    from structure.native import core_sources
 
     cc = compiled.find_compiler()
-    header, source = source_files()
+    for name, data in core_sources().items():
+        (tmp_path / name).write_bytes(data)
     out = subprocess.run([cc, "-std=c99", "-Wall", "-Wextra", "-pedantic", "-Werror", "-O2",
-                          "-c", str(source), "-I", str(header.parent), "-o",
+                          "-c", str(tmp_path / "boom_core.c"), "-I", str(tmp_path), "-o",
                           str(tmp_path / "core.o")], capture_output=True, text=True)
     assert out.returncode == 0, out.stderr
 

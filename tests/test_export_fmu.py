@@ -139,11 +139,13 @@ def test_contents_names_units_and_token(fmu):
         files = set(zf.namelist())
         header = zf.read("sources/boom_data.h").decode()
         core = zf.read("sources/boom_core.c")
+        laws = zf.read("sources/fs_laws.h")
     assert {"binaries/linux64/boom.so", "sources/boom_core.c", "sources/boom_core.h",
             "sources/fs_instance.c", "sources/fmi2_wrapper.c", "documentation/index.html"} <= files
-    from structure.native import source_files
+    from structure.native import core_sources
 
-    assert core == source_files()[1].read_bytes()  # the shared core, copied unchanged
+    # the shared core and the laws' header, copied unchanged
+    assert core == core_sources()["boom_core.c"] and laws == core_sources()["fs_laws.h"]
     assert md.guid in header
     # the table is embedded at full precision (%.17g round-trips)
     grid_f = table_law().force_grid.ravel()

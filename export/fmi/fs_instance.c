@@ -58,15 +58,13 @@ struct fsi_instance {
     int kind, phase, logging_on;
     int checked;        /* parameters passed fs_check since their last change */
     int derived_valid;  /* flink, dstate belong to the present state, inputs, parameters */
-    int me_valid;       /* the mode model belongs to the present parameters and modes */
     int warned[ALEN(N)];/* a table link left its range under clamp/linear: warned once */
     fsi_log_fn log;
     void *log_env;
     fsi_calloc_fn mem_calloc;
     fsi_free_fn mem_free;
-    fs_model model, me_model;
-    int me_link[ALEN(2 * NT)], me_type[ALEN(2 * NT)];
-    double me_param[ALEN(2 * NT * FS_NPARAM)];
+    fs_model model, me_model;  /* me_model: the same boom, its switching laws held in their
+                                * Model Exchange modes (buf[B_MODE + k]) */
     double buf[B_LEN];
     double flink[N], dstate[NS], work[5 * NS + 4 * N], save[NS], f0[NF], f1[NF];
 };
@@ -118,9 +116,9 @@ static void sync_model(fsi_instance *inst)
     inst->model.g_eff = b[B_G] * (1.0 - b[B_OFFLOAD]);
     inst->me_model.base_mass = inst->model.base_mass;
     inst->me_model.g_eff = inst->model.g_eff;
+    inst->me_model.mode_reg = b[B_V_REG];
     inst->checked = 0;
     inst->derived_valid = 0;
-    inst->me_valid = 0;
 }
 
 static void init_buf(fsi_instance *inst)
@@ -152,11 +150,11 @@ static void setup_model(fsi_instance *inst)
     m->n_tables = FS_DATA_N_TABLES;
     m->tables = fs_data_tables;
     m->link_table = fs_data_link_table;
+    m->term_mode = NULL;
+    m->mode_reg = 0.0;
     inst->me_model = *m;
-    inst->me_model.n_terms = 2 * NT;
-    inst->me_model.term_link = inst->me_link;
-    inst->me_model.term_type = inst->me_type;
-    inst->me_model.term_param = inst->me_param;
+    inst->me_model.term_mode = inst->buf + B_MODE;
+    inst->me_model.mode_reg = inst->buf[B_V_REG];
 }
 
 /* Relative displacement d and velocity w of link j (0-based) in a state. */
@@ -172,60 +170,18 @@ static void link_state(const double *s, int j, double *d, double *w)
     *w = s[ND + i] - vp;
 }
 
-/* The ramp width of a Coulomb term: its v_slip, or the regularisation when v_slip = 0. */
-static double ramp_width(const fsi_instance *inst, const double *p)
+/* The half width of term k's switch band: its band parameter, or for a velocity step of
+ * zero width (ideal Coulomb friction) the regularisation v_reg. */
+static double band_width(const fsi_instance *inst, int k)
 {
-    return p[1] > 0.0 ? p[1] : inst->buf[B_V_REG];
-}
-
-/* Model Exchange: the smooth model of the present modes (see fs_instance.h).  Term k of
- * the boom becomes terms 2k and 2k+1 of the mode model. */
-static void build_me_model(fsi_instance *inst)
-{
-    int k;
-    if (inst->me_valid) return;
-    for (k = 0; k < NT; ++k) {
-        const double *p = inst->buf + B_PARAM + FS_NPARAM * k;
-        const int mode = (int)inst->buf[B_MODE + k];
-        int *ty = inst->me_type + 2 * k;
-        double *q = inst->me_param + 2 * k * FS_NPARAM;
-        inst->me_link[2 * k] = inst->me_link[2 * k + 1] = fs_data_term_link[k];
-        memset(q, 0, 2 * FS_NPARAM * sizeof(double));
-        ty[0] = FS_CONSTANT;
-        ty[1] = FS_CONSTANT;
-        switch (fs_data_term_type[k]) {
-        case FS_COULOMB:
-            if (mode > 0) {
-                q[0] = p[0];
-            } else if (mode < 0) {
-                q[0] = -p[0];
-            } else {
-                ty[0] = FS_LINEAR;
-                q[1] = p[0] / ramp_width(inst, p);
-            }
-            break;
-        case FS_DEADBAND:
-            if (mode != 0) {
-                ty[0] = FS_LINEAR;
-                q[0] = p[1];
-                q[1] = p[2];
-                q[FS_NPARAM] = mode > 0 ? -p[1] * p[0] : p[1] * p[0];
-            }
-            break;
-        default:
-            ty[0] = fs_data_term_type[k];
-            memcpy(q, p, FS_NPARAM * sizeof(double));
-        }
-    }
-    inst->me_valid = 1;
+    const int ty = fs_data_term_type[k], slot = fs_law_band_slot(ty);
+    const double a = slot >= 0 ? inst->buf[B_PARAM + FS_NPARAM * k + slot] : 0.0;
+    return fs_law_switch(ty) == FS_SWITCH_V && !(a > 0.0) ? inst->buf[B_V_REG] : a;
 }
 
 static const fs_model *active_model(fsi_instance *inst)
 {
-    if (inst->kind == FSI_ME) {
-        build_me_model(inst);
-        return &inst->me_model;
-    }
+    if (inst->kind == FSI_ME) return &inst->me_model;
     return &inst->model;
 }
 
@@ -300,16 +256,15 @@ static int check_model(fsi_instance *inst, const char *where)
         return FSI_ERROR;
     }
     if (inst->kind == FSI_ME)
-        for (k = 0; k < NT; ++k) {
-            const double *p = inst->buf + B_PARAM + FS_NPARAM * k;
-            if (fs_data_term_type[k] == FS_COULOMB && !(ramp_width(inst, p) > 0.0)) {
+        for (k = 0; k < NT; ++k)
+            if (fs_law_switch(fs_data_term_type[k]) == FS_SWITCH_V && !(band_width(inst, k) > 0.0)) {
                 say(inst, FSI_ERROR,
-                    "%s: link %d has ideal Coulomb friction (v_slip = 0): Model Exchange needs "
+                    "%s: link %d has an ideal velocity step (%s, v_slip = 0): Model Exchange needs "
                     "the regularisation coulomb_v_reg > 0 m/s, got %g",
-                    where, fs_data_term_link[k] + 1, inst->buf[B_V_REG]);
+                    where, fs_data_term_link[k] + 1, fs_law_name(fs_data_term_type[k]),
+                    inst->buf[B_V_REG]);
                 return FSI_ERROR;
             }
-        }
     inst->checked = 1;
     return FSI_OK;
 }
@@ -510,19 +465,13 @@ static int event_indicators(fsi_instance *inst, double *z)
 {
     int k, e = 0;
     for (k = 0; k < NT; ++k) {
-        const double *p = inst->buf + B_PARAM + FS_NPARAM * k;
+        const int sw = fs_law_switch(fs_data_term_type[k]);
         double d, w, a;
-        const int ty = fs_data_term_type[k];
-        if (ty != FS_COULOMB && ty != FS_DEADBAND) continue;
+        if (sw == FS_SWITCH_NONE) continue;
         link_state(inst->buf + B_STATE, fs_data_term_link[k], &d, &w);
-        if (ty == FS_COULOMB) {
-            a = ramp_width(inst, p);
-            z[e++] = w - a;
-            z[e++] = w + a;
-        } else {
-            z[e++] = d - p[0];
-            z[e++] = d + p[0];
-        }
+        a = band_width(inst, k);
+        z[e++] = (sw == FS_SWITCH_V ? w : d) - a;
+        z[e++] = (sw == FS_SWITCH_V ? w : d) + a;
     }
     return e;
 }
@@ -618,8 +567,7 @@ int fsi_set_real(fsi_instance *inst, unsigned vr, double value)
         break;
     case C_PARAM: {
         const int ty = fs_data_term_type[i / FS_NPARAM], slot = i % FS_NPARAM;
-        if (value < 0.0
-            && ((ty == FS_COULOMB && slot <= 1) || (ty == FS_DEADBAND && slot == 0)))
+        if (value < 0.0 && fs_law_nonneg(ty, slot))
             return reject(inst, vr, value, "must be >= 0");
         inst->buf[B_PARAM + i] = value;
         break;
@@ -850,30 +798,24 @@ int fsi_update_modes(fsi_instance *inst, int *changed)
     else
         memset(rate, 0, sizeof rate);
     for (k = 0; k < NT; ++k) {
-        const double *p = inst->buf + B_PARAM + FS_NPARAM * k;
-        const int ty = fs_data_term_type[k], j = fs_data_term_link[k];
+        const int ty = fs_data_term_type[k], j = fs_data_term_link[k], sw = fs_law_switch(ty);
         double d, w, dd, dw, a, mode;
-        if (ty != FS_COULOMB && ty != FS_DEADBAND) continue;
+        if (sw == FS_SWITCH_NONE) continue;
         link_state(inst->buf + B_STATE, j, &d, &w);
         link_state(rate, j, &dd, &dw);
-        if (ty == FS_COULOMB) {
-            a = ramp_width(inst, p);
+        a = band_width(inst, k);
+        if (sw == FS_SWITCH_V)
             mode = band_mode(w, dw, a, 1e-6 * a);
-        } else {
-            mode = band_mode(d, w, p[0], 1e-6 * p[0] + 1e-12 * fs_data_nominal[FS_DATA_BASE_FREE + j]);
-        }
+        else
+            mode = band_mode(d, w, a, 1e-6 * a + 1e-12 * fs_data_nominal[FS_DATA_BASE_FREE + j]);
         if (mode != inst->buf[B_MODE + k]) {
             say(inst, FSI_OK, "t = %.17g s: link %d %s changes mode %g -> %g", inst->buf[B_TIME],
-                fs_data_term_link[k] + 1, ty == FS_COULOMB ? "friction" : "contact",
-                inst->buf[B_MODE + k], mode);
+                fs_data_term_link[k] + 1, fs_law_switch_label(ty), inst->buf[B_MODE + k], mode);
             inst->buf[B_MODE + k] = mode;
             *changed = 1;
         }
     }
-    if (*changed) {
-        inst->me_valid = 0;
-        inst->derived_valid = 0;
-    }
+    if (*changed) inst->derived_valid = 0;
     return FSI_OK;
 }
 

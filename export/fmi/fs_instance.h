@@ -24,6 +24,7 @@
 #ifndef FS_INSTANCE_H
 #define FS_INSTANCE_H
 
+#include <math.h>   /* before the hidden-visibility block: fs_laws.h uses it */
 #include <stddef.h>
 
 /* Everything below is internal to the FMU's shared library, whatever the build flags: on

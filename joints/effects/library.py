@@ -102,22 +102,11 @@ class Effect:
         return TERM_TYPES[self.type].PARAMS
 
 
-#: the candidate effects, in the order they are tried (the ranking does not depend on it)
+#: the candidate effects: every registered law with an effect entry (``joints.laws``), and
+#: the memory effects that can be named but not yet added
 LIBRARY: tuple[Effect, ...] = (
-    Effect("coulomb", "Coulomb friction",
-           "a step across v = 0: the force jumps by 2 fc where the velocity changes sign"),
-    Effect("cubic", "cubic spring (hardening or softening)",
-           "a cubic in x and flat in v: the residual bends up (hardening) or down at large |x|"),
-    Effect("deadband", "deadband with contact (impact, bumpers)",
-           "flat inside a gap |x| < gap, then steep beyond it"),
-    Effect("quadratic_damping", "quadratic (drag-like) damping",
-           "a slope in v that grows with |v|: odd in v, flat in x"),
-    Effect("quadratic_stiffness", "asymmetric (quadratic) spring",
-           "a parabola in x, flat in v: one side stiffer than the other"),
-    Effect("constant", "constant force (preload, offset)",
-           "a uniform offset over the whole map"),
-    Effect("linear", "linear spring and damper",
-           "a plane: a slope in x (a spring) or in v (a viscous damper)"),
+    *(Effect(cls.type, cls.EFFECT.name, cls.EFFECT.signature)
+      for cls in TERM_TYPES.values() if cls.EFFECT is not None),
     Effect("maxwell", "memory effect (air-spring compressibility, Maxwell element)",
            "no single surface: a loop in the force-displacement projection and a stiffness "
            "that rises with the drive frequency", addable=False),
@@ -331,20 +320,16 @@ def _candidate_columns(eff: Effect, nl: float | None, p: _Problem) -> Array:
 
 
 def _term_with_nl(cls: type[Term], nl: float | None) -> Term:
-    nlp = [q for q in cls.PARAMS if q not in cls.LINEAR]
-    if not nlp or nl is None:
+    name = cls.search_param()
+    if name is None or nl is None:
         return cls()
-    return cls(**{nlp[0]: float(nl)})
+    return cls(**{name: float(nl)})
 
 
 def _nl_name(eff: Effect) -> str | None:
     if eff.type == "maxwell":
         return "tau"
-    cls = TERM_TYPES[eff.type]
-    nlp = [q for q in cls.PARAMS if q not in cls.LINEAR]
-    if len(nlp) > 1:
-        raise InputError(f"effect {eff.type}: more than one nonlinear parameter is not supported")
-    return nlp[0] if nlp else None
+    return TERM_TYPES[eff.type].search_param()
 
 
 def _nl_grid(eff: Effect, p: _Problem) -> Array | None:
@@ -352,17 +337,13 @@ def _nl_grid(eff: Effect, p: _Problem) -> Array | None:
     name = _nl_name(eff)
     if name is None:
         return None
-    if name == "v_slip":
-        vmax = float(np.max(np.abs(p.v)))
-        return np.concatenate([[0.0], vmax * np.geomspace(1e-3, 0.3, 24)])
-    if name == "gap":
-        ax = np.abs(p.x)
-        # gaps where contact still holds enough samples to fit its stiffness
-        return np.quantile(ax, np.linspace(0.0, 0.97, 40))
     if name == "tau":
         dt = float(np.median(np.diff(p.t)))
         return np.geomspace(3.0 * dt, max((p.t[-1] - p.t[0]) / 20.0, 6.0 * dt), 30)
-    raise InputError(f"effect {eff.type}: no search range for parameter {name!r}")
+    grid = TERM_TYPES[eff.type].search_grid(p.x, p.v, p.t)
+    if grid is None:
+        raise InputError(f"effect {eff.type}: no search range for parameter {name!r}")
+    return grid
 
 
 # -- held-out least squares by blocks ------------------------------------------------------
@@ -541,33 +522,16 @@ class Ranking:
 
 
 def _evidence(eff: Effect, params: Mapping[str, float], p: _Problem) -> str:
-    xm = float(np.max(np.abs(p.x)))
-    vm = float(np.max(np.abs(p.v)))
     g = params
-    if eff.type == "coulomb":
-        s = f"step of {2 * g['fc']:.3g} N across v = 0"
-        if g["v_slip"] > 0:
-            s += f", ramping over |v| < {g['v_slip']:.3g} m/s"
-        return s
-    if eff.type == "cubic":
-        kind = "hardening" if g["k3"] > 0 else "softening"
-        return f"{kind} cubic, {g['k3'] * xm ** 3:.3g} N at |x| = {xm:.3g} m"
-    if eff.type == "deadband":
-        return (f"flat for |x| < {g['gap']:.3g} m, slope {g['k']:.3g} N/m beyond "
-                f"({np.mean(np.abs(p.x) > g['gap']):.0%} of samples in contact)")
-    if eff.type == "quadratic_damping":
-        return f"slope in v growing with |v|: {g['c2'] * vm ** 2:.3g} N at |v| = {vm:.3g} m/s"
-    if eff.type == "quadratic_stiffness":
-        return f"asymmetric spring: {g['k2'] * xm ** 2:.3g} N at |x| = {xm:.3g} m, even in x"
-    if eff.type == "constant":
-        return f"uniform offset of {g['f0']:.3g} N"
-    if eff.type == "linear":
-        return f"plane: k = {g['k']:.4g} N/m, c = {g['c']:.4g} N s/m"
     if eff.type == "maxwell":
         tau = g["c"] / g["k"] if g["k"] else math.inf
         return (f"memory: series spring {g['k']:.3g} N/m relaxing in tau = {tau:.3g} s "
                 f"(stiffness rises with frequency near 1/(2 pi tau) = {1 / (2 * math.pi * tau):.3g} Hz)")
-    return ""
+    try:
+        term = TERM_TYPES[eff.type](**params)
+    except InputError:
+        return ""
+    return term.evidence(p.x, p.v)
 
 
 def _build(eff: Effect, nl: float | None, lin: Array) -> tuple[dict[str, float], Term | None,

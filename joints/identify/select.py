@@ -37,12 +37,15 @@ from numpy.typing import ArrayLike, NDArray
 
 from joints.errors import InputError, NumericalError
 from joints.identify.fit import fit_surface, resolve_terms
+from joints.laws.base import TERM_TYPES
 
 Array = NDArray[np.float64]
 
-#: term types tried on top of the base model; Coulomb twice, because a rig rubs in more than
-#: one place (the device and the velocity transducer: two levels, two microslip widths)
-CANDIDATES = ("coulomb", "cubic", "deadband", "quadratic_damping", "constant", "coulomb")
+#: term types tried on top of the base model: every registered law as often as its ``AUTO``
+#: allows (Coulomb twice: a rig rubs in more than one place), first occurrences first
+CANDIDATES: tuple[str, ...] = tuple(
+    cls.type for rnd in range(max(c.AUTO for c in TERM_TYPES.values()))
+    for cls in TERM_TYPES.values() if cls.AUTO > rnd)
 #: held-out cut of the rms an added term must make
 MIN_IMPROVEMENT = 0.01
 #: contiguous time blocks of the cross-validation

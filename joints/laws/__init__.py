@@ -1,1 +1,6 @@
-"""Joint laws: the registry of term types, surfaces of named terms, lookup tables."""
+"""Joint laws: the registry of law types, surfaces of named terms, lookup tables.
+
+Importing this package registers every law type (:data:`joints.laws.base.TERM_TYPES`).
+"""
+
+from joints.laws import terms as terms  # noqa: F401  (defines and registers the law classes)

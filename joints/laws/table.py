@@ -173,18 +173,10 @@ class Table:
             return x, v
         return np.clip(x, x0, x1), np.clip(v, v0, v1)
 
-    def _locate(self, c: Array, q: Array) -> tuple[NDArray[np.intp], Array]:
-        i = np.clip(np.searchsorted(c, q) - 1, 0, c.size - 2)
-        return i, (q - c[i]) / (c[i + 1] - c[i])
-
     def force(self, x: ArrayLike, v: ArrayLike) -> Array:
         """Bilinear interpolation of the cell forces [N] at (x [m], v [m/s])."""
         x, v = self._prepare(x, v)
-        i, tx = self._locate(self.x, x)
-        j, tv = self._locate(self.v, v)
-        f = self.force_grid
-        return ((1 - tx) * (1 - tv) * f[i, j] + tx * (1 - tv) * f[i + 1, j]
-                + (1 - tx) * tv * f[i, j + 1] + tx * tv * f[i + 1, j + 1])
+        return bilinear(self.x, self.v, self.force_grid, x, v)
 
     def dfdx(self, x: ArrayLike, v: ArrayLike) -> Array:
         """Slope of the bilinear interpolant in x [N/m] (zero where clamped)."""
@@ -196,8 +188,8 @@ class Table:
 
     def _slope(self, x: ArrayLike, v: ArrayLike, axis: int) -> Array:
         xq, vq = self._prepare(x, v)
-        i, tx = self._locate(self.x, xq)
-        j, tv = self._locate(self.v, vq)
+        i, tx = locate(self.x, xq)
+        j, tv = locate(self.v, vq)
         f = self.force_grid
         if axis == 0:
             d = ((1 - tv) * (f[i + 1, j] - f[i, j]) + tv * (f[i + 1, j + 1] - f[i, j + 1]))
@@ -254,3 +246,36 @@ class Table:
                        d.get("fill", "nearest"), d.get("extrapolation", "clamp"))
         except InputError as exc:
             raise InputError(f"{where}: {exc}") from None
+
+
+def locate(c: Array, q: ArrayLike) -> tuple[NDArray[np.intp], Array]:
+    """Cell ``i`` in ``0..n-2`` of ``[c[i], c[i+1]]`` used for ``q`` and the fraction along it.
+
+    Outside the centres the end cells continue linearly (fractions below 0 or above 1).
+    """
+    q = np.asarray(q, float)
+    i = np.clip(np.searchsorted(c, q) - 1, 0, c.size - 2)
+    return i, (q - c[i]) / (c[i + 1] - c[i])
+
+
+def bilinear(xc: Array, vc: Array, grid: Array, x: ArrayLike, v: ArrayLike) -> Array:
+    """Bilinear interpolation over cell centres: the lookup of every table in the product.
+
+    Parameters
+    ----------
+    xc : array (nx,)  [m]      centres in displacement, increasing
+    vc : array (nv,)  [m/s]    centres in velocity, increasing
+    grid : array (nx, nv)  [N] forces at the centres
+    x, v : array  [m], [m/s]   states (already clamped by the caller's extrapolation policy)
+
+    Returns
+    -------
+    ndarray  [N]
+        ``(1-tx)(1-tv) F[i,j] + tx (1-tv) F[i+1,j] + (1-tx) tv F[i,j+1] + tx tv F[i+1,j+1]``,
+        the order of operations of the C core's ``table_force``.
+    """
+    i, tx = locate(xc, x)
+    j, tv = locate(vc, v)
+    f = grid
+    return ((1 - tx) * (1 - tv) * f[i, j] + tx * (1 - tv) * f[i + 1, j]
+            + (1 - tx) * tv * f[i, j + 1] + tx * tv * f[i + 1, j + 1])

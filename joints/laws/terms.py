@@ -8,7 +8,9 @@ is a sum of the terms defined here.  Every term gives
 * ``kinks(x, v)``: where the term is not differentiable (the tangent is meaningless there),
 * ``basis(x, v)``: the columns in which its *linear* parameters enter, so that
   ``force == basis @ [p for p in LINEAR]`` and a least-squares fit is linear in them,
-* its parameter names, units and JSON form (DESIGN.md joint file).
+* its parameter names, units and JSON form (the joint file, ``docs/joint-file.md``),
+* every other fact the product needs of it: its energy split and potential, step bounds,
+  break points, closed-form secant, C code, effect-library entry (:mod:`joints.laws.base`).
 
 Examples
 --------
@@ -21,99 +23,27 @@ True
 
 from __future__ import annotations
 
-import dataclasses
 import math
-from collections.abc import Mapping
-from dataclasses import dataclass, field
-from typing import Any, ClassVar
+from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from joints.errors import InputError
+from joints.laws.base import (
+    TERM_TYPES,
+    EffectInfo,
+    Switch,
+    Term,
+    _arr,
+    by_code,
+    law_class,
+    term_from_dict,
+)
 
 Array = NDArray[np.float64]
-
-
-def _arr(a: ArrayLike) -> Array:
-    return np.asarray(a, dtype=float)
-
-
-@dataclass(frozen=True)
-class Term:
-    """Base of all terms.  Subclasses set the class variables and the four methods."""
-
-    type: ClassVar[str] = ""
-    PARAMS: ClassVar[tuple[str, ...]] = ()
-    LINEAR: ClassVar[tuple[str, ...]] = ()
-    UNITS: ClassVar[dict[str, str]] = {}
-    #: parameters that must be >= 0
-    NONNEGATIVE: ClassVar[tuple[str, ...]] = ()
-    #: True when f(-x, -v) == -f(x, v)
-    ODD: ClassVar[bool] = True
-
-    std: Mapping[str, float] = field(default_factory=dict, kw_only=True, compare=False)
-
-    def __post_init__(self) -> None:
-        for name in self.PARAMS:
-            val = getattr(self, name)
-            if isinstance(val, bool) or not isinstance(val, (int, float, np.floating, np.integer)):
-                raise InputError(f"{self.type} term: parameter {name!r} must be a number, got {val!r}")
-            if not math.isfinite(float(val)):
-                raise InputError(f"{self.type} term: parameter {name!r} must be finite, got {val!r}")
-            if name in self.NONNEGATIVE and val < 0:
-                raise InputError(f"{self.type} term: parameter {name!r} must be >= 0, got {val!r}")
-            object.__setattr__(self, name, float(val))
-        for name, s in dict(self.std).items():
-            if name not in self.PARAMS:
-                raise InputError(f"{self.type} term: std given for unknown parameter {name!r}")
-            if not (isinstance(s, (int, float)) and math.isfinite(s) and s >= 0):
-                raise InputError(f"{self.type} term: std of {name!r} must be finite and >= 0, got {s!r}")
-        object.__setattr__(self, "std", dict(self.std))
-
-    # -- parameters -------------------------------------------------------------------
-    @property
-    def params(self) -> dict[str, float]:
-        """Parameter values by name [SI units, see ``UNITS``]."""
-        return {p: getattr(self, p) for p in self.PARAMS}
-
-    @property
-    def nonlinear_params(self) -> tuple[str, ...]:
-        """Parameters that enter the force nonlinearly (fitted by Levenberg-Marquardt)."""
-        return tuple(p for p in self.PARAMS if p not in self.LINEAR)
-
-    def replace(self, **changes: float) -> Term:
-        """A copy with some parameters changed (``dataclasses.replace``)."""
-        return dataclasses.replace(self, **changes)
-
-    # -- physics (overridden) -----------------------------------------------------------
-    def force(self, x: ArrayLike, v: ArrayLike) -> Array:
-        """Force [N] at displacement ``x`` [m] and velocity ``v`` [m/s]."""
-        raise NotImplementedError
-
-    def dfdx(self, x: ArrayLike, v: ArrayLike) -> Array:
-        """Partial derivative df/dx [N/m]."""
-        raise NotImplementedError
-
-    def dfdv(self, x: ArrayLike, v: ArrayLike) -> Array:
-        """Partial derivative df/dv [N s/m]."""
-        raise NotImplementedError
-
-    def kinks(self, x: ArrayLike, v: ArrayLike) -> NDArray[np.bool_]:
-        """True where the term is not differentiable at (x, v)."""
-        return np.zeros(np.broadcast(_arr(x), _arr(v)).shape, dtype=bool)
-
-    def basis(self, x: ArrayLike, v: ArrayLike) -> Array:
-        """Columns ``(n, len(LINEAR))`` with ``force == basis @ linear params``."""
-        raise NotImplementedError
-
-    # -- JSON -------------------------------------------------------------------------
-    def to_dict(self) -> dict[str, Any]:
-        """The term as in the joint file: ``{"type": .., <params>.., "std": {..}}``."""
-        d: dict[str, Any] = {"type": self.type, **self.params}
-        if self.std:
-            d["std"] = dict(self.std)
-        return d
+__all__ = ["TERM_TYPES", "Term", "by_code", "law_class", "term_from_dict", "Linear", "Cubic",
+           "Coulomb", "Deadband", "QuadraticDamping", "Constant", "QuadraticStiffness"]
 
 
 def _contact(x: Array, gap: float) -> tuple[Array, Array]:
@@ -136,6 +66,12 @@ class Linear(Term):
     PARAMS: ClassVar[tuple[str, ...]] = ("k", "c")
     LINEAR: ClassVar[tuple[str, ...]] = ("k", "c")
     UNITS: ClassVar[dict[str, str]] = {"k": "N/m", "c": "N s/m"}
+    C_CODE: ClassVar[int] = 1
+    C_CASE: ClassVar[str] = """
+        *cons = p[0] * d;
+        *diss = p[1] * w;"""
+    EFFECT: ClassVar[EffectInfo | None] = EffectInfo(
+        "linear spring and damper", "a plane: a slope in x (a spring) or in v (a viscous damper)")
     k: float = 0.0
     c: float = 0.0
 
@@ -152,6 +88,21 @@ class Linear(Term):
         x, v = np.broadcast_arrays(_arr(x), _arr(v))
         return np.stack([x, v], axis=-1)
 
+    def split(self) -> tuple[Term | None, Term | None]:
+        return Linear(k=self.k), Linear(c=self.c)
+
+    def potential(self, d: ArrayLike) -> Array:
+        return 0.5 * self.k * _arr(d) ** 2
+
+    def step_bounds(self, d0: float, w0: float, d_ref: float, w_ref: float) -> tuple[float, float]:
+        return abs(self.k), abs(self.c)
+
+    def secant(self, amplitude: float, omega: float) -> tuple[float, float]:
+        return self.k, self.c
+
+    def evidence(self, x: Array, v: Array) -> str:
+        return f"plane: k = {self.k:.4g} N/m, c = {self.c:.4g} N s/m"
+
 
 @dataclass(frozen=True)
 class Cubic(Term):
@@ -166,6 +117,14 @@ class Cubic(Term):
     PARAMS: ClassVar[tuple[str, ...]] = ("k3",)
     LINEAR: ClassVar[tuple[str, ...]] = ("k3",)
     UNITS: ClassVar[dict[str, str]] = {"k3": "N/m^3"}
+    C_CODE: ClassVar[int] = 2
+    C_CASE: ClassVar[str] = """
+        *cons = p[0] * (d * d * d);
+        *diss = 0.0;"""
+    EFFECT: ClassVar[EffectInfo | None] = EffectInfo(
+        "cubic spring (hardening or softening)",
+        "a cubic in x and flat in v: the residual bends up (hardening) or down at large |x|")
+    AUTO: ClassVar[int] = 1
     k3: float = 0.0
 
     def force(self, x: ArrayLike, v: ArrayLike) -> Array:
@@ -182,6 +141,24 @@ class Cubic(Term):
     def basis(self, x: ArrayLike, v: ArrayLike) -> Array:
         x, _ = np.broadcast_arrays(_arr(x), _arr(v))
         return (x**3)[..., None]
+
+    def split(self) -> tuple[Term | None, Term | None]:
+        return self, None
+
+    def potential(self, d: ArrayLike) -> Array:
+        return 0.25 * self.k3 * _arr(d) ** 4
+
+    def step_bounds(self, d0: float, w0: float, d_ref: float, w_ref: float) -> tuple[float, float]:
+        return 3 * abs(self.k3) * d_ref**2, 0.0
+
+    def secant(self, amplitude: float, omega: float) -> tuple[float, float]:
+        # first harmonic of k3 A^3 cos^3 = (3/4) k3 A^3 cos + ...
+        return 0.75 * self.k3 * amplitude**2, 0.0
+
+    def evidence(self, x: Array, v: Array) -> str:
+        xm = float(np.max(np.abs(x)))
+        kind = "hardening" if self.k3 > 0 else "softening"
+        return f"{kind} cubic, {self.k3 * xm ** 3:.3g} N at |x| = {xm:.3g} m"
 
 
 @dataclass(frozen=True)
@@ -203,6 +180,28 @@ class Coulomb(Term):
     LINEAR: ClassVar[tuple[str, ...]] = ("fc",)
     UNITS: ClassVar[dict[str, str]] = {"fc": "N", "v_slip": "m/s"}
     NONNEGATIVE: ClassVar[tuple[str, ...]] = ("fc", "v_slip")
+    SMOOTH: ClassVar[bool] = False
+    SWITCH: ClassVar[Switch | None] = Switch("v", "v_slip", "friction")
+    C_CODE: ClassVar[int] = 3
+    C_CASE: ClassVar[str] = """
+        *cons = 0.0;
+        if (mode == FS_MODE_STATE) {
+            if (p[1] > 0.0) {
+                r = w / p[1];
+                r = r > 1.0 ? 1.0 : (r < -1.0 ? -1.0 : r);
+            } else {
+                r = (double)((w > 0.0) - (w < 0.0));
+            }
+            *diss = p[0] * r;
+        } else {
+            *diss = mode > 0 ? p[0] : (mode < 0 ? -p[0] : (p[0] / (p[1] > 0.0 ? p[1] : reg)) * w);
+        }"""
+    EFFECT: ClassVar[EffectInfo | None] = EffectInfo(
+        "Coulomb friction",
+        "a step across v = 0: the force jumps by 2 fc where the velocity changes sign")
+    #: a rig rubs in more than one place (the device and the velocity transducer: two
+    #: levels, two microslip widths), so ``--terms auto`` may add it twice
+    AUTO: ClassVar[int] = 2
     fc: float = 0.0
     v_slip: float = 0.0
 
@@ -236,6 +235,39 @@ class Coulomb(Term):
         x, v = np.broadcast_arrays(_arr(x), _arr(v))
         return self._shape(v)[..., None]
 
+    def breaks(self) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        return (), ((self.v_slip, -self.v_slip) if self.v_slip > 0.0 else ())
+
+    def split(self) -> tuple[Term | None, Term | None]:
+        return None, self
+
+    def step_bounds(self, d0: float, w0: float, d_ref: float, w_ref: float) -> tuple[float, float]:
+        return 0.0, (self.fc / self.v_slip if self.v_slip > 0 else 0.0)
+
+    def nominals(self) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        return (), ((self.v_slip,) if self.v_slip > 0 else ())
+
+    def secant(self, amplitude: float, omega: float) -> tuple[float, float]:
+        vamp = amplitude * omega
+        if self.v_slip <= 0.0:
+            return 0.0, 4.0 * self.fc / (math.pi * vamp)
+        if vamp <= self.v_slip:
+            return 0.0, self.fc / self.v_slip
+        # describing function of a saturation of slope fc / v_slip, in the velocity
+        r = self.v_slip / vamp
+        return 0.0, (2.0 / math.pi) * (self.fc / self.v_slip) * (math.asin(r) + r * math.sqrt(1 - r * r))
+
+    def evidence(self, x: Array, v: Array) -> str:
+        s = f"step of {2 * self.fc:.3g} N across v = 0"
+        if self.v_slip > 0:
+            s += f", ramping over |v| < {self.v_slip:.3g} m/s"
+        return s
+
+    @classmethod
+    def search_grid(cls, x: Array, v: Array, t: Array) -> Array:
+        vmax = float(np.max(np.abs(v)))
+        return np.concatenate([[0.0], vmax * np.geomspace(1e-3, 0.3, 24)])
+
 
 @dataclass(frozen=True)
 class Deadband(Term):
@@ -256,6 +288,23 @@ class Deadband(Term):
     LINEAR: ClassVar[tuple[str, ...]] = ("k", "c")
     UNITS: ClassVar[dict[str, str]] = {"gap": "m", "k": "N/m", "c": "N s/m"}
     NONNEGATIVE: ClassVar[tuple[str, ...]] = ("gap",)
+    SMOOTH: ClassVar[bool] = False
+    SWITCH: ClassVar[Switch | None] = Switch("x", "gap", "contact")
+    C_CODE: ClassVar[int] = 4
+    C_CASE: ClassVar[str] = """
+        if (mode == FS_MODE_STATE ? d > p[0] : mode > 0) {
+            *cons = p[1] * (d - p[0]);
+            *diss = p[2] * w;
+        } else if (mode == FS_MODE_STATE ? d < -p[0] : mode < 0) {
+            *cons = p[1] * (d + p[0]);
+            *diss = p[2] * w;
+        } else {
+            *cons = 0.0;
+            *diss = 0.0;
+        }"""
+    EFFECT: ClassVar[EffectInfo | None] = EffectInfo(
+        "deadband with contact (impact, bumpers)", "flat inside a gap |x| < gap, then steep beyond it")
+    AUTO: ClassVar[int] = 1
     gap: float = 0.0
     k: float = 0.0
     c: float = 0.0
@@ -284,6 +333,39 @@ class Deadband(Term):
         pen, on = _contact(x, self.gap)
         return np.stack([pen, v * on], axis=-1)
 
+    def breaks(self) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        return (self.gap, -self.gap), ()
+
+    def split(self) -> tuple[Term | None, Term | None]:
+        return Deadband(gap=self.gap, k=self.k), Deadband(gap=self.gap, c=self.c)
+
+    def potential(self, d: ArrayLike) -> Array:
+        pen, _ = _contact(_arr(d), self.gap)
+        return 0.5 * self.k * pen**2
+
+    def step_bounds(self, d0: float, w0: float, d_ref: float, w_ref: float) -> tuple[float, float]:
+        return abs(self.k), abs(self.c)
+
+    def nominals(self) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        return ((self.gap,) if self.gap > 0 else ()), ()
+
+    def secant(self, amplitude: float, omega: float) -> tuple[float, float]:
+        if amplitude <= self.gap:
+            return 0.0, 0.0
+        # in contact over |theta| < th0 and |theta - pi| < th0 of the cycle x = A cos(theta)
+        th0 = math.acos(self.gap / amplitude)
+        share = (2.0 / math.pi) * (th0 - math.sin(th0) * math.cos(th0))
+        return self.k * share, self.c * share
+
+    def evidence(self, x: Array, v: Array) -> str:
+        return (f"flat for |x| < {self.gap:.3g} m, slope {self.k:.3g} N/m beyond "
+                f"({np.mean(np.abs(x) > self.gap):.0%} of samples in contact)")
+
+    @classmethod
+    def search_grid(cls, x: Array, v: Array, t: Array) -> Array:
+        # gaps where contact still holds enough samples to fit its stiffness
+        return np.quantile(np.abs(x), np.linspace(0.0, 0.97, 40))
+
 
 @dataclass(frozen=True)
 class QuadraticDamping(Term):
@@ -298,6 +380,15 @@ class QuadraticDamping(Term):
     PARAMS: ClassVar[tuple[str, ...]] = ("c2",)
     LINEAR: ClassVar[tuple[str, ...]] = ("c2",)
     UNITS: ClassVar[dict[str, str]] = {"c2": "N s^2/m^2"}
+    #: smooth force but a kink in its slope at v = 0: RK4 loses its fourth order there
+    SMOOTH: ClassVar[bool] = False
+    C_CODE: ClassVar[int] = 5
+    C_CASE: ClassVar[str] = """
+        *cons = 0.0;
+        *diss = p[0] * w * fabs(w);"""
+    EFFECT: ClassVar[EffectInfo | None] = EffectInfo(
+        "quadratic (drag-like) damping", "a slope in v that grows with |v|: odd in v, flat in x")
+    AUTO: ClassVar[int] = 1
     c2: float = 0.0
 
     def force(self, x: ArrayLike, v: ArrayLike) -> Array:
@@ -315,6 +406,19 @@ class QuadraticDamping(Term):
         x, v = np.broadcast_arrays(_arr(x), _arr(v))
         return (v * np.abs(v))[..., None]
 
+    def split(self) -> tuple[Term | None, Term | None]:
+        return None, self
+
+    def step_bounds(self, d0: float, w0: float, d_ref: float, w_ref: float) -> tuple[float, float]:
+        return 0.0, 2 * abs(self.c2) * w_ref
+
+    def secant(self, amplitude: float, omega: float) -> tuple[float, float]:
+        return 0.0, 8.0 * self.c2 * amplitude * omega / (3.0 * math.pi)
+
+    def evidence(self, x: Array, v: Array) -> str:
+        vm = float(np.max(np.abs(v)))
+        return f"slope in v growing with |v|: {self.c2 * vm ** 2:.3g} N at |v| = {vm:.3g} m/s"
+
 
 @dataclass(frozen=True)
 class Constant(Term):
@@ -330,6 +434,13 @@ class Constant(Term):
     LINEAR: ClassVar[tuple[str, ...]] = ("f0",)
     UNITS: ClassVar[dict[str, str]] = {"f0": "N"}
     ODD: ClassVar[bool] = False
+    C_CODE: ClassVar[int] = 6
+    C_CASE: ClassVar[str] = """
+        *cons = p[0];
+        *diss = 0.0;"""
+    EFFECT: ClassVar[EffectInfo | None] = EffectInfo(
+        "constant force (preload, offset)", "a uniform offset over the whole map")
+    AUTO: ClassVar[int] = 1
     f0: float = 0.0
 
     def force(self, x: ArrayLike, v: ArrayLike) -> Array:
@@ -343,6 +454,21 @@ class Constant(Term):
 
     def basis(self, x: ArrayLike, v: ArrayLike) -> Array:
         return np.ones(np.broadcast(_arr(x), _arr(v)).shape)[..., None]
+
+    def split(self) -> tuple[Term | None, Term | None]:
+        return self, None
+
+    def potential(self, d: ArrayLike) -> Array:
+        return self.f0 * _arr(d)
+
+    def step_bounds(self, d0: float, w0: float, d_ref: float, w_ref: float) -> tuple[float, float]:
+        return 0.0, 0.0
+
+    def secant(self, amplitude: float, omega: float) -> tuple[float, float]:
+        return 0.0, 0.0   # a constant has no first harmonic
+
+    def evidence(self, x: Array, v: Array) -> str:
+        return f"uniform offset of {self.f0:.3g} N"
 
 
 @dataclass(frozen=True)
@@ -362,6 +488,12 @@ class QuadraticStiffness(Term):
     LINEAR: ClassVar[tuple[str, ...]] = ("k2",)
     UNITS: ClassVar[dict[str, str]] = {"k2": "N/m^2"}
     ODD: ClassVar[bool] = False
+    C_CODE: ClassVar[int] = 7
+    C_CASE: ClassVar[str] = """
+        *cons = p[0] * (d * d);
+        *diss = 0.0;"""
+    EFFECT: ClassVar[EffectInfo | None] = EffectInfo(
+        "asymmetric (quadratic) spring", "a parabola in x, flat in v: one side stiffer than the other")
     k2: float = 0.0
 
     def force(self, x: ArrayLike, v: ArrayLike) -> Array:
@@ -379,34 +511,17 @@ class QuadraticStiffness(Term):
         x, v = np.broadcast_arrays(_arr(x), _arr(v))
         return (x * x)[..., None]
 
+    def split(self) -> tuple[Term | None, Term | None]:
+        return self, None
 
-#: term classes by their ``type`` string in the joint file
-TERM_TYPES: dict[str, type[Term]] = {
-    cls.type: cls for cls in (Linear, Cubic, Coulomb, Deadband, QuadraticDamping, Constant,
-                              QuadraticStiffness)
-}
+    def potential(self, d: ArrayLike) -> Array:
+        return self.k2 * _arr(d) ** 3 / 3.0
+
+    def secant(self, amplitude: float, omega: float) -> tuple[float, float]:
+        return 0.0, 0.0   # k2 A^2 cos^2 has no first harmonic
+
+    def evidence(self, x: Array, v: Array) -> str:
+        xm = float(np.max(np.abs(x)))
+        return f"asymmetric spring: {self.k2 * xm ** 2:.3g} N at |x| = {xm:.3g} m, even in x"
 
 
-def term_from_dict(d: Mapping[str, Any], where: str = "term") -> Term:
-    """Build a term from its joint-file object.
-
-    Parameters
-    ----------
-    d : mapping
-        ``{"type": .., <params>.., "std": {..}}``; missing parameters default to 0.
-    where : str
-        Location used in error messages (file and index).
-    """
-    if not isinstance(d, Mapping):
-        raise InputError(f"{where}: a term must be an object, got {d!r}")
-    kind = d.get("type")
-    if kind not in TERM_TYPES:
-        raise InputError(f"{where}: unknown term type {kind!r} (known: {', '.join(TERM_TYPES)})")
-    cls = TERM_TYPES[kind]
-    unknown = set(d) - set(cls.PARAMS) - {"type", "std"}
-    if unknown:
-        raise InputError(f"{where}: {kind} term has unknown field(s) {sorted(unknown)}")
-    try:
-        return cls(**{p: d[p] for p in cls.PARAMS if p in d}, std=dict(d.get("std", {})))
-    except InputError as exc:
-        raise InputError(f"{where}: {exc}") from None

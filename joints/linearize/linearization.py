@@ -57,7 +57,7 @@ from numpy.typing import ArrayLike, NDArray
 from joints.errors import InputError, NumericalError, OutOfRangeError
 from joints.io.jointfile import JointLaw
 from joints.laws.surface import Surface
-from joints.laws.table import Table
+from joints.laws.table import Table, locate
 
 Array = NDArray[np.float64]
 Law = Surface | Table | JointLaw
@@ -490,12 +490,9 @@ def _breaks(law: Any) -> tuple[list[float], list[float]]:
         vb += [*law.v.tolist(), *law.v_range]
     elif isinstance(law, Surface):
         for t in law.terms:
-            # break points are known per term type; a type not listed here still converges
-            # through the adaptive bisection, only with more evaluations
-            if t.type == "coulomb" and getattr(t, "v_slip", 0.0) > 0.0:
-                vb += [t.v_slip, -t.v_slip]
-            elif t.type == "deadband":
-                xb += [t.gap, -t.gap]
+            tx, tv = t.breaks()
+            xb += tx
+            vb += tv
     return xb, vb
 
 
@@ -708,10 +705,8 @@ def bilinear_weights(t: Table, x: ArrayLike,
     if t.extrapolation == "clamp":
         x = np.clip(x, *t.x_range)
         v = np.clip(v, *t.v_range)
-    i = np.clip(np.searchsorted(t.x, x) - 1, 0, t.x.size - 2)
-    j = np.clip(np.searchsorted(t.v, v) - 1, 0, t.v.size - 2)
-    tx = (x - t.x[i]) / (t.x[i + 1] - t.x[i])
-    tv = (v - t.v[j]) / (t.v[j + 1] - t.v[j])
+    i, tx = locate(t.x, x)
+    j, tv = locate(t.v, v)
     I = np.stack([i, i + 1, i, i + 1], axis=1)
     J = np.stack([j, j, j + 1, j + 1], axis=1)
     W = np.stack([(1 - tx) * (1 - tv), tx * (1 - tv), (1 - tx) * tv, tx * tv], axis=1)

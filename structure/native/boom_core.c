@@ -124,7 +124,7 @@ int fs_check(const fs_model *m, char *msg, size_t msg_len)
                      m->n_nodes - 1);
             return bad(msg, msg_len, buf);
         }
-        if (type < FS_LINEAR || type > FS_QUADSTIFF) {
+        if (!fs_law_known(type)) {
             snprintf(buf, sizeof buf, "term %d (link %d): unknown term type %d", k,
                      m->term_link[k] + 1, type);
             return bad(msg, msg_len, buf);
@@ -135,16 +135,12 @@ int fs_check(const fs_model *m, char *msg, size_t msg_len)
                          m->term_link[k] + 1, i, p[i]);
                 return bad(msg, msg_len, buf);
             }
-        if (type == FS_COULOMB && (p[0] < 0.0 || p[1] < 0.0)) {
-            snprintf(buf, sizeof buf, "term %d (link %d): coulomb fc and v_slip must be >= 0, got %g, %g",
-                     k, m->term_link[k] + 1, p[0], p[1]);
-            return bad(msg, msg_len, buf);
-        }
-        if (type == FS_DEADBAND && p[0] < 0.0) {
-            snprintf(buf, sizeof buf, "term %d (link %d): deadband gap must be >= 0 m, got %g", k,
-                     m->term_link[k] + 1, p[0]);
-            return bad(msg, msg_len, buf);
-        }
+        for (i = 0; i < fs_law_nparam(type); ++i)
+            if (fs_law_nonneg(type, i) && p[i] < 0.0) {
+                snprintf(buf, sizeof buf, "term %d (link %d): %s %s must be >= 0, got %g", k,
+                         m->term_link[k] + 1, fs_law_name(type), fs_law_param_name(type, i), p[i]);
+                return bad(msg, msg_len, buf);
+            }
     }
     if (m->n_tables < 0 || (m->n_tables > 0 && !m->tables))
         return bad(msg, msg_len, "n_tables must be >= 0 with a table array");
@@ -163,60 +159,6 @@ int fs_check(const fs_model *m, char *msg, size_t msg_len)
 }
 
 /* ------------------------------------------------------------------- joint laws */
-
-/* One term's force split into its conservative and dissipative parts [N]. */
-static void term_force(int type, const double *p, double d, double w, double *cons,
-                       double *diss)
-{
-    double r;
-    switch (type) {
-    case FS_LINEAR:
-        *cons = p[0] * d;
-        *diss = p[1] * w;
-        return;
-    case FS_CUBIC:
-        *cons = p[0] * (d * d * d);
-        *diss = 0.0;
-        return;
-    case FS_COULOMB:
-        if (p[1] > 0.0) {
-            r = w / p[1];
-            r = r > 1.0 ? 1.0 : (r < -1.0 ? -1.0 : r);
-        } else {
-            r = (double)((w > 0.0) - (w < 0.0));
-        }
-        *cons = 0.0;
-        *diss = p[0] * r;
-        return;
-    case FS_DEADBAND:
-        if (d > p[0]) {
-            *cons = p[1] * (d - p[0]);
-            *diss = p[2] * w;
-        } else if (d < -p[0]) {
-            *cons = p[1] * (d + p[0]);
-            *diss = p[2] * w;
-        } else {
-            *cons = 0.0;
-            *diss = 0.0;
-        }
-        return;
-    case FS_QUADDAMP:
-        *cons = 0.0;
-        *diss = p[0] * w * fabs(w);
-        return;
-    case FS_CONSTANT:
-        *cons = p[0];
-        *diss = 0.0;
-        return;
-    case FS_QUADSTIFF:
-        *cons = p[0] * (d * d);
-        *diss = 0.0;
-        return;
-    default:
-        *cons = NAN;    /* unreachable after fs_check; never silent */
-        *diss = NAN;
-    }
-}
 
 /* Index i in 0..n-2 of the cell [c[i], c[i+1]] used for q (as numpy's
  * clip(searchsorted(c, q) - 1, 0, n - 2)) and the fraction along it. */
@@ -268,7 +210,9 @@ static int forces(const fs_model *m, const double *s, double *f, double *split, 
     for (k = 0; k < m->n_terms; ++k) {
         j = m->term_link[k];
         link_state(m, s, j, &d, &w);
-        term_force(m->term_type[k], m->term_param + (size_t)k * FS_NPARAM, d, w, &cons, &diss);
+        fs_term_force(m->term_type[k], m->term_param + (size_t)k * FS_NPARAM, d, w,
+                      m->term_mode ? (int)m->term_mode[k] : FS_MODE_STATE, m->mode_reg, &cons,
+                      &diss);
         f[j] += cons + diss;
         if (split) {
             split[j] += cons;

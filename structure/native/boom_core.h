@@ -24,15 +24,10 @@
  *     [f_0 (free base only), f_1 .. f_N]
  * so node i's force is f_ext[base_free + i - 1]; with a fixed base f_ext has N entries.
  *
- * Term types and their params[FS_NPARAM] (as in the joint file):
- *     FS_LINEAR     k, c                 f = k d + c w
- *     FS_CUBIC      k3                   f = k3 d^3
- *     FS_COULOMB    fc, v_slip           f = fc sign(w)  (v_slip = 0)
- *                                        f = fc clip(w / v_slip, -1, 1)  (v_slip > 0)
- *     FS_DEADBAND   gap, k, c            f = k (d -+ gap) + c w  for |d| > gap, else 0
- *     FS_QUADDAMP   c2                   f = c2 w |w|
- *     FS_CONSTANT   f0                   f = f0
- *     FS_QUADSTIFF  k2                   f = k2 d^2
+ * Term types, their parameters and their forces are the registered joint laws
+ * (joints.laws): fs_laws.h, generated from that registry, defines enum fs_term_type,
+ * FS_NPARAM (parameter slots per term, in the order of each law's PARAMS) and
+ * fs_term_force.  Term k of link j adds fs_term_force(term_type[k], params, d_j, w_j).
  * Tables: bilinear interpolation over cell centres xc[nx], vc[nv] of f[nx*nv]
  * (row-major, f[i*nv + j] at xc[i], vc[j]); outside [x_lo, x_hi] x [v_lo, v_hi]
  * per extrap: FS_CLAMP, FS_LINEAR_EXTRAP, FS_ERROR (status FS_OUT_OF_RANGE).
@@ -47,12 +42,8 @@
 
 #include <stddef.h>
 
-#define FS_NPARAM 3
+#include "fs_laws.h"
 
-enum fs_term_type {
-    FS_LINEAR = 1, FS_CUBIC = 2, FS_COULOMB = 3, FS_DEADBAND = 4, FS_QUADDAMP = 5, FS_CONSTANT = 6,
-    FS_QUADSTIFF = 7
-};
 enum fs_extrap { FS_CLAMP = 0, FS_LINEAR_EXTRAP = 1, FS_ERROR = 2 };
 enum fs_status {
     FS_OK = 0,            /* all well */
@@ -82,6 +73,9 @@ typedef struct {
     int n_tables;
     const fs_table *tables;
     const int *link_table;/* [N] table index or -1 */
+    const double *term_mode; /* [n_terms] pieces of a Model Exchange mode (-1, 0, 1) of the
+                              * switching laws, or NULL: every law decides from the state */
+    double mode_reg;      /* [m/s] under modes, the band of an ideal velocity step */
 } fs_model;
 
 /* Number of state variables, 2 * (N + base_free). */

@@ -32,7 +32,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from joints.errors import ForcestateError, InputError
-from structure.native import source_files
+from structure.native import core_sources
 from structure.simulate.pack import PackedBoom
 
 Array = NDArray[np.float64]
@@ -99,9 +99,9 @@ def library_path(cc: str | None = None) -> Path:
     cc = cc or find_compiler()
     if not cc:
         raise BuildError("no C compiler found (set CC, or install cc / gcc / clang)")
-    header, source = source_files()
+    texts = core_sources()
     h = hashlib.sha256()
-    for part in (header.read_bytes(), source.read_bytes(), cc.encode(),
+    for part in (*(name.encode() + b"\0" + data for name, data in sorted(texts.items())), cc.encode(),
                  _compiler_version(cc).encode(), " ".join(CFLAGS + LIBS).encode(),
                  platform.machine().encode()):
         h.update(part)
@@ -116,7 +116,10 @@ def library_path(cc: str | None = None) -> Path:
         os.close(fd)
     except OSError as exc:
         raise BuildError(f"cache folder {folder} is not writable ({exc.strerror})") from None
-    cmd = [cc, *CFLAGS, "-I", str(header.parent), "-o", tmp, str(source), *LIBS]
+    src = tempfile.mkdtemp(prefix=".boom_core-src-", dir=folder)
+    for name, data in texts.items():
+        Path(src, name).write_bytes(data)
+    cmd = [cc, *CFLAGS, "-I", src, "-o", tmp, str(Path(src, "boom_core.c")), *LIBS]
     try:
         out = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
         if out.returncode != 0:
@@ -128,6 +131,7 @@ def library_path(cc: str | None = None) -> Path:
     finally:
         if os.path.exists(tmp):
             os.unlink(tmp)
+        shutil.rmtree(src, ignore_errors=True)
     return target
 
 
@@ -146,7 +150,8 @@ class _Model(ctypes.Structure):
                 ("term_link", ctypes.POINTER(ctypes.c_int)),
                 ("term_type", ctypes.POINTER(ctypes.c_int)),
                 ("term_param", ctypes.POINTER(ctypes.c_double)), ("n_tables", ctypes.c_int),
-                ("tables", ctypes.POINTER(_Table)), ("link_table", ctypes.POINTER(ctypes.c_int))]
+                ("tables", ctypes.POINTER(_Table)), ("link_table", ctypes.POINTER(ctypes.c_int)),
+                ("term_mode", ctypes.POINTER(ctypes.c_double)), ("mode_reg", ctypes.c_double)]
 
 
 _D = ctypes.POINTER(ctypes.c_double)

@@ -47,31 +47,9 @@ from numpy.typing import ArrayLike, NDArray
 
 from joints.laws.surface import Surface
 from joints.laws.table import Table
-from joints.laws.terms import (
-    Constant,
-    Coulomb,
-    Cubic,
-    Deadband,
-    Linear,
-    QuadraticDamping,
-    QuadraticStiffness,
-    Term,
-)
+from joints.laws.terms import Term
 
 Array = NDArray[np.float64]
-
-
-def _split_term(t: Term) -> tuple[Term | None, Term | None] | None:
-    """(conservative, dissipative) parts of a term; None for a type not known here."""
-    if isinstance(t, Linear):
-        return Linear(k=t.k), Linear(c=t.c)
-    if isinstance(t, Deadband):
-        return Deadband(gap=t.gap, k=t.k), Deadband(gap=t.gap, c=t.c)
-    if isinstance(t, (Cubic, Constant, QuadraticStiffness)):
-        return t, None
-    if isinstance(t, (Coulomb, QuadraticDamping)):
-        return None, t
-    return None
 
 
 def split(law: Surface | Table) -> tuple[Surface, Surface] | None:
@@ -92,7 +70,7 @@ def split(law: Surface | Table) -> tuple[Surface, Surface] | None:
     cons: list[Term] = []
     diss: list[Term] = []
     for t in law.terms:
-        parts = _split_term(t)
+        parts = t.split()
         if parts is None:
             return None
         if parts[0] is not None:
@@ -119,17 +97,7 @@ def potential(law: Surface, d: ArrayLike) -> Array:
     d = np.asarray(d, float)
     u = np.zeros(d.shape)
     for t in parts[0].terms:
-        if isinstance(t, Linear):
-            u = u + 0.5 * t.k * d**2
-        elif isinstance(t, Cubic):
-            u = u + 0.25 * t.k3 * d**4
-        elif isinstance(t, Constant):
-            u = u + t.f0 * d
-        elif isinstance(t, QuadraticStiffness):
-            u = u + t.k2 * d**3 / 3.0
-        elif isinstance(t, Deadband):
-            pen = np.where(d > t.gap, d - t.gap, np.where(d < -t.gap, d + t.gap, 0.0))
-            u = u + 0.5 * t.k * pen**2
+        u = u + t.potential(d)
     return u
 
 

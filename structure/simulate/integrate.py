@@ -76,8 +76,6 @@ STATES = ("orbit", "earth")
 OMEGA_H = 0.15
 DAMPING_H = 0.5
 LOAD_STEPS = 10
-#: terms whose forces are smooth (RK4 keeps order 4); others are treated as non-smooth
-SMOOTH_TERMS = ("linear", "cubic", "constant", "quadratic_stiffness")
 
 
 @dataclass(frozen=True, eq=False)
@@ -152,18 +150,9 @@ def _link_bounds(law: Surface | Table, d0: float, w0: float) -> tuple[float, flo
         w_ref = max(w_ref, *map(abs, law.valid[1]))
     k = c = 0.0
     for t in law.terms:
-        p = t.params
-        if t.type in ("linear", "deadband"):
-            k, c = k + abs(p["k"]), c + abs(p["c"])
-        elif t.type == "cubic":
-            k += 3 * abs(p["k3"]) * d_ref**2
-        elif t.type == "coulomb":
-            c += p["fc"] / p["v_slip"] if p["v_slip"] > 0 else 0.0
-        elif t.type == "quadratic_damping":
-            c += 2 * abs(p["c2"]) * w_ref
-        elif t.type != "constant":  # a term type added later: its slopes at the initial state
-            k += float(np.abs(t.dfdx(d0, w0)))
-            c += float(np.abs(t.dfdv(d0, w0)))
+        kt, ct = t.step_bounds(d0, w0, d_ref, w_ref)
+        k += kt
+        c += ct
     return k, c
 
 
@@ -568,7 +557,7 @@ def _run(plan: _Plan, method: str, state: str, with_energy: bool) -> Response:
 
 
 def _smooth(boom: Boom) -> bool:
-    return all(isinstance(lk.law, Surface) and all(t.type in SMOOTH_TERMS for t in lk.law.terms)
+    return all(isinstance(lk.law, Surface) and all(t.SMOOTH for t in lk.law.terms)
                for lk in boom.links)
 
 

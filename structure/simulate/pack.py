@@ -9,8 +9,11 @@ The link force is, as in ``boom_core.h``,
 
     f_j(d, w) = sum over terms t of link j: term_t(d, w; term_param[t])  +  table_j(d, w)
 
-with ``d = x_j - x_{j-1}`` [m], ``w = v_j - v_{j-1}`` [m/s].  :func:`link_forces` evaluates it
-from the arrays alone (a numpy twin of ``fs_link_forces``, used to test the packing and the C).
+with ``d = x_j - x_{j-1}`` [m], ``w = v_j - v_{j-1}`` [m/s].  Codes, parameter order and the
+number of slots per term come from the law registry (``joints.laws``), like the C of every
+law (``structure.native.lawgen``).  :func:`link_forces` evaluates the packed arrays by
+rebuilding each term from its code and parameters through the registry (used to test the
+packing and the C).
 
 Examples
 --------
@@ -36,26 +39,21 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from joints.errors import InputError
+from joints.laws.base import TERM_TYPES, by_code
 from joints.laws.surface import Surface
-from joints.laws.table import Table
+from joints.laws.table import Table, bilinear
 from structure.boom import Boom
+from structure.native.lawgen import nparam
 
 Array = NDArray[np.float64]
 IntArray = NDArray[np.int32]
 
-#: parameters per term in ``term_param`` (``FS_NPARAM``)
-NPARAM = 3
+#: parameters per term in ``term_param`` (``FS_NPARAM``): the most any registered law has
+NPARAM = nparam()
 #: ``enum fs_term_type`` by the term's ``type`` in the joint file
-TERM_CODES: dict[str, int] = {
-    "linear": 1, "cubic": 2, "coulomb": 3, "deadband": 4, "quadratic_damping": 5, "constant": 6,
-    "quadratic_stiffness": 7,
-}
+TERM_CODES: dict[str, int] = {cls.type: cls.C_CODE for cls in TERM_TYPES.values() if cls.C_CODE}
 #: the joint-file parameter names in the order of ``term_param`` (unused slots omitted)
-TERM_PARAMS: dict[str, tuple[str, ...]] = {
-    "linear": ("k", "c"), "cubic": ("k3",), "coulomb": ("fc", "v_slip"),
-    "deadband": ("gap", "k", "c"), "quadratic_damping": ("c2",), "constant": ("f0",),
-    "quadratic_stiffness": ("k2",),
-}
+TERM_PARAMS: dict[str, tuple[str, ...]] = {t: TERM_TYPES[t].PARAMS for t in TERM_CODES}
 #: ``enum fs_extrap`` by the table's extrapolation policy
 EXTRAP_CODES: dict[str, int] = {"clamp": 0, "linear": 1, "error": 2}
 
@@ -285,22 +283,11 @@ def pack(boom: Boom) -> PackedBoom:
         tables=tuple(tables), link_table=link_table)
 
 
-# -- numpy twin of fs_link_forces ---------------------------------------------------------------
+# -- the packed arrays evaluated through the registry ------------------------------------------
 def _term_force(code: int, p: Array, d: Array, w: Array) -> Array:
-    if code == 1:
-        return p[0] * d + p[1] * w
-    if code == 2:
-        return p[0] * d**3
-    if code == 3:
-        shape = np.clip(w / p[1], -1.0, 1.0) if p[1] > 0 else np.sign(w)
-        return p[0] * shape
-    if code == 4:
-        gap, k, c = p
-        pen = np.where(d > gap, d - gap, np.where(d < -gap, d + gap, 0.0))
-        return k * pen + c * w * (np.abs(d) > gap)
-    if code == 5:
-        return p[0] * w * np.abs(w)
-    return np.full(d.shape, p[0])
+    cls = by_code()[code]
+    term = cls(**dict(zip(cls.PARAMS, p.tolist(), strict=False)))
+    return np.broadcast_to(term.force(d, w), d.shape)
 
 
 def _table_force(t: PackedTable, d: Array, w: Array) -> Array:
@@ -310,18 +297,11 @@ def _table_force(t: PackedTable, d: Array, w: Array) -> Array:
         out = (d < t.x_lo) | (d > t.x_hi) | (w < t.v_lo) | (w > t.v_hi)
         if np.any(out):
             raise InputError("packed table: a link state is outside the table's measured range")
-    i = np.clip(np.searchsorted(t.xc, d) - 1, 0, t.nx - 2)
-    j = np.clip(np.searchsorted(t.vc, w) - 1, 0, t.nv - 2)
-    tx = (d - t.xc[i]) / (t.xc[i + 1] - t.xc[i])
-    tv = (w - t.vc[j]) / (t.vc[j + 1] - t.vc[j])
-    f = t.f
-    nv = t.nv
-    return ((1 - tx) * (1 - tv) * f[i * nv + j] + tx * (1 - tv) * f[(i + 1) * nv + j]
-            + (1 - tx) * tv * f[i * nv + j + 1] + tx * tv * f[(i + 1) * nv + j + 1])
+    return bilinear(t.xc, t.vc, t.f.reshape(t.nx, t.nv), d, w)
 
 
 def link_forces(packed: PackedBoom, d: ArrayLike, w: ArrayLike) -> Array:
-    """Link forces [N] from the packed arrays alone (numpy twin of ``fs_link_forces``).
+    """Link forces [N] from the packed arrays alone (what ``fs_link_forces`` computes).
 
     Parameters
     ----------

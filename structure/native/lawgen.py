@@ -1,0 +1,115 @@
+"""``fs_laws.h``: the C of every registered law, assembled from the law registry.
+
+Each law class of :mod:`joints.laws` carries its code (``C_CODE``) and the C statements of
+its case (``C_CASE``); this module writes them, with the facts the core checks (parameter
+counts and names, sign limits, switches), into one header that ``boom_core.c`` includes.
+Nothing here knows a law by name: a law added to the registry reaches the compiled path and
+every FMU through this header.
+
+The header is generated, never edited, and never stored in the repository: the compiled path
+and ``export`` write it beside the hand-written core when they build.
+"""
+
+from __future__ import annotations
+
+import textwrap
+
+from joints.laws.base import TERM_TYPES, Term, by_code
+
+#: the name of the generated header
+NAME = "fs_laws.h"
+#: ``mode`` value that makes a law decide its piece from the state (not a Model Exchange mode)
+MODE_STATE = 2
+SWITCH_CODES = {None: 0, "v": 1, "x": 2}
+
+
+def nparam() -> int:
+    """Parameter slots per term in the C core: the most any registered law has."""
+    return max(len(cls.PARAMS) for cls in TERM_TYPES.values())
+
+
+def enum_name(cls: type[Term]) -> str:
+    """The C enum constant of a law: ``FS_`` and its type in capitals."""
+    return "FS_" + cls.type.upper()
+
+
+def _c_string(text: str) -> str:
+    # law names and parameter names are identifiers of the registry (checked below), so a
+    # plain literal is safe; refuse anything else rather than escape it
+    if not text.replace("_", "").isalnum() or not text.isascii():
+        raise ValueError(f"law registry: {text!r} is not an identifier")
+    return f'"{text}"'
+
+
+def _switch_fn(name: str, ret: str, laws: list[type[Term]], value: object, default: str,
+               args: str = "int code") -> str:
+    lines = [f"static inline {ret} {name}({args})", "{", "    switch (code) {"]
+    for cls in laws:
+        lines.append(f"    case {enum_name(cls)}: return {value(cls)};")  # type: ignore[operator]
+    lines += ["    default: return " + default + ";", "    }", "}"]
+    return "\n".join(lines)
+
+
+def header() -> str:
+    """The text of ``fs_laws.h`` for the laws registered now."""
+    laws = sorted(by_code().values(), key=lambda c: c.C_CODE)
+    n = nparam()
+    pre = [
+        "/* fs_laws.h -- the joint laws of the C core, generated from the law registry",
+        " * (joints.laws); do not edit.  Every law reads p[0..] in the order of its PARAMS. */",
+        "#ifndef FS_LAWS_H",
+        "#define FS_LAWS_H",
+        "",
+        "#include <math.h>",
+        "",
+        f"#define FS_NPARAM {n}",
+        "/* mode argument of fs_term_force: decide the piece from the state */",
+        f"#define FS_MODE_STATE {MODE_STATE}",
+        "/* where a law switches pieces: nowhere, in a band of the velocity, of the displacement */",
+        "enum fs_switch { FS_SWITCH_NONE = 0, FS_SWITCH_V = 1, FS_SWITCH_X = 2 };",
+        "",
+        "enum fs_term_type {",
+        ",\n".join(f"    {enum_name(c)} = {c.C_CODE}" for c in laws),
+        "};",
+    ]
+    out = [
+        _switch_fn("fs_law_known", "int", laws, lambda c: 1, "0"),
+        _switch_fn("fs_law_nparam", "int", laws, lambda c: len(c.PARAMS), "0"),
+        _switch_fn("fs_law_name", "const char *", laws, lambda c: _c_string(c.type), '"unknown"'),
+        _switch_fn("fs_law_switch", "int", laws, lambda c: SWITCH_CODES[c.SWITCH.variable if c.SWITCH
+                                                                          else None], "0"),
+        _switch_fn("fs_law_band_slot", "int", laws,
+                   lambda c: c.PARAMS.index(c.SWITCH.band_param) if c.SWITCH else -1, "-1"),
+        _switch_fn("fs_law_switch_label", "const char *", laws,
+                   lambda c: _c_string(c.SWITCH.label) if c.SWITCH else '"switch"', '"switch"'),
+    ]
+    # parameter names and sign limits: a switch over the law, then over the slot
+    for fname, ret, val, default in (
+            ("fs_law_param_name", "const char *", lambda c, i: _c_string(c.PARAMS[i]), '"?"'),
+            ("fs_law_nonneg", "int", lambda c, i: int(c.PARAMS[i] in c.NONNEGATIVE), "0")):
+        lines = [f"static inline {ret} {fname}(int code, int slot)", "{", "    switch (code) {"]
+        for c in laws:
+            cases = " ".join(f"if (slot == {i}) return {val(c, i)};" for i in range(len(c.PARAMS)))
+            lines.append(f"    case {enum_name(c)}: {cases} break;")
+        lines += ["    default: break;", "    }", f"    return {default};", "}"]
+        out.append("\n".join(lines))
+    body = [
+        "/* One term's force split into its conservative and dissipative parts [N] at the link",
+        " * state d [m], w [m/s].  mode: FS_MODE_STATE, or -1, 0, 1 for the piece of a Model",
+        " * Exchange mode (below, inside, above the switch band); reg [m/s]: the band of an ideal",
+        " * velocity step under a mode.  An unknown type gives NaN (fs_check refuses it first). */",
+        "static inline void fs_term_force(int type, const double *p, double d, double w, int mode,",
+        "                                 double reg, double *cons, double *diss)",
+        "{",
+        "    double r;",
+        "    (void)d; (void)w; (void)mode; (void)reg; (void)r;",
+        "    switch (type) {",
+    ]
+    for c in laws:
+        body.append(f"    case {enum_name(c)}: {{  /* {c.type}: {', '.join(c.PARAMS)} */")
+        body += textwrap.indent(textwrap.dedent(c.C_CASE).strip("\n"), " " * 8).splitlines()
+        body.append("        return;")
+        body.append("    }")
+    body += ["    default:", "        *cons = NAN;", "        *diss = NAN;", "    }", "}"]
+    out.append("\n".join(body))
+    return "\n".join(pre) + "\n\n" + "\n\n".join(out) + "\n\n#endif\n"
