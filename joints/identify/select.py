@@ -114,6 +114,33 @@ class Selection:
                              "note": c.note} for c in self.ranking]}
 
 
+def _move(terms: tuple[str, ...], cand: str) -> tuple[str, ...] | None:
+    """The model a candidate makes of ``terms``: added, or in place of the law it refines
+    (None when that law is not in the model)."""
+    refines = TERM_TYPES[cand].REFINES
+    if refines is None:
+        return terms + (cand,)
+    if refines not in terms:
+        return None
+    i = terms.index(refines)
+    return terms[:i] + (cand,) + terms[i + 1:]
+
+
+def _added(old: tuple[str, ...], new: tuple[str, ...]) -> str:
+    """The candidate that made ``new`` of ``old``."""
+    extra = list(new)
+    for t in old:
+        if t in extra:
+            extra.remove(t)
+    return extra[0]
+
+
+def _verb(old: tuple[str, ...], new: tuple[str, ...]) -> str:
+    added = _added(old, new)
+    refines = TERM_TYPES[added].REFINES
+    return f"{refines} -> {added}" if refines is not None and len(new) == len(old) else f"+ {added}"
+
+
 def _finite(x: float) -> float | None:
     return float(x) if math.isfinite(x) else None
 
@@ -197,27 +224,34 @@ def select_terms(x: ArrayLike, v: ArrayLike, f: ArrayLike, *, a: ArrayLike | Non
             stop = f"{current.label} already fits to rounding error"
             break
         step += 1
-        scored = [_score(current.terms + (c,), xs, vs, fs, as_, folds, step)
-                  for c in dict.fromkeys(remaining)]  # a repeated type is one model per step
+        scored = [_score(_move(current.terms, c), xs, vs, fs, as_, folds, step)
+                  for c in dict.fromkeys(remaining)  # a repeated type is one model per step
+                  if _move(current.terms, c) is not None]
+        if not scored:
+            stop = "no candidate applies to the model"
+            break
         tried.extend(scored)
         best = min(scored, key=lambda c: c.bic)
         gain = 1.0 - best.rms / current.rms if math.isfinite(best.rms) else -math.inf
         if not math.isfinite(best.bic):
             stop = "no candidate could be fitted"
             break
+        added = _added(current.terms, best.terms)
         if best.bic < current.bic and gain >= min_improvement:
-            lines.append(f"+ {best.terms[-1]}: {best.rms:.4g} N ({-100 * gain:+.1f} %, "
+            lines.append(f"{_verb(current.terms, best.terms)}: {best.rms:.4g} N ({-100 * gain:+.1f} %, "
                          f"BIC {best.bic - current.bic:+.4g})")
             current = best
             path.append(best)
-            remaining.remove(best.terms[-1])
+            remaining.remove(added)
             continue
         why = []
         if gain < min_improvement:
             why.append(f"{-100 * gain:+.2f} % rms, needs {-100 * min_improvement:.1f} %")
         if best.bic >= current.bic:
             why.append(f"BIC {best.bic - current.bic:+.4g}, needs < 0")
-        stop = f"the best next addition, + {best.terms[-1]}, earned too little ({'; '.join(why)})"
+        verb = _verb(current.terms, best.terms)
+        kind = "addition" if verb.startswith("+") else "change"
+        stop = f"the best next {kind}, {verb}, earned too little ({'; '.join(why)})"
         break
     ranking = tuple(sorted(tried, key=lambda c: (c.bic, c.n_params)))
     explanation = (f"chose {current.label}. " + "; ".join(lines) + f". Stopped: {stop}.")

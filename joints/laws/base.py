@@ -108,6 +108,8 @@ class Term:
                                    velocity band for ideal steps), and set ``*cons``, ``*diss``
     EFFECT : EffectInfo or None    its entry in the effect library
     AUTO : int                     how many times ``--terms auto`` may add it (0: never)
+    REFINES : str or None          a law this one generalises: ``--terms auto`` tries it in
+                                   place of that law once the model holds it, not on its own
     N_STATES : int                 internal states of a law with memory (0: memoryless)
     """
 
@@ -123,6 +125,7 @@ class Term:
     C_CASE: ClassVar[str] = ""
     EFFECT: ClassVar[EffectInfo | None] = None
     AUTO: ClassVar[int] = 0
+    REFINES: ClassVar[str | None] = None
     N_STATES: ClassVar[int] = 0
 
     std: Mapping[str, float] = field(default_factory=dict, kw_only=True, compare=False)

@@ -43,7 +43,7 @@ from joints.laws.base import (
 
 Array = NDArray[np.float64]
 __all__ = ["TERM_TYPES", "Term", "by_code", "law_class", "term_from_dict", "Linear", "Cubic",
-           "Coulomb", "Deadband", "QuadraticDamping", "Constant", "QuadraticStiffness"]
+           "Coulomb", "Stribeck", "Deadband", "QuadraticDamping", "Constant", "QuadraticStiffness"]
 
 
 def _contact(x: Array, gap: float) -> tuple[Array, Array]:
@@ -267,6 +267,129 @@ class Coulomb(Term):
     def search_grid(cls, x: Array, v: Array, t: Array) -> Array:
         vmax = float(np.max(np.abs(v)))
         return np.concatenate([[0.0], vmax * np.geomspace(1e-3, 0.3, 24)])
+
+
+@dataclass(frozen=True)
+class Stribeck(Term):
+    """Stribeck friction: a static level above the sliding level, falling with speed.
+
+    ``f = s(v) (fc + (fs - fc) exp(-(v / vs)^2))`` with ``s(v) = sign(v)`` for ``v_slip == 0``
+    and ``s(v) = clip(v / v_slip, -1, 1)`` otherwise (microslip, as for :class:`Coulomb`).
+    The friction law of ball screws and sliding joints: the force needed to break loose,
+    ``fs``, exceeds the Coulomb level ``fc`` it settles to beyond the Stribeck velocity ``vs``.
+    ``vs = 0`` is Coulomb friction at ``fc``.
+
+    Parameters
+    ----------
+    fc : float  [N]      Coulomb (sliding) level, >= 0
+    fs : float  [N]      static (breakaway) level, >= 0
+    vs : float  [m/s]    Stribeck velocity, >= 0
+    v_slip : float  [m/s]   microslip ramp width, >= 0
+    """
+
+    type: ClassVar[str] = "stribeck"
+    PARAMS: ClassVar[tuple[str, ...]] = ("fc", "fs", "vs", "v_slip")
+    LINEAR: ClassVar[tuple[str, ...]] = ("fc", "fs")
+    UNITS: ClassVar[dict[str, str]] = {"fc": "N", "fs": "N", "vs": "m/s", "v_slip": "m/s"}
+    NONNEGATIVE: ClassVar[tuple[str, ...]] = ("fc", "fs", "vs", "v_slip")
+    SMOOTH: ClassVar[bool] = False
+    SWITCH: ClassVar[Switch | None] = Switch("v", "v_slip", "friction")
+    C_CODE: ClassVar[int] = 8
+    C_CASE: ClassVar[str] = """
+        const double q = p[2] > 0.0 ? w / p[2] : 0.0;
+        const double g = p[0] + (p[1] - p[0]) * (p[2] > 0.0 ? exp(-q * q) : 0.0);
+        if (mode == FS_MODE_STATE) {
+            if (p[3] > 0.0) {
+                r = w / p[3];
+                r = r > 1.0 ? 1.0 : (r < -1.0 ? -1.0 : r);
+            } else {
+                r = (double)((w > 0.0) - (w < 0.0));
+            }
+        } else {
+            r = mode > 0 ? 1.0 : (mode < 0 ? -1.0 : w / (p[3] > 0.0 ? p[3] : reg));
+        }
+        *cons = 0.0;
+        *diss = r * g;"""
+    EFFECT: ClassVar[EffectInfo | None] = EffectInfo(
+        "Stribeck friction",
+        "a step across v = 0 that is highest at low speed: the force falls from fs to fc as "
+        "|v| passes vs")
+    AUTO: ClassVar[int] = 1
+    #: Coulomb friction is Stribeck friction with vs = 0: tried where a Coulomb term is
+    REFINES: ClassVar[str | None] = "coulomb"
+    fc: float = 0.0
+    fs: float = 0.0
+    vs: float = 0.0
+    v_slip: float = 0.0
+
+    def _shape(self, v: Array) -> Array:
+        if self.v_slip > 0.0:
+            return np.clip(v / self.v_slip, -1.0, 1.0)
+        return np.sign(v)
+
+    def _decay(self, v: Array) -> Array:
+        if self.vs > 0.0:
+            return np.exp(-(v / self.vs) ** 2)
+        return np.zeros(v.shape)
+
+    def force(self, x: ArrayLike, v: ArrayLike) -> Array:
+        x, v = np.broadcast_arrays(_arr(x), _arr(v))
+        return self._shape(v) * (self.fc + (self.fs - self.fc) * self._decay(v))
+
+    def dfdx(self, x: ArrayLike, v: ArrayLike) -> Array:
+        return np.zeros(np.broadcast(_arr(x), _arr(v)).shape)
+
+    def dfdv(self, x: ArrayLike, v: ArrayLike) -> Array:
+        x, v = np.broadcast_arrays(_arr(x), _arr(v))
+        e = self._decay(v)
+        g = self.fc + (self.fs - self.fc) * e
+        dg = (self.fs - self.fc) * e * (-2.0 * v / self.vs**2) if self.vs > 0.0 else 0.0 * v
+        ds = (np.where(np.abs(v) < self.v_slip, 1.0 / self.v_slip, 0.0) if self.v_slip > 0.0
+              else np.zeros(v.shape))
+        return ds * g + self._shape(v) * dg
+
+    def kinks(self, x: ArrayLike, v: ArrayLike) -> NDArray[np.bool_]:
+        x, v = np.broadcast_arrays(_arr(x), _arr(v))
+        if self.fc == 0.0 and self.fs == 0.0:
+            return np.zeros(v.shape, dtype=bool)
+        if self.v_slip > 0.0:
+            return np.abs(v) == self.v_slip
+        return v == 0.0
+
+    def basis(self, x: ArrayLike, v: ArrayLike) -> Array:
+        x, v = np.broadcast_arrays(_arr(x), _arr(v))
+        s, e = self._shape(v), self._decay(v)
+        return np.stack([s * (1.0 - e), s * e], axis=-1)
+
+    def breaks(self) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        return (), ((self.v_slip, -self.v_slip) if self.v_slip > 0.0 else ())
+
+    def split(self) -> tuple[Term | None, Term | None]:
+        return None, self
+
+    def step_bounds(self, d0: float, w0: float, d_ref: float, w_ref: float) -> tuple[float, float]:
+        # the ramp's slope at its steepest, plus the steepest fall of the Stribeck curve
+        # (|d/dv exp(-(v/vs)^2)| peaks at v = vs / sqrt(2) with sqrt(2 / e) / vs)
+        c = max(self.fc, self.fs) / self.v_slip if self.v_slip > 0 else 0.0
+        if self.vs > 0:
+            c += abs(self.fs - self.fc) * math.sqrt(2.0 / math.e) / self.vs
+        return 0.0, c
+
+    def nominals(self) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        return (), tuple(s for s in (self.v_slip, self.vs) if s > 0)
+
+    def evidence(self, x: Array, v: Array) -> str:
+        return (f"friction {self.fs:.3g} N at rest falling to {self.fc:.3g} N beyond "
+                f"|v| ~ {self.vs:.3g} m/s")
+
+    @classmethod
+    def search_param(cls) -> str | None:
+        return "vs"
+
+    @classmethod
+    def search_grid(cls, x: Array, v: Array, t: Array) -> Array:
+        vmax = float(np.max(np.abs(v)))
+        return vmax * np.geomspace(3e-3, 0.6, 24)
 
 
 @dataclass(frozen=True)
