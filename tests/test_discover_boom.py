@@ -115,12 +115,15 @@ def test_gap_definition():
     t = np.linspace(0.0, 1.0, 1001)
     x = np.column_stack([np.sin(2 * np.pi * t), 2.0 * np.cos(2 * np.pi * t)])
     g = gap(t, x + 0.1, x, x, x)
-    # an offset of 0.1 against the pooled rms of the two signals about their means
+    # an offset of 0.1 against the pooled rms of the two measured signals (the NRMSE)
     pooled = np.sqrt(np.sum(x ** 2) / np.sum(np.ones_like(x)))
     assert g.x == pytest.approx(0.1 / pooled, rel=1e-3)
     assert g.v == 0.0 and g.overall == pytest.approx(g.x / np.sqrt(2.0))
-    with pytest.raises(InputError, match="does not vary"):
-        gap(t, x, x, np.ones_like(x), x)
+    # the rms of the measured signal itself, not about its mean: an offset counts as signal
+    assert gap(t, x, x, x + 1.0, x).x == pytest.approx(
+        np.sqrt(np.mean(1.0)) / np.sqrt(np.mean((x + 1.0) ** 2)), rel=1e-9)
+    with pytest.raises(InputError, match="zero throughout"):
+        gap(t, x, x, np.zeros_like(x), x)
     with pytest.raises(InputError, match="n_windows"):
         gap(t, x, x, x, x, n_windows=0)
 

@@ -8,11 +8,11 @@ aligned, so a start-up transient is not counted against the model), and measures
 
 The gap is the normalised RMS error of displacement and velocity, pooled over the nodes:
 
-    g_x = rms(x_sim - x_meas) / rms(x_meas - mean(x_meas)),    g_v likewise for v,
+    g_x = rms(x_sim - x_meas) / rms(x_meas),    g_v likewise for v,
     gap = sqrt((g_x^2 + g_v^2) / 2).
 
-The denominators are the rms of the measured signals about their means (an offset is not
-signal).  The gap per window uses the same whole-record denominators, so that the windows
+``g_x`` is the product's NRMSE of the displacement (``structure.refine.stats.nrmse``): the
+denominators are the rms of the measured signals themselves.  The gap per window uses the same whole-record denominators, so that the windows
 show where the error is in absolute terms and ``gap^2`` is the mean of the windows' squares
 (for equal windows).
 
@@ -115,10 +115,10 @@ def gap(t: ArrayLike, x_sim: ArrayLike, v_sim: ArrayLike, x_meas: ArrayLike, v_m
     if isinstance(n_windows, bool) or not isinstance(n_windows, (int, np.integer)) or n_windows < 1:
         raise InputError(f"n_windows must be an integer >= 1, got {n_windows!r}")
     dx, dv = xs - xm, vs - vm
-    sx = np.sum((xm - xm.mean(0)) ** 2)
-    sv = np.sum((vm - vm.mean(0)) ** 2)
+    sx = np.sum(xm * xm)
+    sv = np.sum(vm * vm)
     if not (sx > 0 and sv > 0):
-        raise InputError("gap: the measured displacement or velocity does not vary")
+        raise InputError("gap: the measured displacement or velocity is zero throughout")
     gx = math.sqrt(np.sum(dx * dx) / sx)
     gv = math.sqrt(np.sum(dv * dv) / sv)
     edges = np.linspace(ta[0], ta[-1], int(n_windows) + 1)
@@ -130,8 +130,8 @@ def gap(t: ArrayLike, x_sim: ArrayLike, v_sim: ArrayLike, x_meas: ArrayLike, v_m
     # per window: mean square error over the window, against the whole record's mean square
     windows = np.sqrt(0.5 * (ex / cnt / (sx / n) + ev / cnt / (sv / n)))
     with np.errstate(invalid="ignore", divide="ignore"):
-        node_x = np.sqrt(np.sum(dx * dx, 0) / np.sum((xm - xm.mean(0)) ** 2, 0))
-        node_v = np.sqrt(np.sum(dv * dv, 0) / np.sum((vm - vm.mean(0)) ** 2, 0))
+        node_x = np.sqrt(np.sum(dx * dx, 0) / np.sum(xm * xm, 0))
+        node_v = np.sqrt(np.sum(dv * dv, 0) / np.sum(vm * vm, 0))
     return Gap(math.sqrt(0.5 * (gx * gx + gv * gv)), gx, gv, windows, edges,
                np.nan_to_num(node_x, nan=0.0), np.nan_to_num(node_v, nan=0.0))
 
