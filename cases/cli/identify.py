@@ -16,11 +16,14 @@ examples:
   forcestate identify rig.npz --calibration cal.npz --cal-mass 1.0 --terms auto \\
       -o joint.json --plot figures/
   forcestate identify rig.csv -o joint.json --json      # mass estimated with the joint
+  forcestate identify rig.csv --terms linear,cubic --refine -o joint.json
 
 Without --mass the applied force is fitted as F = M a + f(x, v): the mass comes out with its
 standard error and is written to the joint file as test_mass.  --terms auto compares models
 on held-out time blocks and prints why the winner won.  Terms: linear, cubic, coulomb,
-deadband, quadratic_damping, constant, quadratic_stiffness (comma separated)."""
+deadband, quadratic_damping, constant, quadratic_stiffness (comma separated).  --refine then
+adjusts the fitted surface (and an estimated mass) on the simulation error of the record
+(forcestate refine); the joint file holds the refined surface and the force-state table."""
 
 
 def _grid(text: str) -> int | tuple[int, int]:
@@ -123,6 +126,12 @@ def _run(args: argparse.Namespace) -> int:
         raise InputError("--cal-mass is given without --calibration")
     if args.min_count < 1:
         raise InputError(f"--min-count must be >= 1, got {args.min_count}")
+    if not args.refine and (args.segments is not None or args.segment_length is not None):
+        raise InputError("--segments and --segment-length need --refine")
+    from cases.cli.refine import _segments, check_output
+
+    n_seg, seg_len = _segments(args)
+    check_output(args.output, [args.record, args.calibration])
     record = load_record(args.record)
     calibration = None
     if args.calibration is not None:
@@ -135,6 +144,17 @@ def _run(args: argparse.Namespace) -> int:
             print(f"  .. {msg}", file=sys.stderr, flush=True)
     ident = identify(record, mass=mass, calibration=calibration, terms=terms, grid=grid,
                      min_count=args.min_count, drift=not args.no_drift, progress=progress)
+    ref = None
+    if args.refine:
+        from cases.cli.refine import refined_joint
+        from structure.refine.fit import refine
+
+        if progress is not None:
+            progress("refining on the simulation error")
+        ref = refine(ident.fit.surface, ident.mass, ident.record,
+                     estimate_mass=ident.mass_estimated, n_segments=n_seg,
+                     segment_length=seg_len)
+        ident = ident.replace(joint=refined_joint(ident.joint, ref))
     plots: list[str] = []
     if args.plot is not None:
         plots = _write_plots(ident, Path(args.plot))
@@ -143,9 +163,16 @@ def _run(args: argparse.Namespace) -> int:
         summary = ident.summary()
         summary["joint_file"] = str(args.output)
         summary["plots"] = plots
+        if ref is not None:
+            summary["refine"] = ref.to_dict()
         print(json.dumps(summary, allow_nan=False))
     else:
         _print_table(ident, Path(args.output))
+        if ref is not None:
+            from cases.cli.refine import format_refinement
+
+            print("  refined on the simulation error (the joint file holds these):")
+            print(format_refinement(ref))
         for p in plots:
             print(f"  figure {p}")
     return 0
@@ -174,5 +201,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("-o", "--output", required=True, metavar="JOINT.json",
                    help="joint file to write")
     p.add_argument("--plot", metavar="DIR", help="write surface, projection and residual PNGs")
+    p.add_argument("--refine", action="store_true",
+                   help="then refine the surface (and an estimated mass) on the simulation "
+                        "error of the record (see 'forcestate refine --help')")
+    p.add_argument("--segments", metavar="N", help="with --refine: number of segments")
+    p.add_argument("--segment-length", metavar="T", help="with --refine: segment length [s]")
     p.add_argument("--json", action="store_true", help="print the result as one JSON object")
     p.set_defaults(func=_run)

@@ -50,6 +50,7 @@ Examples
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any
@@ -63,7 +64,7 @@ from joints.laws.surface import Surface
 from joints.laws.table import Table
 from structure.refine import params as P
 from structure.refine import stats
-from structure.refine.segments import Segments, Simulator, choose_substeps, split
+from structure.refine.segments import Segments, Simulator, choose_substeps, merge, split
 
 Array = NDArray[np.float64]
 #: default segment length in natural periods of the law's median tangent stiffness: long
@@ -370,6 +371,19 @@ def free_run_error(law: Surface | Table, mass: float, seg: Segments) -> SimError
     return out
 
 
+def _free(law: Surface | Table, mass: float, parts: list[Segments]) -> SimError:
+    """Free-run error of every record, pooled (per-record mean squares averaged)."""
+    errs = [free_run_error(law, mass, p) for p in parts]
+    if len(errs) == 1:
+        return errs[0]
+
+    def pool(vals: list[float | None]) -> float | None:
+        return None if vals[0] is None else float(np.sqrt(np.mean(np.square(vals))))
+
+    return SimError(pool([e.rmse_x for e in errs]), pool([e.nrmse_x for e in errs]),  # type: ignore[arg-type]
+                    pool([e.rmse_v for e in errs]), pool([e.nrmse_v for e in errs]))
+
+
 def _with_std(law: Surface | Table, par: P.Parameters, std: Array) -> Surface | Table:
     if not isinstance(law, Surface):
         return law
@@ -381,7 +395,8 @@ def _with_std(law: Surface | Table, par: P.Parameters, std: Array) -> Surface | 
     return Surface(tuple(terms), law.valid)
 
 
-def refine(law: Surface | Table, mass: float, record: Record, *, estimate_mass: bool = False,
+def refine(law: Surface | Table, mass: float, record: Record | Sequence[Record], *,
+           estimate_mass: bool = False,
            n_segments: int | None = None, segment_length: float | None = None,
            estimate_states: bool = True, substeps: int | None = None,
            interp: str = "bandlimited", hold: tuple[str, ...] | list[str] = (),
@@ -393,8 +408,10 @@ def refine(law: Surface | Table, mass: float, record: Record, *, estimate_mass: 
     ----------
     law : Surface or Table   the starting law (the force-state fit)
     mass : float  [kg]   the test mass (the starting value when ``estimate_mass``)
-    record : Record   ``t``, ``force``, ``x`` and, when measured, ``v`` (fitted too); a ``v``
-        that ``meta["derived"]`` names as derived, or none, serves only for the starts
+    record : Record, or a sequence of them   ``t``, ``force``, ``x`` and, when measured,
+        ``v`` (fitted too); a ``v`` that ``meta["derived"]`` names as derived, or none, serves
+        only for the starts.  Several records (one sample rate) are fitted together, each
+        cut into its own segments (``n_segments`` / ``segment_length`` apply to each)
     estimate_mass : bool   refine the mass with the law
     n_segments : int, optional   segments (default: about 20 natural periods each)
     segment_length : float, optional  [s]   instead of ``n_segments``
@@ -413,17 +430,24 @@ def refine(law: Surface | Table, mass: float, record: Record, *, estimate_mass: 
     """
     from scipy.optimize import least_squares
 
-    t, force, x, v, v_measured = _check_record(record)
+    records = [record] if isinstance(record, Record) else list(record)
+    if not records:
+        raise InputError("refine: no record given")
+    checked = [_check_record(r) for r in records]
     par = P.parameters(law, mass, estimate_mass, hold=hold, table_grid=table_grid, smooth=smooth)
-    dt = float(t[1] - t[0])
     if substeps is None:
-        substeps = choose_substeps(law, par.mass, x, v, dt)
+        substeps = max(choose_substeps(law, par.mass, c[2], c[3], float(c[0][1] - c[0][0]))
+                       for c in checked)
     if isinstance(substeps, bool) or not isinstance(substeps, (int, np.integer)) or substeps < 1:
         raise InputError(f"substeps must be an integer >= 1, got {substeps!r}")
-    if n_segments is None and segment_length is None:
-        n_segments = default_segments(law, par.mass, t, x, v)
-    seg = split(t, force, x, v, v_measured, n_segments=n_segments, segment_length=segment_length,
-                substeps=int(substeps), interp=interp)
+    parts = []
+    for t, force, x, v, v_measured in checked:
+        ns = n_segments
+        if n_segments is None and segment_length is None:
+            ns = default_segments(law, par.mass, t, x, v)
+        parts.append(split(t, force, x, v, v_measured, n_segments=ns,
+                           segment_length=segment_length, substeps=int(substeps), interp=interp))
+    seg = merge(parts)
     if workers is None:
         import os
 
@@ -462,6 +486,6 @@ def refine(law: Surface | Table, mass: float, record: Record, *, estimate_mass: 
     law0, m0 = par.build(theta0)
     return Refinement(
         law1, m1, m_std, par.estimates_mass, par.names, par.units, theta0, theta, std, cov,
-        cost0, cost1, seg_before, seg_after, free_run_error(law0, m0, seg),
-        free_run_error(law1, m1, seg), seg.n_segments, seg.substeps, seg.interp, tau,
+        cost0, cost1, seg_before, seg_after, _free(law0, m0, parts), _free(law1, m1, parts),
+        seg.n_segments, seg.substeps, seg.interp, tau,
         nd / tau, int(res.nfev), bool(res.success), message, par.held, x0e, v0e)

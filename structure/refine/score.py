@@ -126,7 +126,10 @@ def _run(boom: Boom, f: Array, dt: float, r: int, x0: Array, v0: Array
     state = "earth" if boom.g_eff != 0.0 else "orbit"
     res = simulate(boom, load, float(tf[-1]), state=state, x0=x0, v0=v0, dt=h,
                    output_interval=dt, energy=False)
-    return res.x, res.v, bool(res.success), res.message
+    # the force is given on the step grid itself: the note that the step is not finer
+    # than the load's sample spacing says nothing here
+    notes = [m for m in res.message.split("; ") if not m.startswith("step ")]
+    return res.x, res.v, bool(res.success), "; ".join(notes) or "ok"
 
 
 def score(boom: Boom, record: Record | BoomRecord, *, periodic: float | None = None,
@@ -188,7 +191,8 @@ def score(boom: Boom, record: Record | BoomRecord, *, periodic: float | None = N
         prev = None
         ok, msg = True, "ok"
         scale = float(np.sqrt(np.mean(x[sl] ** 2))) or 1.0
-        for periods in range(1, MAX_PERIODS + 1):
+        for k in range(1, MAX_PERIODS + 1):
+            periods = k
             xs, vs, ok, msg = _run(boom, per, h, r, xs0, vs0)
             if not ok:
                 break

@@ -252,3 +252,35 @@ class Simulator:
         res = simulate(self.boom, load, float(tf[-1]), x0=[x0], v0=[v0], dt=seg.h,
                        output_interval=seg.h * r, method="reference", energy=False)
         return res.x[:, 0], res.v[:, 0], bool(res.success)
+
+
+def merge(parts: list[Segments]) -> Segments:
+    """Several records' segments as one :class:`Segments` (no segment crosses a record).
+
+    The records are laid end to end; each record's force on the step grid is padded to
+    ``n substeps`` values so that sample ``j`` of the whole stays at step ``j substeps``.
+    """
+    if len(parts) == 1:
+        return parts[0]
+    first = parts[0]
+    for p in parts[1:]:
+        if p.substeps != first.substeps or abs(p.dt - first.dt) > 1e-9 * first.dt:
+            raise InputError("refine: the records must share one sample interval")
+        if p.v_measured != first.v_measured:
+            raise InputError("refine: either every record measures v or none does")
+    r = first.substeps
+    t, F, x, v, ff, starts, stops = [], [], [], [], [], [], []
+    at = 0
+    for p in parts:
+        n = p.t.size
+        t.append(first.dt * (at + np.arange(n)))
+        F.append(p.force)
+        x.append(p.x)
+        v.append(p.v)
+        ff.append(np.concatenate([p.f_fine, np.zeros(n * r - p.f_fine.size)]))
+        starts.append(p.starts + at)
+        stops.append(p.stops + at)
+        at += n
+    return Segments(np.concatenate(t), np.concatenate(F), np.concatenate(x), np.concatenate(v),
+                    first.v_measured, np.concatenate(starts), np.concatenate(stops), r,
+                    np.concatenate(ff), first.interp)
