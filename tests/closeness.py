@@ -297,3 +297,21 @@ PAPER_EARTH_SPACE_REL = 1e-9
 # Ends of the friction band |k x - P| = F and the centre P / k: Brent roots polished to
 # xtol ~1e-15 m on states of ~1e-3 m, rounding of k x - P beside P ~ 20 N: ~1e-12 relative.
 PAPER_BAND_REL = 1e-9
+
+# --- simulation-error refinement and scoring (structure.refine) -------------------------------
+# A noise-free record simulated by the same RK4 from a law in the refined family: the
+# refinement recovers the law to the optimiser's tolerance and the force interpolation's
+# error (linear interpolation reproduces the record's own load exactly): 1e-5.
+REFINE_EXACT_REL = 1e-5
+# Rig at 3.5x its bandwidth (fs 250 Hz, force to 70 Hz, only t, force, x, 1 % noise, mass
+# estimated): the refined c and k3 within the identify targets (3 %); measured over seeds
+# 1-5: c 0.04-0.29 %, k3 0.18-0.95 %.  (k and the mass, correlated, came within 0.5 % on four
+# seeds and 1.13 % on seed 3.)
+REFINE_RIG_C_REL = 0.03
+REFINE_RIG_K3_REL = 0.03
+# "measurably nearer": the refined largest relative error below this fraction of the
+# force-state fit's (measured ratios 0.07-0.44 over seeds 1-5; the force-state fit 0.75-8.1 %)
+REFINE_RIG_NEARER = 0.8
+# score of a linear law against its own record simulated on a finer grid: the force is
+# interpolated band-limited (2e-6 of the amplitude) and RK4 at 0.15 rad per step, 1e-3 NRMSE
+SCORE_SELF_NRMSE = 1e-3

@@ -43,6 +43,13 @@ def test_case_silverbox_quick(tmp_path, capsys):
     row = s["levels"][0]
     assert row["level_mV"] == 50 and not row["used_for_fitting"]
     assert row["nrms_after"] < SILVERBOX_NRMS_MAX < row["nrms_before"]
+    # force-state fit then refinement at 150 mV: the refinement lowers its own objective and
+    # the simulated error of the level it was fitted on (periodic steady state)
+    ref = s["refined"][0]
+    assert ref["levels_fitted_mV"] == [150]
+    assert ref["refined"]["objective"][1] <= ref["refined"]["objective"][0]
+    assert ref["nrmse_after"]["150"] < ref["nrmse_before"]["150"] < 0.02
+    assert "nrmse_refined.png" in s["figures"]
     for f in s["figures"]:
         assert (out / f).stat().st_size > 1000
     assert (out / "report.md").read_text().count("![") == len(s["figures"])

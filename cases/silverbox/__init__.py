@@ -51,6 +51,15 @@ UPSAMPLE_QUICK = 2
 #: the NRMS target of the issue at every level not used for fitting
 TARGET = 0.05
 
+#: the NRMSE target of the refined models at every level (periodic steady state)
+REFINE_TARGET = 0.01
+#: levels the refined models are identified on: one, and several
+REFINE_ONE = (150,)
+REFINE_SEVERAL = (5, 50, 150)
+#: RK4 steps per sample of the refinement and the scores (0.15 rad per step at 2441 Hz
+#: needs ~1; 4 leave the integration error far below the noise)
+REFINE_SUBSTEPS = 4
+
 DATA_ENV = "FORCESTATE_SILVERBOX"
 BUNDLE = Path(__file__).parent / "data" / "silverbox_periods.npz"
 
@@ -241,6 +250,11 @@ def run(out: Path, quick: bool = False, progress: Progress = None) -> dict[str, 
     held_out = [row for row in rows if not row["used_for_fitting"]]
     named = [s.effect for s in d.accepted]
     figs = _figures(d, rows, out, dpi, quick)
+    # 4. force-state fit, then simulation-error refinement, at one level and at several;
+    #    every level predicted in its periodic steady state
+    _say(progress, "refining on the simulation error (one level, several levels)")
+    refined = refine_levels(levels, [t.type for t in d.boom.links[0].law.terms], quick)
+    figs.append(_refine_figure(refined, out, dpi))
     summary: dict[str, Any] = {
         "study": "silverbox", "quick": quick, "source": levels[LINEAR_LEVEL].source,
         "upsample": r, "f_max": F_MAX, "periods_averaged": N_PERIODS - DROP,
@@ -259,11 +273,84 @@ def run(out: Path, quick: bool = False, progress: Progress = None) -> dict[str, 
         "target": TARGET,
         "held_out_within_target": all(row["within_target"] for row in held_out),
         "worst_held_out_nrms": max((row["nrms_after"] for row in held_out), default=None),
+        "refined": refined, "refine_target": REFINE_TARGET,
         "figures": figs, "seconds": time.perf_counter() - t_start,
     }
     write_json(out / "summary.json", summary)
     write_text(out / "report.md", _report(summary))
     return summary
+
+
+def _levels_nrmse(law: Any, mass: float, recs: dict[int, Record]) -> dict[int, float]:
+    from structure.refine.score import score
+
+    period = N_PERIOD / FS
+    return {L: score(rig_boom(law, mass), rec, periodic=period,
+                     substeps=REFINE_SUBSTEPS).channel("x").nrmse for L, rec in recs.items()}
+
+
+def refine_levels(levels: dict[int, Level], terms: list[str], quick: bool = False
+                  ) -> list[dict[str, Any]]:
+    """Force-state fit then refinement at one level and at several; NRMSE at every level.
+
+    The force-state fit is ``F = m a + f(x, v)`` (mass estimated) with ``terms`` on the
+    fitted levels' samples; the refinement (``structure.refine.fit.refine``) adjusts the
+    terms and the mass on the simulated output of those levels (the records' v is the
+    spectral derivative of y: only y is measured, so only y is fitted); every level is then
+    simulated into its periodic steady state with its own measured input and its last period
+    compared with the measured one (``structure.refine.score``), NRMSE = rms(error) /
+    rms(y).
+    """
+    from structure.refine.fit import refine
+
+    recs = {L: level_record(lv, 1) for L, lv in levels.items()}
+    if quick:
+        recs = {L: recs[L] for L in (5, 150)}
+    out = []
+    for use in ((REFINE_ONE,) if quick else (REFINE_ONE, REFINE_SEVERAL)):
+        fit_recs = [recs[L].replace(meta={**recs[L].meta, "derived": {"v": "spectral",
+                                                                       "a": "spectral"}})
+                    for L in use]
+        cat = {c: np.concatenate([getattr(r, c) for r in fit_recs]) for c in ("x", "v", "a",
+                                                                             "force")}
+        fs = fit_surface(cat["x"], cat["v"], cat["force"], terms, a=cat["a"])
+        ref = refine(fs.surface, fs.mass.value, fit_recs, estimate_mass=True, interp="periodic",
+                     substeps=REFINE_SUBSTEPS, max_nfev=10 if quick else 50)
+        before = _levels_nrmse(fs.surface, fs.mass.value, recs)
+        after = _levels_nrmse(ref.law, ref.mass, recs)
+        out.append({"levels_fitted_mV": list(use), "terms": terms,
+                    "force_state": {"terms": [t.to_dict() for t in fs.surface.terms],
+                                    "mass": fs.mass.value},
+                    "refined": {"terms": [t.to_dict() for t in ref.law.terms],
+                                "mass": ref.mass, "mass_std": ref.mass_std,
+                                "objective": [ref.objective_start, ref.objective_end]},
+                    "nrmse_before": {str(L): v for L, v in before.items()},
+                    "nrmse_after": {str(L): v for L, v in after.items()},
+                    "worst_other_after": max((v for L, v in after.items() if L not in use),
+                                             default=None)})
+    return out
+
+
+def _refine_figure(refined: list[dict[str, Any]], out: Path, dpi: int) -> str:
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7.5, 3.8))
+    levels = list(refined[0]["nrmse_before"])
+    xs = np.arange(len(levels))
+    w = 0.8 / (2 * len(refined))
+    for i, r in enumerate(refined):
+        lab = "+".join(str(L) for L in r["levels_fitted_mV"]) + " mV"
+        ax.bar(xs + (2 * i) * w - 0.4 + w / 2, [100 * r["nrmse_before"][L] for L in levels], w,
+               label=f"{lab}: force-state fit", alpha=0.5)
+        ax.bar(xs + (2 * i + 1) * w - 0.4 + w / 2, [100 * r["nrmse_after"][L] for L in levels],
+               w, label=f"{lab}: refined")
+    ax.axhline(100 * REFINE_TARGET, color="k", lw=0.8, ls="--", label="1 %")
+    ax.set_xticks(xs, [f"{L} mV" for L in levels])
+    ax.set_ylabel("NRMSE of y, periodic steady state [%]")
+    ax.set_title("Silverbox: every level predicted by models identified on some")
+    ax.legend(fontsize=7)
+    save_png(fig, out / "nrmse_refined.png", dpi=dpi)
+    return "nrmse_refined.png"
 
 
 def _figures(d: Discovery, rows: list[dict[str, Any]], out: Path, dpi: int,
@@ -349,5 +436,23 @@ def _report(s: dict[str, Any]) -> str:
     lines += ["", f"Every level not used for fitting within {s['target']:.0%}: "
               f"**{'yes' if s['held_out_within_target'] else 'no'}** (worst "
               f"{s['worst_held_out_nrms']:.2%}).", ""]
+    lines += ["## Force-state fit, then refinement on the simulated output", "",
+              "Each model: the force-state fit F = m a + f(x, v) on the named levels (mass "
+              "estimated), then the simulation-error refinement of its terms and mass on those "
+              "levels; every level simulated into its periodic steady state with its own "
+              "measured input, the last period compared (NRMSE = rms(error) / rms(y)).", "",
+              "| fitted on | stage | " + " | ".join(f"{L} mV" for L in
+                                                    s["refined"][0]["nrmse_before"]) + " |",
+              "|---|---|" + "---|" * len(s["refined"][0]["nrmse_before"])]
+    for r in s["refined"]:
+        lab = " + ".join(str(L) for L in r["levels_fitted_mV"]) + " mV"
+        for stage, key in (("force-state fit", "nrmse_before"), ("refined", "nrmse_after")):
+            lines.append(f"| {lab} | {stage} | " + " | ".join(
+                f"{v:.2%}" for v in r[key].values()) + " |")
+    lines += ["", f"Target {s['refine_target']:.0%} at every level not fitted; the worst "
+              "level not fitted after refinement: " + ", ".join(
+                  f"{' + '.join(map(str, r['levels_fitted_mV']))} mV model "
+                  f"{r['worst_other_after']:.2%}" for r in s["refined"]
+                  if r["worst_other_after"] is not None) + ".", ""]
     lines += [f"![{f}]({f})" for f in s["figures"]]
     return "\n".join(lines) + "\n"

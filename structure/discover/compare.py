@@ -12,9 +12,9 @@ The gap is the normalised RMS error of displacement and velocity, pooled over th
     gap = sqrt((g_x^2 + g_v^2) / 2).
 
 ``g_x`` is the product's NRMSE of the displacement (``structure.refine.stats.nrmse``): the
-denominators are the rms of the measured signals themselves.  The gap per window uses the same whole-record denominators, so that the windows
-show where the error is in absolute terms and ``gap^2`` is the mean of the windows' squares
-(for equal windows).
+denominators are the rms of the measured signals themselves.  The gap per window uses the
+same whole-record denominators, so that the windows show where the error is in absolute
+terms and ``gap^2`` is the mean of the windows' squares (for equal windows).
 
 A single joint on the rig is a one-node boom on a fixed base (:func:`rig_boom`):
 ``m a = F - f(x, v)``.
