@@ -15,8 +15,6 @@ Examples
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numpy.typing import ArrayLike
 
@@ -75,7 +73,3 @@ def effective_samples(e: ArrayLike, max_lag: int | None = None) -> float:
     n = np.asarray(e).size
     return max(1.0, n / correlation_time(e, max_lag))
 
-
-def finite_or(value: float, default: float) -> float:
-    """``value`` when finite, else ``default``."""
-    return value if math.isfinite(value) else default
