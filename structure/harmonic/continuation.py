@@ -1,0 +1,363 @@
+"""Forced response curves by pseudo-arclength continuation in frequency or force amplitude.
+
+The branch ``R(Q, lam) = 0`` (``structure.harmonic.solve``; ``lam`` the excitation frequency
+``w`` or the force amplitude ``F``) is followed in scaled unknowns
+``z = [Q / q_scale, (lam - lam0) / lam_scale]`` (``q_scale`` the peak of the tangent-linear
+response over the range, ``lam_scale`` the range), so that one unit of arclength is the
+range in the parameter or the peak in the response.  Each step:
+
+* **predictor** -- the unit tangent ``t`` solving ``[dR/dz; t_prev'] t = [0; 1]``;
+  ``z_p = z + ds t``;
+* **corrector** -- Newton on ``R(z) = 0``, ``t . (z - z_p) = 0`` (Keller's pseudo-arclength
+  condition), which passes turning points where ``dR/dQ`` is singular;
+* **adaptive step** -- ``ds`` grows by 1.5 after a corrector of at most 3 iterations, shrinks
+  after a slow one, and is halved and the step retried when the corrector fails or the
+  tangent turns by more than ``MAX_TURN`` rad; the curve ends with a message when ``ds``
+  falls below ``ds_min``;
+* **turning points** -- where ``dlam/ds`` changes sign; the fold's parameter is the vertex of
+  the parabola ``lam(s)`` through the three points around it;
+* **stability** -- Hill's method at every point (``structure.harmonic.stability``).
+
+The last point is corrected onto ``lam = lam_end`` exactly.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from joints.errors import InputError, NumericalError
+from structure.harmonic import stability
+from structure.harmonic.aft import amplitude_of, first_harmonic
+from structure.harmonic.solve import Evaluation, Problem, evaluate_point, initial_guess, newton
+
+Array = NDArray[np.float64]
+#: corrector: tolerance (residual relative to the force scale), iterations
+CORRECTOR_RTOL = 1e-9
+CORRECTOR_MAXITER = 12
+#: largest angle between consecutive tangents [rad]
+MAX_TURN = 0.5
+DEFAULT_POINTS = 100
+
+
+@dataclass(frozen=True, eq=False)
+class Branch:
+    """A forced response curve.
+
+    Parameters
+    ----------
+    parameter : str   "frequency" or "force": what was continued
+    frequency : ndarray (n,)  [Hz]
+    force : ndarray (n,)  [N]   force amplitude of ``F sin(w t)``
+    Q : ndarray (n, n_dof, 2H+1)  [m]   displacement coefficients (a free base first)
+    stable : ndarray (n,) bool   Hill's method
+    exponents : ndarray (n, 2 n_dof) complex  [1/s]   Floquet exponents
+    turning : tuple of dict   turning points: index (the point before it), frequency [Hz], force [N]
+    iterations : ndarray (n,) int   corrector iterations
+    success : bool   False when the curve ended before the range did
+    message : str
+    problem : Problem
+    """
+
+    parameter: str
+    frequency: Array
+    force: Array
+    Q: Array
+    stable: NDArray[np.bool_]
+    exponents: NDArray[np.complex128]
+    turning: tuple[dict[str, Any], ...]
+    iterations: NDArray[np.intp]
+    success: bool
+    message: str
+    problem: Problem = field(repr=False)
+
+    @property
+    def n_points(self) -> int:
+        """Points on the curve."""
+        return int(self.frequency.size)
+
+    def nodes(self) -> Array:
+        """Coefficients of the nodes 1..N (n, N, 2H+1) [m]."""
+        return self.Q[:, self.problem.node_slice]
+
+    def h1(self) -> Array:
+        """First-harmonic amplitude of every node (n, N) [m]."""
+        return first_harmonic(self.nodes())
+
+    def amplitude(self) -> Array:
+        """Half peak-to-peak displacement of every node over the period (n, N) [m]."""
+        return amplitude_of(self.problem.basis, self.nodes())
+
+    def summary(self) -> dict[str, Any]:
+        """JSON-ready facts of the curve."""
+        amp = self.amplitude()
+        d = self.problem.node if self.problem.node >= 1 else self.problem.boom.n_nodes
+        i = int(np.argmax(amp[:, d - 1]))
+        return {"parameter": self.parameter, "points": self.n_points, "success": self.success,
+                "message": self.message, "harmonics": self.problem.basis.n_harmonics,
+                "time_samples": self.problem.basis.n_time, "state": self.problem.state,
+                "node": self.problem.node, "stable_points": int(np.sum(self.stable)),
+                "turning_points": list(self.turning),
+                "peak": {"frequency": float(self.frequency[i]), "force": float(self.force[i]),
+                         "node": d, "amplitude": float(amp[i, d - 1])}}
+
+
+def _q_scale_frequency(pb: Problem, w0: float, w1: float, F: float) -> float:
+    ws = np.linspace(w0, w1, 200)
+    peak = 0.0
+    for w in ws:
+        Q = initial_guess(pb, w, F)
+        peak = max(peak, float(np.max(np.abs(Q[pb.node_slice, 1:]))))
+    return peak if peak > 0 else 1e-6
+
+
+@dataclass
+class _Point:
+    z: Array
+    ev: Evaluation
+    t: Array
+    it: int
+
+
+class _Tracer:
+    def __init__(self, pb: Problem, param: str, fixed: float, lam0: float, lam1: float,
+                 qs: float) -> None:
+        self.pb, self.param, self.fixed = pb, param, fixed
+        self.lam0, self.ls, self.qs = lam0, lam1 - lam0, qs
+        self.shape = (pb.n_dof, pb.basis.n_coeff)
+
+    def unpack(self, z: Array) -> tuple[Array, float, float]:
+        Q = (z[:-1] * self.qs).reshape(self.shape)
+        lam = self.lam0 + z[-1] * self.ls
+        return (Q, lam, self.fixed) if self.param == "frequency" else (Q, self.fixed, lam)
+
+    def pack(self, Q: Array, lam: float) -> Array:
+        return np.concatenate([Q.ravel() / self.qs, [(lam - self.lam0) / self.ls]])
+
+    def lam(self, z: Array) -> float:
+        return self.lam0 + float(z[-1]) * self.ls
+
+    def eval(self, z: Array) -> tuple[Evaluation, Array]:
+        Q, w, F = self.unpack(z)
+        ev = evaluate_point(self.pb, Q, w, F)
+        dl = ev.dw if self.param == "frequency" else ev.dF
+        Jz = np.column_stack([ev.J * self.qs, dl * self.ls])
+        return ev, Jz
+
+    def tangent(self, Jz: Array, t_prev: Array) -> Array:
+        A = np.vstack([Jz, t_prev[None, :]])
+        rhs = np.zeros(A.shape[0])
+        rhs[-1] = 1.0
+        t = np.linalg.solve(A, rhs)
+        return t / np.linalg.norm(t)
+
+    def correct(self, zp: Array, t: Array, lam_fixed: float | None = None
+                ) -> tuple[Array, Evaluation, Array, int] | None:
+        z = zp.copy()
+        if lam_fixed is not None:
+            z[-1] = (lam_fixed - self.lam0) / self.ls
+        for it in range(CORRECTOR_MAXITER + 1):
+            try:
+                ev, Jz = self.eval(z)
+            except (NumericalError, FloatingPointError):
+                return None
+            r = float(np.max(np.abs(ev.R)))
+            if lam_fixed is None:
+                g = float(t @ (z - zp))
+                done = r <= CORRECTOR_RTOL * ev.scale and abs(g) < 1e-10
+                A = np.vstack([Jz, t[None, :]])
+                rhs = -np.concatenate([ev.R, [g]])
+            else:
+                done = r <= CORRECTOR_RTOL * ev.scale
+                A = Jz[:, :-1]
+                rhs = -ev.R
+            if done:
+                return z, ev, Jz, it
+            if it == CORRECTOR_MAXITER or not np.all(np.isfinite(A)):
+                return None
+            try:
+                dz = np.linalg.solve(A, rhs)
+            except np.linalg.LinAlgError:
+                return None
+            if lam_fixed is None:
+                z = z + dz
+            else:
+                z[:-1] = z[:-1] + dz
+        return None
+
+
+def _fold(s: Array, lam: Array) -> float:
+    """Vertex of the parabola through three (s, lam) points."""
+    c = np.polyfit(s - s[1], lam, 2)
+    if c[0] == 0.0:
+        return float(lam[1])
+    return float(np.polyval(c, -c[1] / (2 * c[0])))
+
+
+def trace(pb: Problem, param: str, lam_start: float, lam_end: float, fixed: float, *,
+          points: int = DEFAULT_POINTS, max_points: int | None = None,
+          stability_check: bool = True, q_scale: float | None = None) -> Branch:
+    """Continue the forced response in one parameter (module notes).
+
+    Parameters
+    ----------
+    pb : Problem
+    param : str   "frequency" (``lam`` is w [rad/s], ``fixed`` the force [N]) or "force"
+        (``lam`` is F [N], ``fixed`` the frequency w [rad/s])
+    lam_start, lam_end : float   the range, ``lam_start < lam_end``
+    fixed : float   the other parameter
+    points : int   about how many points the curve should have (sets the first step)
+    max_points : int, optional   hard limit (default ``20 points``)
+    stability_check : bool   Hill's method at every point
+    q_scale : float, optional  [m]   response scale of the arclength (default: module notes)
+
+    Raises
+    ------
+    NumericalError
+        The first point does not converge (a law that diverges, or no solution).
+    """
+    if param not in ("frequency", "force"):
+        raise InputError(f"param must be 'frequency' or 'force', got {param!r}")
+    if not (math.isfinite(lam_start) and math.isfinite(lam_end) and lam_start < lam_end):
+        raise InputError(f"the range must be finite and increasing, got {lam_start!r}:{lam_end!r}")
+    if isinstance(points, bool) or not isinstance(points, int) or points < 2:
+        raise InputError(f"points must be an integer >= 2, got {points!r}")
+    max_points = max_points or 20 * points
+    if param == "frequency":
+        w0, F0 = lam_start, fixed
+        qs = q_scale or _q_scale_frequency(pb, lam_start, lam_end, fixed)
+    else:
+        w0, F0 = fixed, lam_start
+    first = newton(pb, initial_guess(pb, w0, F0), w0, F0)
+    if param == "force":
+        qs = q_scale or max(float(np.max(np.abs(first.Q[pb.node_slice, 1:]))) * lam_end / lam_start,
+                            1e-12)
+    tr = _Tracer(pb, param, fixed, lam_start, lam_end, qs)
+    z = tr.pack(first.Q, lam_start)
+    ev, Jz = tr.eval(z)
+    e = np.zeros(z.size)
+    e[-1] = 1.0
+    t = tr.tangent(Jz, e)
+    if t[-1] < 0:
+        t = -t
+    # the arclength of one resonance is about 1 (up) + 1 (down) + 0.5 (the range, mostly
+    # covered off resonance at the largest step)
+    ds0 = 2.5 / points
+    ds, ds_max, ds_min = ds0, 2.0 * ds0, 1e-4 * ds0
+    pts = [_Point(z, ev, t, first.iterations)]
+    arc = [0.0]
+    message, success = "ok", True
+    while len(pts) < max_points:
+        cur = pts[-1]
+        zp = cur.z + ds * cur.t
+        res = tr.correct(zp, cur.t)
+        if res is not None:
+            zn, evn, Jzn, it = res
+            tn = tr.tangent(Jzn, cur.t)
+            turn = math.acos(min(1.0, abs(float(tn @ cur.t))))
+            if turn > MAX_TURN and ds > ds_min:
+                res = None
+        if res is None:
+            ds *= 0.5
+            if ds < ds_min:
+                success = False
+                message = (f"continuation stopped at {tr.lam(cur.z):.6g} "
+                           f"{'rad/s' if param == 'frequency' else 'N'}: the step fell below its "
+                           "limit (the corrector kept failing)")
+                break
+            continue
+        if tr.lam(zn) > lam_end:
+            # land on the end of the range exactly
+            frac = (lam_end - tr.lam(cur.z)) / max(tr.lam(zn) - tr.lam(cur.z), 1e-300)
+            zg = cur.z + min(max(frac, 0.0), 1.0) * (zn - cur.z)
+            end = tr.correct(zg, cur.t, lam_fixed=lam_end)
+            if end is not None:
+                ze, eve, Jze, ite = end
+                pts.append(_Point(ze, eve, tr.tangent(Jze, cur.t), ite))
+                arc.append(arc[-1] + float(np.linalg.norm(ze - cur.z)))
+                break
+        if tr.lam(zn) < lam_start - 1e-9 * abs(tr.ls):
+            success = False
+            message = "the curve turned back out of the range below its start"
+            break
+        pts.append(_Point(zn, evn, tn, it))
+        arc.append(arc[-1] + float(np.linalg.norm(zn - cur.z)))
+        if it <= 3:
+            ds = min(1.5 * ds, ds_max)
+        elif it >= 7:
+            ds = max(0.7 * ds, ds_min)
+    else:
+        success = False
+        message = f"stopped after {max_points} points before the end of the range"
+    return _branch(pb, tr, param, pts, np.array(arc), success, message, stability_check)
+
+
+def _branch(pb: Problem, tr: _Tracer, param: str, pts: list[_Point], arc: Array, success: bool,
+            message: str, stability_check: bool) -> Branch:
+    n = len(pts)
+    Q = np.zeros((n, pb.n_dof, pb.basis.n_coeff))
+    w = np.zeros(n)
+    F = np.zeros(n)
+    for i, p in enumerate(pts):
+        Q[i], w[i], F[i] = tr.unpack(p.z)
+    lam = w if param == "frequency" else F
+    turning = []
+    tl = np.array([p.t[-1] for p in pts])
+    for i in range(1, n - 1):
+        if tl[i] * tl[i + 1] < 0 or (tl[i] == 0.0 and tl[i - 1] * tl[i + 1] < 0):
+            k = i if i + 1 < n - 1 else i - 1
+            lf = _fold(arc[k - 1:k + 2] if k >= 1 else arc[:3], lam[max(k - 1, 0):max(k - 1, 0) + 3])
+            wf = lf if param == "frequency" else w[i]
+            ff = F[i] if param == "frequency" else lf
+            turning.append({"index": i, "frequency": wf / (2 * math.pi), "force": ff})
+    nd = 2 * pb.n_dof
+    ex = np.full((n, nd), np.nan + 0j)
+    stable = np.ones(n, bool)
+    if stability_check:
+        for i in range(n):
+            ev = evaluate_point(pb, Q[i], w[i], F[i], hill=True)
+            s = stability.floquet_exponents(pb, ev, w[i])
+            ex[i, :s.size] = s
+            stable[i] = stability.is_stable(pb, s, w[i])
+    return Branch(param, w / (2 * math.pi), F, Q, stable, ex, tuple(turning),
+                  np.array([p.it for p in pts]), success, message, pb)
+
+
+def frequency_response(pb: Problem, force: float, f_start: float, f_end: float,
+                       **kwargs: Any) -> Branch:
+    """Forced response curve over a band at a force amplitude.
+
+    Parameters
+    ----------
+    pb : Problem
+    force : float  [N]   amplitude of ``F sin(w t)``, != 0
+    f_start, f_end : float  [Hz]   the band, ``0 < f_start < f_end``
+    **kwargs : passed to :func:`trace`
+    """
+    if not (math.isfinite(force) and force != 0.0):
+        raise InputError(f"force must be a finite, non-zero amplitude [N], got {force!r}")
+    if not (math.isfinite(f_start) and math.isfinite(f_end) and 0 < f_start < f_end):
+        raise InputError(f"band must be 0 < F1 < F2 [Hz], got {f_start!r}:{f_end!r}")
+    return trace(pb, "frequency", 2 * math.pi * f_start, 2 * math.pi * f_end, float(force),
+                 **kwargs)
+
+
+def force_response(pb: Problem, frequency: float, a_start: float, a_end: float,
+                   **kwargs: Any) -> Branch:
+    """Response at one frequency continued in the force amplitude.
+
+    Parameters
+    ----------
+    pb : Problem
+    frequency : float  [Hz]   > 0
+    a_start, a_end : float  [N]   ``0 < a_start < a_end``
+    """
+    if not (math.isfinite(frequency) and frequency > 0):
+        raise InputError(f"frequency must be > 0 Hz, got {frequency!r}")
+    if not (math.isfinite(a_start) and math.isfinite(a_end) and 0 < a_start < a_end):
+        raise InputError(f"force range must be 0 < A1 < A2 [N], got {a_start!r}:{a_end!r}")
+    return trace(pb, "force", float(a_start), float(a_end), 2 * math.pi * frequency, **kwargs)

@@ -1,0 +1,352 @@
+"""The boom's harmonic-balance residual, its analytic Jacobian, and a damped Newton solver.
+
+The boom (``structure.boom``) under a harmonic force ``F sin(w t)`` on one node, in its
+orbit state (no gravity) or its Earth state (gravity ``g_eff`` on every node; a free base
+then carries the soft fixture's support ``-(sum m_i) g_eff``, as ``structure.simulate``
+applies it), is sought as a periodic motion of ``H`` harmonics and a constant term
+(``structure.harmonic.aft``): node ``i``'s displacement has coefficients ``Q[i]``.  The
+balance of every node, projected on the basis (Galerkin), is::
+
+    R = w^2 M Q D^2' + B' Qf(Q, w) - Fs - F e_drive = 0
+
+with ``M`` the masses, ``B`` the links' incidence (``+1`` on the outer node, ``-1`` on the
+inner one), ``Qf`` the links' force coefficients by AFT from their relative motion
+``d = B Q``, ``w_rel = w d D'``, ``Fs`` the static forces (constant term) and the drive in the
+``sin`` coefficient of the driven node.  The Jacobian is analytic from the laws' slopes at
+the samples (``aft.coefficient_jacobian``)::
+
+    dR/dQ = w^2 M (x) D^2 + sum_j (B_j' B_j) (x) (P Kx_j E + w P Kv_j E D)
+    dR/dw = 2 w M Q D^2' + B' (P (Kv * (E D d' )))'          dR/dF = -e_drive,sin
+
+A free base makes the chain's mean position arbitrary (a rigid-body motion): the base's
+constant term is then fixed at its static value, replacing the base's constant balance,
+which is the sum of the others (internal forces cancel, the drive has no mean).
+
+Non-smooth laws: a Coulomb term with ``v_slip > 0`` is already a ramp (continuous, kinks in
+its slope) and is used as it is.  An ideal step (``v_slip = 0``) has no usable slope and an
+AFT error of order ``1/Nt``; :func:`problem` then asks for a stated regularisation,
+:func:`regularize`, that gives every such term the ramp width ``v_slip`` [m/s] -- the same
+regularised boom must then be used by any time integration it is compared with.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from joints.errors import InputError, NumericalError
+from joints.laws.surface import Surface
+from structure.boom import Boom, Link
+from structure.harmonic.aft import Basis, basis, coefficient_jacobian, evaluate
+from structure.linear import linearize
+from structure.statics import reference_state
+
+Array = NDArray[np.float64]
+STATES = ("orbit", "earth")
+#: Newton: residual tolerance relative to the force scale, iteration limit
+NEWTON_RTOL = 1e-9
+NEWTON_MAXITER = 40
+
+
+def ideal_steps(boom: Boom) -> list[int]:
+    """Links (1-based) with a term that has a ``v_slip`` parameter at 0 and a step at rest."""
+    out = []
+    for j, lk in enumerate(boom.links, start=1):
+        if isinstance(lk.law, Surface):
+            for t in lk.law.terms:
+                if "v_slip" in t.PARAMS and t.params["v_slip"] == 0.0 and bool(t.kinks(0.0, 0.0)):
+                    out.append(j)
+                    break
+    return out
+
+
+def regularize(boom: Boom, v_slip: float) -> Boom:
+    """The boom with every term's ideal step (``v_slip = 0``) replaced by a ramp of width ``v_slip``.
+
+    Parameters
+    ----------
+    boom : Boom
+    v_slip : float  [m/s]   > 0, the regularisation (a friction force ``fc clip(v / v_slip)``)
+    """
+    if not (isinstance(v_slip, (int, float)) and math.isfinite(v_slip) and v_slip > 0):
+        raise InputError(f"regularisation v_slip must be > 0 m/s, got {v_slip!r}")
+    links = []
+    for lk in boom.links:
+        law = lk.law
+        if isinstance(law, Surface):
+            terms = tuple(t.replace(v_slip=float(v_slip))
+                          if "v_slip" in t.PARAMS and t.params["v_slip"] == 0.0 else t
+                          for t in law.terms)
+            law = Surface(terms, law.valid)
+        links.append(Link(law, lk.kind, lk.source))
+    return boom.replace(links=tuple(links))
+
+
+@dataclass(frozen=True, eq=False)
+class Problem:
+    """A boom set up for harmonic balance.
+
+    Parameters
+    ----------
+    boom : Boom   as analysed (gravity off in orbit)
+    state : str   "orbit" or "earth"
+    basis : Basis   harmonics and time samples
+    node : int   driven node, 1-based (0: a free base)
+    free : bool   free base (degree of freedom 0)
+    m : ndarray (n_dof,)  [kg]   masses, a free base first
+    inner, outer : ndarray (N,) int   degrees of freedom each link joins (-1: fixed base)
+    static : ndarray (n_dof,)  [N]   constant external forces (weights, fixture support)
+    x_static : ndarray (n_dof,)  [m]   the static state (a free base at 0)
+    drive : int   degree of freedom of the driven node
+    K_lin, C_lin : ndarray (n_dof, n_dof)   the tangent stiffness and damping about the
+        static state (``structure.linear``): initial guesses and scales
+    """
+
+    boom: Boom
+    state: str
+    basis: Basis
+    node: int
+    free: bool
+    m: Array
+    inner: NDArray[np.intp]
+    outer: NDArray[np.intp]
+    static: Array
+    x_static: Array
+    drive: int
+    K_lin: Array
+    C_lin: Array
+
+    @property
+    def n_dof(self) -> int:
+        """Degrees of freedom (nodes, and a free base)."""
+        return int(self.m.size)
+
+    @property
+    def n_unknowns(self) -> int:
+        """Fourier unknowns ``n_dof (2H + 1)``."""
+        return self.n_dof * self.basis.n_coeff
+
+    @property
+    def node_slice(self) -> slice:
+        """Degrees of freedom of the nodes 1..N."""
+        return slice(int(self.free), self.n_dof)
+
+    def link_motion(self, Q: Array) -> Array:
+        """Relative displacement coefficients of every link (N, 2H+1) [m]."""
+        inner = np.where(self.inner[:, None] >= 0, Q[np.maximum(self.inner, 0)], 0.0)
+        return Q[self.outer] - inner
+
+
+def problem(boom: Boom, state: str = "orbit", node: int | None = None, harmonics: int = 5,
+            n_time: int | None = None) -> Problem:
+    """Set up the harmonic balance of a boom (module notes).
+
+    Parameters
+    ----------
+    boom : Boom
+    state : str   "orbit" (default, no gravity) or "earth" (the boom's gravity, about the
+        1 g equilibrium of ``structure.statics``)
+    node : int, optional   driven node, 1..N (0: a free base); default the tip N
+    harmonics : int   H >= 1
+    n_time : int, optional   time samples per period (default ``aft.default_samples``)
+
+    Raises
+    ------
+    InputError
+        A state or node that does not exist, or a law with an ideal step (``v_slip = 0``)
+        that has not been regularised (:func:`regularize`).
+    """
+    if not isinstance(boom, Boom):
+        raise InputError(f"boom must be a structure.boom.Boom, got {type(boom).__name__}")
+    if state not in STATES:
+        raise InputError(f"state must be 'orbit' or 'earth', got {state!r}")
+    free = boom.base == "free"
+    n = boom.n_nodes
+    node = n if node is None else node
+    lo = 0 if free else 1
+    if isinstance(node, bool) or not isinstance(node, (int, np.integer)) or not lo <= node <= n:
+        raise InputError(f"node {node!r} does not exist: the boom has nodes 1..{n}"
+                         + (" (0: its free base)" if free else ""))
+    steps = ideal_steps(boom)
+    if steps:
+        raise InputError(f"{boom.source}: link(s) {', '.join(map(str, steps))}: ideal Coulomb "
+                         "step (v_slip = 0) has no slope for harmonic balance; regularise it "
+                         "with a stated ramp width v_slip > 0 (--v-slip)")
+    b = basis(harmonics, n_time)
+    if state == "earth" and boom.g_eff == 0.0:
+        raise InputError(f"{boom.source}: state 'earth' needs gravity (g != 0 and offload < 1)")
+    sim = boom if state == "earth" else boom.in_orbit()
+    eq = reference_state(boom, state)
+    m = np.array(([boom.base_mass] if free else []) + list(boom.masses), float)
+    outer = np.arange(n) + int(free)
+    inner = outer - 1
+    static = m * sim.g_eff
+    if free and sim.g_eff != 0.0:
+        static[0] = m[0] * sim.g_eff - float(np.sum(m)) * sim.g_eff  # the fixture's support
+    x_static = np.concatenate([[0.0], eq.x]) if free else np.asarray(eq.x, float)
+    lin = linearize(sim, eq)
+    return Problem(sim, state, b, int(node), free, m, inner, outer, static, x_static,
+                   int(node) if free else int(node) - 1, lin.K, lin.C)
+
+
+@dataclass(frozen=True, eq=False)
+class Evaluation:
+    """Residual and derivatives at one point.
+
+    Parameters
+    ----------
+    R : ndarray (n_unknowns,)  [N]   residual (a free base's mean row replaced, module notes)
+    J : ndarray (n_unknowns, n_unknowns)   dR/dQ
+    dw : ndarray (n_unknowns,)   dR/dw  [N s/rad]
+    dF : ndarray (n_unknowns,)   dR/dF
+    Kx, Kv : ndarray (n_unknowns, n_unknowns)   the links' coefficient Jacobians on displacement
+        and on velocity coefficients (for Hill's method), before the base row is replaced
+    scale : float  [N]   force scale of the residual
+    """
+
+    R: Array
+    J: Array
+    dw: Array
+    dF: Array
+    Kx: Array
+    Kv: Array
+    scale: float
+
+
+def _add_link(Jm: Array, blk: Array, i: int, o: int, nc: int) -> None:
+    so = slice(o * nc, (o + 1) * nc)
+    Jm[so, so] += blk
+    if i >= 0:
+        si = slice(i * nc, (i + 1) * nc)
+        Jm[si, si] += blk
+        Jm[so, si] -= blk
+        Jm[si, so] -= blk
+
+
+def evaluate_point(pb: Problem, Q: Array, w: float, F: float, hill: bool = False) -> Evaluation:
+    """Residual, Jacobian and parameter derivatives of the harmonic balance.
+
+    Parameters
+    ----------
+    pb : Problem
+    Q : ndarray (n_dof, 2H+1)  [m]   displacement coefficients
+    w : float  [rad/s]   excitation frequency
+    F : float  [N]   force amplitude of ``F sin(w t)`` on the driven node
+    hill : bool   also return the links' coefficient Jacobians (``Kx``, ``Kv``)
+    """
+    b = pb.basis
+    nc, nd = b.n_coeff, pb.n_dof
+    D, D2 = b.D, b.D @ b.D
+    period = 2.0 * math.pi / w
+    dl = pb.link_motion(Q)                       # (N, nc)
+    xs = dl @ b.E.T                              # (N, Nt)
+    vcoef = dl @ D.T
+    vs = w * (vcoef @ b.E.T)
+    R = w * w * pb.m[:, None] * (Q @ D2.T)
+    R[:, 0] -= pb.static
+    R[pb.drive, 2] -= F
+    nu = nd * nc
+    J = np.kron(np.diag(pb.m), w * w * D2)
+    dw = (2.0 * w * pb.m[:, None] * (Q @ D2.T)).ravel()
+    Kx = np.zeros((nu, nu)) if hill else None
+    Kv = np.zeros((nu, nu)) if hill else None
+    fmax = 0.0
+    for j, lk in enumerate(pb.boom.links):
+        f, kx, kv = evaluate(lk.law, xs[j], vs[j], period, what=f"link {j + 1}")
+        fc = b.P @ f
+        fmax = max(fmax, float(np.max(np.abs(f))))
+        o, i = int(pb.outer[j]), int(pb.inner[j])
+        R[o] += fc
+        if i >= 0:
+            R[i] -= fc
+        _add_link(J, coefficient_jacobian(b, kx, kv, w), i, o, nc)
+        # d(force coefficients)/dw through the velocity samples v = w E D d
+        vel = vcoef[j] @ b.E.T
+        dfw = b.P @ (kv * vel) if kv.ndim == 1 else b.P @ (kv @ vel)
+        dw[o * nc:(o + 1) * nc] += dfw
+        if i >= 0:
+            dw[i * nc:(i + 1) * nc] -= dfw
+        if hill:
+            jx = b.P @ (kx[:, None] * b.E) if kx.ndim == 1 else b.P @ kx @ b.E
+            jv = b.P @ (kv[:, None] * b.E) if kv.ndim == 1 else b.P @ kv @ b.E
+            _add_link(Kx, jx, i, o, nc)
+            _add_link(Kv, jv, i, o, nc)
+    dF = np.zeros(nu)
+    dF[pb.drive * nc + 2] = -1.0
+    R = R.ravel()
+    if pb.free:
+        R[0] = Q[0, 0] - pb.x_static[0]
+        J[0] = 0.0
+        J[0, 0] = 1.0
+        dw[0] = 0.0
+    scale = max(abs(F), float(np.max(np.abs(pb.static))) if pb.static.size else 0.0, fmax, 1e-12)
+    return Evaluation(R, J, dw, dF, Kx, Kv, scale)
+
+
+def initial_guess(pb: Problem, w: float, F: float) -> Array:
+    """The static state plus the first harmonic of the boom linearized about it (tangent)."""
+    Q = np.zeros((pb.n_dof, pb.basis.n_coeff))
+    Q[:, 0] = pb.x_static
+    Z = pb.K_lin - w * w * np.diag(pb.m) + 1j * w * pb.C_lin
+    f = np.zeros(pb.n_dof, complex)
+    f[pb.drive] = -1j * F                          # F sin(wt) = Re(-i F e^{iwt})
+    try:
+        X = np.linalg.solve(Z, f)
+    except np.linalg.LinAlgError:
+        return Q
+    Q[:, 1], Q[:, 2] = X.real, -X.imag             # Re(X e^{iwt}) = Xr cos - Xi sin
+    if pb.free:
+        Q[0, 0] = pb.x_static[0]
+    return Q
+
+
+@dataclass(frozen=True, eq=False)
+class Solved:
+    """A converged point: coefficients and the evaluation there."""
+
+    Q: Array
+    ev: Evaluation
+    iterations: int
+
+
+def newton(pb: Problem, Q0: Array, w: float, F: float, rtol: float = NEWTON_RTOL,
+           max_iter: int = NEWTON_MAXITER) -> Solved:
+    """Solve ``R(Q) = 0`` at fixed ``w``, ``F`` by Newton with a backtracking line search.
+
+    Raises
+    ------
+    NumericalError
+        No convergence (the message gives the residual reached), or a law that diverges.
+    """
+    Q = np.array(Q0, float)
+    ev = evaluate_point(pb, Q, w, F)
+    for it in range(max_iter + 1):
+        r = float(np.max(np.abs(ev.R)))
+        if r <= rtol * ev.scale:
+            return Solved(Q, ev, it)
+        if it == max_iter:
+            break
+        try:
+            dq = np.linalg.solve(ev.J, -ev.R).reshape(Q.shape)
+        except np.linalg.LinAlgError:
+            raise NumericalError(f"harmonic balance at {w / (2 * math.pi):g} Hz: singular "
+                                 "Jacobian") from None
+        lam = 1.0
+        for _ in range(12):
+            try:
+                trial = evaluate_point(pb, Q + lam * dq, w, F)
+            except NumericalError:
+                trial = None
+            if trial is not None and float(np.max(np.abs(trial.R))) < (1 - 1e-4 * lam) * r:
+                break
+            lam *= 0.5
+        else:
+            trial = None
+        if trial is None:
+            break
+        Q, ev = Q + lam * dq, trial
+    raise NumericalError(f"harmonic balance did not converge at {w / (2 * math.pi):g} Hz, force "
+                         f"{F:g} N (residual {float(np.max(np.abs(ev.R))):.3g} N of {ev.scale:.3g} N)")
