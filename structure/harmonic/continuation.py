@@ -16,7 +16,8 @@ range in the parameter or the peak in the response.  Each step:
   falls below ``ds_min``;
 * **turning points** -- where ``dlam/ds`` changes sign; the fold's parameter is the vertex of
   the parabola ``lam(s)`` through the three points around it;
-* **stability** -- Hill's method at every point (``structure.harmonic.stability``).
+* **stability** -- Floquet multipliers (or Hill's method) at every point
+  (``structure.harmonic.stability``).
 
 The last point is corrected onto ``lam = lam_end`` exactly.
 """
@@ -54,7 +55,7 @@ class Branch:
     frequency : ndarray (n,)  [Hz]
     force : ndarray (n,)  [N]   force amplitude of ``F sin(w t)``
     Q : ndarray (n, n_dof, 2H+1)  [m]   displacement coefficients (a free base first)
-    stable : ndarray (n,) bool   Hill's method
+    stable : ndarray (n,) bool   Floquet multipliers (or Hill's method)
     exponents : ndarray (n, 2 n_dof) complex  [1/s]   Floquet exponents
     turning : tuple of dict   turning points: index (the point before it), frequency [Hz], force [N]
     iterations : ndarray (n,) int   corrector iterations
@@ -200,7 +201,7 @@ def _fold(s: Array, lam: Array) -> float:
 
 def trace(pb: Problem, param: str, lam_start: float, lam_end: float, fixed: float, *,
           points: int = DEFAULT_POINTS, max_points: int | None = None,
-          stability_check: bool = True, q_scale: float | None = None) -> Branch:
+          stability_method: str | None = "floquet", q_scale: float | None = None) -> Branch:
     """Continue the forced response in one parameter (module notes).
 
     Parameters
@@ -212,7 +213,7 @@ def trace(pb: Problem, param: str, lam_start: float, lam_end: float, fixed: floa
     fixed : float   the other parameter
     points : int   about how many points the curve should have (sets the first step)
     max_points : int, optional   hard limit (default ``20 points``)
-    stability_check : bool   Hill's method at every point
+    stability_method : str or None   "floquet" (default), "hill", or None (not assessed)
     q_scale : float, optional  [m]   response scale of the arclength (default: module notes)
 
     Raises
@@ -220,6 +221,8 @@ def trace(pb: Problem, param: str, lam_start: float, lam_end: float, fixed: floa
     NumericalError
         The first point does not converge (a law that diverges, or no solution).
     """
+    if stability_method not in ("floquet", "hill", None):
+        raise InputError(f"stability_method must be 'floquet', 'hill' or None, got {stability_method!r}")
     if param not in ("frequency", "force"):
         raise InputError(f"param must be 'frequency' or 'force', got {param!r}")
     if not (math.isfinite(lam_start) and math.isfinite(lam_end) and lam_start < lam_end):
@@ -293,11 +296,11 @@ def trace(pb: Problem, param: str, lam_start: float, lam_end: float, fixed: floa
     else:
         success = False
         message = f"stopped after {max_points} points before the end of the range"
-    return _branch(pb, tr, param, pts, np.array(arc), success, message, stability_check)
+    return _branch(pb, tr, param, pts, np.array(arc), success, message, stability_method)
 
 
 def _branch(pb: Problem, tr: _Tracer, param: str, pts: list[_Point], arc: Array, success: bool,
-            message: str, stability_check: bool) -> Branch:
+            message: str, stability_method: str | None) -> Branch:
     n = len(pts)
     Q = np.zeros((n, pb.n_dof, pb.basis.n_coeff))
     w = np.zeros(n)
@@ -317,12 +320,10 @@ def _branch(pb: Problem, tr: _Tracer, param: str, pts: list[_Point], arc: Array,
     nd = 2 * pb.n_dof
     ex = np.full((n, nd), np.nan + 0j)
     stable = np.ones(n, bool)
-    if stability_check:
+    if stability_method is not None:
         for i in range(n):
-            ev = evaluate_point(pb, Q[i], w[i], F[i], hill=True)
-            s = stability.floquet_exponents(pb, ev, w[i])
+            stable[i], s = stability.stability(pb, Q[i], w[i], F[i], stability_method)
             ex[i, :s.size] = s
-            stable[i] = stability.is_stable(pb, s, w[i])
     return Branch(param, w / (2 * math.pi), F, Q, stable, ex, tuple(turning),
                   np.array([p.it for p in pts]), success, message, pb)
 

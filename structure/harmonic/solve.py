@@ -286,6 +286,29 @@ def evaluate_point(pb: Problem, Q: Array, w: float, F: float, hill: bool = False
     return Evaluation(R, J, dw, dF, Kx, Kv, scale)
 
 
+def incidence(pb: Problem) -> Array:
+    """Incidence (N, n_dof) of the links: +1 on the outer degree of freedom, -1 on the inner."""
+    Bm = np.zeros((pb.boom.n_nodes, pb.n_dof))
+    Bm[np.arange(pb.boom.n_nodes), pb.outer] = 1.0
+    has = pb.inner >= 0
+    Bm[np.flatnonzero(has), pb.inner[has]] = -1.0
+    return Bm
+
+
+def link_slopes(pb: Problem, Q: Array, w: float) -> tuple[list[Array], list[Array]]:
+    """The links' slopes over the period: per link (Nt,) local slopes or (Nt, Nt) matrices."""
+    b = pb.basis
+    dl = pb.link_motion(Q)
+    xs = dl @ b.E.T
+    vs = w * ((dl @ b.D.T) @ b.E.T)
+    kxs, kvs = [], []
+    for j, lk in enumerate(pb.boom.links):
+        _, kx, kv = evaluate(lk.law, xs[j], vs[j], 2.0 * math.pi / w, what=f"link {j + 1}")
+        kxs.append(kx)
+        kvs.append(kv)
+    return kxs, kvs
+
+
 def initial_guess(pb: Problem, w: float, F: float) -> Array:
     """The static state plus the first harmonic of the boom linearized about it (tangent)."""
     Q = np.zeros((pb.n_dof, pb.basis.n_coeff))
