@@ -297,3 +297,22 @@ PAPER_EARTH_SPACE_REL = 1e-9
 # Ends of the friction band |k x - P| = F and the centre P / k: Brent roots polished to
 # xtol ~1e-15 m on states of ~1e-3 m, rounding of k x - P beside P ~ 20 N: ~1e-12 relative.
 PAPER_BAND_REL = 1e-9
+
+# --- harmonic balance (structure.harmonic) --------------------------------------------------
+# One harmonic of a Duffing oscillator against its closed form (the frequency-amplitude
+# relation): the Newton tolerance is 1e-9 of the force scale and the AFT of a cubic is exact
+# for Nt > 4 H, so only the solver's tolerance is left (measured ~4e-8).
+HB_DUFFING_CLOSED_REL = 1e-6
+# Several harmonics against steady-state RK4 (dt 1e-4 s, ~200 steps per period: error ~1e-7)
+# run until the period repeats to 1e-8: the harmonics beyond H = 7 carry ~1e-6 (measured ~2e-5
+# worst with the period-repeat criterion, away from the turning points).
+HB_TIME_REL = 1e-4
+# Friction (Coulomb ramp) and deadband booms: kinks in the law's slope converge as Nt^-2 in the
+# AFT and as the decay of the harmonics in H; the target, of the curve's peak.
+HB_NONSMOOTH_PEAK = 1e-3
+# The RK4 step of those checks is converged to this of the peak (step halved, compared).
+HB_STEP_CONVERGED = 1e-4
+# One-harmonic EPMC backbone of a Coulomb link against the describing-function secant: the
+# same first-harmonic balance, its Fourier integrals by the trapezoidal rule on 1024 samples
+# against an adaptive quadrature; the ramp's corners leave ~1e-5 (measured 3e-6).
+HB_BACKBONE_SECANT_REL = 1e-3

@@ -201,7 +201,7 @@ def _fold(s: Array, lam: Array) -> float:
 
 def trace(pb: Problem, param: str, lam_start: float, lam_end: float, fixed: float, *,
           points: int = DEFAULT_POINTS, max_points: int | None = None,
-          stability_method: str | None = "floquet", q_scale: float | None = None) -> Branch:
+          stability_method: str | None = "auto", q_scale: float | None = None) -> Branch:
     """Continue the forced response in one parameter (module notes).
 
     Parameters
@@ -213,7 +213,8 @@ def trace(pb: Problem, param: str, lam_start: float, lam_end: float, fixed: floa
     fixed : float   the other parameter
     points : int   about how many points the curve should have (sets the first step)
     max_points : int, optional   hard limit (default ``20 points``)
-    stability_method : str or None   "floquet" (default), "hill", or None (not assessed)
+    stability_method : str or None   "auto" (default), "floquet", "hill", or None (not
+        assessed), as ``stability.stability``
     q_scale : float, optional  [m]   response scale of the arclength (default: module notes)
 
     Raises
@@ -221,8 +222,9 @@ def trace(pb: Problem, param: str, lam_start: float, lam_end: float, fixed: floa
     NumericalError
         The first point does not converge (a law that diverges, or no solution).
     """
-    if stability_method not in ("floquet", "hill", None):
-        raise InputError(f"stability_method must be 'floquet', 'hill' or None, got {stability_method!r}")
+    if stability_method not in ("auto", "floquet", "hill", None):
+        raise InputError(f"stability_method must be 'auto', 'floquet', 'hill' or None, "
+                         f"got {stability_method!r}")
     if param not in ("frequency", "force"):
         raise InputError(f"param must be 'frequency' or 'force', got {param!r}")
     if not (math.isfinite(lam_start) and math.isfinite(lam_end) and lam_start < lam_end):

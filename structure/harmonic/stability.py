@@ -41,6 +41,8 @@ Array = NDArray[np.float64]
 MULTIPLIER_TOL = 1e-6
 #: an exponent with Re s above this fraction of w counts as unstable
 UNSTABLE_TOL = 1e-7
+#: largest Hill eigenproblem of stability(method="auto")
+HILL_MAX = 120
 #: largest omega_max h of the monodromy's RK4
 OMEGA_H = 1.0
 
@@ -139,11 +141,18 @@ def stable_exponents(pb: Problem, s: NDArray[np.complex128], w: float) -> bool:
     return bool(np.all(s.real < UNSTABLE_TOL * w))
 
 
-def stability(pb: Problem, Q: Array, w: float, F: float, method: str = "floquet"
+def stability(pb: Problem, Q: Array, w: float, F: float, method: str = "auto"
               ) -> tuple[bool, NDArray[np.complex128]]:
-    """(stable, Floquet exponents [1/s]) of a solution by ``"floquet"`` or ``"hill"``."""
+    """(stable, Floquet exponents [1/s]) of a solution by ``"floquet"``, ``"hill"`` or ``"auto"``.
+
+    ``"auto"`` takes Hill's method for small problems (``2 n_dof (2H+1) <= HILL_MAX``), where
+    it is cheap and consistent with the truncated balance (its fold is the harmonic
+    balance's own fold, also at one harmonic), and the Floquet multipliers otherwise.
+    """
     from structure.harmonic.solve import evaluate_point
 
+    if method == "auto":
+        method = "hill" if 2 * pb.n_unknowns <= HILL_MAX else "floquet"
     if method == "floquet":
         mu = floquet_multipliers(pb, Q, w)
         if mu is not None:
