@@ -291,6 +291,17 @@ def trace(pb: Problem, param: str, lam_start: float, lam_end: float, fixed: floa
             break
         pts.append(_Point(zn, evn, tn, it))
         arc.append(arc[-1] + float(np.linalg.norm(zn - cur.z)))
+        grown = float(np.max(np.abs(zn[:-1]))) / 2.0
+        if grown > 1.0:
+            # the response outgrew the scale that was guessed for it: rescale the arclength
+            # metric so that steps keep resolving the curve (the tangent re-normalised)
+            for p in pts:
+                p.z = p.z.copy()
+                p.z[:-1] /= grown
+                p.t = p.t.copy()
+                p.t[:-1] /= grown
+                p.t /= np.linalg.norm(p.t)
+            tr.qs *= grown
         if it <= 3:
             ds = min(1.5 * ds, ds_max)
         elif it >= 7:
