@@ -1,6 +1,5 @@
 """Harmonic balance of the boom: Duffing closed form, time integration, jumps, stability, Jacobian."""
 
-import math
 
 import numpy as np
 import pytest

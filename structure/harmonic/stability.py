@@ -8,7 +8,8 @@ A perturbation ``p`` of the periodic motion obeys the linear periodic system
 ``Phi(T)`` of ``y' = A(t) y``, ``A = [[0, I], [-M^-1 K, -M^-1 C]]``, integrated over one period
 by classical RK4 over steps of two sample intervals (the sample between them the midpoint),
 or, where that step is too long, with ``A`` linear between the AFT samples and enough
-sub-steps per sample interval that ``omega_max h <= 1`` (``omega_max`` from the tangent stiffness): the motion is
+sub-steps per sample interval that ``omega_max h <= 1`` (``omega_max`` from the tangent
+stiffness): the motion is
 asymptotically stable when every multiplier lies inside the unit circle.  This costs a few
 hundred small matrix products, against an eigenproblem of size ``2 n_dof (2H + 1)`` for
 Hill's method, so it is what the continuation uses at every point.

@@ -1,0 +1,107 @@
+"""Benchmark of harmonic balance (a script, not a test): ``python benchmarks/bench_harmonic.py``.
+
+On a 10-node boom built from the study ``cases/boom`` (its layout twice over: the rig's true
+cubic, friction and friction-plus-bumper joints with the tube segments between them, on the
+free spacecraft, orbit state), driven on the tip, over a band around the first flexible
+mode, it times in one run:
+
+* harmonic balance with 5 harmonics, continuation to about 200 points, stability at every
+  point (the target: under 10 s on one core);
+* a stepped-sine time-integration sweep (the compiled RK4 core, each frequency settled from
+  the previous one's end until the period repeats) over the same frequencies;
+* a converged reference at a subset of the frequencies: harmonic balance with 15 harmonics
+  on 1024 samples, the curve's points corrected onto the same frequencies;
+
+and prints both methods' largest error against the reference, relative to the peak, and the
+ratio of their times (the target: at least 20 x).  ``--quick`` runs a shorter sweep.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+
+import numpy as np
+
+from cases.boom import BASE_MASS, JOINTS, LAYOUT, NODE_MASSES, RIG_MASS, TUBE_C, TUBE_K
+from joints.laws.surface import Surface
+from joints.laws.terms import Linear
+from joints.rig import Rig
+from structure.boom import Boom, Link
+from structure.harmonic import continuation as cont
+from structure.harmonic import solve, validate
+from structure.harmonic.aft import amplitude_of
+
+
+def boom10() -> Boom:
+    """The study's boom, its five links twice over, with the rig's true joint laws."""
+    links = []
+    for name in LAYOUT * 2:
+        if name == "tube":
+            links.append(Link(Surface((Linear(k=TUBE_K, c=TUBE_C),)), kind="linear"))
+        else:
+            rig = Rig(mass=RIG_MASS).attach(*JOINTS[name]["elements"])
+            links.append(Link(rig.surface))
+    return Boom(NODE_MASSES * 2, tuple(links), base="free", base_mass=BASE_MASS)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--force", type=float, default=2.0)
+    args = ap.parse_args()
+    boom = boom10()
+    node = boom.n_nodes
+    pb = solve.problem(boom, "orbit", node, 5)
+    from structure.harmonic.nlmodes import tangent_mode
+
+    f1 = tangent_mode(pb, 1)[0]
+    band = (0.6 * f1, 1.6 * f1)
+    print(f"boom: {boom.n_nodes} nodes on a free base, first flexible mode {f1:.4g} Hz; "
+          f"drive {args.force:g} N on node {node}, band {band[0]:.4g}..{band[1]:.4g} Hz")
+
+    t0 = time.perf_counter()
+    br = cont.frequency_response(pb, args.force, *band, points=200)
+    t_hb = time.perf_counter() - t0
+    print(f"harmonic balance: H = 5, Nt = {pb.basis.n_time}, {br.n_points} points "
+          f"({int(np.sum(br.stable))} stable), {t_hb:.3f} s ({br.message})")
+
+    freqs = br.frequency if not args.quick else br.frequency[::5]
+    kw = {"tol": 1e-5, "max_periods": 4000, "samples": 64}
+    t0 = time.perf_counter()
+    sweep = validate.stepped_sine(boom, "orbit", node, args.force, freqs, **kw)
+    t_ti = time.perf_counter() - t0
+    n_ti = len(freqs)
+    periods = sum(p.periods for p in sweep)
+    print(f"stepped sine (compiled RK4, dt {sweep[0].dt:.3g} s): {n_ti} frequencies, {periods} periods, "
+          f"{t_ti:.3f} s" + ("" if n_ti == br.n_points else f" (x {br.n_points / n_ti:.3g} to the "
+                                                            f"curve's {br.n_points} points)"))
+    t_ti_full = t_ti * br.n_points / n_ti
+
+    # converged reference at every 10th frequency: 15 harmonics, 1024 samples
+    ref_pb = solve.problem(boom, "orbit", node, 15, 1024)
+    idx = np.arange(0, br.n_points, 10)
+    err_hb = err_ti = 0.0
+    peak = float(np.max(br.amplitude()[:, node - 1]))
+    ti_amp = np.array([p.amplitude()[node - 1] for p in sweep])
+    ti_f = np.asarray(freqs)
+    for i in idx:
+        f = float(br.frequency[i])
+        w = 2 * math.pi * f
+        Q = np.zeros((ref_pb.n_dof, ref_pb.basis.n_coeff))
+        Q[:, :pb.basis.n_coeff] = br.Q[i]
+        ref = solve.newton(ref_pb, Q, w, args.force)
+        a_ref = float(amplitude_of(ref_pb.basis, ref.Q[node]))   # dof 0 is the free base
+        err_hb = max(err_hb, abs(float(br.amplitude()[i, node - 1]) - a_ref) / peak)
+        j = int(np.argmin(np.abs(ti_f - f)))
+        if abs(ti_f[j] - f) < 1e-12:
+            err_ti = max(err_ti, abs(float(ti_amp[j]) - a_ref) / peak)
+    print(f"against the reference (H = 15, Nt = 1024) at {idx.size} frequencies, of the peak "
+          f"{peak:.4g} m: harmonic balance {err_hb:.2e}, stepped sine {err_ti:.2e}")
+    print(f"ratio: stepped sine / harmonic balance = {t_ti_full / t_hb:.1f} x "
+          f"(targets: HB < 10 s, ratio >= 20, both errors <= 1e-3)")
+
+
+if __name__ == "__main__":
+    main()
