@@ -315,6 +315,7 @@ REFINE_RIG_NEARER = 0.8
 # score of a linear law against its own record simulated on a finer grid: the force is
 # interpolated band-limited (2e-6 of the amplitude) and RK4 at 0.15 rad per step, 1e-3 NRMSE
 SCORE_SELF_NRMSE = 1e-3
+
 # --- harmonic balance (structure.harmonic) --------------------------------------------------
 # One harmonic of a Duffing oscillator against its closed form (the frequency-amplitude
 # relation): the Newton tolerance is 1e-9 of the force scale and the AFT of a cubic is exact
