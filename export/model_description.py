@@ -16,6 +16,7 @@ from __future__ import annotations
 import datetime
 import xml.etree.ElementTree as ET
 
+from export.text import c_identifier, variable_name, xml_safe
 from export.variables import Layout, Variable
 
 LOG_CATEGORIES = (
@@ -46,7 +47,7 @@ def _log_categories(parent: ET.Element) -> None:
 
 
 def _common_attrs(v: Variable) -> dict[str, str]:
-    a = {"name": v.name, "valueReference": str(v.vr), "description": v.description,
+    a = {"name": variable_name(v.name), "valueReference": str(v.vr), "description": v.description,
          "causality": v.causality, "variability": v.variability}
     if v.initial is not None:
         a["initial"] = v.initial
@@ -95,6 +96,7 @@ def model_description(lay: Layout, model_identifier: str, model_name: str, descr
     sources : list of str   the C files under ``sources/`` (FMI 2.0 lists them here)
     generation_time : str, optional   ISO time stamp (fixed in tests for reproducibility)
     """
+    c_identifier(model_identifier, "model identifier")
     root = ET.Element("fmiModelDescription", fmiVersion="2.0" if lay.fmi == 2 else "3.0")
     _header(root, lay, model_name, description, token)
     if generation_time is not None:
@@ -105,6 +107,17 @@ def model_description(lay: Layout, model_identifier: str, model_name: str, descr
         _fmi2(root, lay, model_identifier, step, sources)
     else:
         _fmi3(root, lay, model_identifier, step)
+    return _serialize(root)
+
+
+def _serialize(root: ET.Element) -> str:
+    """The XML text; every attribute and text made XML 1.0 legal (:func:`export.text.xml_safe`;
+    the serializer escapes markup characters)."""
+    for el in root.iter():
+        for k, val in list(el.attrib.items()):
+            el.set(k, xml_safe(val))
+        if el.text:
+            el.text = xml_safe(el.text)
     ET.indent(root)
     return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
 
@@ -184,10 +197,10 @@ def _fmi3(root: ET.Element, lay: Layout, mid: str, step: float) -> None:
 def build_description(model_identifier: str, sources: list[str]) -> str:
     """The FMI 3.0 ``sources/buildDescription.xml``: one C99 source set, linked with libm."""
     root = ET.Element("fmiBuildDescription", fmiVersion="3.0")
-    bc = ET.SubElement(root, "BuildConfiguration", modelIdentifier=model_identifier)
+    bc = ET.SubElement(root, "BuildConfiguration",
+                       modelIdentifier=c_identifier(model_identifier, "model identifier"))
     sfs = ET.SubElement(bc, "SourceFileSet", language="C99")
     for s in sources:
         ET.SubElement(sfs, "SourceFile", name=s)
     ET.SubElement(bc, "Library", name="m", description="the C math library")
-    ET.indent(root)
-    return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
+    return _serialize(root)

@@ -43,6 +43,7 @@ import numpy as np
 from export import build
 from export.datagen import TOKEN_PLACEHOLDER, data_header
 from export.model_description import build_description, model_description
+from export.text import c_identifier, c_string, display
 from export.variables import Layout, layout
 from joints.errors import InputError
 from joints.io.files import atomic_open
@@ -110,7 +111,7 @@ class ExportResult:
 def model_identifier_for(boom: Boom) -> str:
     """A C identifier from the boom file's name (``boom`` for a boom made in memory)."""
     stem = Path(boom.source).stem if boom.source and not boom.source.startswith("<") else "boom"
-    ident = re.sub(r"\W", "_", stem) or "boom"
+    ident = re.sub(r"[^A-Za-z0-9_]", "_", stem) or "boom"  # ASCII: FMI needs a C identifier
     return ident if ident[0].isalpha() else f"boom_{ident}"
 
 
@@ -170,7 +171,7 @@ def _documentation(boom: Boom, lay: Layout, res: dict[str, Any]) -> str:
             desc = " + ".join(f"{t.type}(" + ", ".join(f"{k}={v:g}" for k, v in t.params.items())
                               + ")" for t in law.terms) or "(no terms)"
         rows.append(f"<tr><td>{j}</td><td>{boom.masses[j - 1]:g}</td><td>{html.escape(lk.kind)}"
-                    f"</td><td>{html.escape(lk.source)}</td><td>{html.escape(desc)}</td></tr>")
+                    f"</td><td>{html.escape(display(lk.source))}</td><td>{html.escape(desc)}</td></tr>")
     var_rows = "\n".join(
         f"<tr><td>{html.escape(v.name)}</td><td>{v.vr}</td><td>{v.causality}</td>"
         f"<td>{v.variability}</td><td>{'' if v.start is None else repr(v.start)}</td>"
@@ -194,7 +195,7 @@ def _documentation(boom: Boom, lay: Layout, res: dict[str, Any]) -> str:
 <html><head><meta charset="utf-8"><title>{html.escape(res['model_identifier'])}</title></head>
 <body>
 <h1>Boom FMU {html.escape(res['model_identifier'])}</h1>
-<p>FMI {lay.fmi}.0 {kind}, exported by forcestate from {html.escape(boom.source)}.
+<p>FMI {lay.fmi}.0 {kind}, exported by forcestate from {html.escape(display(boom.source))}.
 Token {html.escape(res['token'])}. Start: {res['state']} ({'gravity off, at rest' if
 res['state'] == 'orbit' else 'gravity on, at the 1 g equilibrium'}).</p>
 <h2>Boom</h2>
@@ -283,8 +284,7 @@ def export_fmu(boom: Boom, path: str | Path, *, fmi: int = 2, kind: str = "cs",
     if not (isinstance(v_reg, (int, float)) and math.isfinite(v_reg) and v_reg >= 0):
         raise InputError(f"export: v_reg must be a finite speed >= 0 m/s, got {v_reg!r}")
     mid = model_identifier or model_identifier_for(boom)
-    if not re.fullmatch(r"[A-Za-z_]\w*", mid):
-        raise InputError(f"export: model identifier must be a C identifier, got {mid!r}")
+    c_identifier(mid, "model identifier")
 
     ns = 2 * (boom.n_nodes + (boom.base == "free"))
     nominal = _nominals(boom, ns, boom.base == "free") if kind == "me" else None
@@ -308,7 +308,10 @@ def export_fmu(boom: Boom, path: str | Path, *, fmi: int = 2, kind: str = "cs",
         h.update(name.encode() + b"\0" + texts[name])
     d = h.hexdigest()
     token = f"{{{d[:8]}-{d[8:12]}-{d[12:16]}-{d[16:20]}-{d[20:32]}}}"
-    texts["boom_data.h"] = header.replace(TOKEN_PLACEHOLDER, token).encode()
+    # only the token's own definition: no other text of the header is rewritten
+    token_line = f"#define FS_DATA_TOKEN {c_string(TOKEN_PLACEHOLDER)}\n"
+    texts["boom_data.h"] = header.replace(
+        token_line, f"#define FS_DATA_TOKEN {c_string(token)}\n", 1).encode()
 
     with tempfile.TemporaryDirectory(prefix="fs-export-") as tmp:
         src = Path(tmp) / "sources"
