@@ -38,6 +38,9 @@ static void fmi2_log(void *env, const char *name, int status, const char *catego
 }
 
 #define INST(c) (((fmi2_env *)(c))->inst)
+/* a live instance of this FMU: not NULL, not freed, not another library's (the registry
+ * compares pointer values only, so a freed handle is never read) */
+#define LIVE(c) ((c) != NULL && fsi_handle_live(c))
 #define CHECK(c)                   \
     do {                           \
         if (!(c)) return fmi2Error; \
@@ -51,7 +54,7 @@ fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nC
 {
     (void)nCategories;
     (void)categories;
-    CHECK(c);
+    CHECK(LIVE(c));
     fsi_set_logging(INST(c), loggingOn);
     return fmi2OK;
 }
@@ -78,13 +81,23 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         release(env);
         return NULL;
     }
+    if (!fsi_handle_add(env)) {
+        if (functions->logger)
+            functions->logger(functions->componentEnvironment, instanceName, fmi2Error,
+                              "logStatusError", "instantiate: too many live instances");
+        fsi_free(env->inst);
+        release(env);
+        return NULL;
+    }
     return env;
 }
 
 void fmi2FreeInstance(fmi2Component c)
 {
     fmi2_env *env = (fmi2_env *)c;
-    if (!env) return;
+    /* a second free, or a pointer that is not a live instance, is ignored: freeing it
+     * would abort the host */
+    if (!env || !fsi_handle_remove(env)) return;
     fsi_free(env->inst);
     env->cb.freeMemory(env);
 }
@@ -97,31 +110,31 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined,
     (void)tolerance;
     (void)stopTimeDefined;
     (void)stopTime;
-    CHECK(c);
+    CHECK(LIVE(c));
     return (fmi2Status)fsi_setup(INST(c), startTime);
 }
 
 fmi2Status fmi2EnterInitializationMode(fmi2Component c)
 {
-    CHECK(c);
+    CHECK(LIVE(c));
     return (fmi2Status)fsi_enter_initialization(INST(c));
 }
 
 fmi2Status fmi2ExitInitializationMode(fmi2Component c)
 {
-    CHECK(c);
+    CHECK(LIVE(c));
     return (fmi2Status)fsi_exit_initialization(INST(c));
 }
 
 fmi2Status fmi2Terminate(fmi2Component c)
 {
-    CHECK(c);
+    CHECK(LIVE(c));
     return (fmi2Status)fsi_terminate(INST(c));
 }
 
 fmi2Status fmi2Reset(fmi2Component c)
 {
-    CHECK(c);
+    CHECK(LIVE(c));
     return (fmi2Status)fsi_reset(INST(c));
 }
 
@@ -132,7 +145,7 @@ fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
 {
     size_t i;
     int st, worst = fmi2OK;
-    CHECK(c);
+    CHECK(LIVE(c));
     for (i = 0; i < nvr; ++i) {
         st = fsi_get_real(INST(c), vr[i], &value[i]);
         if (st > worst) worst = st;
@@ -146,7 +159,7 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
 {
     size_t i;
     int st, worst = fmi2OK;
-    CHECK(c);
+    CHECK(LIVE(c));
     for (i = 0; i < nvr; ++i) {
         st = fsi_set_real(INST(c), vr[i], value[i]);
         if (st > worst) worst = st;
@@ -156,7 +169,7 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
 
 static fmi2Status no_vars(fmi2Component c, const char *fn, size_t nvr)
 {
-    CHECK(c);
+    CHECK(LIVE(c));
     if (nvr == 0) return fmi2OK;
     return (fmi2Status)fsi_error(INST(c), fn, "the boom has no variables of this type");
 }
@@ -213,26 +226,26 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
 
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
 {
-    CHECK(c && FMUstate);
+    CHECK(LIVE(c) && FMUstate);
     return (fmi2Status)fsi_get_snapshot(INST(c), FMUstate);
 }
 
 fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate)
 {
-    CHECK(c);
+    CHECK(LIVE(c));
     return (fmi2Status)fsi_set_snapshot(INST(c), FMUstate);
 }
 
 fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
 {
-    CHECK(c);
+    CHECK(LIVE(c));
     return (fmi2Status)fsi_free_snapshot(INST(c), FMUstate);
 }
 
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, size_t *size)
 {
     (void)FMUstate;
-    CHECK(c && size);
+    CHECK(LIVE(c) && size);
     *size = fsi_snapshot_size(INST(c));
     return fmi2OK;
 }
@@ -240,14 +253,14 @@ fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, si
 fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byte bytes[],
                                  size_t size)
 {
-    CHECK(c);
+    CHECK(LIVE(c));
     return (fmi2Status)fsi_serialize(INST(c), FMUstate, bytes, size);
 }
 
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedState[],
                                    size_t size, fmi2FMUstate *FMUstate)
 {
-    CHECK(c && FMUstate);
+    CHECK(LIVE(c) && FMUstate);
     return (fmi2Status)fsi_deserialize(INST(c), serializedState, size, FMUstate);
 }
 
@@ -262,7 +275,7 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReferenc
     (void)nKnown;
     (void)dvKnown;
     (void)dvUnknown;
-    CHECK(c);
+    CHECK(LIVE(c));
     return (fmi2Status)fsi_error(INST(c), "getDirectionalDerivative",
                                  "not provided (providesDirectionalDerivative=\"false\")");
 }
@@ -271,14 +284,14 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReferenc
 
 fmi2Status fmi2EnterEventMode(fmi2Component c)
 {
-    CHECK(c);
+    CHECK(LIVE(c));
     return (fmi2Status)fsi_enter_event_mode(INST(c));
 }
 
 fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo *info)
 {
     int changed = 0, st;
-    CHECK(c && info);
+    CHECK(LIVE(c) && info);
     st = fsi_check_phase(INST(c), "newDiscreteStates", FSI_IN(FSI_EVENT));
     if (st != FSI_OK) return (fmi2Status)st;
     st = fsi_update_modes(INST(c), &changed);
@@ -293,7 +306,7 @@ fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo *info)
 
 fmi2Status fmi2EnterContinuousTimeMode(fmi2Component c)
 {
-    CHECK(c);
+    CHECK(LIVE(c));
     return (fmi2Status)fsi_enter_continuous_mode(INST(c));
 }
 
@@ -301,7 +314,7 @@ fmi2Status fmi2CompletedIntegratorStep(fmi2Component c, fmi2Boolean noSetFMUStat
                                        fmi2Boolean *enterEventMode, fmi2Boolean *terminateSimulation)
 {
     (void)noSetFMUStatePriorToCurrentPoint;
-    CHECK(c && enterEventMode && terminateSimulation);
+    CHECK(LIVE(c) && enterEventMode && terminateSimulation);
     *enterEventMode = fmi2False;
     *terminateSimulation = fmi2False;
     return fmi2OK;
@@ -309,37 +322,37 @@ fmi2Status fmi2CompletedIntegratorStep(fmi2Component c, fmi2Boolean noSetFMUStat
 
 fmi2Status fmi2SetTime(fmi2Component c, fmi2Real time)
 {
-    CHECK(c);
+    CHECK(LIVE(c));
     return (fmi2Status)fsi_set_time(INST(c), time);
 }
 
 fmi2Status fmi2SetContinuousStates(fmi2Component c, const fmi2Real x[], size_t nx)
 {
-    CHECK(c && x);
+    CHECK(LIVE(c) && x);
     return (fmi2Status)fsi_set_states(INST(c), x, nx);
 }
 
 fmi2Status fmi2GetDerivatives(fmi2Component c, fmi2Real derivatives[], size_t nx)
 {
-    CHECK(c && derivatives);
+    CHECK(LIVE(c) && derivatives);
     return (fmi2Status)fsi_get_derivatives(INST(c), derivatives, nx);
 }
 
 fmi2Status fmi2GetEventIndicators(fmi2Component c, fmi2Real eventIndicators[], size_t ni)
 {
-    CHECK(c);
+    CHECK(LIVE(c));
     return (fmi2Status)fsi_get_event_indicators(INST(c), eventIndicators, ni);
 }
 
 fmi2Status fmi2GetContinuousStates(fmi2Component c, fmi2Real x[], size_t nx)
 {
-    CHECK(c && x);
+    CHECK(LIVE(c) && x);
     return (fmi2Status)fsi_get_states(INST(c), x, nx);
 }
 
 fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component c, fmi2Real x_nominal[], size_t nx)
 {
-    CHECK(c && x_nominal);
+    CHECK(LIVE(c) && x_nominal);
     return (fmi2Status)fsi_get_nominals(INST(c), x_nominal, nx);
 }
 
@@ -350,7 +363,7 @@ fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference
 {
     size_t i;
     int st, worst = fmi2OK;
-    CHECK(c);
+    CHECK(LIVE(c));
     for (i = 0; i < nvr; ++i) {
         st = fsi_set_input_derivative(INST(c), vr[i], order[i], value[i]);
         if (st > worst) worst = st;
@@ -364,7 +377,7 @@ fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReferenc
     (void)vr;
     (void)order;
     (void)value;
-    CHECK(c);
+    CHECK(LIVE(c));
     if (nvr == 0) return fmi2OK;
     return (fmi2Status)fsi_error(INST(c), "getRealOutputDerivatives",
                                  "not provided (maxOutputDerivativeOrder=\"0\")");
@@ -376,20 +389,20 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
     int terminated;
     double last;
     (void)noSetFMUStatePriorToCurrentPoint;
-    CHECK(c);
+    CHECK(LIVE(c));
     return (fmi2Status)fsi_do_step(INST(c), currentCommunicationPoint, communicationStepSize,
                                    &terminated, &last);
 }
 
 fmi2Status fmi2CancelStep(fmi2Component c)
 {
-    CHECK(c);
+    CHECK(LIVE(c));
     return (fmi2Status)fsi_error(INST(c), "cancelStep", "doStep never runs asynchronously");
 }
 
 fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value)
 {
-    CHECK(c && value);
+    CHECK(LIVE(c) && value);
     if (s == fmi2DoStepStatus) {
         *value = fsi_terminated(INST(c)) ? fmi2Discard : fmi2OK;
         return fmi2OK;
@@ -399,7 +412,7 @@ fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *va
 
 fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value)
 {
-    CHECK(c && value);
+    CHECK(LIVE(c) && value);
     if (s == fmi2LastSuccessfulTime) {
         *value = fsi_time(INST(c));
         return fmi2OK;
@@ -412,13 +425,13 @@ fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Int
 {
     (void)s;
     (void)value;
-    CHECK(c);
+    CHECK(LIVE(c));
     return (fmi2Status)fsi_error(INST(c), "getIntegerStatus", "no integer status is provided");
 }
 
 fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value)
 {
-    CHECK(c && value);
+    CHECK(LIVE(c) && value);
     if (s == fmi2Terminated) {
         *value = fsi_terminated(INST(c)) ? fmi2True : fmi2False;
         return fmi2OK;
@@ -430,6 +443,6 @@ fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2Stri
 {
     (void)s;
     (void)value;
-    CHECK(c);
+    CHECK(LIVE(c));
     return (fmi2Status)fsi_error(INST(c), "getStringStatus", "no string status is provided");
 }

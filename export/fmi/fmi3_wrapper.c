@@ -26,6 +26,9 @@ static void fmi3_log(void *env, const char *name, int status, const char *catego
 }
 
 #define INST(c) (((fmi3_env *)(c))->inst)
+/* a live instance of this FMU: not NULL, not freed, not another library's (the registry
+ * compares pointer values only, so a freed handle is never read) */
+#define LIVE(c) ((c) != NULL && fsi_handle_live(c))
 #define CHECK(c)                   \
     do {                           \
         if (!(c)) return fmi3Error; \
@@ -47,6 +50,12 @@ static fmi3Instance instantiate(fmi3String name, fmi3String token, int kind,
         free(e);
         return NULL;
     }
+    if (!fsi_handle_add(e)) {
+        if (log) log(env, fmi3Error, "logStatusError", "instantiate: too many live instances");
+        fsi_free(e->inst);
+        free(e);
+        return NULL;
+    }
     return e;
 }
 
@@ -57,7 +66,7 @@ fmi3Status fmi3SetDebugLogging(fmi3Instance instance, fmi3Boolean loggingOn, siz
 {
     (void)nCategories;
     (void)categories;
-    CHECK(instance);
+    CHECK(LIVE(instance));
     fsi_set_logging(INST(instance), loggingOn);
     return fmi3OK;
 }
@@ -115,7 +124,9 @@ fmi3Instance fmi3InstantiateScheduledExecution(
 void fmi3FreeInstance(fmi3Instance instance)
 {
     fmi3_env *e = (fmi3_env *)instance;
-    if (!e) return;
+    /* a second free, or a pointer that is not a live instance, is ignored: freeing it
+     * would abort the host */
+    if (!e || !fsi_handle_remove(e)) return;
     fsi_free(e->inst);
     free(e);
 }
@@ -129,7 +140,7 @@ fmi3Status fmi3EnterInitializationMode(fmi3Instance instance, fmi3Boolean tolera
     (void)tolerance;
     (void)stopTimeDefined;
     (void)stopTime;
-    CHECK(instance);
+    CHECK(LIVE(instance));
     st = fsi_setup(INST(instance), startTime);
     if (st != FSI_OK) return (fmi3Status)st;
     return (fmi3Status)fsi_enter_initialization(INST(instance));
@@ -137,25 +148,25 @@ fmi3Status fmi3EnterInitializationMode(fmi3Instance instance, fmi3Boolean tolera
 
 fmi3Status fmi3ExitInitializationMode(fmi3Instance instance)
 {
-    CHECK(instance);
+    CHECK(LIVE(instance));
     return (fmi3Status)fsi_exit_initialization(INST(instance));
 }
 
 fmi3Status fmi3EnterEventMode(fmi3Instance instance)
 {
-    CHECK(instance);
+    CHECK(LIVE(instance));
     return (fmi3Status)fsi_enter_event_mode(INST(instance));
 }
 
 fmi3Status fmi3Terminate(fmi3Instance instance)
 {
-    CHECK(instance);
+    CHECK(LIVE(instance));
     return (fmi3Status)fsi_terminate(INST(instance));
 }
 
 fmi3Status fmi3Reset(fmi3Instance instance)
 {
-    CHECK(instance);
+    CHECK(LIVE(instance));
     return (fmi3Status)fsi_reset(INST(instance));
 }
 
@@ -166,7 +177,7 @@ fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference valueR
 {
     size_t i;
     int st, worst = fmi3OK;
-    CHECK(instance);
+    CHECK(LIVE(instance));
     if (nValues != nValueReferences)
         return (fmi3Status)fsi_error(INST(instance), "getFloat64",
                                      "every variable is a scalar: nValues must equal "
@@ -184,7 +195,7 @@ fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference valueR
 {
     size_t i;
     int st, worst = fmi3OK;
-    CHECK(instance);
+    CHECK(LIVE(instance));
     if (nValues != nValueReferences)
         return (fmi3Status)fsi_error(INST(instance), "setFloat64",
                                      "every variable is a scalar: nValues must equal "
@@ -198,7 +209,7 @@ fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference valueR
 
 static fmi3Status no_vars(fmi3Instance instance, const char *fn, size_t nvr)
 {
-    CHECK(instance);
+    CHECK(LIVE(instance));
     if (nvr == 0) return fmi3OK;
     return (fmi3Status)fsi_error(INST(instance), fn, "the boom has no variables of this type");
 }
@@ -289,7 +300,7 @@ fmi3Status fmi3GetNumberOfVariableDependencies(fmi3Instance instance,
 {
     (void)valueReference;
     (void)nDependencies;
-    CHECK(instance);
+    CHECK(LIVE(instance));
     return (fmi3Status)fsi_error(INST(instance), "getNumberOfVariableDependencies",
                                  "not provided (providesPerElementDependencies=\"false\")");
 }
@@ -307,7 +318,7 @@ fmi3Status fmi3GetVariableDependencies(fmi3Instance instance, fmi3ValueReference
     (void)elementIndicesOfIndependents;
     (void)dependencyKinds;
     (void)nDependencies;
-    CHECK(instance);
+    CHECK(LIVE(instance));
     return (fmi3Status)fsi_error(INST(instance), "getVariableDependencies",
                                  "not provided (providesPerElementDependencies=\"false\")");
 }
@@ -316,26 +327,26 @@ fmi3Status fmi3GetVariableDependencies(fmi3Instance instance, fmi3ValueReference
 
 fmi3Status fmi3GetFMUState(fmi3Instance instance, fmi3FMUState *FMUState)
 {
-    CHECK(instance && FMUState);
+    CHECK(LIVE(instance) && FMUState);
     return (fmi3Status)fsi_get_snapshot(INST(instance), FMUState);
 }
 
 fmi3Status fmi3SetFMUState(fmi3Instance instance, fmi3FMUState FMUState)
 {
-    CHECK(instance);
+    CHECK(LIVE(instance));
     return (fmi3Status)fsi_set_snapshot(INST(instance), FMUState);
 }
 
 fmi3Status fmi3FreeFMUState(fmi3Instance instance, fmi3FMUState *FMUState)
 {
-    CHECK(instance);
+    CHECK(LIVE(instance));
     return (fmi3Status)fsi_free_snapshot(INST(instance), FMUState);
 }
 
 fmi3Status fmi3SerializedFMUStateSize(fmi3Instance instance, fmi3FMUState FMUState, size_t *size)
 {
     (void)FMUState;
-    CHECK(instance && size);
+    CHECK(LIVE(instance) && size);
     *size = fsi_snapshot_size(INST(instance));
     return fmi3OK;
 }
@@ -343,21 +354,21 @@ fmi3Status fmi3SerializedFMUStateSize(fmi3Instance instance, fmi3FMUState FMUSta
 fmi3Status fmi3SerializeFMUState(fmi3Instance instance, fmi3FMUState FMUState,
                                  fmi3Byte serializedState[], size_t size)
 {
-    CHECK(instance);
+    CHECK(LIVE(instance));
     return (fmi3Status)fsi_serialize(INST(instance), FMUState, (char *)serializedState, size);
 }
 
 fmi3Status fmi3DeserializeFMUState(fmi3Instance instance, const fmi3Byte serializedState[],
                                    size_t size, fmi3FMUState *FMUState)
 {
-    CHECK(instance && FMUState);
+    CHECK(LIVE(instance) && FMUState);
     return (fmi3Status)fsi_deserialize(INST(instance), (const char *)serializedState, size,
                                        FMUState);
 }
 
 static fmi3Status not_provided(fmi3Instance instance, const char *fn)
 {
-    CHECK(instance);
+    CHECK(LIVE(instance));
     return (fmi3Status)fsi_error(INST(instance), fn, "not provided by this FMU");
 }
 
@@ -482,7 +493,7 @@ fmi3Status fmi3SetShiftFraction(fmi3Instance instance, const fmi3ValueReference 
 
 fmi3Status fmi3EvaluateDiscreteStates(fmi3Instance instance)
 {
-    CHECK(instance);
+    CHECK(LIVE(instance));
     return fmi3OK;
 }
 
@@ -494,7 +505,7 @@ fmi3Status fmi3UpdateDiscreteStates(fmi3Instance instance, fmi3Boolean *discrete
                                     fmi3Float64 *nextEventTime)
 {
     int changed = 0, st = FSI_OK;
-    CHECK(instance);
+    CHECK(LIVE(instance));
     st = fsi_check_phase(INST(instance), "updateDiscreteStates",
                          FSI_IN(FSI_EVENT) | FSI_IN(FSI_STEP));
     if (st != FSI_OK) return (fmi3Status)st;
@@ -512,7 +523,7 @@ fmi3Status fmi3UpdateDiscreteStates(fmi3Instance instance, fmi3Boolean *discrete
 
 fmi3Status fmi3EnterContinuousTimeMode(fmi3Instance instance)
 {
-    CHECK(instance);
+    CHECK(LIVE(instance));
     return (fmi3Status)fsi_enter_continuous_mode(INST(instance));
 }
 
@@ -522,7 +533,7 @@ fmi3Status fmi3CompletedIntegratorStep(fmi3Instance instance,
                                        fmi3Boolean *terminateSimulation)
 {
     (void)noSetFMUStatePriorToCurrentPoint;
-    CHECK(instance && enterEventMode && terminateSimulation);
+    CHECK(LIVE(instance) && enterEventMode && terminateSimulation);
     *enterEventMode = fmi3False;
     *terminateSimulation = fmi3False;
     return fmi3OK;
@@ -530,28 +541,28 @@ fmi3Status fmi3CompletedIntegratorStep(fmi3Instance instance,
 
 fmi3Status fmi3SetTime(fmi3Instance instance, fmi3Float64 time)
 {
-    CHECK(instance);
+    CHECK(LIVE(instance));
     return (fmi3Status)fsi_set_time(INST(instance), time);
 }
 
 fmi3Status fmi3SetContinuousStates(fmi3Instance instance, const fmi3Float64 continuousStates[],
                                    size_t nContinuousStates)
 {
-    CHECK(instance && continuousStates);
+    CHECK(LIVE(instance) && continuousStates);
     return (fmi3Status)fsi_set_states(INST(instance), continuousStates, nContinuousStates);
 }
 
 fmi3Status fmi3GetContinuousStateDerivatives(fmi3Instance instance, fmi3Float64 derivatives[],
                                              size_t nContinuousStates)
 {
-    CHECK(instance && derivatives);
+    CHECK(LIVE(instance) && derivatives);
     return (fmi3Status)fsi_get_derivatives(INST(instance), derivatives, nContinuousStates);
 }
 
 fmi3Status fmi3GetEventIndicators(fmi3Instance instance, fmi3Float64 eventIndicators[],
                                   size_t nEventIndicators)
 {
-    CHECK(instance);
+    CHECK(LIVE(instance));
     return (fmi3Status)fsi_get_event_indicators(INST(instance), eventIndicators,
                                                 nEventIndicators);
 }
@@ -559,27 +570,27 @@ fmi3Status fmi3GetEventIndicators(fmi3Instance instance, fmi3Float64 eventIndica
 fmi3Status fmi3GetContinuousStates(fmi3Instance instance, fmi3Float64 continuousStates[],
                                    size_t nContinuousStates)
 {
-    CHECK(instance && continuousStates);
+    CHECK(LIVE(instance) && continuousStates);
     return (fmi3Status)fsi_get_states(INST(instance), continuousStates, nContinuousStates);
 }
 
 fmi3Status fmi3GetNominalsOfContinuousStates(fmi3Instance instance, fmi3Float64 nominals[],
                                              size_t nContinuousStates)
 {
-    CHECK(instance && nominals);
+    CHECK(LIVE(instance) && nominals);
     return (fmi3Status)fsi_get_nominals(INST(instance), nominals, nContinuousStates);
 }
 
 fmi3Status fmi3GetNumberOfEventIndicators(fmi3Instance instance, size_t *nEventIndicators)
 {
-    CHECK(instance && nEventIndicators);
+    CHECK(LIVE(instance) && nEventIndicators);
     *nEventIndicators = (size_t)fsi_n_event();
     return fmi3OK;
 }
 
 fmi3Status fmi3GetNumberOfContinuousStates(fmi3Instance instance, size_t *nContinuousStates)
 {
-    CHECK(instance && nContinuousStates);
+    CHECK(LIVE(instance) && nContinuousStates);
     *nContinuousStates = (size_t)fsi_n_state();
     return fmi3OK;
 }
@@ -588,7 +599,7 @@ fmi3Status fmi3GetNumberOfContinuousStates(fmi3Instance instance, size_t *nConti
 
 fmi3Status fmi3EnterStepMode(fmi3Instance instance)
 {
-    CHECK(instance);
+    CHECK(LIVE(instance));
     return (fmi3Status)fsi_enter_step_mode(INST(instance));
 }
 
@@ -600,7 +611,7 @@ fmi3Status fmi3GetOutputDerivatives(fmi3Instance instance, const fmi3ValueRefere
     (void)orders;
     (void)values;
     (void)nValues;
-    CHECK(instance);
+    CHECK(LIVE(instance));
     if (nValueReferences == 0) return fmi3OK;
     return (fmi3Status)fsi_error(INST(instance), "getOutputDerivatives",
                                  "not provided (maxOutputDerivativeOrder=\"0\")");
@@ -615,7 +626,7 @@ fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoi
     int terminated = 0, st;
     double last = 0.0;
     (void)noSetFMUStatePriorToCurrentPoint;
-    CHECK(instance);
+    CHECK(LIVE(instance));
     st = fsi_do_step(INST(instance), currentCommunicationPoint, communicationStepSize,
                      &terminated, &last);
     if (eventHandlingNeeded) *eventHandlingNeeded = fmi3False;

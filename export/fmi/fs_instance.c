@@ -45,9 +45,16 @@ enum {
 
 #define SNAP_MAGIC 0x46534d55u /* "FSMU" */
 
+#define SNAP_TOKEN_LEN 48
+
+/* An FMU state.  The header (magic, size, token) comes first and has the same layout in
+ * every forcestate FMU, so a state of another FMU is recognised before anything past it is
+ * read; the token (this FMU's GUID / instantiation token) tells two FMUs of equal sizes
+ * apart. */
 typedef struct {
     unsigned magic;
     unsigned n_buf;
+    char token[SNAP_TOKEN_LEN];
     int phase;
     int checked;
     double buf[B_LEN];
@@ -85,6 +92,66 @@ static const char *phase_name(int p)
                                         "Event Mode", "Continuous-Time Mode", "Terminated",
                                         "Error"};
     return (p >= 0 && p <= FSI_FAILED) ? names[p] : "?";
+}
+
+/* ------------------------------------------------------------------- live handles */
+
+/* A fixed table of the live instance pointers.  Slots are claimed and released with atomic
+ * compare-and-swap, and a lookup only compares pointer values: a freed pointer is never
+ * dereferenced.  live_end is one past the highest slot ever used, which keeps the scan as
+ * short as the number of instances alive together. */
+static void *volatile live_table[FSI_MAX_LIVE];
+static volatile int live_end;
+
+#if defined(__GNUC__)
+#define CAS_PTR(p, old, new) __sync_bool_compare_and_swap((p), (old), (new))
+#define CAS_INT(p, old, new) __sync_bool_compare_and_swap((p), (old), (new))
+#else
+static int cas_ptr(void *volatile *p, void *old, void *new_)
+{
+    if (*p != old) return 0;
+    *p = new_;
+    return 1;
+}
+static int cas_int(volatile int *p, int old, int new_)
+{
+    if (*p != old) return 0;
+    *p = new_;
+    return 1;
+}
+#define CAS_PTR(p, old, new) cas_ptr((p), (old), (new))
+#define CAS_INT(p, old, new) cas_int((p), (old), (new))
+#endif
+
+int fsi_handle_add(void *handle)
+{
+    int i, end;
+    if (!handle) return 0;
+    for (i = 0; i < FSI_MAX_LIVE; ++i) {
+        if (live_table[i] == NULL && CAS_PTR(&live_table[i], NULL, handle)) {
+            while ((end = live_end) < i + 1 && !CAS_INT(&live_end, end, i + 1)) {}
+            return 1;
+        }
+    }
+    return 0;
+}
+
+int fsi_handle_live(const void *handle)
+{
+    int i, end = live_end;
+    if (!handle) return 0;
+    for (i = 0; i < end; ++i)
+        if (live_table[i] == handle) return 1;
+    return 0;
+}
+
+int fsi_handle_remove(void *handle)
+{
+    int i, end = live_end;
+    if (!handle) return 0;
+    for (i = 0; i < end; ++i)
+        if (live_table[i] == handle && CAS_PTR(&live_table[i], handle, NULL)) return 1;
+    return 0;
 }
 
 /* ------------------------------------------------------------------------ logging */
@@ -564,6 +631,14 @@ static int reject(fsi_instance *inst, unsigned vr, double value, const char *rul
     return FSI_ERROR;
 }
 
+/* The sign limits of parameter slot `slot` of term k, as setReal's C_PARAM check below
+ * applies them; the FMU state checks call it. */
+static int param_ok(int k, int slot, double v)
+{
+    const int ty = fs_data_term_type[k];
+    return !(v < 0.0 && ((ty == FS_COULOMB && slot <= 1) || (ty == FS_DEADBAND && slot == 0)));
+}
+
 int fsi_set_real(fsi_instance *inst, unsigned vr, double value)
 {
     int i, cls = vr_class(vr, &i);
@@ -685,7 +760,7 @@ int fsi_do_step(fsi_instance *inst, double t, double h, int *terminated, double 
     const double tol = 1e-9 * fmax(fmax(fabs(t0), fabs(t)), FS_DATA_STEP);
     long n, k;
     int i, st, result = FSI_OK;
-    double hs;
+    double hs, nd;
     *terminated = fsi_terminated(inst);
     *last_time = t0;
     if (fsi_check_phase(inst, "doStep", FSI_IN(FSI_STEP)) != FSI_OK) return FSI_ERROR;
@@ -706,8 +781,17 @@ int fsi_do_step(fsi_instance *inst, double t, double h, int *terminated, double 
     st = check_model(inst, "doStep");
     if (st != FSI_OK) return st;
     if (h == 0.0) return FSI_OK;
-    /* equal sub-steps no longer than the fixed internal step */
-    n = (long)ceil(h / FS_DATA_STEP * (1.0 - 1e-12));
+    /* equal sub-steps no longer than the fixed internal step; (long) of a huge quotient is
+     * undefined, so the count is checked as a double first */
+    nd = ceil(h / FS_DATA_STEP * (1.0 - 1e-12));
+    if (!(nd <= FSI_MAX_SUBSTEPS)) {
+        say(inst, FSI_ERROR,
+            "doStep: communication step %g s needs %g RK4 sub-steps of at most %g s, more "
+            "than the limit %g per doStep: use a shorter communication step", h, nd,
+            FS_DATA_STEP, FSI_MAX_SUBSTEPS);
+        return FSI_ERROR;
+    }
+    n = (long)nd;
     if (n < 1) n = 1;
     hs = h / (double)n;
     for (k = 0; k < n; ++k) {
@@ -879,6 +963,98 @@ int fsi_update_modes(fsi_instance *inst, int *changed)
 
 /* -------------------------------------------------------------------- FMU state */
 
+/* Whether the header of a state is this FMU's (magic, size and token); reads nothing past
+ * the header unless it is. */
+static int snap_is_ours(const fsi_snap *s)
+{
+    return s && s->magic == SNAP_MAGIC && s->n_buf == (unsigned)B_LEN
+           && strncmp(s->token, FS_DATA_TOKEN, SNAP_TOKEN_LEN) == 0
+           && memchr(s->token, '\0', SNAP_TOKEN_LEN) != NULL;
+}
+
+static int finite_range(const double *v, int n)
+{
+    int i;
+    for (i = 0; i < n; ++i)
+        if (!isfinite(v[i])) return i;
+    return -1;
+}
+
+/* Every field of a state that is set or deserialised: the header, the phase, the flags,
+ * and each number against the rules setReal applies to it.  Returns FSI_OK or logs why the
+ * state is refused and returns FSI_ERROR. */
+static int snap_valid(fsi_instance *inst, const fsi_snap *s, const char *fn)
+{
+    const double *b;
+    int i, k;
+    if (!snap_is_ours(s)) {
+        say(inst, FSI_ERROR, "%s: not a state of this FMU (its magic number, size or token "
+            "%.40s differ)", fn, FS_DATA_TOKEN);
+        return FSI_ERROR;
+    }
+    b = s->buf;
+    if (s->phase < FSI_INSTANTIATED || s->phase > FSI_FAILED) {
+        say(inst, FSI_ERROR, "%s: state refused: phase %d is not one of 0..%d", fn, s->phase,
+            FSI_FAILED);
+        return FSI_ERROR;
+    }
+    if (s->checked != 0 && s->checked != 1) {
+        say(inst, FSI_ERROR, "%s: state refused: flag 'checked' = %d", fn, s->checked);
+        return FSI_ERROR;
+    }
+    if (!isfinite(b[B_TIME])) {
+        say(inst, FSI_ERROR, "%s: state refused: time %g s is not finite", fn, b[B_TIME]);
+        return FSI_ERROR;
+    }
+    if (b[B_TERMINATED] != 0.0 && b[B_TERMINATED] != 1.0) {
+        say(inst, FSI_ERROR, "%s: state refused: terminated flag %g", fn, b[B_TERMINATED]);
+        return FSI_ERROR;
+    }
+    for (i = 0; i < N; ++i)
+        if (!(isfinite(b[B_MASS + i]) && b[B_MASS + i] > 0.0)) {
+            say(inst, FSI_ERROR, "%s: state refused: %s = %g (a mass must be finite and > 0 kg)",
+                fn, vr_name(FS_VR_MASS + (unsigned)i), b[B_MASS + i]);
+            return FSI_ERROR;
+        }
+    if (!isfinite(b[B_BASE_MASS]) || (FS_DATA_BASE_FREE ? !(b[B_BASE_MASS] > 0.0)
+                                                        : b[B_BASE_MASS] < 0.0)) {
+        say(inst, FSI_ERROR, "%s: state refused: base_mass = %g kg", fn, b[B_BASE_MASS]);
+        return FSI_ERROR;
+    }
+    if (!isfinite(b[B_G]) || !(b[B_OFFLOAD] >= 0.0 && b[B_OFFLOAD] <= 1.0)
+        || !(isfinite(b[B_V_REG]) && b[B_V_REG] >= 0.0)) {
+        say(inst, FSI_ERROR, "%s: state refused: gravity.g = %g, gravity.offload = %g, "
+            "coulomb_v_reg = %g (g finite, offload within 0..1, v_reg finite and >= 0)", fn,
+            b[B_G], b[B_OFFLOAD], b[B_V_REG]);
+        return FSI_ERROR;
+    }
+    for (k = 0; k < FS_NPARAM * NT; ++k)
+        if (!isfinite(b[B_PARAM + k]) || !param_ok(k / FS_NPARAM, k % FS_NPARAM, b[B_PARAM + k])) {
+            say(inst, FSI_ERROR, "%s: state refused: %s = %g is not allowed", fn,
+                vr_name(FS_VR_PARAM + (unsigned)k), b[B_PARAM + k]);
+            return FSI_ERROR;
+        }
+    if ((i = finite_range(b + B_STATE, NS)) >= 0) {
+        say(inst, FSI_ERROR, "%s: state refused: %s = %g is not finite", fn,
+            vr_name(FS_VR_STATE + (unsigned)i), b[B_STATE + i]);
+        return FSI_ERROR;
+    }
+    if ((i = finite_range(b + B_FORCE, 2 * NF)) >= 0) {
+        say(inst, FSI_ERROR, "%s: state refused: input %s or its derivative is not finite", fn,
+            vr_name(FS_VR_FORCE + (unsigned)(i % (NF > 0 ? NF : 1))));
+        return FSI_ERROR;
+    }
+    for (k = 0; k < NT; ++k) {
+        const double m = b[B_MODE + k];
+        if (m != -1.0 && m != 0.0 && m != 1.0) {
+            say(inst, FSI_ERROR, "%s: state refused: mode %g of term %d is not -1, 0 or 1", fn,
+                m, k + 1);
+            return FSI_ERROR;
+        }
+    }
+    return FSI_OK;
+}
+
 int fsi_get_snapshot(fsi_instance *inst, void **snapshot)
 {
     fsi_snap *s = (fsi_snap *)*snapshot;
@@ -888,12 +1064,14 @@ int fsi_get_snapshot(fsi_instance *inst, void **snapshot)
             say(inst, FSI_ERROR, "getFMUstate: out of memory");
             return FSI_ERROR;
         }
-    } else if (s->magic != SNAP_MAGIC) {
+    } else if (!snap_is_ours(s)) {
         say(inst, FSI_ERROR, "getFMUstate: the state to overwrite was not made by this FMU");
         return FSI_ERROR;
     }
     s->magic = SNAP_MAGIC;
     s->n_buf = B_LEN;
+    memset(s->token, 0, sizeof s->token);
+    strncpy(s->token, FS_DATA_TOKEN, SNAP_TOKEN_LEN - 1);
     s->phase = inst->phase;
     s->checked = inst->checked;
     memcpy(s->buf, inst->buf, sizeof s->buf);
@@ -904,21 +1082,23 @@ int fsi_get_snapshot(fsi_instance *inst, void **snapshot)
 int fsi_set_snapshot(fsi_instance *inst, const void *snapshot)
 {
     const fsi_snap *s = (const fsi_snap *)snapshot;
-    if (!s || s->magic != SNAP_MAGIC || s->n_buf != B_LEN) {
-        say(inst, FSI_ERROR, "setFMUstate: not a state of this FMU");
-        return FSI_ERROR;
-    }
+    if (snap_valid(inst, s, "setFMUstate") != FSI_OK) return FSI_ERROR;
     memcpy(inst->buf, s->buf, sizeof inst->buf);
-    sync_model(inst);
+    sync_model(inst); /* also clears 'checked': the parameters are checked again before use */
     inst->phase = s->phase;
-    inst->checked = s->checked;
     return FSI_OK;
 }
 
 int fsi_free_snapshot(fsi_instance *inst, void **snapshot)
 {
     if (snapshot && *snapshot) {
-        inst->mem_free(*snapshot);
+        fsi_snap *s = (fsi_snap *)*snapshot;
+        if (!snap_is_ours(s)) {
+            say(inst, FSI_ERROR, "freeFMUstate: not a state of this FMU (not freed)");
+            return FSI_ERROR;
+        }
+        s->magic = 0; /* a stale copy of the pointer no longer passes for a state */
+        inst->mem_free(s);
         *snapshot = NULL;
     }
     return FSI_OK;
@@ -933,10 +1113,12 @@ size_t fsi_snapshot_size(const fsi_instance *inst)
 int fsi_serialize(fsi_instance *inst, const void *snapshot, char *bytes, size_t size)
 {
     const fsi_snap *s = (const fsi_snap *)snapshot;
-    if (!s || s->magic != SNAP_MAGIC || size < sizeof(fsi_snap)) {
-        say(inst, FSI_ERROR, "serializeFMUstate: not a state of this FMU or buffer too small");
+    if (!bytes || size < sizeof(fsi_snap)) {
+        say(inst, FSI_ERROR, "serializeFMUstate: the buffer holds %zu bytes, a state has %zu",
+            size, sizeof(fsi_snap));
         return FSI_ERROR;
     }
+    if (snap_valid(inst, s, "serializeFMUstate") != FSI_OK) return FSI_ERROR;
     memcpy(bytes, s, sizeof(fsi_snap));
     return FSI_OK;
 }
@@ -944,14 +1126,16 @@ int fsi_serialize(fsi_instance *inst, const void *snapshot, char *bytes, size_t 
 int fsi_deserialize(fsi_instance *inst, const char *bytes, size_t size, void **snapshot)
 {
     fsi_snap tmp;
-    if (size != sizeof(fsi_snap)) {
+    if (!bytes || size != sizeof(fsi_snap)) {
         say(inst, FSI_ERROR, "deSerializeFMUstate: %zu bytes given, a state has %zu", size,
             sizeof(fsi_snap));
         return FSI_ERROR;
     }
     memcpy(&tmp, bytes, sizeof tmp);
-    if (tmp.magic != SNAP_MAGIC || tmp.n_buf != B_LEN) {
-        say(inst, FSI_ERROR, "deSerializeFMUstate: not a state of this FMU");
+    if (snap_valid(inst, &tmp, "deSerializeFMUstate") != FSI_OK) return FSI_ERROR;
+    if (*snapshot && !snap_is_ours((const fsi_snap *)*snapshot)) {
+        say(inst, FSI_ERROR, "deSerializeFMUstate: the state to overwrite was not made by this "
+            "FMU");
         return FSI_ERROR;
     }
     if (!*snapshot) {

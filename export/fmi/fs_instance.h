@@ -67,6 +67,19 @@ int fsi_reset(fsi_instance *inst);
 void fsi_set_logging(fsi_instance *inst, int on);
 int fsi_kind(const fsi_instance *inst);
 
+/* Live handles: a registry of the wrappers' instance pointers, so that a call with a freed
+ * or foreign pointer (fmi2FreeInstance twice, a call after free) is refused without touching
+ * its memory.  At most FSI_MAX_LIVE instances of one FMU live at a time. */
+#define FSI_MAX_LIVE 4096
+int fsi_handle_add(void *handle);          /* 1, or 0 when the table is full */
+int fsi_handle_live(const void *handle);   /* 1 when handle was added and not removed */
+int fsi_handle_remove(void *handle);       /* 1 when handle was live (it is removed) */
+
+/* Co-simulation sub-steps: a communication step is cut into n equal RK4 sub-steps no longer
+ * than the fixed internal step; a step that needs more than FSI_MAX_SUBSTEPS of them (or is
+ * not finite) is refused with Error rather than integrated with a longer, unstable step. */
+#define FSI_MAX_SUBSTEPS 1e9
+
 /* Phases. */
 int fsi_setup(fsi_instance *inst, double start_time);
 int fsi_enter_initialization(fsi_instance *inst);
