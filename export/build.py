@@ -144,7 +144,8 @@ def compile_shared(source_dir: Path, c_files: Sequence[str], library_name: str,
     Returns
     -------
     BuildResult
-        The library lives in the cache (or a temporary folder when not caching); copy it.
+        The library lives in the cache (or, when not caching, in the temporary folder
+        ``scratch``, which the caller removes); copy it.
 
     Raises
     ------
@@ -162,38 +163,58 @@ def compile_shared(source_dir: Path, c_files: Sequence[str], library_name: str,
             h.update(dep.name.encode() + b"\0" + dep.read_bytes() + b"\0")
         keys.append(h.hexdigest()[:24])
     lib_key = hashlib.sha256(("/".join(keys) + library_name).encode()).hexdigest()[:24]
-    root = cache_dir() if use_cache else Path(tempfile.mkdtemp(prefix="fs-fmu-"))
-    lib = root / lib_key / library_name
-    if use_cache and lib.is_file():
-        return BuildResult(lib, (), True, 0.0)
-    seconds, notes, objects = 0.0, [], []
-    for f, key in zip(c_files, keys, strict=True):
-        obj = root / "obj" / f"{Path(f).stem}-{key}.o"
-        if not (use_cache and obj.is_file()):
-            obj.parent.mkdir(parents=True, exist_ok=True)
-            tmp = obj.with_name(f".{obj.name}.{os.getpid()}.tmp")
-            try:
-                sec, err = _run_cc((cc, *CFLAGS, "-c", "-I", str(source_dir), "-I", str(inc),
-                                    "-o", str(tmp), str(source_dir / f)))
-                os.replace(tmp, obj)  # atomic: a concurrent build sees the whole object
-            finally:
-                tmp.unlink(missing_ok=True)
+    if use_cache:
+        root = cache_dir()
+        lib = root / lib_key / library_name
+        if lib.is_file():
+            return BuildResult(lib, (), True, 0.0)
+    # everything is built in a private folder and only a finished object or library is
+    # moved into the cache: a failing compiler leaves no cache folder or partial file behind
+    work = Path(tempfile.mkdtemp(prefix="fs-fmu-"))
+    try:
+        seconds, notes, objects, fresh = 0.0, [], [], []
+        for f, key in zip(c_files, keys, strict=True):
+            name = f"{Path(f).stem}-{key}.o"
+            cached = root / "obj" / name if use_cache else None
+            if cached is not None and cached.is_file():
+                objects.append(cached)
+                continue
+            obj = work / name
+            sec, err = _run_cc((cc, *CFLAGS, "-c", "-I", str(source_dir), "-I", str(inc),
+                                "-o", str(obj), str(source_dir / f)))
             seconds += sec
             if err:
                 notes.append(err)
-        objects.append(obj)
-    lib.parent.mkdir(parents=True, exist_ok=True)
-    tmp = lib.with_name(f".{library_name}.{os.getpid()}.tmp")
-    cmd = (cc, "-shared", "-o", str(tmp), *map(str, objects), "-lm")
-    try:
+            objects.append(obj)
+            if cached is not None:
+                fresh.append((obj, cached))
+        built = work / library_name
+        cmd = (cc, "-shared", "-o", str(built), *map(str, objects), "-lm")
         sec, err = _run_cc(cmd)
-        os.replace(tmp, lib)
+        if err:
+            notes.append(err)
+        if not use_cache:
+            return BuildResult(built, cmd, False, seconds + sec, "\n".join(notes), work)
+        for obj, cached in fresh:
+            _install(obj, cached)
+        _install(built, lib)
+        shutil.rmtree(work, ignore_errors=True)
+        return BuildResult(lib, cmd, False, seconds + sec, "\n".join(notes), None)
+    except BaseException:
+        shutil.rmtree(work, ignore_errors=True)
+        raise
+
+
+def _install(src: Path, dst: Path) -> None:
+    """Copy a built file into the cache atomically: a concurrent build sees all of it or
+    nothing (a copy beside the target, then a rename)."""
+    dst.parent.mkdir(parents=True, exist_ok=True)
+    tmp = dst.with_name(f".{dst.name}.{os.getpid()}.tmp")
+    try:
+        shutil.copyfile(src, tmp)
+        os.replace(tmp, dst)
     finally:
         tmp.unlink(missing_ok=True)
-    if err:
-        notes.append(err)
-    return BuildResult(lib, cmd, False, seconds + sec, "\n".join(notes),
-                       None if use_cache else root)
 
 
 def exported_symbols(library: Path) -> list[str]:

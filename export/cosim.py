@@ -32,6 +32,7 @@ Examples
 from __future__ import annotations
 
 import math
+import os
 import shutil
 import tempfile
 from collections.abc import Callable, Mapping, Sequence
@@ -45,6 +46,14 @@ from numpy.typing import NDArray
 from joints.errors import InputError, NumericalError
 
 Array = NDArray[np.float64]
+
+
+#: the most RK4 sub-steps of one communication step (the FMU's FSI_MAX_SUBSTEPS)
+MAX_SUBSTEPS = 1e9
+#: sub-steps of the first doStep call of a long communication step; later calls are sized to
+#: about CHUNK_SECONDS of computing, so that Ctrl-C waits for no more than that
+CHUNK_START = 20_000
+CHUNK_SECONDS = 0.1
 
 
 class CosimError(NumericalError):
@@ -145,6 +154,7 @@ class FmuComponent:
         if self.md.coSimulation is None:
             raise InputError(f"{self.path}: not a Co-Simulation FMU (this master steps CS FMUs)")
         self.fmi = 3 if self.md.fmiVersion.startswith("3") else 2
+        self._check_binary()
         self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
         self.inputs = tuple(v.name for v in self.md.modelVariables if v.causality == "input")
         self.outputs = tuple(v.name for v in self.md.modelVariables if v.causality == "output")
@@ -153,9 +163,60 @@ class FmuComponent:
             if k not in self.vr:
                 raise InputError(f"{self.path}: no variable {k!r}")
         self.can_ramp = self.fmi == 2 and bool(self.md.coSimulation.canInterpolateInputs)
+        self.internal_step = self._internal_step()
         self.messages: list[str] = []
         self._fmu: Any = None
         self._dir: str | None = None
+        self._t = 0.0
+        self._held: dict[str, float] = {}
+        self._slopes: dict[str, float] = {}
+        self._chunk = CHUNK_START
+
+    def _check_binary(self) -> None:
+        """The shared library of this platform must be in the FMU (fmpy's own failure, a
+        bare Exception from the loader, would surface as an internal error)."""
+        import zipfile
+
+        from export.build import platform_folder
+
+        mid = self.md.coSimulation.modelIdentifier
+        want = f"binaries/{platform_folder(self.fmi)}/{mid}.so"
+        try:
+            with zipfile.ZipFile(self.path) as zf:
+                names = zf.namelist()
+        except (zipfile.BadZipFile, OSError) as exc:
+            raise InputError(f"{self.path}: not a readable FMU ({exc})") from None
+        if want not in names:
+            have = sorted({n.split("/")[1] for n in names
+                           if n.startswith("binaries/") and n.count("/") >= 2})
+            raise InputError(f"{self.path}: has no shared library {want} for this platform "
+                             f"(binaries for: {', '.join(have) or 'none'}); export it here, or "
+                             "rebuild it from its sources")
+
+    def _internal_step(self) -> float | None:
+        """The fixed internal RK4 step of a forcestate FMU (None for another tool's FMU)."""
+        if self.md.generationTool != "forcestate export":
+            return None
+        cs = self.md.coSimulation
+        h = getattr(cs, "fixedInternalStepSize", None) if self.fmi == 3 else None
+        if h is None and self.md.defaultExperiment is not None:
+            h = self.md.defaultExperiment.stepSize
+        try:
+            h = float(h)  # type: ignore[arg-type]
+        except (TypeError, ValueError):
+            return None
+        return h if math.isfinite(h) and h > 0 else None
+
+    def check_step(self, h: float) -> None:
+        """Refuse a communication step the FMU cannot cut into at most ``MAX_SUBSTEPS``
+        sub-steps of its internal step (the FMU itself refuses such a ``doStep``)."""
+        if self.internal_step is None:
+            return
+        n = math.ceil(h / self.internal_step * (1.0 - 1e-12)) if math.isfinite(h) else math.inf
+        if not n <= MAX_SUBSTEPS:
+            raise InputError(f"{self.name} ({self.path.name}): communication step {h:g} s needs "
+                             f"{float(n):.3g} RK4 sub-steps of {self.internal_step:g} s, more "
+                             f"than the limit {MAX_SUBSTEPS:g} per step: use a shorter step")
 
     # -- logging --------------------------------------------------------------------------
     def _log3(self, env: Any, status: int, category: bytes, message: bytes) -> None:
@@ -175,10 +236,11 @@ class FmuComponent:
         from fmpy import extract
         from fmpy.fmi1 import FMICallException
 
-        self._dir = tempfile.mkdtemp(prefix="fs-cosim-")
-        extract(str(self.path), self._dir)
         mid = self.md.coSimulation.modelIdentifier
+        self._t = t0
         try:
+            self._dir = tempfile.mkdtemp(prefix="fs-cosim-")
+            extract(str(self.path), self._dir)
             if self.fmi == 2:
                 from fmpy import calloc, free
                 from fmpy.fmi2 import (
@@ -216,7 +278,7 @@ class FmuComponent:
             err = self._fail("initialization failed", exc)
             self.stop()
             raise err from None
-        except Exception:
+        except BaseException:  # also Ctrl-C: the extraction folder never outlives a start
             self.stop()
             raise
 
@@ -241,10 +303,14 @@ class FmuComponent:
                 raise InputError(f"{self.name}: no input {n!r} (inputs: {', '.join(self.inputs)})")
         try:
             self._set(names, [values[n] for n in names])
+            self._held.update({n: float(values[n]) for n in names})
+            for n in names:
+                self._slopes.pop(n, None)  # a new value without a slope is held (FMI 2)
             if slopes and self.can_ramp:
                 ks = list(slopes)
                 self._fmu.setRealInputDerivatives([self.vr[k] for k in ks], [1] * len(ks),
                                                   [float(slopes[k]) for k in ks])
+                self._slopes.update({k: float(slopes[k]) for k in ks})
         except FMICallException as exc:
             raise self._fail("setting inputs failed", exc) from None
 
@@ -261,6 +327,44 @@ class FmuComponent:
             raise self._fail("reading outputs failed", exc) from None
 
     def step(self, t: float, h: float) -> None:
+        """Advance from ``t`` to ``t + h``.
+
+        A step of a forcestate FMU that needs many internal sub-steps is passed as several
+        ``doStep`` calls of whole sub-steps (each at most about ``CHUNK_SECONDS`` of
+        computing), so that Ctrl-C is honoured between them; the FMU cuts each call into the
+        very sub-steps of the whole step, and ramped inputs are set to their value at the
+        start of each call, so the result is the one ``doStep`` over ``h`` would give (to
+        round-off).
+        """
+        import time
+
+        if self.internal_step is None or h <= 0:
+            self._do_step(t, h)
+            return
+        self.check_step(h)
+        n = max(1, math.ceil(h / self.internal_step * (1.0 - 1e-12)))
+        if n <= self._chunk:
+            self._do_step(t, h)
+            return
+        hs, done = h / n, 0
+        ramp = {k: (self._held[k], d) for k, d in self._slopes.items()}  # value at t, slope
+        while done < n:
+            m = min(self._chunk, n - done)
+            if done and ramp:
+                tau = done * hs
+                self.set_inputs({k: f + d * tau for k, (f, d) in ramp.items()},
+                                {k: d for k, (f, d) in ramp.items()})
+            t0 = time.perf_counter()
+            self._do_step(t + done * hs, (h - done * hs) if done + m == n else m * hs)
+            took = time.perf_counter() - t0
+            done += m
+            # about CHUNK_SECONDS per call, whatever the boom's cost per sub-step
+            if m == self._chunk:
+                scale = CHUNK_SECONDS / max(took, 1e-6)
+                self._chunk = int(min(max(self._chunk * min(max(scale, 0.25), 4.0), 1000),
+                                      MAX_SUBSTEPS))
+
+    def _do_step(self, t: float, h: float) -> None:
         from fmpy.fmi1 import FMICallException
 
         try:
@@ -406,7 +510,13 @@ def cosimulate(components: Sequence[Component], connections: Sequence[Connection
     for cn, var in rec_split:
         if var not in comps[cn].outputs and var not in extra.setdefault(cn, []):
             extra[cn].append(var)
-    n_steps = int(math.floor((t_end - t0) / step + 1e-9))
+    for c in components:
+        check = getattr(c, "check_step", None)
+        if check is not None:
+            check(step)
+    n_points = math.floor((t_end - t0) / step + 1e-9) + 1
+    _check_memory(n_points, len(rec) + 1 + len(load_inputs))
+    n_steps = int(n_points - 1)
     times = t0 + step * np.arange(n_steps + 1)
     values = np.full((n_steps + 1, len(rec)), np.nan)
     f_all = np.asarray(load.forces(times), float) if load is not None else None
@@ -455,6 +565,19 @@ def cosimulate(components: Sequence[Component], connections: Sequence[Connection
         for c in reversed(started):
             c.stop()
     return CosimResult(times[:done], tuple(rec), values[:done], float(step), success, message)
+
+
+def _check_memory(n_points: float, n_columns: int) -> None:
+    """Refuse a run whose recorded values would take more than half the machine's memory."""
+    need = float(n_points) * n_columns * 8.0 * 2  # the values, the times and the loads
+    try:
+        total = float(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
+    except (ValueError, OSError, AttributeError):
+        total = math.inf
+    if need > total / 2:
+        raise InputError(f"cosim: {n_points:.4g} communication points x {n_columns} values need "
+                         f"about {need / 2**30:.3g} GiB, more than half the memory "
+                         f"({total / 2**30:.3g} GiB): use a longer step or a shorter run")
 
 
 def observed_order(steps: Sequence[float], errors: Sequence[float]) -> float:

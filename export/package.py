@@ -319,35 +319,37 @@ def export_fmu(boom: Boom, path: str | Path, *, fmi: int = 2, kind: str = "cs",
         for name, data in texts.items():
             (src / name).write_bytes(data)
         res = build.compile_shared(src, c_files, f"{mid}.so", use_cache=use_cache)
-        exported = tuple(build.exported_symbols(res.library))
-        stray = [s for s in exported if not s.startswith(f"fmi{fmi}")]
-        if stray:
-            raise InputError(f"export: the library exports non-FMI symbols {stray[:5]}")
-        info = {"model_identifier": mid, "token": token, "step": float(step),
-                "v_reg": float(v_reg), "state": state}
-        md = model_description(lay, mid, boom_name(boom), _description(boom, lay), token,
-                               float(step), c_files)
-        files: dict[str, bytes] = {"modelDescription.xml": md.encode()}
-        plat = build.platform_folder(fmi)
-        files[f"binaries/{plat}/{mid}.so"] = res.library.read_bytes()
-        for name in sorted(texts):
-            files[f"sources/{name}"] = texts[name]
-        if fmi == 3:
-            files["sources/buildDescription.xml"] = build_description(mid, c_files).encode()
-        files["documentation/index.html"] = _documentation(boom, lay, info).encode()
-        files["documentation/boom.json"] = (json.dumps(
-            {"source": boom.source, "state": state, "step": float(step), "v_reg": float(v_reg),
-             "packed": lay.packed.to_dict()}, indent=1) + "\n").encode()
-        path = Path(path)
-        with atomic_open(path, "wb") as fh, zipfile.ZipFile(fh, "w", zipfile.ZIP_DEFLATED) as zf:
-            for name, data in files.items():
-                zf.writestr(name, data)
-        # the atomic write's temporary file is private (0600); an FMU is for other tools
-        mask = os.umask(0)
-        os.umask(mask)
-        os.chmod(path, 0o666 & ~mask)
-        if res.scratch is not None:
-            shutil.rmtree(res.scratch, ignore_errors=True)
+        try:
+            exported = tuple(build.exported_symbols(res.library))
+            stray = [s for s in exported if not s.startswith(f"fmi{fmi}")]
+            if stray:
+                raise InputError(f"export: the library exports non-FMI symbols {stray[:5]}")
+            info = {"model_identifier": mid, "token": token, "step": float(step),
+                    "v_reg": float(v_reg), "state": state}
+            md = model_description(lay, mid, boom_name(boom), _description(boom, lay), token,
+                                   float(step), c_files)
+            files: dict[str, bytes] = {"modelDescription.xml": md.encode()}
+            plat = build.platform_folder(fmi)
+            files[f"binaries/{plat}/{mid}.so"] = res.library.read_bytes()
+            for name in sorted(texts):
+                files[f"sources/{name}"] = texts[name]
+            if fmi == 3:
+                files["sources/buildDescription.xml"] = build_description(mid, c_files).encode()
+            files["documentation/index.html"] = _documentation(boom, lay, info).encode()
+            files["documentation/boom.json"] = (json.dumps(
+                {"source": boom.source, "state": state, "step": float(step), "v_reg": float(v_reg),
+                 "packed": lay.packed.to_dict()}, indent=1) + "\n").encode()
+            path = Path(path)
+            with atomic_open(path, "wb") as fh, zipfile.ZipFile(fh, "w", zipfile.ZIP_DEFLATED) as zf:
+                for name, data in files.items():
+                    zf.writestr(name, data)
+            # the atomic write's temporary file is private (0600); an FMU is for other tools
+            mask = os.umask(0)
+            os.umask(mask)
+            os.chmod(path, 0o666 & ~mask)
+        finally:
+            if res.scratch is not None:
+                shutil.rmtree(res.scratch, ignore_errors=True)
     return ExportResult(path, fmi, kind, mid, token, float(step), float(v_reg), state,
                         len(lay.inputs) - lay.packed.base_free, bool(lay.packed.base_free),
                         len(lay.outputs), len(lay.parameters),

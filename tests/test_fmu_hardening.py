@@ -282,3 +282,31 @@ def test_cosim_stops_within_a_second_of_ctrl_c_and_keeps_outputs(osc, tmp_path):
     assert proc.returncode == 130 and "Traceback" not in err, err
     assert out.read_text() == "precious\n"
     assert snapshot(env_tmp) == {}
+
+
+@pytest.mark.parametrize("fmi", [2, 3])
+def test_a_chunked_long_step_gives_the_result_of_one_dostep(pair, fmi, monkeypatch):
+    """Long communication steps are passed as several doStep calls (for Ctrl-C); the FMU
+    cuts each into the sub-steps of the whole step and ramped inputs restart at their value,
+    so the response is that of one doStep to round-off."""
+    import export.cosim as cs
+    from structure.simulate.loads import Sampled
+
+    fmu = Path(str(pair(fmi)[0]) + ".fmu")
+    t = np.linspace(0.0, 2.0, 5)
+    load = Sampled(t, (20 * np.sin(3 * t))[:, None], (2,))
+    rec = ["boom.x[1]", "boom.x[2]", "boom.v[2]"]
+
+    def go(chunk: int):
+        monkeypatch.setattr(cs, "CHUNK_START", chunk)
+        monkeypatch.setattr(cs, "CHUNK_SECONDS", 1e-9)  # keep the chunks small
+        r = cs.cosimulate([cs.FmuComponent(fmu, "boom")], [], 2.0, 0.5, load=load,
+                          load_target="boom", ramp=True, record=rec)
+        assert r.success, r.message
+        return r.values
+
+    whole, pieces = go(10**8), go(777)  # 5000 sub-steps per communication step
+    scale = np.max(np.abs(whole), axis=0)
+    assert np.all(scale > 0)
+    # round-off of the restarted ramp and time sums only (far below any physical tolerance)
+    np.testing.assert_allclose(pieces, whole, rtol=0, atol=1e-11 * scale.max())

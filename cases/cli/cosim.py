@@ -76,6 +76,7 @@ def run(fmu: str | Path, t_end: float, step: float | None = None, forces: str | 
     if step > t_end * (1 + 1e-12):
         # fmpy would return the start point alone: a response with nothing in it
         raise InputError(f"communication step {step:g} s is longer than --t-end {t_end:g} s")
+    comp.check_step(step)
     cols = _columns(comp.outputs)
     load = load_forces_csv(forces) if forces else None
     if load is not None:
@@ -89,10 +90,13 @@ def run(fmu: str | Path, t_end: float, step: float | None = None, forces: str | 
 
 
 def _run(args: argparse.Namespace) -> int:
+    from cases.cli._outputs import refuse_output_over_inputs
     from joints.io.files import atomic_open
 
     t_end = number("--t-end", args.t_end, positive=True)
     step = number("--step", args.step, positive=True)
+    refuse_output_over_inputs(args.output, [("the FMU", args.fmu)]
+                              + ([("the --input force file", args.input)] if args.input else []))
     chatty = sys.stderr.isatty() and not args.json
 
     def progress(msg: str) -> None:

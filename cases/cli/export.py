@@ -41,7 +41,17 @@ from its sources with fmpy's CMake build.  --json prints {"fmu", "fmi", "kind", 
 also has force[0], a free base's)."""
 
 
+def _made_parents(out: Path) -> list[Path]:
+    """The missing folders above ``out``, nearest first (to remove again on failure)."""
+    missing, p = [], out.parent
+    while not p.exists() and p != p.parent:
+        missing.append(p)
+        p = p.parent
+    return missing
+
+
 def _run(args: argparse.Namespace) -> int:
+    from cases.cli._outputs import refuse_output_over_inputs
     from export.package import export_fmu
     from export.validate import validate
     from structure.boomfile import load_boom
@@ -51,13 +61,23 @@ def _run(args: argparse.Namespace) -> int:
     out = Path(args.output)
     if out.suffix != ".fmu":
         raise InputError(f"-o {out}: an FMU file name ends in .fmu")
+    refuse_output_over_inputs(out, [("the boom file", args.boom)])
     boom = load_boom(args.boom)
+    refuse_output_over_inputs(out, [(f"the joint file of link {j}", lk.source)
+                                    for j, lk in enumerate(boom.links, start=1)
+                                    if lk.source != "inline"])
     chatty = sys.stderr.isatty() and not args.json
     if chatty:
         print(f"  .. exporting {boom.n_nodes} nodes as FMI {args.fmi}.0 {args.kind.upper()}",
               file=sys.stderr)
+    made = _made_parents(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".fmu", dir=out.parent)
+    ok = False
+    try:
+        fd, tmp_name = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".fmu", dir=out.parent)
+    except BaseException:
+        _remove_empty(made)
+        raise
     os.close(fd)
     tmp = Path(tmp_name)
     try:
@@ -71,9 +91,12 @@ def _run(args: argparse.Namespace) -> int:
                                                  else ()))
             raise InputError(f"the exported FMU does not validate: {why[0]}")
         os.replace(tmp, out)
+        ok = True
     finally:
         with contextlib.suppress(FileNotFoundError):
             tmp.unlink()
+        if not ok:
+            _remove_empty(made)
     summary = {**res.to_dict(), "fmu": str(out),
                "validation": {**val.to_dict(), "fmu": str(out)}}
     if args.json:
@@ -92,6 +115,14 @@ def _run(args: argparse.Namespace) -> int:
         print("  fmpy validation: no problem" + (f"; {val.rebuild_message}" if val.rebuilt
                                                    else ""))
     return 0
+
+
+def _remove_empty(folders: list[Path]) -> None:
+    for d in folders:  # nearest first; stop at the first that is not empty
+        try:
+            d.rmdir()
+        except OSError:
+            break
 
 
 def register(sub: argparse._SubParsersAction) -> None:
