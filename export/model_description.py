@@ -8,7 +8,9 @@ Co-Simulation capabilities declared: ``canHandleVariableCommunicationStepSize`` 
 cut into equal RK4 sub-steps no longer than the fixed internal step), get / set / serialize
 FMU state, and for FMI 2.0 ``canInterpolateInputs`` (first input derivatives ramp the force
 linearly across a communication step, like the core's f_ext0 -> f_ext1).  FMI 3.0 declares
-``fixedInternalStepSize``.
+``fixedInternalStepSize`` and early return: with ``earlyReturnAllowed`` and an
+``intermediateUpdate`` callback, a long ``doStep`` calls it every 4096 sub-steps and returns
+early when the importer asks (to stop a run on Ctrl-C).
 """
 
 from __future__ import annotations
@@ -172,7 +174,9 @@ def _fmi3(root: ET.Element, lay: Layout, mid: str, step: float) -> None:
         ET.SubElement(root, "CoSimulation", {
             **common, "canHandleVariableCommunicationStepSize": "true",
             "fixedInternalStepSize": _fmt(step), "maxOutputDerivativeOrder": "0",
-            "hasEventMode": "false"})
+            "hasEventMode": "false", "providesIntermediateUpdate": "true",
+            "mightReturnEarlyFromDoStep": "true",
+            "canReturnEarlyAfterIntermediateUpdate": "true"})
     else:
         ET.SubElement(root, "ModelExchange", {**common, "needsCompletedIntegratorStep": "false"})
     _unit_definitions(root, lay)

@@ -175,6 +175,53 @@ static int step(const api *a, inst_t c, double t, double h)
 #endif
 }
 
+#if FMI == 3
+/* the importer's side of an early return: ask for it on the third call */
+static int updates = 0;
+static void update(fmi3InstanceEnvironment env, fmi3Float64 t, fmi3Boolean set_requested,
+                   fmi3Boolean get_allowed, fmi3Boolean step_finished, fmi3Boolean can_return,
+                   fmi3Boolean *early_requested, fmi3Float64 *early_time)
+{
+    (void)env; (void)set_requested; (void)get_allowed; (void)step_finished;
+    ++updates;
+    *early_requested = (updates == 3 && can_return) ? fmi3True : fmi3False;
+    *early_time = t;
+}
+
+static void early_return(const api *a, const char *lib_path)
+{
+    fmi3InstantiateCoSimulationTYPE *inst_cs = a->instantiate;
+    fmi3Boolean ev, term, early = fmi3False;
+    fmi3Float64 last = -1.0;
+    int st;
+    fmi3Instance c = inst_cs("e", a->token, "", fmi3False, fmi3False, fmi3False, fmi3True, NULL,
+                             0, NULL, logger, update);
+    (void)lib_path;
+    a->enter_init(c, fmi3False, 0.0, 0.0, fmi3False, 0.0);
+    a->exit_init(c);
+    st = a->do_step(c, 0.0, 10.0, fmi3True, &ev, &term, &early, &last);
+    check(st == fmi3OK && early == fmi3True && updates == 3, "doStep returns early on request",
+          st);
+    /* 1e-4 s sub-steps: the third poll is after 3 * 4096 of them */
+    check(fabs(last - 3 * 4096 * 1e-4) < 1e-9, "early return at the time reached", 0);
+    st = a->do_step(c, last, 1e-3, fmi3True, &ev, &term, &early, &last);
+    check(st == fmi3OK && early == fmi3False, "doStep from the early-return time", st);
+    a->terminate(c);
+    a->free_instance(c);
+    /* without earlyReturnAllowed the callback is never called */
+    updates = 0;
+    c = inst_cs("e", a->token, "", fmi3False, fmi3False, fmi3False, fmi3False, NULL, 0, NULL,
+                logger, update);
+    a->enter_init(c, fmi3False, 0.0, 0.0, fmi3False, 0.0);
+    a->exit_init(c);
+    st = a->do_step(c, 0.0, 2.0, fmi3True, &ev, &term, &early, &last);
+    check(st == fmi3OK && early == fmi3False && updates == 0 && fabs(last - 2.0) < 1e-12,
+          "no early return unless allowed", st);
+    a->terminate(c);
+    a->free_instance(c);
+}
+#endif
+
 /* a call that must be refused with Error and an error message */
 #define REFUSED(expr, name)                                         \
     do {                                                            \
@@ -297,6 +344,9 @@ int main(int argc, char **argv)
     get1(&A, a, vr_x, &x1);
     check(isfinite(x1), "finite x after refused states", 0);
 
+#if FMI == 3
+    early_return(&A, argv[1]);
+#endif
     free(bytes);
     free(bad);
     A.free_state(a, &sa);

@@ -14,8 +14,21 @@
 typedef struct {
     fmi3InstanceEnvironment env;
     fmi3LogMessageCallback log;
+    fmi3IntermediateUpdateCallback update; /* set when early return is allowed */
     fsi_instance *inst;
 } fmi3_env;
+
+/* Between sub-steps of a long doStep: tell the importer the time reached; it may ask for an
+ * early return (Ctrl-C, or an event elsewhere). */
+static int fmi3_poll(void *env, double t, double *stop_at)
+{
+    const fmi3_env *e = (const fmi3_env *)env;
+    fmi3Boolean requested = fmi3False;
+    fmi3Float64 when = t;
+    e->update(e->env, t, fmi3False, fmi3False, fmi3True, fmi3True, &requested, &when);
+    *stop_at = when;
+    return requested == fmi3True;
+}
 
 static void fmi3_log(void *env, const char *name, int status, const char *category,
                      const char *message)
@@ -90,15 +103,19 @@ fmi3Instance fmi3InstantiateCoSimulation(
     size_t nRequiredIntermediateVariables, fmi3InstanceEnvironment instanceEnvironment,
     fmi3LogMessageCallback logMessage, fmi3IntermediateUpdateCallback intermediateUpdate)
 {
+    fmi3_env *e;
     (void)resourcePath;
     (void)visible;
     (void)eventModeUsed;
-    (void)earlyReturnAllowed;
     (void)requiredIntermediateVariables;
     (void)nRequiredIntermediateVariables;
-    (void)intermediateUpdate;
-    return instantiate(instanceName, instantiationToken, FSI_CS, loggingOn, instanceEnvironment,
-                       logMessage);
+    e = (fmi3_env *)instantiate(instanceName, instantiationToken, FSI_CS, loggingOn,
+                                instanceEnvironment, logMessage);
+    if (e && earlyReturnAllowed && intermediateUpdate) {
+        e->update = intermediateUpdate;
+        fsi_set_poll(e->inst, fmi3_poll, e);
+    }
+    return e;
 }
 
 fmi3Instance fmi3InstantiateScheduledExecution(
@@ -630,7 +647,7 @@ fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoi
     st = fsi_do_step(INST(instance), currentCommunicationPoint, communicationStepSize,
                      &terminated, &last);
     if (eventHandlingNeeded) *eventHandlingNeeded = fmi3False;
-    if (earlyReturn) *earlyReturn = fmi3False;
+    if (earlyReturn) *earlyReturn = fsi_returned_early(INST(instance)) ? fmi3True : fmi3False;
     if (terminateSimulation) *terminateSimulation = terminated ? fmi3True : fmi3False;
     if (lastSuccessfulTime) *lastSuccessfulTime = last;
     return (fmi3Status)st;

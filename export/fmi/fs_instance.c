@@ -71,6 +71,9 @@ struct fsi_instance {
     void *log_env;
     fsi_calloc_fn mem_calloc;
     fsi_free_fn mem_free;
+    fsi_poll_fn poll;   /* asked every FSI_POLL_EVERY sub-steps whether to return early */
+    void *poll_env;
+    int early;          /* the last doStep returned early */
     fs_model model, me_model;
     int me_link[ALEN(2 * NT)], me_type[ALEN(2 * NT)];
     double me_param[ALEN(2 * NT * FS_NPARAM)];
@@ -753,6 +756,14 @@ static int warn_range(fsi_instance *inst)
     return st;
 }
 
+void fsi_set_poll(fsi_instance *inst, fsi_poll_fn poll, void *env)
+{
+    inst->poll = poll;
+    inst->poll_env = env;
+}
+
+int fsi_returned_early(const fsi_instance *inst) { return inst->early; }
+
 int fsi_do_step(fsi_instance *inst, double t, double h, int *terminated, double *last_time)
 {
     double *b = inst->buf, *s = inst->buf + B_STATE;
@@ -760,9 +771,10 @@ int fsi_do_step(fsi_instance *inst, double t, double h, int *terminated, double 
     const double tol = 1e-9 * fmax(fmax(fabs(t0), fabs(t)), FS_DATA_STEP);
     long n, k;
     int i, st, result = FSI_OK;
-    double hs, nd;
+    double hs, nd, stop_at = HUGE_VAL;
     *terminated = fsi_terminated(inst);
     *last_time = t0;
+    inst->early = 0;
     if (fsi_check_phase(inst, "doStep", FSI_IN(FSI_STEP)) != FSI_OK) return FSI_ERROR;
     if (*terminated) {
         say(inst, FSI_ERROR, "doStep: the simulation was terminated at t = %.17g s", t0);
@@ -820,6 +832,18 @@ int fsi_do_step(fsi_instance *inst, double t, double h, int *terminated, double 
         }
         b[B_TIME] = t0 + tb;
         if (warn_range(inst) != FSI_OK) result = FSI_WARNING;
+        if (k + 1 < n) {
+            /* cheap: one comparison per sub-step, the importer asked every FSI_POLL_EVERY */
+            if (inst->poll && (k + 1) % FSI_POLL_EVERY == 0 && stop_at == HUGE_VAL) {
+                double want = HUGE_VAL;
+                if (inst->poll(inst->poll_env, b[B_TIME], &want))
+                    stop_at = isfinite(want) ? want : b[B_TIME];
+            }
+            if (b[B_TIME] >= stop_at) {
+                inst->early = 1;
+                break;
+            }
+        }
     }
     /* the input at the end of the step, as the master sees it */
     inst->derived_valid = 0;

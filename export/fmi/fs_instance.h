@@ -98,7 +98,15 @@ int fsi_check_phase(fsi_instance *inst, const char *function, unsigned allowed_m
 /* Report a call that names an unknown value reference or a variable type with no variables. */
 int fsi_error(fsi_instance *inst, const char *function, const char *what);
 
-/* Co-simulation. */
+/* Co-simulation.  A poll function, when set, is called every FSI_POLL_EVERY sub-steps of a
+ * doStep with the time reached; returning nonzero (with *stop_at, the time the importer
+ * wants the step to end at) ends the step early at the first sub-step boundary at or after
+ * *stop_at, with fsi_returned_early() true and the time reached as the last time.  This is
+ * how an FMI 3.0 importer interrupts a long doStep (intermediateUpdate, earlyReturn). */
+#define FSI_POLL_EVERY 4096
+typedef int (*fsi_poll_fn)(void *env, double t, double *stop_at);
+void fsi_set_poll(fsi_instance *inst, fsi_poll_fn poll, void *env);
+int fsi_returned_early(const fsi_instance *inst);
 int fsi_do_step(fsi_instance *inst, double t, double h, int *terminated, double *last_time);
 double fsi_time(const fsi_instance *inst);
 int fsi_terminated(const fsi_instance *inst);
