@@ -64,9 +64,8 @@ def _args(pair, fmi: int) -> list[str]:
     da, ma, db, mb = pair(fmi)
     plat = "linux64" if fmi == 2 else "x86_64-linux"
     vr = {v.name: v.valueReference for v in ma.modelVariables}
-    guid = (lambda m: m.guid)
-    return [str(da / "binaries" / plat / "boom.so"), guid(ma),
-            str(db / "binaries" / plat / "boom.so"), guid(mb),
+    return [str(da / "binaries" / plat / "boom.so"), ma.guid,
+            str(db / "binaries" / plat / "boom.so"), mb.guid,
             str(vr["x[1]"]), str(vr["force[1]"]), str(vr["mass[1]"]),
             str(vr["link[1].coulomb.fc"]), "4"]
 

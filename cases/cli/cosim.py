@@ -30,6 +30,13 @@ Co-Simulation has no input derivatives: the force is held over each step.
 --set NAME=VALUE (repeatable) sets a parameter or an initial state before initialization,
 e.g. --set link[1].linear.k=8000 --set x[3]=0.01.
 
+A communication step is cut by the FMU into equal RK4 sub-steps no longer than its fixed
+internal step; a step that needs more than 1e9 of them is refused (exit 2), as is a run whose
+recorded values would need more than half the memory.  Long steps are passed to the FMU in
+pieces of about 0.1 s of computing, so Ctrl-C stops the run within a second (exit 130);
+nothing is written then.  -o must not name the FMU or the --input file (symbolic links
+included).  An FMU without a shared library for this platform is refused with one line.
+
 OUT.csv: the response CSV of 'forcestate simulate': t, [x[0], v[0] for a free base],
 x[1..N], v[1..N], link_force[1..N] at the communication points, written atomically.
 --json prints {"output", "fmu", "fmi", "step", "n_outputs", "t_end", "max_abs_x"}."""

@@ -34,11 +34,14 @@ width --v-reg [m/s] (required then).
 
 --state orbit (default): gravity parameter 0, at rest (as 'forcestate simulate').  --state
 earth: the boom file's gravity, starting from the 1 g equilibrium (fixed base).
-The FMU is validated with fmpy before it is written (atomically); --rebuild also rebuilds it
-from its sources with fmpy's CMake build.  --json prints {"fmu", "fmi", "kind", "token",
-"step", "v_reg", "inputs", "base_input", "outputs", "parameters", "event_indicators",
-"validation": {..}} ("inputs": the node forces force[1..N]; "base_input": true when the FMU
-also has force[0], a free base's)."""
+-o must not name the boom file or one of its joint files (symbolic links included).  The
+boom's path and file names reach the FMU's sources only as escaped C string literals.
+The FMU is built in a private folder and validated with fmpy before it is written
+(atomically): a failed export leaves no file, folder or build cache entry behind.
+--rebuild also rebuilds it from its sources with fmpy's CMake build.
+--json prints {"fmu", "fmi", "kind", "token", "step", "v_reg", "inputs", "base_input",
+"outputs", "parameters", "event_indicators", "validation": {..}} ("inputs": the node forces
+force[1..N]; "base_input": true when the FMU also has force[0], a free base's)."""
 
 
 def _made_parents(out: Path) -> list[Path]:
