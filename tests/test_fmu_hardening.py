@@ -214,7 +214,7 @@ def test_export_with_a_failing_compiler_leaves_nothing(osc, tmp_path):
     env_tmp.mkdir()
     env = {**os.environ, "PYTHONPATH": str(HERE.parent), "CC": str(bad_cc),
            "FORCESTATE_CACHE": str(cache), "TMPDIR": str(env_tmp)}
-    proc = subprocess.run([*CLI, "export", str(osc / "osc.toml"), "-o", str(out / "x.fmu"),
+    proc = subprocess.run([*CLI, "export", str(osc / "osc.toml"), "-o", str(out / "n" / "x.fmu"),
                            "--step", "1e-2"], capture_output=True, text=True, env=env)
     one_line_exit_2(proc, "compiler")
     assert not cache.exists() or snapshot(cache) == {}
