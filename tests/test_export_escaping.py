@@ -33,7 +33,7 @@ from joints.errors import InputError
 from joints.laws.surface import Surface
 from joints.laws.terms import Coulomb, Linear
 from structure.boom import Boom, Link
-from structure.native import source_files
+from structure.native import core_sources
 
 HOSTILE = ["*/", "\n", "\r", '"', "'", "<", ">", "&", "\\", "??/", "??=", "/*", "//", "%s",
            "\t", "]]>", "é", "\u2028", "\U0001f600", "\x01", "\x7f", "#include", "@FS_TOKEN@"]
@@ -140,8 +140,8 @@ def test_non_utf8_path_bytes_survive_as_escapes():
 
 # -- the compiler reads the literal back as the path's bytes ------------------------------------
 def _compile_and_print_source(header: str, tmp: Path) -> bytes:
-    core_h, _ = source_files()
-    (tmp / "boom_core.h").write_bytes(core_h.read_bytes())
+    for name, data in core_sources().items():
+        (tmp / name).write_bytes(data)
     (tmp / "boom_data.h").write_text(header)
     (tmp / "p.c").write_text('#include <stdio.h>\n#include "boom_data.h"\n'
                              'int main(void){ fputs(FS_DATA_SOURCE, stdout); '
