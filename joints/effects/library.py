@@ -550,9 +550,11 @@ def _build(eff: Effect, nl: float | None, lin: Array) -> tuple[dict[str, float],
     if nlname is not None:
         params[nlname] = float(nl)
     try:
-        return params, cls(**params), ""
+        term = cls(**params)
     except InputError as exc:   # e.g. fc < 0: the data want the opposite of friction
         return params, None, str(exc)
+    problem = term.problem()
+    return params, (None if problem else term), problem
 
 
 @dataclass(frozen=True, eq=False)

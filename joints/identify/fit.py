@@ -377,14 +377,22 @@ def _search(design: _Design, x: Array, v: Array, y: Array, a: Array | None,
     grids = {i: _scan_candidates(nls[i], design.terms[nls[i].term].UNITS.get(nls[i].name, ""))
              for i, q in enumerate(nls) if not q.given}
     grids = {i: g for i, g in grids.items() if g.size >= 2}
+    # the scanned parameters of one term are scanned together (a law with two nonlinear
+    # parameters, e.g. Stribeck's vs and v_slip, can trade one against the other: scanned one
+    # at a time it would stop in the basin the first scan fell into); terms one at a time
+    groups: dict[int, list[int]] = {}
+    for i in grids:
+        groups.setdefault(nls[i].term, []).append(i)
     for _round in range(2 if len(grids) > 1 else 1):
-        for i, cands in grids.items():
+        for members in groups.values():
+            combos = np.array(np.meshgrid(*(grids[i] for i in members), indexing="ij"))
+            combos = combos.reshape(len(members), -1).T
             scores = []
-            for c in cands:
+            for c in combos:
                 th = theta.copy()
-                th[i] = c
+                th[members] = c
                 scores.append(rss(th))
-            theta[i] = cands[int(np.argmin(scores))]
+            theta[members] = combos[int(np.argmin(scores))]
     # coordinate descent: each parameter to the bottom of its bracket of grid neighbours,
     # the others held, until nothing moves
     for _round in range(4):

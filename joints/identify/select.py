@@ -158,6 +158,9 @@ def _score(terms: tuple[str, ...], x: Array, v: Array, f: Array, a: Array | None
                               a=None if a is None else a[train])
         except (NumericalError, InputError) as exc:
             return Candidate(terms, math.inf, math.inf, 0, step, f"fold {k + 1}: {exc}")
+        bad = [p for p in (t.problem() for t in fit.surface.terms) if p]
+        if bad:
+            return Candidate(terms, math.inf, math.inf, 0, step, f"fold {k + 1}: {bad[0]}")
         n_params = len(fit.names)
         pred = fit.predict(x[test], v[test], None if a is None else a[test])
         r = f[test] - pred

@@ -253,6 +253,14 @@ class Term:
         return None
 
     # -- effect library -----------------------------------------------------------------
+    def problem(self) -> str:
+        """Why these parameters do not describe the mechanism the law names ("" when they do).
+
+        The file format accepts them; identification and the effect library refuse a fit
+        that needs them (e.g. Stribeck friction whose static level is below its sliding one).
+        """
+        return ""
+
     def evidence(self, x: Array, v: Array) -> str:
         """One line on what this fitted term does over the data ``x``, ``v`` [m], [m/s]."""
         return ", ".join(f"{p} = {getattr(self, p):.4g} {self.UNITS.get(p, '')}".rstrip()

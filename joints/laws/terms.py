@@ -378,6 +378,12 @@ class Stribeck(Term):
     def nominals(self) -> tuple[tuple[float, ...], tuple[float, ...]]:
         return (), tuple(s for s in (self.v_slip, self.vs) if s > 0)
 
+    def problem(self) -> str:
+        if self.fs < self.fc:
+            return (f"stribeck: the static level fs = {self.fs:.4g} N is below the sliding level "
+                    f"fc = {self.fc:.4g} N (not Stribeck friction)")
+        return ""
+
     def evidence(self, x: Array, v: Array) -> str:
         return (f"friction {self.fs:.3g} N at rest falling to {self.fc:.3g} N beyond "
                 f"|v| ~ {self.vs:.3g} m/s")
