@@ -2,8 +2,10 @@
 
 The sources are the shared core (``boom_core.c``), the generated data header, the instance
 layer and one FMI wrapper; the FMI headers are the standard's, from the installed FMPy
-(``fmpy/c-code``), as an importing tool provides them.  Flags: ``-O2 -fPIC -std=c99
--fvisibility=hidden``, so that only the ``fmi2*`` / ``fmi3*`` functions (marked
+(``fmpy/c-code``), as an importing tool provides them.  The compiler, flags and cache are
+the product's one toolchain (``structure.native.toolchain``: ``-O2 -fPIC -std=c99
+-ffp-contract=off``, so an FMU rounds as the compiled simulation does), plus
+``-fvisibility=hidden``, so that only the ``fmi2*`` / ``fmi3*`` functions (marked
 ``FMI2_Export`` / ``FMI3_Export`` in the headers) are exported; :func:`exported_symbols`
 checks that with ``nm``.
 
@@ -28,10 +30,11 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from joints.errors import InputError
+from structure.native import toolchain
 
 _INCLUDE = re.compile(r'\s*#\s*include\s+"([^"]+)"')
-CFLAGS = ("-O2", "-fPIC", "-std=c99", "-fvisibility=hidden", "-Wall", "-Wextra",
-          "-Wno-unused-parameter")
+#: the product's C flags (structure.native.toolchain), and only the FMI functions exported
+CFLAGS = (*toolchain.CFLAGS, "-fvisibility=hidden", *toolchain.WARNINGS)
 
 
 @dataclass(frozen=True)
@@ -74,29 +77,19 @@ def platform_folder(fmi: int) -> str:
 
 
 def compiler() -> str:
-    """The C compiler: ``$CC`` or ``cc``."""
-    cc = os.environ.get("CC", "cc")
-    if shutil.which(cc) is None:
-        raise InputError(f"export: no C compiler found ({cc!r}); install one or set CC")
+    """The C compiler of the toolchain (``$CC``, else cc, gcc or clang)."""
+    cc = toolchain.find_compiler()
+    if cc is None or shutil.which(cc) is None:
+        raise InputError(f"export: no C compiler found ({cc or 'cc'!r}); install one or set CC")
     return cc
 
 
 def cache_dir() -> Path:
-    """Where built FMU libraries are kept."""
-    root = os.environ.get("FORCESTATE_CACHE")
-    if root:
-        base = Path(root)
-    else:
-        base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "forcestate"
-    return base / "fmu"
+    """Where built FMU libraries are kept: the toolchain's cache, ``fmu/``."""
+    return toolchain.cache_dir("fmu")
 
 
-def _compiler_version(cc: str) -> str:
-    try:
-        return subprocess.run([cc, "--version"], capture_output=True, text=True,
-                              check=False).stdout
-    except OSError:
-        return ""
+_compiler_version = toolchain.compiler_version
 
 
 def _includes(path: Path, dirs: Sequence[Path], seen: set[Path] | None = None) -> list[Path]:

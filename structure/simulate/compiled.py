@@ -32,14 +32,14 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from joints.errors import ForcestateError, InputError
-from structure.native import core_sources
+from structure.native import core_sources, toolchain
 from structure.simulate.pack import PackedBoom
 
 Array = NDArray[np.float64]
 
-#: compiler flags of the shared library (part of the cache key)
-CFLAGS = ("-O2", "-fPIC", "-std=c99", "-ffp-contract=off", "-shared")
-LIBS = ("-lm",)
+#: compiler flags of the shared library (part of the cache key): the toolchain's
+CFLAGS = (*toolchain.CFLAGS, "-shared")
+LIBS = toolchain.LIBS
 
 #: ``enum fs_status`` codes and what they mean
 STATUS = {0: "ok", 1: "a link state left a table's measured range (extrapolation 'error')",
@@ -53,34 +53,15 @@ class BuildError(ForcestateError, RuntimeError):
 
 
 # -- building -------------------------------------------------------------------------------
-def cache_dir() -> Path:
-    """Folder of the cached libraries: ``$FORCESTATE_CACHE``, ``$XDG_CACHE_HOME/forcestate``
-    or ``~/.cache/forcestate``."""
-    if os.environ.get("FORCESTATE_CACHE"):
-        return Path(os.environ["FORCESTATE_CACHE"])
-    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
-    return Path(base) / "forcestate"
-
-
-def find_compiler() -> str | None:
-    """The C compiler to use: ``$CC`` when set (even if missing), else cc, gcc or clang."""
-    if os.environ.get("CC"):
-        return os.environ["CC"]
-    for name in ("cc", "gcc", "clang"):
-        path = shutil.which(name)
-        if path:
-            return path
-    return None
+cache_dir = toolchain.cache_dir
+find_compiler = toolchain.find_compiler
 
 
 def _compiler_version(cc: str) -> str:
-    try:
-        out = subprocess.run([cc, "--version"], capture_output=True, text=True, timeout=30)
-    except (OSError, subprocess.SubprocessError) as exc:
-        raise BuildError(f"C compiler {cc!r} does not run ({exc})") from None
-    if out.returncode != 0:
-        raise BuildError(f"C compiler {cc!r} --version failed: {out.stderr.strip()[:200]}")
-    return out.stdout
+    version = toolchain.compiler_version(cc)
+    if not version:
+        raise BuildError(f"C compiler {cc!r} does not run (its --version failed)")
+    return version
 
 
 def library_path(cc: str | None = None) -> Path:
