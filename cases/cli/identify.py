@@ -48,6 +48,20 @@ def _mass(text: str | None, flag: str) -> float | None:
     return m
 
 
+def _band(text: str | None) -> tuple[float, float] | None:
+    """``"FMIN:FMAX"`` [Hz] -> (FMIN, FMAX)."""
+    if text is None:
+        return None
+    parts = text.split(":")
+    try:
+        lo, hi = (float(p) for p in parts)
+    except ValueError:
+        raise InputError(f"--band must be FMIN:FMAX in Hz (e.g. 0:150), got {text!r}") from None
+    if not (0 <= lo < hi < float("inf")):
+        raise InputError(f"--band must be FMIN:FMAX with 0 <= FMIN < FMAX [Hz], got {text!r}")
+    return lo, hi
+
+
 def _terms(text: str) -> Any:
     from joints.identify.fit import resolve_terms
 
@@ -81,6 +95,10 @@ def _print_table(ident: Any, out: Path) -> None:
     for step in ident.steps:
         if step.startswith("x delay refined"):
             print(f"  sync: {step}")
+        elif step.startswith("derivatives: "):
+            print(f"  {step}")
+        elif step.startswith("kinks: "):
+            print(f"  {step}")
     m = ident.fsmap
     print(f"  map: {m.shape[0]} x {m.shape[1]} cells, {int(m.valid.sum())} with >= "
           f"{m.min_count} samples")
@@ -117,6 +135,7 @@ def _run(args: argparse.Namespace) -> int:
     mass = _mass(args.mass, "--mass")
     cal_mass = _mass(args.cal_mass, "--cal-mass")
     terms = _terms(args.terms)
+    band = _band(args.band)
     if args.calibration is not None and cal_mass is None:
         raise InputError("--calibration needs --cal-mass (the proof mass in kg)")
     if args.cal_mass is not None and args.calibration is None:
@@ -134,7 +153,10 @@ def _run(args: argparse.Namespace) -> int:
         def progress(msg: str) -> None:
             print(f"  .. {msg}", file=sys.stderr, flush=True)
     ident = identify(record, mass=mass, calibration=calibration, terms=terms, grid=grid,
-                     min_count=args.min_count, drift=not args.no_drift, progress=progress)
+                     min_count=args.min_count, drift=not args.no_drift,
+                     derivatives=args.derivatives, band=band, progress=progress)
+    for w in ident.warnings:
+        print(f"warning: {w}", file=sys.stderr)
     plots: list[str] = []
     if args.plot is not None:
         plots = _write_plots(ident, Path(args.plot))
@@ -169,6 +191,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--grid", default="20", help="map cells: N or NXxNV (default 20, the paper's)")
     p.add_argument("--min-count", type=int, default=5, metavar="N",
                    help="cells with fewer samples are masked (default 5)")
+    p.add_argument("--derivatives", default="auto", choices=("auto", "savgol", "fir", "periodic"),
+                   help="how missing v, a are derived: auto (chosen for the record's band: FFT "
+                        "for whole periods, Savitzky-Golay within fs/10, else a designed "
+                        "zero-phase FIR up to 0.8 of Nyquist), or one of them (default auto)")
+    p.add_argument("--band", metavar="FMIN:FMAX",
+                   help="the record's content band [Hz] for the derivatives (default: "
+                        "estimated from the spectra of the measured channels)")
     p.add_argument("--no-drift", action="store_true",
                    help="do not remove accelerometer drift")
     p.add_argument("-o", "--output", required=True, metavar="JOINT.json",

@@ -219,13 +219,80 @@ def _is_fixed(fixed: Collection[str], tname: str, pname: str) -> bool:
     return pname in fixed or f"{tname}.{pname}" in fixed
 
 
+# -- kinks seen through noisy channels -------------------------------------------------------
+def _ramp(u: Array, s: float) -> Array:
+    """``E[max(u + n, 0)]`` for ``n ~ N(0, s^2)``: ``u Phi(u/s) + s phi(u/s)``."""
+    from scipy.special import ndtr
+
+    z = u / s
+    return u * ndtr(z) + s * np.exp(-0.5 * z * z) / math.sqrt(2 * math.pi)
+
+
+def smoothed_basis(term: Term, x: ArrayLike, v: ArrayLike, sigma_x: float = 0.0,
+                   sigma_v: float = 0.0) -> Array:
+    """A term's basis averaged over Gaussian noise of the measured state.
+
+    A force law with a kink (a deadband's contact corner, a friction step) fitted to a
+    measured ``x`` that carries noise of standard deviation ``sigma_x`` meets, on average,
+    the law convolved with that noise: ``E[f(x_true) | x_meas] = (f * G_sigma)(x_meas)`` while
+    the noise is narrow beside the spread of the motion.  Fitting the convolved basis leaves
+    the parameters of the sharp law unbiased.  In closed form (``Phi``, ``phi`` the normal
+    distribution and density, ``R(u) = u Phi(u / s) + s phi(u / s)`` the smoothed ramp):
+
+    * deadband: penetration ``R(x - gap) - R(-x - gap)`` and contact ``Phi((x - gap) / s) +
+      Phi((-x - gap) / s)`` (times ``v`` for the contact damping), ``s = sigma_x``;
+    * Coulomb ramp: ``fc [R(v + v_slip) - R(v - v_slip)] / v_slip - fc`` (``s = sigma_v``),
+      a step (``v_slip = 0``): ``fc (2 Phi(v / s) - 1)``.
+
+    Other terms, and zero ``sigma``, give ``term.basis(x, v)`` unchanged.
+
+    Parameters
+    ----------
+    term : Term
+    x : array  [m]     measured displacement
+    v : array  [m/s]   measured velocity
+    sigma_x : float  [m]     noise standard deviation of x
+    sigma_v : float  [m/s]   noise standard deviation of v
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from joints.laws.terms import Deadband
+    >>> db = Deadband(gap=1e-3, k=1e4)
+    >>> x = np.array([0.0, 1e-3, 2e-3])
+    >>> b = smoothed_basis(db, x, np.zeros(3), sigma_x=1e-5)
+    >>> np.round(b[:, 0] * 1e6, 3).tolist()       # penetration [um]: the corner is rounded
+    [0.0, 3.989, 1000.0]
+    """
+    from scipy.special import ndtr
+
+    from joints.laws.terms import Coulomb, Deadband
+
+    xa, va = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(v, dtype=float))
+    if isinstance(term, Deadband) and sigma_x > 0:
+        g, s = term.gap, sigma_x
+        pen = _ramp(xa - g, s) - _ramp(-xa - g, s)
+        on = ndtr((xa - g) / s) + ndtr((-xa - g) / s)
+        return np.stack([pen, va * on], axis=-1)
+    if isinstance(term, Coulomb) and sigma_v > 0:
+        vs, s = term.v_slip, sigma_v
+        if vs > 0:
+            shape = (_ramp(va + vs, s) - _ramp(va - vs, s)) / vs - 1.0
+        else:
+            shape = 2.0 * ndtr(va / s) - 1.0
+        return shape[..., None]
+    return term.basis(xa, va)
+
+
 # -- the design matrix -----------------------------------------------------------------------
 class _Design:
     """Linear columns of a list of terms for given nonlinear parameters."""
 
     def __init__(self, terms: Sequence[Term], nonlinear: Sequence[_Nonlinear], with_mass: bool,
-                 active: NDArray[np.bool_] | None = None):
+                 active: NDArray[np.bool_] | None = None,
+                 smoothing: tuple[float, float] = (0.0, 0.0)):
         self.terms = list(terms)
+        self.smoothing = smoothing
         self.nonlinear = list(nonlinear)
         self.with_mass = with_mass
         self.widths = [len(t.LINEAR) for t in terms]
@@ -243,7 +310,7 @@ class _Design:
                 cache: dict[int, Array] | None = None) -> Array:
         """The active linear columns; ``cache`` holds the bases that do not change."""
         cache = cache or {}
-        cols = [cache[i] if i in cache else t.basis(x, v) for i, t in enumerate(terms)]
+        cols = [cache[i] if i in cache else self.basis(t, x, v) for i, t in enumerate(terms)]
         if self.with_mass:
             cols.append(a[:, None])  # type: ignore[index]
         A = np.concatenate(cols, axis=1)
@@ -263,10 +330,14 @@ class _Design:
             h = 1e-3 * q.scale
             lo = max(th - h, 0.0) if q.name in t.NONNEGATIVE else th - h
             hi = th + h
-            bp = dataclasses.replace(t, **{q.name: hi}).basis(x, v)
-            bm = dataclasses.replace(t, **{q.name: lo}).basis(x, v)
+            bp = self.basis(dataclasses.replace(t, **{q.name: hi}), x, v)
+            bm = self.basis(dataclasses.replace(t, **{q.name: lo}), x, v)
             out.append((bp - bm) / (hi - lo))
         return out
+
+    def basis(self, term: Term, x: Array, v: Array) -> Array:
+        """The term's basis, seen through the noise of the channels when smoothing is set."""
+        return smoothed_basis(term, x, v, *self.smoothing)
 
     def linear_index(self, q: _Nonlinear) -> NDArray[np.intp]:
         """Active-column positions of the linear parameters of q's term."""
@@ -318,7 +389,8 @@ class _Projector:
         self.sw = None if w is None else np.sqrt(w)
         self.y = y if w is None else y * self.sw
         moving = {q.term for q in design.nonlinear}
-        self.cache = {i: t.basis(x, v) for i, t in enumerate(design.terms) if i not in moving}
+        self.cache = {i: design.basis(t, x, v) for i, t in enumerate(design.terms)
+                      if i not in moving}
         self.nfev = 0
 
     def __call__(self, theta: Array) -> Array:
@@ -574,7 +646,8 @@ def _ranges(x: Array, v: Array) -> tuple[tuple[float, float], tuple[float, float
 def _fit(x: Array, v: Array, y: Array, a: Array | None, w: Array | None,
          terms: Sequence[TermSpec] | str, fixed: Collection[str], chunk: int, blocks: bool,
          search_samples: int, method: str,
-         valid: tuple[tuple[float, float], tuple[float, float]] | None) -> SurfaceFit:
+         valid: tuple[tuple[float, float], tuple[float, float]] | None,
+         smoothing: tuple[float, float] = (0.0, 0.0)) -> SurfaceFit:
     ts, given = resolve_terms(terms)
     if x.size < 2:
         raise InputError(f"fit: need at least 2 samples, got {x.size}")
@@ -598,7 +671,7 @@ def _fit(x: Array, v: Array, y: Array, a: Array | None, w: Array | None,
     with_mass = a is not None
     labels_lin = [f"{tn}.{p}" for tn, t in zip(tnames, ts, strict=True) for p in t.LINEAR]
     labels_lin += ["mass"] if with_mass else []
-    design = _Design(ts, nonlinear, with_mass)
+    design = _Design(ts, nonlinear, with_mass, smoothing=smoothing)
 
     notes: list[str] = []
     nfev = 0
@@ -639,7 +712,7 @@ def _fit(x: Array, v: Array, y: Array, a: Array | None, w: Array | None,
                 if active[design.offsets[q.term]:design.offsets[q.term + 1]].any()]
         nonlinear = [nonlinear[i] for i in keep]
         theta = theta[keep]
-        design = _Design(ts, nonlinear, with_mass, active)
+        design = _Design(ts, nonlinear, with_mass, active, smoothing)
 
     # build the fitted terms with their standard errors
     std = np.sqrt(np.clip(np.diag(out["cov"]), 0.0, None))
@@ -685,7 +758,8 @@ def _fit(x: Array, v: Array, y: Array, a: Array | None, w: Array | None,
 
 def fit_surface(x: ArrayLike, v: ArrayLike, f: ArrayLike, terms: Sequence[TermSpec] | str,
                 *, a: ArrayLike | None = None, fixed: Collection[str] = (),
-                chunk: int = CHUNK, search_samples: int = SEARCH_SAMPLES) -> SurfaceFit:
+                chunk: int = CHUNK, search_samples: int = SEARCH_SAMPLES,
+                noise: tuple[float, float] | None = None) -> SurfaceFit:
     """Fit a sum of named terms to force samples over the state (x, v).
 
     Without ``a``:  ``f_t = sum_i basis_i(x_t, v_t; theta_i) . beta_i + r_t``
@@ -707,6 +781,10 @@ def fit_surface(x: ArrayLike, v: ArrayLike, f: ArrayLike, terms: Sequence[TermSp
         Nonlinear parameters held at their given value (``"v_slip"`` or ``"coulomb.v_slip"``).
     chunk : int             samples per chunk of the accumulated normal equations
     search_samples : int    at most this many (strided) samples in the nonlinear search
+    noise : (float, float) or None  [m, m/s]
+        Standard deviations of the noise on ``x`` and ``v``: deadband corners and friction
+        steps are then fitted as the measured map shows them, smoothed by that noise
+        (:func:`smoothed_basis`), and their parameters come out as those of the sharp law.
 
     Returns
     -------
@@ -724,8 +802,17 @@ def fit_surface(x: ArrayLike, v: ArrayLike, f: ArrayLike, terms: Sequence[TermSp
     xa, va, fa, aa, _ = _check_arrays(x, v, f, a, None)
     if isinstance(chunk, bool) or not isinstance(chunk, (int, np.integer)) or chunk < 16:
         raise InputError(f"fit: chunk must be an integer >= 16, got {chunk!r}")
+    sm = (0.0, 0.0)
+    if noise is not None:
+        try:
+            sm = (float(noise[0]), float(noise[1]))
+        except (TypeError, ValueError, IndexError):
+            raise InputError(f"fit: noise must be (sigma_x [m], sigma_v [m/s]), got "
+                             f"{noise!r}") from None
+        if not all(math.isfinite(q) and q >= 0 for q in sm):
+            raise InputError(f"fit: noise must be finite and >= 0, got {noise!r}")
     return _fit(xa, va, fa, aa, None, terms, fixed, int(chunk), True, int(search_samples),
-                "samples", None)
+                "samples", None, sm)
 
 
 def fit_map(fsmap: ForceStateMap, terms: Sequence[TermSpec] | str, *,

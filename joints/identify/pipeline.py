@@ -72,6 +72,7 @@ class Identification:
     mass : float  [kg]         the test mass used for the net force
     mass_estimated : bool      True when ``mass`` came out of the fit
     steps : tuple of str       what the pipeline did, in order
+    warnings : tuple of str    what the user must be told (the CLI prints them on stderr)
     """
 
     joint: Joint
@@ -85,6 +86,7 @@ class Identification:
     mass: float
     mass_estimated: bool
     steps: tuple[str, ...] = field(default=())
+    warnings: tuple[str, ...] = field(default=())
 
     def replace(self, **changes: Any) -> Identification:
         """A copy with fields changed (``dataclasses.replace``)."""
@@ -104,6 +106,7 @@ class Identification:
         if self.selection is not None:
             d["selection"] = self.selection.to_dict()
         d["steps"] = list(self.steps)
+        d["warnings"] = list(self.warnings)
         return d
 
 
@@ -118,7 +121,9 @@ def _positive_mass(mass: Any, name: str) -> float:
 
 
 def prepare(record: Record, calibration: Any = None, drift: bool = True, *,
-            refine_delay: bool = True) -> tuple[Record, list[str]]:
+            refine_delay: bool = True, derivatives: str = "auto",
+            band: tuple[float, float] | None = None,
+            warnings: list[str] | None = None) -> tuple[Record, list[str]]:
     """Steps 1-3 of the pipeline: calibration, accelerometer drift, missing channels.
 
     Parameters
@@ -128,6 +133,11 @@ def prepare(record: Record, calibration: Any = None, drift: bool = True, *,
     drift : bool   remove the accelerometer's drift (when x and a are both measured)
     refine_delay : bool   with a calibration, refine the delay of x on this record from
         ``v = dx/dt`` (:func:`joints.measure.sync.refine_x_delay`) when x and v are both measured
+    derivatives : str   differentiator for missing channels: ``"auto"``, ``"savgol"``,
+        ``"fir"`` or ``"periodic"`` (:mod:`joints.measure.differentiators`)
+    band : (float, float) or None  [Hz]   the record's content band (None: estimated)
+    warnings : list or None   receives what the user should be told (content beyond the
+        differentiator's band, ...)
 
     Returns
     -------
@@ -158,16 +168,59 @@ def prepare(record: Record, calibration: Any = None, drift: bool = True, *,
     if missing:
         from joints.measure.channels import complete
 
-        record = complete(record)
+        record = complete(record, derivatives=derivatives, band=band)
+        note = record.meta.get("derivatives")
+        if note is not None:
+            err = ", ".join(f"{k} {v:.2g}" for k, v in note["error"].items())
+            trim = record.meta.get("trimmed_samples", [0, 0])[0]
+            steps.append(f"derivatives: {note['method']} ({note['reason']}), band "
+                         f"{note['f_band']:.4g} Hz"
+                         + (" (given)" if band is not None else " (estimated)")
+                         + f", worst amplitude error over it {err}"
+                         + (f", {trim} end samples trimmed" if trim else ""))
+            if warnings is not None:
+                warnings.extend(note["warnings"])
         steps.append(f"derived channel(s) {', '.join(missing)}")
     return record, steps
+
+
+def measured_noise(raw: Record, prepared: Record) -> tuple[float, float]:
+    """Noise standard deviations of ``x`` [m] and ``v`` [m/s] as the fit sees them.
+
+    A measured channel's from the white floor of its raw spectrum
+    (:func:`joints.measure.differentiators.channel_band`); a velocity derived from ``x``
+    carries the noise of ``x`` times the differentiator's noise gain; an integrated channel
+    is taken as noise-free (integration smooths).
+    """
+    from joints.measure.channels import uniform_dt
+    from joints.measure.differentiators import channel_band
+
+    dt = uniform_dt(raw.t, raw.source)
+
+    def floor(y: Array | None) -> float:
+        if y is None or y.size < 64:
+            return 0.0
+        return channel_band(y, dt)[2]
+
+    sx = floor(raw.x)
+    if raw.v is not None:
+        sv = floor(raw.v)
+    else:
+        note = prepared.meta.get("derivatives", {})
+        gain = note.get("noise_gain", {}).get("d1") if raw.x is not None else None
+        sv = sx * float(gain) if gain is not None else 0.0
+    if raw.x is None:
+        sx = 0.0
+    return sx, sv
 
 
 def identify(record: Record, mass: float | None = None, calibration: Any = None,
              terms: Sequence[TermSpec] | str = ("linear",), grid: int | tuple[int, int]
              = DEFAULT_GRID, *, min_count: int = DEFAULT_MIN_COUNT, drift: bool = True,
              fill: str = "nearest", extrapolation: str = "clamp", fit_cells: bool = True,
-             refine_delay: bool = True, progress: Progress = None) -> Identification:
+             refine_delay: bool = True, derivatives: str = "auto",
+             band: tuple[float, float] | None = None, smooth_kinks: bool = True,
+             progress: Progress = None) -> Identification:
     """Identify a joint from a test record by force-state mapping.
 
     Parameters
@@ -182,6 +235,13 @@ def identify(record: Record, mass: float | None = None, calibration: Any = None,
     drift : bool      remove accelerometer drift
     refine_delay : bool   with a calibration, refine the delay of x on the record itself
         from ``v = dx/dt`` (:mod:`joints.measure.sync`)
+    derivatives : str   how missing v, a are derived: ``"auto"`` (chosen for the record's
+        band), ``"savgol"``, ``"fir"`` or ``"periodic"``
+    band : (float, float) or None  [Hz]   the record's content band (None: estimated from
+        the spectra of the measured channels)
+    smooth_kinks : bool   fit deadband corners and friction steps as the noise of the
+        measured x and v smooths them (:func:`joints.identify.fit.smoothed_basis`; the noise
+        from the spectral floor of the raw channels), so that the sharp law comes out unbiased
     fill, extrapolation : str   how the table fills sparse cells and extrapolates
     fit_cells : bool  also fit the cell means (the paper's way), for comparison
     progress : callable(str), optional   told about each step
@@ -196,10 +256,17 @@ def identify(record: Record, mass: float | None = None, calibration: Any = None,
     auto = isinstance(terms, str) and terms.strip() == "auto"
     if not auto:
         resolve_terms(terms)  # fail on an unknown term before any work
+    from joints.measure.differentiators import METHODS
+
+    if derivatives not in METHODS:
+        raise InputError(f"derivatives must be one of {', '.join(METHODS)}, got "
+                         f"{derivatives!r}")
     force_state_map(np.array([0.0, 1.0]), np.array([0.0, 1.0]), np.zeros(2), grid,
                     min_count=min_count)  # fail on a bad grid before any work
     say("preparing channels")
-    rec, steps = prepare(record, calibration, drift, refine_delay=refine_delay)
+    warnings: list[str] = []
+    rec, steps = prepare(record, calibration, drift, refine_delay=refine_delay,
+                         derivatives=derivatives, band=band, warnings=warnings)
     x, v, a, F = rec.x, rec.v, rec.a, rec.force
     assert x is not None and v is not None and a is not None
 
@@ -213,9 +280,14 @@ def identify(record: Record, mass: float | None = None, calibration: Any = None,
         terms = list(selection.terms)
         steps.append(f"terms chosen: {selection.explanation}")
 
+    noise = None
+    if smooth_kinks and any(t.type in ("deadband", "coulomb") for t in resolve_terms(terms)[0]):
+        noise = measured_noise(record, rec)
+        steps.append(f"kinks: deadband corners and friction steps fitted as smoothed by the "
+                     f"noise of x ({noise[0] * 1e6:.3g} um) and v ({noise[1] * 1e3:.3g} mm/s)")
     say("fitting the surface to the samples")
     if mass is None:
-        fit = fit_surface(x, v, F, terms, a=a)
+        fit = fit_surface(x, v, F, terms, a=a, noise=noise)
         assert fit.mass is not None
         if not fit.mass.value > 0:
             raise NumericalError(
@@ -230,7 +302,7 @@ def identify(record: Record, mass: float | None = None, calibration: Any = None,
         m_used, estimated = mass, False
     f_net = net_force(F, a, m_used)
     if fit is None:
-        fit = fit_surface(x, v, f_net, terms)
+        fit = fit_surface(x, v, f_net, terms, noise=noise)
     steps.append(f"surface fitted to {fit.n} samples: rms {fit.rms:.4g} N, R^2 {fit.r2:.6f}")
 
     say("mapping the net force")
@@ -250,9 +322,13 @@ def identify(record: Record, mass: float | None = None, calibration: Any = None,
                 "message": fit.message},
         "steps": steps,
     }
+    if "derivatives" in rec.meta:
+        meta["derivatives"] = rec.meta["derivatives"]
+    if warnings:
+        meta["warnings"] = list(warnings)
     if selection is not None:
         meta["selection"] = selection.explanation
     joint = Joint(surface=fit.surface, table=table,
                   test_mass=fit.mass if estimated else None, meta=meta)
     return Identification(joint, fit, fsmap, map_fit, residual, selection, rec, f_net, m_used,
-                          estimated, tuple(steps))
+                          estimated, tuple(steps), tuple(warnings))

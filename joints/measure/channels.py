@@ -15,7 +15,10 @@ Differentiation -- :func:`differentiate`, method ``"savgol"`` (default)
     from the ends; within ``w // 2`` samples of an end the polynomial of the end window is
     differentiated instead (still accurate for smooth data, no longer symmetric).
     Method ``"periodic"``: FFT differentiation, exact for a band-limited record that holds a
-    whole number of periods (a multisine measured over full periods).
+    whole number of periods (a multisine measured over full periods).  Method ``"fir"``: a
+    designed zero-phase FIR accurate up to 0.8 of Nyquist
+    (:mod:`joints.measure.differentiators`, which also estimates a record's band and
+    chooses among the three for :func:`complete`).
 
 Integration -- :func:`integrate`, method ``"spectral"`` (default)
     The integral is computed exactly in the frequency domain (even extension of the record, so
@@ -265,7 +268,9 @@ def differentiate(y: ArrayLike, dt: float, order: int = 1, *, f_max: float | Non
     order : int   1 or 2
     f_max : float or None  [Hz]   bandwidth of the Savitzky-Golay stencil (default ``fs/10``)
     tol : float   its relative amplitude error allowed up to ``f_max``
-    method : str   ``"savgol"`` (any record) or ``"periodic"`` (a whole number of periods)
+    method : str   ``"savgol"`` (any record), ``"fir"`` (a designed FIR accurate to
+        ``tol`` up to ``f_max``, at most 0.8 of Nyquist; default band ``0.4 fs``; see
+        :mod:`joints.measure.differentiators`) or ``"periodic"`` (a whole number of periods)
 
     Returns
     -------
@@ -277,8 +282,13 @@ def differentiate(y: ArrayLike, dt: float, order: int = 1, *, f_max: float | Non
         raise InputError(f"order must be 1 or 2, got {order!r}")
     if method == "periodic":
         return _periodic(arr, dt, order)
+    if method == "fir":
+        from joints.measure.differentiators import fir_design
+
+        fir = fir_design(dt, f_max if f_max is not None else 0.4 / dt, order, tol)
+        return fir.apply(arr, dt)
     if method != "savgol":
-        raise InputError(f"method must be 'savgol' or 'periodic', got {method!r}")
+        raise InputError(f"method must be 'savgol', 'fir' or 'periodic', got {method!r}")
     stencil = savgol_design(dt, f_max if f_max is not None else 0.1 / dt, order, tol,
                             max_window=min(arr.shape[0], SAVGOL_MAX_WINDOW))
     return _savgol_apply(arr, stencil.window, stencil.polyorder, order, dt)
@@ -492,35 +502,54 @@ def uniform_dt(t: ArrayLike, source: str = "record") -> float:
 
 
 def complete(record: R, *, f_max: float | None = None, tol: float = 1e-3,
-             f_low: float | None = None, degree: int = 2, trim: bool = True) -> R:
+             f_low: float | None = None, degree: int = 2, trim: bool = True,
+             derivatives: str = "auto", band: tuple[float, float] | None = None) -> R:
     """Fill the missing motion channels of a record from those it has.
 
     * ``v``: ``dx/dt`` if ``x`` exists, else ``int a dt``;
     * ``a``: ``dv/dt`` if ``v`` was measured, else ``d^2x/dt^2``;
     * ``x``: ``int v dt`` if ``v`` was measured, else the integral of the derived ``v``.
 
-    Derivatives use :func:`differentiate` (Savitzky-Golay, zero phase), integrals
-    :func:`integrate` (spectral, drift removed, high-passed at ``f_low``).  When something was
-    integrated and ``trim`` is true, :func:`integration_margin` samples are dropped at each
-    end.  ``meta["derived"]`` tells how each channel was made.
+    Derivatives are zero phase; the differentiator is chosen for the record's own band by
+    :func:`joints.measure.differentiators.choose` (``derivatives="auto"``: FFT for whole
+    periods, the default Savitzky-Golay stencil when the band lies below ``fs / 10``, else a
+    stencil or FIR designed for the band).  A FIR's ends are less accurate: when ``trim``,
+    its half length is dropped at each end.  Integrals use :func:`integrate` (spectral, drift
+    removed, high-passed at ``f_low``); when something was integrated and ``trim`` is true,
+    :func:`integration_margin` samples are dropped at each end.  ``meta["derived"]`` tells
+    how each channel was made, ``meta["derivatives"]`` the choice (method, band, worst
+    amplitude error over the band, warnings).
 
     Parameters
     ----------
     record : Record or BoomRecord
-    f_max : float or None  [Hz]   differentiation bandwidth (default ``fs/10``)
-    tol : float   differentiation amplitude error allowed up to ``f_max``
+    f_max : float or None  [Hz]   a Savitzky-Golay bandwidth to use as given (the choice is
+        then skipped; ``derivatives`` must be ``"auto"`` or ``"savgol"``)
+    tol : float   Savitzky-Golay amplitude error allowed over its band
     f_low : float or None  [Hz]   integration high-pass (default a quarter of the dominant
-        frequency of the channel integrated)
+        frequency of the channel integrated, or the lower edge of ``band``)
     degree : int   polynomial drift removed at each integration stage
-    trim : bool   drop the less accurate ends of integrated channels
+    trim : bool   drop the less accurate ends of integrated channels and of FIR derivatives
+    derivatives : str   ``"auto"``, ``"savgol"``, ``"fir"`` or ``"periodic"``
+    band : (float, float) or None  [Hz]   ``(f_min, f_max)`` of the record's content (None:
+        estimated from the spectra of the measured channels)
 
     Returns
     -------
     Record or BoomRecord (the type given) with ``x``, ``v`` and ``a`` all present.
     """
+    from joints.measure.differentiators import METHODS, choose
+
     if not isinstance(record, (Record, BoomRecord)):
         raise InputError(f"record: expected a Record or a BoomRecord, got "
                          f"{type(record).__name__}")
+    if derivatives not in METHODS:
+        raise InputError(f"derivatives must be one of {', '.join(METHODS)}, got "
+                         f"{derivatives!r}")
+    if f_max is not None and derivatives not in ("auto", "savgol"):
+        raise InputError(f"f_max sets a Savitzky-Golay band; it cannot go with derivatives="
+                         f"{derivatives!r}")
+    band = _check_band(band)
     x, v, a = record.x, record.v, record.a
     if x is None and v is None and a is None:
         raise InputError(f"{record.source}: no motion channel (x, v or a) to derive from")
@@ -529,22 +558,59 @@ def complete(record: R, *, f_max: float | None = None, tol: float = 1e-3,
     dt = uniform_dt(record.t, record.source)
     derived: dict[str, str] = {}
 
+    v_measured = v is not None
+    # what has to be differentiated, and how often
+    need: dict[str, Array] = {}
+    orders: set[int] = set()
+    if v is None and x is not None:
+        need["x"] = x
+        orders.add(1)
+    if a is None:
+        if v_measured:
+            need["v"] = v  # type: ignore[assignment]
+            orders.add(1)
+        elif x is not None:
+            need["x"] = x
+            orders.add(2)
+    choice = None
+    if need and f_max is None:
+        measured = {c: getattr(record, c) for c in ("force", "x", "v", "a")
+                    if getattr(record, c) is not None}
+        flat = {c: (y if y.ndim == 1 else y.reshape(y.shape[0], -1)[:, 0])
+                for c, y in measured.items()}
+        choice = choose(flat, need, dt, tuple(sorted(orders)), method=derivatives,
+                        band=band, tol=tol)
+
     def d(y: Array, k: int, name: str) -> Array:
-        stencil = savgol_design(dt, f_max if f_max is not None else 0.1 / dt, k, tol,
-                                max_window=min(y.shape[0], SAVGOL_MAX_WINDOW))
-        derived[name] = stencil.describe()
-        return differentiate(y, dt, k, f_max=stencil.f_max, tol=tol)
+        if choice is None:
+            stencil = savgol_design(dt, f_max if f_max is not None else 0.1 / dt, k, tol,
+                                    max_window=min(y.shape[0], SAVGOL_MAX_WINDOW))
+            derived[name] = stencil.describe()
+            return _savgol_apply(y, stencil.window, stencil.polyorder, k, dt)
+        if choice.method == "periodic":
+            derived[name] = (f"FFT d{k} ({choice.reason}), exact below Nyquist for a "
+                             "periodic record")
+            return _periodic(y, dt, k)
+        st = choice.stencils[k]
+        derived[name] = st.describe()  # type: ignore[attr-defined]
+        if choice.method == "fir":
+            return st.apply(y, dt)  # type: ignore[attr-defined]
+        return _savgol_apply(y, st.window, st.polyorder, k, dt)  # type: ignore[attr-defined]
 
     f_used: list[float] = []
 
     def i(y: Array, k: int, name: str, src: str) -> Array:
-        fl = f_low if f_low is not None else dominant_frequency(y, dt) / 4.0
+        if f_low is not None:
+            fl = f_low
+        elif band is not None and band[0] > 0:
+            fl = band[0] / 4.0
+        else:
+            fl = dominant_frequency(y, dt) / 4.0
         f_used.append(fl)
         derived[name] = (f"spectral integral of {src}, polynomial drift of degree {degree} "
                          f"removed, zero-phase high-pass at {fl:.4g} Hz")
         return integrate(y, dt, k, f_low=fl, degree=degree)
 
-    v_measured = v is not None
     if v is None:
         v = d(x, 1, "v") if x is not None else i(a, 1, "v", "a")
     if a is None:
@@ -553,16 +619,32 @@ def complete(record: R, *, f_max: float | None = None, tol: float = 1e-3,
         x = i(v, 1, "x", "v" if v_measured else "v (itself integrated from a)")
     meta: dict[str, Any] = {**record.meta, "derived": {**record.meta.get("derived", {}),
                                                         **derived}}
+    if choice is not None:
+        meta["derivatives"] = choice.to_dict(dt)
     out = record.replace(x=x, v=v, a=a, meta=meta)
-    if f_used and trim:
-        m = integration_margin(min(f_used), dt)
+    m = integration_margin(min(f_used), dt) if f_used and trim else 0
+    if choice is not None and trim:
+        m = max(m, choice.trim)
+    if m:
         if 2 * m >= out.n:
-            raise InputError(f"{record.source}: the record ({out.n} samples) is too short to "
-                             f"integrate with f_low = {min(f_used):.4g} Hz ({m} samples are "
-                             f"lost at each end)")
+            raise InputError(f"{record.source}: the record ({out.n} samples) is too short: "
+                             f"{m} samples at each end are lost to the derived channels")
         out = out.slice(m, out.n - m)
         out = out.replace(meta={**out.meta, "trimmed_samples": [m, m]})
     return out
+
+
+def _check_band(band: Any) -> tuple[float, float] | None:
+    if band is None:
+        return None
+    try:
+        lo, hi = (float(b) for b in band)
+    except (TypeError, ValueError):
+        raise InputError(f"band must be (f_min, f_max) [Hz], got {band!r}") from None
+    if not (math.isfinite(lo) and math.isfinite(hi) and 0 <= lo < hi):
+        raise InputError(f"band must be (f_min, f_max) with 0 <= f_min < f_max [Hz], got "
+                         f"{band!r}")
+    return lo, hi
 
 
 def estimate_drift(a: ArrayLike, dt: float, *, x: ArrayLike | None = None,
