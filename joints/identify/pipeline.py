@@ -155,8 +155,13 @@ def prepare(record: Record, calibration: Any = None, drift: bool = True, *,
 
             calibration, sync = refine_x_delay(record, calibration)
         record = apply_calibration(record, calibration)
-        steps.append(f"calibration applied (delays and gains; {n0 - record.n} end samples "
-                     "trimmed)")
+        q = getattr(calibration, "quality", {}) or {}
+        how = (f", {q['method']} fit, reduced chi-square {q['chi2_red']:.3g}"
+               if "method" in q and "chi2_red" in q else "")
+        steps.append(f"calibration applied (delays and gains{how}; {n0 - record.n} end "
+                     "samples trimmed)")
+        if warnings is not None:
+            warnings.extend(q.get("warnings", []))
         if refine_delay and sync.applied:
             steps.append(sync.message)
     if drift and record.a is not None and record.x is not None:

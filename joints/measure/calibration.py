@@ -96,6 +96,9 @@ SHIFT_KAISER_BETA = 10.0
 REFERENCE_ORDER = ("x", "v", "a", "force")
 #: Contiguous groups of Welch segments for the jackknife uncertainties.
 JACKKNIFE_GROUPS = 10
+#: ``calibrate(method="auto")`` leaves the spectral fit for the time-domain one above this
+#: reduced chi-square (about 1.5 on broadband random records; 18 on a three-tone multisine)
+WELCH_CHI2_MAX = 4.0
 
 
 # ----------------------------------------------------------------------------- shifting
@@ -606,8 +609,18 @@ def _solve(pb: _Problem, spec: _Spectra, theta0: Array | None) -> _Fit:
 def calibrate(cal_record: Record, proof_mass: float, *, reference: str | None = None,
               reference_gain: float = 1.0, reference_gain_std: float = 0.0,
               band: tuple[float, float] | None = None, nperseg: int | None = None,
-              min_coherence: float = 0.8, support: bool = True) -> Calibration:
+              min_coherence: float = 0.8, support: bool = True,
+              method: str = "auto") -> Calibration:
     """Relative delays and gains of the channels of a proof-mass calibration record.
+
+    Two estimators: ``"welch"``, the coherence-weighted spectral fit of this module (for a
+    broadband random drive), and ``"time"``, the time-domain joint fit of
+    :mod:`joints.measure.calibration_fit` (any drive of more than one frequency: multisine,
+    sweep, stepped sines, random).  ``"auto"`` tries the spectral fit and falls back to the
+    time-domain one when it fails or its reduced chi-square exceeds :data:`WELCH_CHI2_MAX`
+    (a drive of a few tones leaves it few coherent bins, and leakage then biases it);
+    ``quality["method"]`` says which was used and ``quality["warnings"]`` what the user must
+    be told.
 
     Parameters
     ----------
@@ -626,11 +639,88 @@ def calibrate(cal_record: Record, proof_mass: float, *, reference: str | None = 
         segments)
     min_coherence : float   squared coherence a bin needs to enter a comparison
     support : bool   estimate a support stiffness and damping of the proof mass (else 0)
+    method : str   ``"auto"``, ``"welch"`` or ``"time"``
 
     Returns
     -------
     Calibration
+
+    Raises
+    ------
+    InputError   bad arguments, or a record that cannot determine the delays (a single
+        frequency; the message names the record and says why)
     """
+    if method not in ("auto", "welch", "time"):
+        raise InputError(f"method must be 'auto', 'welch' or 'time', got {method!r}")
+    if method == "time":
+        return _calibrate_time(cal_record, proof_mass, reference, reference_gain,
+                               reference_gain_std, band, support, [])
+    try:
+        cal = _calibrate_welch(cal_record, proof_mass, reference=reference,
+                               reference_gain=reference_gain,
+                               reference_gain_std=reference_gain_std, band=band,
+                               nperseg=nperseg, min_coherence=min_coherence, support=support)
+    except NumericalError as exc:
+        if method == "welch":
+            raise
+        return _calibrate_time(cal_record, proof_mass, reference, reference_gain,
+                               reference_gain_std, band, support,
+                               [f"spectral estimate failed ({exc}); time-domain fit used"])
+    chi2 = float(cal.quality.get("chi2_red", 0.0))
+    if method == "auto" and chi2 > WELCH_CHI2_MAX:
+        return _calibrate_time(cal_record, proof_mass, reference, reference_gain,
+                               reference_gain_std, band, support,
+                               [f"spectral estimate rejected (reduced chi-square {chi2:.3g}); "
+                                "time-domain fit used"])
+    warns = []
+    if chi2 > WELCH_CHI2_MAX:
+        warns.append(f"calibration record {cal.source}: reduced chi-square {chi2:.3g} of the "
+                     "spectral fit (far above 1): its gains and delays are not to be trusted")
+    return dataclasses.replace(cal, quality={**cal.quality, "method": "welch",
+                                             "warnings": warns})
+
+
+def _calibrate_time(cal_record: Record, proof_mass: float, reference: str | None,
+                    reference_gain: float, reference_gain_std: float,
+                    band: tuple[float, float] | None, support: bool,
+                    notes: list[str]) -> Calibration:
+    """:func:`calibrate` by the time-domain fit (:mod:`joints.measure.calibration_fit`)."""
+    from joints.measure.calibration_fit import fit_time_domain
+
+    if not isinstance(cal_record, Record):
+        raise InputError(f"cal_record: expected a Record, got {type(cal_record).__name__}")
+    src = cal_record.source
+    if isinstance(proof_mass, bool) or not isinstance(proof_mass, (int, float, np.floating)) \
+            or not (proof_mass > 0 and math.isfinite(proof_mass)):
+        raise InputError(f"proof_mass must be a positive mass [kg], got {proof_mass!r}")
+    names = [c for c in ("x", "v", "a", "force") if getattr(cal_record, c) is not None]
+    if len(names) < 2:
+        raise InputError(f"{src}: a calibration needs at least two channels, got {names}")
+    ref = reference if reference is not None else next(c for c in REFERENCE_ORDER if c in names)
+    if ref not in names:
+        raise InputError(f"{src}: reference channel {ref!r} is not in the record ({names})")
+    fit = fit_time_domain(cal_record, float(proof_mass), reference=ref, support=support,
+                          band=band)
+    g_ref = float(reference_gain)
+    gain = {c: fit.gain[c] * g_ref for c in names}
+    gain_std = {c: (abs(float(reference_gain_std)) if c == ref else
+                    abs(gain[c]) * math.hypot(fit.gain_std[c] / abs(fit.gain[c]),
+                                              reference_gain_std / g_ref)) for c in names}
+    quality = {"chi2_red": fit.chi2_red, "method": "time", "equations": fit.equations,
+               "frequency_spread": fit.spread, "formal_delay_std": fit.formal_delay_std,
+               "warnings": list(notes) + list(fit.warnings)}
+    return Calibration(delay=dict(fit.delay), gain=gain, delay_std=dict(fit.delay_std),
+                       gain_std=gain_std, reference=ref, proof_mass=float(proof_mass),
+                       support_k=fit.support_k, support_k_std=fit.support_k_std,
+                       support_c=fit.support_c, support_c_std=fit.support_c_std,
+                       band=fit.band, quality=quality, source=src)
+
+
+def _calibrate_welch(cal_record: Record, proof_mass: float, *, reference: str | None = None,
+                     reference_gain: float = 1.0, reference_gain_std: float = 0.0,
+                     band: tuple[float, float] | None = None, nperseg: int | None = None,
+                     min_coherence: float = 0.8, support: bool = True) -> Calibration:
+    """:func:`calibrate` by the coherence-weighted spectral fit (module docstring)."""
     if not isinstance(cal_record, Record):
         raise InputError(f"cal_record: expected a Record, got {type(cal_record).__name__}")
     src = cal_record.source

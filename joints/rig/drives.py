@@ -11,6 +11,8 @@ function it is, so its ground truth does not depend on a sample rate.
   drive frequency whose amplitude envelope ramps up and down, period after period, so that
   the state trajectory spirals in and out and fills the inside of the (x, v) ellipse.
 * :class:`Chirp` -- a sine sweep from ``f0`` to ``f1`` over ``duration``, zero outside.
+* :class:`Multisine` -- a sum of given sines; :class:`SteppedSine` -- Hann-enveloped dwells
+  at one frequency after another.
 * :class:`BandLimitedRandom` -- seeded Gaussian noise with a flat spectrum in
   ``[f_lo, f_hi]`` and nothing outside, periodic with period ``duration`` (a random-phase
   multisine; leakage-free over whole periods, defined for negative times too).
@@ -341,3 +343,102 @@ class BandLimitedRandom(Excitation):
     def to_dict(self) -> dict[str, Any]:
         return {"type": self.kind, "rms": self.rms, "f_lo": self.f_lo, "f_hi": self.f_hi,
                 "duration": self.duration, "seed": int(self.seed)}
+
+
+@dataclass(frozen=True)
+class Multisine(Excitation):
+    """A sum of sines ``f = sum_i A_i sin(2 pi f_i t + phi_i)`` for all ``t`` (periodic when
+    the frequencies share a period; a proof-mass calibration of a few tones).
+
+    Parameters
+    ----------
+    amplitudes : tuple of float  [N]
+    frequencies : tuple of float  [Hz]   > 0
+    phases : tuple of float  [rad]   default all 0
+    """
+
+    kind: ClassVar[str] = "multisine"
+    amplitudes: tuple[float, ...]
+    frequencies: tuple[float, ...]
+    phases: tuple[float, ...] = ()
+
+    def __post_init__(self) -> None:
+        owner = "Multisine"
+        amps = tuple(number(owner, "amplitudes", a) for a in self.amplitudes)
+        freqs = tuple(number(owner, "frequencies", f, positive=True) for f in self.frequencies)
+        phases = tuple(number(owner, "phases", p) for p in self.phases) if self.phases else \
+            (0.0,) * len(freqs)
+        if not freqs or len(amps) != len(freqs) or len(phases) != len(freqs):
+            raise InputError(f"{owner}: amplitudes, frequencies (and phases) must be non-empty "
+                             f"and of one length, got {len(amps)}, {len(freqs)}, {len(phases)}")
+        object.__setattr__(self, "amplitudes", amps)
+        object.__setattr__(self, "frequencies", freqs)
+        object.__setattr__(self, "phases", phases)
+
+    def force(self, t: ArrayLike) -> Array:
+        t = np.asarray(t, dtype=float)
+        out = np.zeros(t.shape)
+        for a, f, p in zip(self.amplitudes, self.frequencies, self.phases, strict=True):
+            out = out + a * np.sin(2 * np.pi * f * t + p)
+        return out
+
+    @property
+    def drive_frequency(self) -> float | None:
+        return self.frequencies[0] if len(self.frequencies) == 1 else None
+
+    @property
+    def max_frequency(self) -> float:
+        return max(self.frequencies)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"type": self.kind, "amplitudes": list(self.amplitudes),
+                "frequencies": list(self.frequencies), "phases": list(self.phases)}
+
+
+@dataclass(frozen=True)
+class SteppedSine(Excitation):
+    """Stepped sine: a dwell of ``dwell`` seconds at each frequency in turn, each dwell under a
+    Hann envelope (so a free mass is left at rest between steps), repeated for all ``t``.
+
+    ``f = A sin^2(pi s / dwell) sin(2 pi f_i s)`` with ``s = t - i dwell`` in dwell ``i``
+    (taken modulo the number of frequencies).
+
+    Parameters
+    ----------
+    amplitude : float  [N]
+    frequencies : tuple of float  [Hz]
+    dwell : float  [s]
+    """
+
+    kind: ClassVar[str] = "stepped_sine"
+    amplitude: float
+    frequencies: tuple[float, ...]
+    dwell: float
+
+    def __post_init__(self) -> None:
+        owner = "SteppedSine"
+        object.__setattr__(self, "amplitude", number(owner, "amplitude", self.amplitude))
+        freqs = tuple(number(owner, "frequencies", f, positive=True) for f in self.frequencies)
+        if not freqs:
+            raise InputError(f"{owner}: frequencies must be non-empty")
+        object.__setattr__(self, "frequencies", freqs)
+        object.__setattr__(self, "dwell", number(owner, "dwell", self.dwell, positive=True))
+
+    def force(self, t: ArrayLike) -> Array:
+        t = np.asarray(t, dtype=float)
+        i = np.floor(t / self.dwell)
+        s = t - i * self.dwell
+        f = np.asarray(self.frequencies)[np.mod(i, len(self.frequencies)).astype(int)]
+        return self.amplitude * np.sin(np.pi * s / self.dwell) ** 2 * np.sin(2 * np.pi * f * s)
+
+    @property
+    def drive_frequency(self) -> float | None:
+        return self.frequencies[0] if len(self.frequencies) == 1 else None
+
+    @property
+    def max_frequency(self) -> float:
+        return max(self.frequencies) + 2.0 / self.dwell
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"type": self.kind, "amplitude": self.amplitude,
+                "frequencies": list(self.frequencies), "dwell": self.dwell}
