@@ -145,7 +145,8 @@ def channel_band(y: ArrayLike, dt: float) -> tuple[float, float, float, bool]:
         top = f >= 0.5 * nyq
     # a noiseless channel has no floor but the window's leakage and rounding: keep the
     # floor within 80 dB of the peak (content 60 dB below the peak does not matter here)
-    floor = max(float(np.median(ps[top])), DYNAMIC_RANGE * float(np.max(ps)))
+    white = float(np.median(ps[top]))
+    floor = max(white, DYNAMIC_RANGE * float(np.max(ps)))
     spread = float(np.max(ps[top]) / max(np.min(ps[top]), 1e-300))
     no_floor = floor <= 0.0 or spread > FLAT_RATIO
     above = np.flatnonzero((ps > BAND_RATIO * max(floor, 1e-300)) & (f > 0))
@@ -153,7 +154,7 @@ def channel_band(y: ArrayLike, dt: float) -> tuple[float, float, float, bool]:
     if no_floor:
         edge = nyq
     # one-sided white-noise PSD S over (0, nyq]: variance S * nyq
-    noise_std = math.sqrt(max(floor, 0.0) * nyq)
+    noise_std = math.sqrt(max(white, 0.0) * nyq)
     return edge, floor, noise_std, no_floor
 
 
