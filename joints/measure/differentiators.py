@@ -139,6 +139,8 @@ def channel_band(y: ArrayLike, dt: float) -> tuple[float, float, float, bool]:
     f, p = _welch_psd(arr, dt)
     ps = _running_median(p)
     nyq = 0.5 / dt
+    if not np.max(ps) > 0:
+        return 0.0, 0.0, 0.0, False  # a constant channel: no content, no noise
     top = f >= (1.0 - FLOOR_FRACTION) * nyq
     top[-1] = False  # the Nyquist bin of a real signal is special
     if top.sum() < 2:
@@ -148,7 +150,8 @@ def channel_band(y: ArrayLike, dt: float) -> tuple[float, float, float, bool]:
     white = float(np.median(ps[top]))
     floor = max(white, DYNAMIC_RANGE * float(np.max(ps)))
     spread = float(np.max(ps[top]) / max(np.min(ps[top]), 1e-300))
-    no_floor = floor <= 0.0 or spread > FLAT_RATIO
+    # a top that is 80 dB below the peak is a floor however ragged (a noise-free channel)
+    no_floor = white > DYNAMIC_RANGE * float(np.max(ps)) and spread > FLAT_RATIO
     above = np.flatnonzero((ps > BAND_RATIO * max(floor, 1e-300)) & (f > 0))
     edge = float(f[above[-1]]) if above.size else 0.0
     if no_floor:
