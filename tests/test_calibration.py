@@ -255,5 +255,8 @@ def test_calibrate_rejects_bad_input():
         calibrate(rec.replace(x=None), 1.0, reference="x")
     rng = np.random.default_rng(0)
     noise = Record(t=rec.t, force=rng.standard_normal(rec.n), a=rng.standard_normal(rec.n))
+    # Welch finds no coherence; the time-domain fit it falls back to finds no motion
     with pytest.raises(NumericalError, match="coherent"):
+        calibrate(noise, 1.0, method="welch")
+    with pytest.raises(InputError, match="does not move"):
         calibrate(noise, 1.0)
