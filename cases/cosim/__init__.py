@@ -13,7 +13,8 @@ Coulomb friction, friction with bumpers, linear tube segments between; a free sp
 3. co-simulated with a sampled PD tip-position controller (a Python model exchanging
    ``x[N]``, ``v[N]`` and ``force[N]`` with the FMU at a fixed communication step ``H``),
    against the monolithic closed loop -- the same boom and controller integrated together
-   in process (RK4 at half the FMU's step, the controller inside every stage) -- for a range
+   in process (``simulate`` with a ``Feedback`` load at half the FMU's step, the controller
+   inside every RK4 stage) -- for a range
    of ``H``: the co-simulation converges to it, at first order in ``H`` (the zero-order hold
    of the exchanged signals).
 """
@@ -43,10 +44,8 @@ from export.validate import validate
 from joints.io.files import write_json, write_text
 from joints.plots.maps import save_png
 from structure.boomfile import load_boom
-from structure.simulate.compiled import CModel, derivatives
 from structure.simulate.integrate import simulate, suggest_dt
-from structure.simulate.loads import Impulse, Sampled
-from structure.simulate.pack import pack
+from structure.simulate.loads import Feedback, Impulse, Sampled
 
 Progress = Callable[[str], None] | None
 
@@ -200,30 +199,19 @@ def _controller() -> PythonModel:
 
 def _monolithic(boom_file: Path, h: float, t_end: float, every: int) -> tuple[np.ndarray,
                                                                              np.ndarray]:
-    """The closed loop in process: RK4 at ``h`` with the controller in every stage."""
+    """The closed loop in process: ``simulate`` at ``h`` with the controller in every stage."""
     boom = load_boom(boom_file).in_orbit()
-    model = CModel(pack(boom))
-    n, nd = boom.n_nodes, boom.n_nodes + 1
-    y = np.zeros(2 * nd)
-    f = np.zeros(n)
+    n = boom.n_nodes
 
-    def rhs(t: float, s: np.ndarray) -> np.ndarray:
-        f[-1] = KP * (_setpoint(t) - s[nd - 1]) - KD * s[2 * nd - 1]
-        return derivatives(model, s, f)[0]
+    def control(t: float, x: np.ndarray, v: np.ndarray) -> list[float]:
+        return [KP * (_setpoint(t) - x[-1]) - KD * v[-1]]
 
-    n_steps = int(round(t_end / h))
-    out_t, out_x = [0.0], [y[:nd].copy()]
-    for k in range(n_steps):
-        t = k * h
-        k1 = rhs(t, y)
-        k2 = rhs(t + h / 2, y + h / 2 * k1)
-        k3 = rhs(t + h / 2, y + h / 2 * k2)
-        k4 = rhs(t + h, y + h * k3)
-        y = y + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-        if (k + 1) % every == 0:
-            out_t.append((k + 1) * h)
-            out_x.append(y[:nd].copy())
-    return np.array(out_t), np.array(out_x)
+    r = simulate(boom, Feedback((n,), control), t_end, dt=h, output_interval=every * h,
+                 energy=False)
+    if not r.success:
+        raise RuntimeError(f"closed loop in process: {r.message}")
+    x = r.x if r.base_x is None else np.column_stack([r.base_x, r.x])
+    return r.t, x
 
 
 def _closed_loop(fmus: dict[str, dict[str, Any]], boom_file: Path, step: float, t_end: float,

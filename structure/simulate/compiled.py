@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from joints.errors import ForcestateError, InputError
+from joints.errors import ForcestateError, InputError, NumericalError
 from structure.native import core_sources, toolchain
 from structure.simulate.pack import PackedBoom
 
@@ -253,10 +253,16 @@ class CModel:
         self.n_energy = int(self.lib.fs_n_energy(self.ref))
 
 
-def _status_error(code: int, what: str) -> ForcestateError:
-    from joints.errors import NumericalError
+class CoreError(NumericalError):
+    """A call of the C core returned a failing ``fs_status`` (kept in ``status``)."""
 
-    return NumericalError(f"{what}: {STATUS.get(code, f'status {code}')}")
+    def __init__(self, message: str, status: int) -> None:
+        super().__init__(message)
+        self.status = status
+
+
+def _status_error(code: int, what: str) -> CoreError:
+    return CoreError(f"{what}: {STATUS.get(code, f'status {code}')}", code)
 
 
 def link_forces(model: CModel, state: ArrayLike) -> Array:

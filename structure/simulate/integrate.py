@@ -67,7 +67,8 @@ from joints.laws.table import Table
 from structure.boom import Boom
 from structure.simulate import compiled
 from structure.simulate import energy as energy_mod
-from structure.simulate.loads import Load
+from structure.simulate import feedback as feedback_mod
+from structure.simulate.loads import Feedback, Load
 
 Array = NDArray[np.float64]
 METHODS = ("compiled", "reference")
@@ -302,7 +303,11 @@ def _plan(boom: Boom, load: Load | None, t_end: float, state: str, x0: ArrayLike
     if load is not None and math.isfinite(load.resolution) and h > load.resolution:
         notes.append(f"step {h:g} s is coarser than the load's features ({load.resolution:g} s): "
                      "the load is sampled at the step boundaries")
-    if load is not None and load.nodes:
+    if isinstance(load, Feedback):
+        # evaluated at every stage from the state (structure.simulate.feedback)
+        f_drv = np.zeros((t_grid.size, 0))
+        driven = []
+    elif load is not None and load.nodes:
         f_drv = np.asarray(load.forces(t_grid), float)
         if f_drv.shape != (t_grid.size, len(load.nodes)):
             raise InputError(f"load: forces() must return shape {(t_grid.size, len(load.nodes))}, "
@@ -326,10 +331,7 @@ def _plan(boom: Boom, load: Load | None, t_end: float, state: str, x0: ArrayLike
 
 
 # -- the numpy reference path -------------------------------------------------------------------
-class _LawFailure(Exception):
-    def __init__(self, status: int, link: int) -> None:
-        super().__init__(status, link)
-        self.status, self.link = status, link
+_LawFailure = feedback_mod.LawFailure
 
 
 class _Reference:
@@ -509,7 +511,7 @@ def _failure_message(out: compiled.RunOutput, plan: _Plan) -> str:
     t0 = max(out.n_done, 0) * plan.h
     when = f"in the step from t = {t0:g} s" if out.n_done >= 0 else "at the initial state"
     link = out.fail_link
-    if out.status == compiled.FS_OUT_OF_RANGE:
+    if out.status == compiled.FS_OUT_OF_RANGE and link >= 0:
         law = plan.boom.links[link].law
         (x0, x1), (v0, v1) = law.valid_range
         return (f"link {link + 1}: its state left the table's measured range x in [{x0:g}, {x1:g}] m, "
@@ -542,8 +544,58 @@ def _response(plan: _Plan, out: compiled.RunOutput, method: str, state: str,
                     method, plan.h, state, max(out.n_done, 0))
 
 
-def _run(plan: _Plan, method: str, state: str, with_energy: bool) -> Response:
+def _feedback_run(plan: _Plan, load: Feedback, method: str, with_energy: bool
+                  ) -> tuple[compiled.RunOutput, str, str]:
+    """The stage-wise driver: the C core's right-hand side when it builds, else numpy's."""
+    b = plan.boom
+    nd, bf = b.n_nodes + (b.base == "free"), int(b.base == "free")
+    fixed = np.zeros(nd)
+    for col, node in enumerate(plan.driven.tolist()):   # a 1 g fixture on a free base
+        fixed[0 if node < 0 else bf + node] += plan.f_drv[0, col]
+    note = ""
+    if method == "compiled":
+        from structure.simulate.pack import pack
+
+        try:
+            model = compiled.CModel(pack(b))
+        except compiled.BuildError as exc:
+            method, note = "reference", f"compiled path unavailable ({exc}); used the reference path"
+        else:
+            def rhs(s: Array, fe: Array) -> tuple[Array, Array]:
+                try:
+                    return compiled.derivatives(model, s, fe)
+                except compiled.CoreError as exc:
+                    raise _LawFailure(exc.status, -1) from None
+
+            def flink(s: Array) -> Array:
+                try:
+                    return compiled.link_forces(model, s)
+                except compiled.CoreError as exc:
+                    raise _LawFailure(exc.status, -1) from None
+
+    if method == "reference":
+        ref = _Reference(b)
+
+        def rhs(s: Array, fe: Array) -> tuple[Array, Array]:
+            dy, er = ref.deriv(s, fe[bf:], float(fe[0]) if bf else 0.0, with_energy)
+            return dy, (er if er is not None else np.zeros(2 + 3 * b.n_nodes))
+
+        def flink(s: Array) -> Array:
+            return ref.forces(s, False)[0]
+
+    with np.errstate(over="ignore", invalid="ignore"):
+        out = feedback_mod.run_feedback(rhs, flink, load, plan.h, plan.n_steps, plan.out_every,
+                                        plan.state0, b.n_nodes, bf, 2 + 3 * b.n_nodes, fixed,
+                                        with_energy)
+    return out, method, note
+
+
+def _run(plan: _Plan, method: str, state: str, with_energy: bool,
+         load: Load | None = None) -> Response:
     notes = list(plan.notes)
+    if isinstance(load, Feedback):
+        out, used, note = _feedback_run(plan, load, method, with_energy)
+        return _response(plan, out, used, state, notes + ([note] if note else []), with_energy)
     out = None
     used = method
     if method == "compiled":
@@ -608,17 +660,17 @@ def simulate(boom: Boom, load: Load | None, t_end: float, *, state: str = "orbit
         raise InputError(f"method must be 'compiled' or 'reference', got {method!r}")
     plan = _plan(boom, load, t_end, state, x0, v0, dt, output_interval)
     if rtol is None:
-        return _run(plan, method, state, energy)
+        return _run(plan, method, state, energy, load)
     if not (isinstance(rtol, (int, float)) and math.isfinite(rtol) and rtol > 0):
         raise InputError(f"rtol must be a number > 0, got {rtol!r}")
     order = 4 if _smooth(plan.boom) else 1
-    coarse = _run(plan, method, state, energy)
+    coarse = _run(plan, method, state, energy, load)
     for _ in range(max_halvings):
         if not coarse.success:
             return coarse
         finer_plan = _plan(boom, load, t_end, state, x0, v0, plan.h / 2,
                            plan.out_every * plan.h)
-        fine = _run(finer_plan, method, state, energy)
+        fine = _run(finer_plan, method, state, energy, load)
         if not fine.success:
             return fine
         est = _difference(coarse, fine) / (2**order - 1)

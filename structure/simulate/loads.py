@@ -31,7 +31,7 @@ from __future__ import annotations
 
 import math
 import os
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Protocol, runtime_checkable
@@ -476,3 +476,52 @@ def combine(loads: Sequence[Load]) -> Load | None:
     if len(loads) == 1:
         return loads[0]
     return Combined(tuple(loads))
+
+
+@dataclass(frozen=True, eq=False)
+class Feedback:
+    """Forces that depend on the state: ``f = law(t, x, v)`` at every RK4 stage.
+
+    A controller acting on the boom, an actuator with its own law: the integrator evaluates
+    ``law`` at each of the four stages of every step, with the stage's time and node motion,
+    so the closed loop is integrated by the same RK4 as the boom (a monolithic reference for a
+    co-simulation of the same loop).
+
+    Parameters
+    ----------
+    nodes : tuple of int   1-based nodes that carry the forces (0: a free base)
+    law : callable ``(t [s], x (N,) [m], v (N,) [m/s]) -> forces (len(nodes),) [N]``
+    resolution : float  [s]   shortest feature of the forces in time (bounds the step;
+        default none)
+    """
+
+    nodes: tuple[int, ...]
+    law: Callable[[float, Array, Array], ArrayLike]
+    resolution: float = math.inf
+
+    def __post_init__(self) -> None:
+        w = "feedback"
+        if not self.nodes:
+            raise InputError(f"{w}: nodes must name at least one node")
+        object.__setattr__(self, "nodes", tuple(_node(n, w) for n in self.nodes))
+        if not callable(self.law):
+            raise InputError(f"{w}: law must be callable (t, x, v) -> forces, got {self.law!r}")
+        if not (isinstance(self.resolution, (int, float)) and self.resolution > 0):
+            raise InputError(f"{w}: resolution must be > 0 s, got {self.resolution!r}")
+        object.__setattr__(self, "resolution", float(self.resolution))
+
+    @property
+    def t_span(self) -> tuple[float, float] | None:
+        return None
+
+    def forces(self, t: ArrayLike) -> Array:
+        """Not defined without the state: the integrator calls :meth:`at` at every stage."""
+        raise TypeError("feedback: the forces depend on the state; use at(t, x, v)")
+
+    def at(self, t: float, x: Array, v: Array) -> Array:
+        """Forces [N] on ``nodes`` at time ``t`` and node motion ``x``, ``v``."""
+        f = np.asarray(self.law(t, x, v), float).reshape(-1)
+        if f.shape != (len(self.nodes),) or not np.all(np.isfinite(f)):
+            raise InputError(f"feedback: law must return {len(self.nodes)} finite forces at "
+                             f"t = {t:g} s, got {f!r}")
+        return f
