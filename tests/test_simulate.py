@@ -223,6 +223,7 @@ def test_table_out_of_range_gives_success_false_naming_the_link():
         r = simulate(boom, load, 0.02, dt=1e-4, output_interval=1e-3, method=method)
         assert not r.success
         assert r.message.startswith("link 3: its state left the table's measured range")
+        assert r.status == "out_of_range"
         assert 0 < r.t.size < 21 and np.all(np.isfinite(r.x))
 
 
@@ -235,6 +236,7 @@ def test_divergence_is_reported_not_returned_as_nan():
             r = simulate(boom, None, 2.0, x0=[0.01, 0, 0, 0], dt=2e-2, output_interval=2e-2,
                          method=method)
         assert not r.success and "non-finite" in r.message and "smaller dt" in r.message
+        assert r.status == "nonfinite"
         assert np.all(np.isfinite(r.x))
 
 

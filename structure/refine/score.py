@@ -128,8 +128,10 @@ def _run(boom: Boom, f: Array, dt: float, r: int, x0: Array, v0: Array
                    output_interval=dt, energy=False)
     # the force is given on the step grid itself: the note that the step is not finer
     # than the load's sample spacing says nothing here
-    notes = [m for m in res.message.split("; ") if not m.startswith("step ")]
-    return res.x, res.v, bool(res.success), "; ".join(notes) or "ok"
+    notes = [m for m in res.notes if not m.startswith("step ")]
+    if not res.success:
+        return res.x, res.v, False, res.message
+    return res.x, res.v, True, "; ".join(notes) or "ok"
 
 
 def score(boom: Boom, record: Record | BoomRecord, *, periodic: float | None = None,

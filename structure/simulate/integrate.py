@@ -72,6 +72,8 @@ from structure.simulate.loads import Feedback, Load
 
 Array = NDArray[np.float64]
 METHODS = ("compiled", "reference")
+#: ``Response.status`` by the core's ``enum fs_status``, and the step-halving outcome
+STATUSES = ("ok", "out_of_range", "nonfinite", "bad_model", "no_memory", "rtol_not_met")
 STATES = ("orbit", "earth")
 #: steps per shortest period bound and damping bound of the default step (see suggest_dt)
 OMEGA_H = 0.15
@@ -98,6 +100,11 @@ class Response:
     state : str   "orbit" or "earth"
     n_steps : int   completed steps
     error_estimate : float or None   Richardson estimate of the relative error (``rtol=``)
+    status : str   what ended the run, one of :data:`STATUSES`: "ok"; "out_of_range" (a
+        table's range left under extrapolation "error"); "nonfinite" (diverged); "bad_model";
+        "no_memory"; "rtol_not_met" (``rtol=`` not reached by the halvings)
+    notes : tuple of str   remarks on the run (fallbacks, the step, a 1 g fixture), also
+        appended to ``message``
     """
 
     t: Array
@@ -114,6 +121,8 @@ class Response:
     state: str
     n_steps: int
     error_estimate: float | None = None
+    status: str = "ok"
+    notes: tuple[str, ...] = ()
 
     @property
     def n_nodes(self) -> int:
@@ -123,7 +132,8 @@ class Response:
     def summary(self) -> dict[str, Any]:
         """JSON-ready summary: run facts, extremes, energy balance."""
         out: dict[str, Any] = {
-            "success": self.success, "message": self.message, "method": self.method,
+            "success": self.success, "status": self.status, "message": self.message,
+            "method": self.method,
             "state": self.state, "dt": self.dt, "n_steps": self.n_steps,
             "n_outputs": int(self.t.size), "t_end": float(self.t[-1]) if self.t.size else 0.0,
         }
@@ -541,7 +551,9 @@ def _response(plan: _Plan, out: compiled.RunOutput, method: str, state: str,
         msg += "; " + "; ".join(notes)
     return Response(t, s[:, bf:nd].copy(), s[:, nd + bf:].copy(), out.link_force, en,
                     s[:, 0].copy() if bf else None, s[:, nd].copy() if bf else None, ok, msg,
-                    method, plan.h, state, max(out.n_done, 0))
+                    method, plan.h, state, max(out.n_done, 0),
+                    status=STATUSES[out.status] if 0 <= out.status < 5 else "bad_model",
+                    notes=tuple(notes))
 
 
 def _feedback_run(plan: _Plan, load: Feedback, method: str, with_energy: bool
@@ -678,6 +690,6 @@ def simulate(boom: Boom, load: Load | None, t_end: float, *, state: str = "orbit
         if est <= rtol:
             return fine
         plan, coarse = finer_plan, fine
-    return dataclasses.replace(coarse, success=False, message=(
+    return dataclasses.replace(coarse, success=False, status="rtol_not_met", message=(
         f"rtol={rtol:g} not reached after {max_halvings} halvings of the step (estimate "
         f"{coarse.error_estimate:g} at dt={coarse.dt:g} s)"))
