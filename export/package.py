@@ -70,7 +70,7 @@ class ExportResult:
     step : float  [s]   fixed internal RK4 step (Co-Simulation)
     v_reg : float  [m/s]   Model Exchange regularisation of ideal Coulomb steps (0: none needed)
     state : str   "orbit" or "earth" (start values of gravity and state)
-    n_inputs : int   node force inputs ``force[1..N]`` (N, as before ``force[0]`` existed:
+    n_inputs : int   node force inputs ``force[1..N]`` (N:
         callers take it for the node count)
     base_input : bool   the FMU also has ``force[0]``, the force on its free base
     n_outputs, n_parameters, n_event_indicators : int

@@ -3,7 +3,7 @@
 One layout serves the generated data header (:mod:`export.datagen`, which the C reads) and
 the model description (:mod:`export.model_description`), so the two cannot disagree.
 
-Names follow the boom file (DESIGN.md), 1-based like the CLI, structured naming convention:
+Names follow the boom file (docs/boom-file.md), 1-based like the CLI, structured naming convention:
 
 =========================  ===========  =========  ======================================
 name                       causality    unit       meaning

@@ -1,4 +1,4 @@
-"""Read, validate and write the boom file (DESIGN.md): a TOML chain of masses and links.
+"""Read, validate and write the boom file (docs/boom-file.md): a TOML chain of masses and links.
 
 ::
 

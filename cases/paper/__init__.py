@@ -48,6 +48,7 @@ from cases.paper.experiments import (
 from cases.paper.figures import damper_figure, error_figure
 from cases.paper.linearization import carrying, earth_vs_space_study
 from cases.paper.report import write_report
+from joints.identify.accuracy import TARGETS as ACCURACY_TARGETS
 from joints.identify.fsmap import force_state_map
 from joints.identify.pipeline import Identification, identify
 from joints.io.files import write_json
@@ -65,9 +66,8 @@ Progress = Callable[[str], None] | None
 INSTRUMENT_SEED = 2024
 PROOF_MASS = 1.0  # [kg] the paper's calibration proof mass
 
-#: targets of the foundation issue for drives at or below resonance
-TARGETS = {"linear.k": 0.005, "linear.c": 0.03, "coulomb#1.fc": 0.03, "cubic.k3": 0.03,
-           "deadband.gap": 0.05, "deadband.k": 0.05}
+#: the accuracy identify promises for drives at or below resonance
+TARGETS = ACCURACY_TARGETS
 
 
 @dataclass(frozen=True)

@@ -48,7 +48,7 @@ F_MAX = 600.0
 #: distort a 300 Hz multisine by a few percent
 UPSAMPLE = 4
 UPSAMPLE_QUICK = 2
-#: the NRMS target of the issue at every level not used for fitting
+#: the NRMSE the study aims for at every level not used for fitting
 TARGET = 0.05
 
 #: the NRMSE target of the refined models at every level (periodic steady state)

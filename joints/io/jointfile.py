@@ -1,4 +1,4 @@
-"""The joint file (DESIGN.md): a surface, a table, or both, and an estimated test mass.
+"""The joint file (docs/joint-file.md): a surface, a table, or both, and an estimated test mass.
 
 No pickle: a joint file is JSON, and loading it never executes code.
 """

@@ -1,6 +1,6 @@
 """Read, validate and write measured records: CSV, NPZ, MATLAB ``.mat``; read UFF 58.
 
-File layout (DESIGN.md, "Measured record"): one column per channel, named
+File layout (docs/record.md): one column per channel, named
 
 * single joint rig: ``t, force, x, v, a`` -- ``t`` and ``force`` are required, and at least
   one motion channel (``x``, ``v`` or ``a``); absent motion channels are derived later by

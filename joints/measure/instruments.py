@@ -22,7 +22,7 @@ Delays and gains are properties of an :class:`Instruments` object: a test run an
 calibration run measured through the same object share them.  Only the noise is drawn at
 measurement time, from an explicit ``seed`` / ``numpy.random.Generator``.
 
-:func:`paper_instruments` is the preset of the foundation issue's acceptance setting: noise
+:func:`paper_instruments` is the preset of the paper-like acceptance setting: noise
 0.5 % of each channel's RMS, a different delay per channel up to 0.5 ms, a 4-pole Bessel
 anti-alias filter on every channel, gain errors on force, v and a (x, the LVDT, is the
 primary standard with gain 1, as in the paper), and a drifting accelerometer.
@@ -479,7 +479,7 @@ PAPER_ACCEL_DRIFT = Drift(offset=0.02, slope=3.0e-4, warmup=0.04, tau=20.0)
 def paper_instruments(seed: int, *, noise_rel: float = 0.005, max_delay: float = 0.5e-3,
                       cutoff: float = 1000.0, gain_error: float = 0.01,
                       accel_drift: Drift | None = PAPER_ACCEL_DRIFT) -> Instruments:
-    """Instruments like the paper's (and the foundation issue's acceptance setting).
+    """Instruments like the paper's (the acceptance setting of joints.identify.accuracy).
 
     Every channel: white noise ``noise_rel`` of its RMS, a pure delay drawn uniformly in
     ``[0, max_delay]`` (different per channel), a 4-pole Bessel anti-alias filter (``norm=
