@@ -1,4 +1,4 @@
-"""The response CSV (docs/response-files.md): ``t``, then ``x[i]``, ``v[i]`` of every node, then ``link_force[j]``.
+"""The response CSV (docs/response-files.md): ``t``, ``x[i]``, ``v[i]``, ``link_force[j]``.
 
 Columns, in this order: ``t``; ``x[0]``, ``v[0]`` for a free base only; ``x[1]..x[N]``;
 ``v[1]..v[N]``; ``link_force[1]..link_force[N]``.  Numbers at full precision (``%.17g``) so
