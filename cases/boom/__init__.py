@@ -27,13 +27,13 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from matplotlib.figure import Figure
 
+from cases.study import Progress, say
 from joints.identify.pipeline import identify
 from joints.io.files import write_json, write_text
 from joints.io.jointfile import save_joint
@@ -55,8 +55,6 @@ from structure.plots.boom import (
 )
 from structure.simulate.integrate import simulate
 from structure.simulate.loads import Impulse
-
-Progress = Callable[[str], None] | None
 
 #: the spacecraft [kg] and the boom's node masses [kg], base outward
 BASE_MASS = 200.0
@@ -88,10 +86,6 @@ AMPLITUDE = 0.5e-3
 IMPULSE = {"area": 0.05, "t0": 0.01, "width": 0.002}
 
 
-def _say(progress: Progress, msg: str) -> None:
-    if progress:
-        progress(msg)
-
 
 # -- 1. joints from the virtual rig -----------------------------------------------------------
 def identify_joints(out: Path, quick: bool, progress: Progress = None) -> dict[str, Any]:
@@ -101,7 +95,7 @@ def identify_joints(out: Path, quick: bool, progress: Progress = None) -> dict[s
     grid = 12 if quick else 20
     facts: dict[str, Any] = {}
     for i, (name, spec) in enumerate(JOINTS.items()):
-        _say(progress, f"rig test and identification: {name}")
+        say(progress, f"rig test and identification: {name}")
         rig = Rig(mass=RIG_MASS).attach(*spec["elements"])
         inst = paper_instruments(RIG_SEED + i, max_delay=0.0, gain_error=0.0)
         run = run_rig(rig, RampedSine(amplitude=spec["drive"], frequency=20.0, ramp_period=ramp),
@@ -319,12 +313,12 @@ def run(out: Path, quick: bool = False, progress: Progress = None) -> dict[str, 
     boom = load_boom(out / "boom.toml")
     boom_tab = load_boom(out / "boom_table.toml")
 
-    _say(progress, "1 g and orbit states, tangent and secant modes")
+    say(progress, "1 g and orbit states, tangent and secant modes")
     eo = earth_orbit(boom)
     eo_sec = earth_orbit(boom, amplitude=AMPLITUDE)
     eo_tab = earth_orbit(boom_tab)
 
-    _say(progress, "off-loading sweep")
+    say(progress, "off-loading sweep")
     offloads = [0.0, 0.5, 0.9, 1.0] if quick else [0.0, 0.25, 0.5, 0.75, 0.9, 0.95, 1.0]
     n_show = 3
     sweep_f = [_flexible_freqs(boom_modes(boom.replace(offload=o), "earth"))[:n_show]
@@ -332,7 +326,7 @@ def run(out: Path, quick: bool = False, progress: Progress = None) -> dict[str, 
     sweep = {"offload": offloads, "frequencies": sweep_f,
              "orbit": _flexible_freqs(eo.orbit)[:n_show]}
 
-    _say(progress, "time response to the same disturbance in 1 g and in orbit")
+    say(progress, "time response to the same disturbance in 1 g and in orbit")
     t_end = 0.5 if quick else 3.0
     tip = len(NODE_MASSES)
     load = Impulse(node=tip, **IMPULSE)
@@ -352,7 +346,7 @@ def run(out: Path, quick: bool = False, progress: Progress = None) -> dict[str, 
         if r.energy is not None:
             resp[state]["energy"] = r.energy.summary()
 
-    _say(progress, "figures")
+    say(progress, "figures")
     dpi = 50 if quick else 130  # the quick setting checks the figures, not their looks
     figs = _figure_joint_maps(facts, out, dpi)
     figs += _simple_figures(eo, eo_sec, out, dpi)

@@ -23,13 +23,13 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from matplotlib.figure import Figure
 
+from cases.study import Progress, say
 from export.build import captured_output
 from export.cosim import (
     Connection,
@@ -47,8 +47,6 @@ from structure.boomfile import load_boom
 from structure.simulate.integrate import simulate, suggest_dt
 from structure.simulate.loads import Feedback, Impulse, Sampled
 
-Progress = Callable[[str], None] | None
-
 #: tip disturbance: half-sine impulse [N s] starting at t0 [s], lasting width [s]
 IMPULSE = {"area": 0.05, "t0": 0.01, "width": 0.002}
 #: PD tip-position controller: f = KP (r - x_tip) - KD v_tip, setpoint step R at T_STEP
@@ -59,16 +57,12 @@ KP, KD = 5.0e3, 60.0      # [N/m], [N s/m]
 R, T_STEP = 2.0e-3, 0.0256  # [m], [s] (on the grid of every communication step used)
 
 
-def _say(progress: Progress, msg: str) -> None:
-    if progress is not None:
-        progress(msg)
-
 
 def _boom_files(out: Path, quick: bool, progress: Progress) -> tuple[Path, Path]:
     """The boom of cases/boom (its joints identified on the virtual rig), written to ``out``."""
     from cases.boom import boom_toml, identify_joints
 
-    _say(progress, "identifying the joints of cases/boom on the virtual rig")
+    say(progress, "identifying the joints of cases/boom on the virtual rig")
     identify_joints(out, quick)
     write_text(out / "boom.toml", boom_toml("surface"))
     write_text(out / "boom_table.toml", boom_toml("table"))
@@ -81,7 +75,7 @@ def _exports(out: Path, boom_file: Path, table_file: Path, step: float,
              "fmi2_me": (boom_file, 2, "me"), "fmi2_cs_table": (table_file, 2, "cs")}
     done: dict[str, dict[str, Any]] = {}
     for name, (src, fmi, kind) in specs.items():
-        _say(progress, f"exporting and validating {name}")
+        say(progress, f"exporting and validating {name}")
         path = out / f"{name}.fmu"
         t0 = time.perf_counter()
         res = export_fmu(load_boom(src), path, fmi=fmi, kind=kind, step=step)
@@ -117,7 +111,7 @@ def _open_loop(fmus: dict[str, dict[str, Any]], boom_file: Path, table_file: Pat
     xs = [f"x[{i}]" for i in range(n + 1)]
     runs: dict[str, Any] = {}
     for name in ("fmi2_cs", "fmi3_cs", "fmi2_cs_table"):
-        _say(progress, f"open loop: {name} through fmpy")
+        say(progress, f"open loop: {name} through fmpy")
         info = fmus[name]
         res = cosimulate([FmuComponent(info["path"], "boom")], [], t_end, step, load=load,
                          load_target="boom", ramp=True, record=[f"boom.{c}" for c in xs])
@@ -128,7 +122,7 @@ def _open_loop(fmus: dict[str, dict[str, Any]], boom_file: Path, table_file: Pat
                       "comm_step": step, "input": "ramped" if info["fmi"] == 2 else "held"}
     # Model Exchange by CVode from the state the impulse leaves (no input: fmpy applies ME
     # inputs only at its own sample times)
-    _say(progress, "open loop: fmi2_me with CVode")
+    say(progress, "open loop: fmi2_me with CVode")
     from fmpy import simulate_fmu
 
     t_kick = IMPULSE["t0"] + IMPULSE["width"]
@@ -219,14 +213,14 @@ def _closed_loop(fmus: dict[str, dict[str, Any]], boom_file: Path, step: float, 
     n = fmus["fmi2_cs"]["inputs"]
     grid = max(factors) * step  # errors are compared where every run has a point
     # the setpoint step falls on a communication point of every run
-    _say(progress, "closed loop: monolithic reference (in process)")
+    say(progress, "closed loop: monolithic reference (in process)")
     t_ref, x_ref = _monolithic(boom_file, step / 2, t_end, every=2 * max(factors))
     xs = [f"x[{i}]" for i in range(n + 1)]
     runs: dict[str, Any] = {}
     for fmi in (2, 3):
         for m in factors if fmi == 2 else factors[:1]:
             H = m * step
-            _say(progress, f"closed loop: FMI {fmi}.0 co-simulation at H = {H:.3g} s")
+            say(progress, f"closed loop: FMI {fmi}.0 co-simulation at H = {H:.3g} s")
             res = cosimulate([_controller(), FmuComponent(fmus[f"fmi{fmi}_cs"]["path"], "boom")],
                              [Connection(f"boom.x[{n}]", "ctrl.x_tip"),
                               Connection(f"boom.v[{n}]", "ctrl.v_tip"),

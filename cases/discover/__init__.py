@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from matplotlib.figure import Figure
 
+from cases.study import Progress, say
 from joints.identify.pipeline import prepare
 from joints.io.files import write_json, write_text
 from joints.laws.surface import Surface
@@ -36,8 +36,6 @@ from structure.discover.loop import Discovery, discover
 from structure.plots import discover as dp
 from structure.simulate.loads import Sampled
 
-Progress = Callable[[str], None] | None
-
 #: the paper's 2 kg / 11 Hz article, with a little flexure damping (undamped, any force
 #: noise would ring for ever and no model could follow the record)
 FLEXURE = Flexure(k=paper_flexure().k, c=3.0)
@@ -60,10 +58,6 @@ BOOM_LINEAR = (Linear(k=2.0e4, c=3.0), Linear(k=1.5e4, c=2.0), Linear(k=1.0e4, c
 BOOM_HIDDEN = ((2, Coulomb(fc=3.0, v_slip=0.01)), (3, Cubic(k3=5e8)))
 BOOM_DRIVE = RampedSine(amplitude=30.0, frequency=6.0, ramp_period=4.0)
 
-
-def _say(progress: Progress, msg: str) -> None:
-    if progress is not None:
-        progress(msg)
 
 
 def _boom(hidden: tuple[int, Any] | None) -> Boom:
@@ -254,18 +248,18 @@ def run(out: Path, quick: bool = False, progress: Progress = None) -> dict[str, 
     # figures dominate the quick run's time: drawn coarser there
     dpi = 60 if quick else 130
     inst = paper_instruments(seed=11)
-    _say(progress, "calibrating the instruments on the proof mass")
+    say(progress, "calibrating the instruments on the proof mass")
     cal = calibrate(calibration_run(inst, fs=fs, duration=duration, seed=5).record, 1.0)
     rig_rows = []
     for name, element, expected in RIG_SCENARIOS:
         if quick and name not in QUICK_RIG:
             continue
-        _say(progress, f"rig: {name}")
+        say(progress, f"rig: {name}")
         rig_rows.append(_rig_case(name, element, expected, inst, cal, fs, duration, out, None,
                                   dpi))
     boom_rows = []
     for hidden in (BOOM_HIDDEN[:1] if quick else BOOM_HIDDEN) + (None,):
-        _say(progress, f"boom: {'nothing hidden' if hidden is None else hidden[1].type}")
+        say(progress, f"boom: {'nothing hidden' if hidden is None else hidden[1].type}")
         boom_rows.append(_boom_case(hidden, 8.0 if quick else 16.0, 1000.0, out, None, dpi))
     ax = dp._axes(None, size=(9.0, 3.8))
     rows = rig_rows + boom_rows

@@ -23,7 +23,6 @@ import dataclasses
 import json
 import math
 import time
-from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -48,6 +47,7 @@ from cases.paper.experiments import (
 from cases.paper.figures import damper_figure, error_figure
 from cases.paper.linearization import carrying, earth_vs_space_study
 from cases.paper.report import write_report
+from cases.study import Progress
 from joints.identify.accuracy import TARGETS as ACCURACY_TARGETS
 from joints.identify.fsmap import force_state_map
 from joints.identify.pipeline import Identification, identify
@@ -59,8 +59,6 @@ from joints.measure.instruments import Instruments, paper_instruments
 from joints.plots.maps import plot_projection, plot_surface, save_png
 from joints.rig import PAPER_FN, Rig, calibration_run, run_rig
 from joints.rig.drives import RampedSine
-
-Progress = Callable[[str], None] | None
 
 #: the laboratory's instruments (delays and gains are properties of the chain)
 INSTRUMENT_SEED = 2024

@@ -5,7 +5,6 @@ from __future__ import annotations
 import math
 import os
 import time
-from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -13,6 +12,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from cases.study import Progress, say
 from joints.errors import InputError
 from joints.identify.fit import fit_surface
 from joints.io.files import atomic_open, write_json, write_text
@@ -23,7 +23,6 @@ from structure.discover.loop import Discovery, discover
 from structure.plots import discover as dp
 
 Array = NDArray[np.float64]
-Progress = Callable[[str], None] | None
 
 #: input RMS levels [mV] of the five measurements (SOURCE.md)
 LEVELS = (5, 20, 50, 100, 150)
@@ -191,10 +190,6 @@ def level_record(lv: Level, upsample: int = UPSAMPLE, f_max: float = F_MAX) -> R
                         "source": lv.source})
 
 
-def _say(progress: Progress, msg: str) -> None:
-    if progress is not None:
-        progress(msg)
-
 
 def _nrms(c: Comparison) -> float:
     """NRMS of the output y (the displacement): the measured channel."""
@@ -213,7 +208,7 @@ def run(out: Path, quick: bool = False, progress: Progress = None) -> dict[str, 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     t_start = time.perf_counter()
-    _say(progress, "loading the five levels (averaged steady-state periods)")
+    say(progress, "loading the five levels (averaged steady-state periods)")
     levels = load_levels()
     r = UPSAMPLE_QUICK if quick else UPSAMPLE
     recs = {L: level_record(lv, r) for L, lv in levels.items()}
@@ -226,19 +221,19 @@ def run(out: Path, quick: bool = False, progress: Progress = None) -> dict[str, 
     # 1. the linear model at the lowest level: F = m a + k x + c v + f0 (offsets are real:
     #    the input has a DC part), the "mass" estimated with the rest
     lin_rec = recs[LINEAR_LEVEL]
-    _say(progress, f"identifying the linear model at {LINEAR_LEVEL} mV")
+    say(progress, f"identifying the linear model at {LINEAR_LEVEL} mV")
     lin = fit_surface(lin_rec.x, lin_rec.v, lin_rec.force, ["linear", "constant"], a=lin_rec.a)
     model = rig_boom(lin.surface, lin.mass.value, source=f"linear model ({LINEAR_LEVEL} mV)")
 
     # 2. the workflow at the highest level
-    _say(progress, f"discovering what the linear model misses at {DISCOVER_LEVEL} mV")
+    say(progress, f"discovering what the linear model misses at {DISCOVER_LEVEL} mV")
     d = discover(model, recs[DISCOVER_LEVEL], estimate_mass=True,
                  max_steps=2 if quick else 4, substeps=1, progress=progress)
 
     # 3. predict every level by simulation with its measured input, before and after
     rows = []
     for L in predict:
-        _say(progress, f"predicting {L} mV")
+        say(progress, f"predicting {L} mV")
         before = compare(model, recs[L], substeps=1)
         after = compare(d.boom, recs[L], substeps=1)
         used = L in (LINEAR_LEVEL, DISCOVER_LEVEL)
@@ -252,7 +247,7 @@ def run(out: Path, quick: bool = False, progress: Progress = None) -> dict[str, 
     figs = _figures(d, rows, out, dpi, quick)
     # 4. force-state fit, then simulation-error refinement, at one level and at several;
     #    every level predicted in its periodic steady state
-    _say(progress, "refining on the simulation error (one level, several levels)")
+    say(progress, "refining on the simulation error (one level, several levels)")
     refined = refine_levels(levels, [t.type for t in d.boom.links[0].law.terms], quick)
     figs.append(_refine_figure(refined, out, dpi))
     summary: dict[str, Any] = {
