@@ -51,6 +51,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="forcestate",
         description="Force-state mapping of nonlinear joints, and what they do in a structure.")
+    parser.add_argument("--debug", action="store_true",
+                        help="print the traceback of an internal error (for a bug report)")
     sub = parser.add_subparsers(dest="verb", metavar="VERB")
     sub.required = True
     for info in sorted(pkgutil.iter_modules(__path__), key=lambda m: m.name):
@@ -64,26 +66,41 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``forcestate`` console script; returns the exit code."""
+    """Entry point of the ``forcestate`` console script; returns the exit code.
+
+    Exit codes: 0 success; 2 bad input (the product's own errors of ``joints.errors``, a
+    file that cannot be read or written, a usage error), one line on stderr; 3 an internal
+    error (a bug), one line saying how to report it, the traceback only with ``--debug``;
+    130 interrupted (Ctrl-C), with every pre-existing output unchanged.
+    """
     _use_headless_matplotlib()
     from joints.errors import ForcestateError
 
     parser = build_parser()
     args = parser.parse_args(argv)
+    verb = getattr(args, "verb", None) or "forcestate"
     try:
         return int(args.func(args) or 0)
     except KeyboardInterrupt:
-        print("forcestate: interrupted", file=sys.stderr)
+        print(f"forcestate {verb}: interrupted; no output was changed", file=sys.stderr)
         return 130
-    except (ForcestateError, ValueError, TypeError, OSError, KeyError) as exc:
+    except (ForcestateError, OSError) as exc:
         msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        if isinstance(exc, OSError) and exc.filename and str(exc.filename) not in msg:
-            msg = f"{exc.filename}: {msg}"
-        print(f"forcestate {args.verb}: error: {msg}", file=sys.stderr)
+        if isinstance(exc, OSError):
+            msg = exc.strerror or msg
+            if exc.filename and str(exc.filename) not in msg:
+                msg = f"{exc.filename}: {msg}"
+        print(f"forcestate {verb}: error: {msg}", file=sys.stderr)
         return EXIT_INPUT
     except Exception as exc:  # noqa: BLE001 - the CLI promises no traceback
-        print(f"forcestate {args.verb}: internal error: {type(exc).__name__}: {exc}".splitlines()[0],
-              file=sys.stderr)
+        if args.debug:
+            import traceback
+
+            traceback.print_exc()
+        text = f"{type(exc).__name__}: {exc}".splitlines()[0][:300]
+        print(f"forcestate {verb}: internal error ({text}); this is a bug in forcestate, not "
+              f"in your input: please report it with the command line and, from a rerun with "
+              f"--debug, the traceback", file=sys.stderr)
         return EXIT_INTERNAL
 
 
