@@ -23,8 +23,10 @@
     g = 9.81                   # [m/s^2] along the boom axis (+x outward); 0 for orbit only
     offload = 0.0              # fraction carried by an off-loading suspension, 0..1 (default 0)
 
-``g`` is required (no physical constant is defaulted): a boom that only ever flies says
-``g = 0``.  Every error names the file and the entry: ``boom.toml: node 3: missing 'mass'``.
+Without a ``[gravity]`` table the boom has ``g = 0`` (a model that never sees gravity), and
+:func:`gravity_note` gives the one line the commands print to say so; with the table, ``g``
+is required in it.  Joint paths are read relative to the boom file's folder.
+Every error names the file and the entry: ``boom.toml: node 3: missing 'mass'``.
 
 Examples
 --------
@@ -63,12 +65,32 @@ TOP_KEYS = {"boom", "gravity"}
 BOOM_KEYS = {"base", "base_mass", "node"}
 NODE_KEYS = {"mass", "joint", "law", "terms", "k", "c"}
 GRAVITY_KEYS = {"g", "offload"}
+#: The largest boom file read [bytes]
+BOOM_MAX_BYTES = 16 << 20
+
+
+def gravity_note(path: str | os.PathLike[str]) -> str:
+    """The line to print when the boom file has no ``[gravity]`` (g = 0); ``""`` otherwise."""
+    from joints.io.files import read_text_file
+
+    try:
+        d = tomllib.loads(read_text_file(path, "boom file", max_bytes=BOOM_MAX_BYTES))
+    except (InputError, tomllib.TOMLDecodeError, RecursionError):
+        return ""
+    if "gravity" in d:
+        return ""
+    return (f"note: {path} has no [gravity]: g = 0 (orbit only); add [gravity] g = 9.81 "
+            f"for the 1 g state")
 
 
 def _number(val: Any, where: str, name: str) -> float:
     if isinstance(val, bool) or not isinstance(val, (int, float)):
         raise InputError(f"{where}: {name} must be a number, got {val!r}")
-    out = float(val)
+    try:
+        out = float(val)
+    except OverflowError:
+        raise InputError(f"{where}: {name} is an integer of {len(str(abs(val)))} digits, "
+                         f"beyond float range") from None
     if not math.isfinite(out):
         raise InputError(f"{where}: {name} must be finite, got {val!r}")
     return out
@@ -172,9 +194,9 @@ def boom_from_dict(d: Mapping[str, Any], where: str = "boom.toml",
             raise InputError(f"{at}: mass must be > 0 kg, got {m:g}")
         masses.append(m)
         links.append(_link(node, at, base_dir))
-    grav = d.get("gravity")
+    grav = d.get("gravity", {"g": 0.0})
     if not isinstance(grav, Mapping):
-        raise InputError(f"{where}: missing table [gravity] with 'g' [m/s^2] (g = 0 for orbit only)")
+        raise InputError(f"{where}: [gravity] must be a table with 'g' [m/s^2], got {grav!r}")
     _unknown(grav, GRAVITY_KEYS, f"{where}: [gravity]")
     if "g" not in grav:
         raise InputError(f"{where}: [gravity]: missing 'g' [m/s^2] (g = 0 for orbit only)")
@@ -194,19 +216,16 @@ def load_boom(path: str | os.PathLike[str]) -> Boom:
     InputError
         When the file is missing, is not TOML, or an entry is bad (the message names it).
     """
+    from joints.io.files import read_text_file
+
     p = Path(path)
+    text = read_text_file(p, "boom file", max_bytes=BOOM_MAX_BYTES)
     try:
-        raw = p.read_bytes()
-    except FileNotFoundError:
-        raise InputError(f"{p}: boom file does not exist") from None
-    except OSError as exc:
-        raise InputError(f"{p}: cannot read boom file ({exc.strerror})") from None
-    try:
-        d = tomllib.loads(raw.decode("utf-8"))
-    except UnicodeDecodeError:
-        raise InputError(f"{p}: boom file is not UTF-8 text") from None
+        d = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise InputError(f"{p}: not valid TOML ({exc})") from None
+    except RecursionError:
+        raise InputError(f"{p}: TOML nested too deep") from None
     return boom_from_dict(d, str(p), p.parent)
 
 

@@ -5,7 +5,6 @@ No pickle: a joint file is JSON, and loading it never executes code.
 
 from __future__ import annotations
 
-import json
 import math
 import os
 from collections.abc import Mapping
@@ -23,6 +22,8 @@ from joints.laws.table import Table
 
 FORMAT = "forcestate/joint"
 VERSION = 1
+#: The largest joint file read [bytes] (a 1000 x 1000 table with std and counts is ~60 MB).
+JOINT_MAX_BYTES = 256 << 20
 
 
 @runtime_checkable
@@ -124,17 +125,11 @@ def load_joint(path: str | os.PathLike[str]) -> Joint:
     InputError
         Naming the file and the field when it does not exist or is malformed.
     """
+    from joints.io.files import load_json_text, read_text_file
+
     p = Path(path)
-    try:
-        text = p.read_text()
-    except FileNotFoundError:
-        raise InputError(f"{p}: joint file does not exist") from None
-    except OSError as exc:
-        raise InputError(f"{p}: cannot read joint file ({exc.strerror})") from None
-    try:
-        d = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise InputError(f"{p}: not valid JSON (line {exc.lineno}: {exc.msg})") from None
+    text = read_text_file(p, "joint file", max_bytes=JOINT_MAX_BYTES)
+    d = load_json_text(text, str(p))
     return Joint.from_dict(d, str(p))
 
 

@@ -50,6 +50,7 @@ Examples
 from __future__ import annotations
 
 import json
+import math
 import os
 import re
 import warnings
@@ -73,7 +74,9 @@ Array = NDArray[np.float64]
 #: :mod:`joints.measure.channels` (Savitzky-Golay, polynomial order 4) spans 5 samples.
 MIN_SAMPLES = 5
 SUFFIXES = (".csv", ".npz", ".mat")  # written and read
-READ_SUFFIXES = (*SUFFIXES, *uff.SUFFIXES)
+HDF5_SUFFIXES = (".h5", ".hdf5")   # optional extra forcestate[hdf5]
+TDMS_SUFFIXES = (".tdms",)          # optional extra forcestate[tdms]
+READ_SUFFIXES = (*SUFFIXES, *HDF5_SUFFIXES, *TDMS_SUFFIXES, *uff.SUFFIXES)
 MOTION = ("x", "v", "a")
 UNITS = {"t": "s", "force": "N", "x": "m", "v": "m/s", "a": "m/s^2", "link_force": "N"}
 
@@ -98,13 +101,18 @@ class _Table:
 # ----------------------------------------------------------------------------- reading
 
 
-def load_record(path: str | os.PathLike[str]) -> Record:
+def load_record(path: str | os.PathLike[str], *, fs: float | None = None,
+                columns: dict[str, str] | None = None) -> Record:
     """Load and validate a single-joint record (``t, force, x, v, a``).
 
     Parameters
     ----------
     path : path-like
-        ``.csv``, ``.npz``, ``.mat``, or ``.uff`` / ``.unv`` (UFF 58) file.
+        ``.csv``, ``.npz``, ``.mat``, ``.h5`` / ``.hdf5`` (extra ``forcestate[hdf5]``),
+        ``.tdms`` (extra ``forcestate[tdms]``) or ``.uff`` / ``.unv`` (UFF 58) file.
+    fs : float, optional  [Hz]   sample rate of a file without a ``t`` column:
+        ``t = i / fs`` from 0
+    columns : dict, optional   record name -> the file's column name (``{"force": "F1"}``)
 
     Returns
     -------
@@ -118,11 +126,12 @@ def load_record(path: str | os.PathLike[str]) -> Record:
     InputError
         Naming the file, column, row and value (see the module docstring).
     """
-    table = _read_table(path, boom=False)
+    table = _read_table(path, boom=False, fs=fs, columns=columns)
     cols = table.columns
     if "force" not in cols and any(_INDEXED.match(n) for n in cols):
         raise InputError(f"{table.path}: missing column 'force'; the columns "
-                         f"{_names(cols)} look like a boom record (use load_boom_record)")
+                         f"{_names(cols)} look like a boom record (with identify: --boom "
+                         f"BOOM.toml --link J maps one link of it)")
     _require(table, ("t", "force"))
     motion = [c for c in MOTION if c in cols]
     if not motion:
@@ -140,7 +149,8 @@ def load_record(path: str | os.PathLike[str]) -> Record:
                   **{c: cols.get(c) for c in CHANNELS})
 
 
-def load_boom_record(path: str | os.PathLike[str]) -> BoomRecord:
+def load_boom_record(path: str | os.PathLike[str], *, fs: float | None = None,
+                     columns: dict[str, str] | None = None) -> BoomRecord:
     """Load and validate a boom record (``t``, then ``force[i], x[i], v[i], a[i]``).
 
     Also reads the response CSV of ``forcestate simulate`` (``t, x[i], v[i], link_force[j]``).
@@ -150,6 +160,7 @@ def load_boom_record(path: str | os.PathLike[str]) -> BoomRecord:
     path : path-like
         ``.csv``, ``.npz``, ``.mat``, or ``.uff`` / ``.unv`` (UFF 58, nodes numbered as
         :mod:`joints.io.uff` says) file.
+    fs, columns : optional   as for :func:`load_record`
 
     Returns
     -------
@@ -162,7 +173,7 @@ def load_boom_record(path: str | os.PathLike[str]) -> BoomRecord:
         Naming the file, column, row and value; also for a motion channel given for some
         nodes only, or a node number below 1.
     """
-    table = _read_table(path, boom=True)
+    table = _read_table(path, boom=True, fs=fs, columns=columns)
     cols = table.columns
     _require(table, ("t",))
     # (channel, node) -> column name; node None for a whole 2-D array
@@ -288,6 +299,13 @@ def _validate(table: _Table, used: list[str] | tuple[str, ...]) -> None:
                 node = int(np.flatnonzero(~finite[row])[0])
                 what, bad = f"column {name!r} (node {node + 1})", arr[row, node]
             raise InputError(f"{path}: {what}, {table.where(row)}: value {bad} is not finite")
+        # sums of squares (fits, RMS) must stay finite: refuse values whose squares overflow
+        limit = math.sqrt(np.finfo(np.float64).max / max(arr.size, 1))
+        peak = float(np.max(np.abs(arr))) if arr.size else 0.0
+        if peak > limit:
+            raise InputError(f"{path}: column {name!r} holds |value| up to {peak:.3g}; its "
+                             f"squares overflow (limit {limit:.3g} for {arr.size} values): "
+                             f"rescale the channel to SI units")
     t = cols["t"]
     increasing = t[1:] > t[:-1]  # no float temporary: this runs on every load
     if not increasing.all():
@@ -296,25 +314,170 @@ def _validate(table: _Table, used: list[str] | tuple[str, ...]) -> None:
                          f"t = {float(t[i])!r} follows t = {float(t[i - 1])!r}")
 
 
-def _read_table(path: str | os.PathLike[str], *, boom: bool) -> _Table:
+def _read_table(path: str | os.PathLike[str], *, boom: bool, fs: float | None = None,
+                columns: dict[str, str] | None = None) -> _Table:
+    """The columns of a file, renamed by ``columns``, with ``t`` made from ``fs``."""
+    table = _read_raw(path, boom=boom)
+    if columns:
+        table = _rename(table, columns)
+    if fs is not None:
+        if not (isinstance(fs, (int, float)) and math.isfinite(fs) and fs > 0):
+            raise InputError(f"--fs must be a sample rate > 0 Hz, got {fs!r}")
+        if "t" in table.columns:
+            raise InputError(f"{table.path}: has a time column 't'; --fs is for a file "
+                             f"without one (drop --fs, or map another column to t)")
+        if not table.columns:
+            raise InputError(f"{table.path}: no columns")
+        n = next(iter(table.columns.values())).shape[0]
+        cols = {"t": np.arange(n) / float(fs), **table.columns}
+        table = _Table(table.path, table.fmt, cols, table.where, table.meta)
+    return table
+
+
+def _rename(table: _Table, columns: dict[str, str]) -> _Table:
+    """Columns renamed: ``columns`` maps the record's name to the file's."""
+    cols = dict(table.columns)
+    renamed: dict[str, Array] = {}
+    for name, src in columns.items():
+        if src not in cols:
+            raise InputError(f"{table.path}: --columns {name}={src}: the file has no column "
+                             f"{src!r}; found {_names(table.columns)}")
+        renamed[name] = cols.pop(src)
+    clash = sorted(set(renamed) & set(cols))
+    if clash:
+        raise InputError(f"{table.path}: --columns maps onto {clash[0]!r}, which the file "
+                         f"also has")
+    return _Table(table.path, table.fmt, {**renamed, **cols}, table.where, table.meta)
+
+
+def parse_columns(text: str | None) -> dict[str, str] | None:
+    """``"force=F1,x=disp"`` -> ``{"force": "F1", "x": "disp"}`` (the ``--columns`` option).
+
+    Raises
+    ------
+    InputError
+        For an item that is not NAME=COLUMN, or a name given twice.
+    """
+    if text is None:
+        return None
+    out: dict[str, str] = {}
+    for item in (s.strip() for s in text.split(",")):
+        if not item:
+            continue
+        name, eq, src = (x.strip() for x in item.partition("="))
+        if not eq or not name or not src:
+            raise InputError(f"--columns: expected NAME=COLUMN (e.g. force=F1,x=disp), "
+                             f"got {item!r}")
+        if not _is_channel_name(name):
+            raise InputError(f"--columns: {name!r} is not a record channel (t, force, x, v, "
+                             f"a, or force[i], x[i], ... for a boom)")
+        if name in out:
+            raise InputError(f"--columns: {name!r} is given twice")
+        out[name] = src
+    if not out:
+        raise InputError(f"--columns: nothing to map in {text!r}")
+    return out
+
+
+def _read_raw(path: str | os.PathLike[str], *, boom: bool) -> _Table:
     """The columns of a file; ``boom`` only matters to UFF, whose names come from nodes."""
+    from joints.io.files import check_input_file
+    from joints.limits import memory_budget
+
     p = Path(path)
-    if not p.exists():
-        raise InputError(f"{p}: no such file")
-    if p.is_dir():
-        raise InputError(f"{p}: is a directory, not a record file")
     suffix = p.suffix.lower()
+    if suffix not in READ_SUFFIXES:
+        if not p.exists():
+            raise InputError(f"{p}: no such file")
+        raise InputError(f"{p}: unknown extension {p.suffix!r}; a record is one of "
+                         f"{', '.join(READ_SUFFIXES)}")
+    # a parsed CSV takes about as much memory as its text; a binary file about its size
+    check_input_file(p, "record", max_bytes=memory_budget())
     if suffix == ".csv":
         return _read_csv(p)
     if suffix == ".npz":
         return _read_npz(p)
     if suffix == ".mat":
         return _read_mat(p)
-    if suffix in uff.SUFFIXES:
-        columns, meta = uff.read_columns(p, boom=boom)
-        return _Table(str(p), "uff", columns, lambda row: f"sample {row + 1}", meta)
-    raise InputError(f"{p}: unknown extension {p.suffix!r}; a record is one of "
-                     f"{', '.join(READ_SUFFIXES)}")
+    if suffix in HDF5_SUFFIXES:
+        return _read_hdf5(p)
+    if suffix in TDMS_SUFFIXES:
+        return _read_tdms(p)
+    columns, meta = uff.read_columns(p, boom=boom)
+    return _Table(str(p), "uff", columns, lambda row: f"sample {row + 1}", meta)
+
+
+def _optional(module: str, extra: str, p: Path) -> Any:
+    import importlib
+
+    try:
+        return importlib.import_module(module)
+    except ImportError:
+        raise InputError(f"{p}: reading {p.suffix} files needs the optional extra "
+                         f"'forcestate[{extra}]' (pip install 'forcestate[{extra}]', which "
+                         f"installs {module.split('.')[0]})") from None
+
+
+def _read_hdf5(p: Path) -> _Table:
+    """Every numeric dataset of the file (in any group) is a column named by its own name."""
+    h5py = _optional("h5py", "hdf5", p)
+    items: list[tuple[str, Any]] = []
+    meta: dict[str, Any] = {}
+    try:
+        with h5py.File(p, "r") as fh:
+            def visit(name: str, obj: Any) -> None:
+                if isinstance(obj, h5py.Dataset):
+                    key = name.rsplit("/", 1)[-1]
+                    if key == "__meta__":
+                        raw = obj[()]
+                        meta.update(_parse_meta(raw.decode() if isinstance(raw, bytes)
+                                                else str(raw)))
+                        return
+                    if obj.dtype.kind not in "biufc":
+                        if _is_channel_name(key):
+                            raise InputError(f"{p}: dataset {name!r} is not numeric "
+                                             f"(type {obj.dtype})")
+                        return
+                    if any(k == key for k, _ in items):
+                        raise InputError(f"{p}: two datasets are named {key!r}")
+                    items.append((key, obj[()]))
+            fh.visititems(visit)
+    except InputError:
+        raise
+    except (OSError, ValueError, KeyError) as exc:
+        raise InputError(f"{p}: not a readable HDF5 file ({exc})") from None
+    if not items:
+        raise InputError(f"{p}: empty file (no numeric datasets)")
+    return _Table(str(p), "hdf5", _collect(str(p), items), lambda row: f"row {row + 1}", meta)
+
+
+def _read_tdms(p: Path) -> _Table:
+    """Every channel of every group is a column named by the channel; a waveform's time axis
+    (``wf_increment``) gives ``t`` when no channel is named ``t``."""
+    nptdms = _optional("nptdms", "tdms", p)
+    items: list[tuple[str, Any]] = []
+    increment = None
+    try:
+        tdms = nptdms.TdmsFile.read(p)
+        for group in tdms.groups():
+            for ch in group.channels():
+                if any(k == ch.name for k, _ in items):
+                    raise InputError(f"{p}: two channels are named {ch.name!r}")
+                items.append((ch.name, ch[:]))
+                inc = ch.properties.get("wf_increment")
+                if inc is not None and increment is None:
+                    increment = float(inc)
+    except InputError:
+        raise
+    except (OSError, ValueError, KeyError, IndexError, EOFError) as exc:
+        raise InputError(f"{p}: not a readable TDMS file ({exc})") from None
+    if not items:
+        raise InputError(f"{p}: empty file (no channels)")
+    cols = _collect(str(p), items)
+    if "t" not in cols and increment is not None and increment > 0 and cols:
+        n = next(iter(cols.values())).shape[0]
+        cols = {"t": np.arange(n) * increment, **cols}
+    return _Table(str(p), "tdms", cols, lambda row: f"sample {row + 1}", {})
 
 
 def _is_skipped(line: str) -> bool:
@@ -324,6 +487,15 @@ def _is_skipped(line: str) -> bool:
 
 def _read_csv(p: Path) -> _Table:
     meta: dict[str, Any] = {}
+    with open(p, "rb") as raw:
+        head = raw.read(1 << 16)
+    if b"\x00" in head:
+        raise InputError(f"{p}: holds NUL bytes; a CSV record is text")
+    try:
+        head.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        if exc.start < len(head) - 4:  # not merely a character cut at the end of the block
+            raise InputError(f"{p}: is not UTF-8 text (byte {exc.start})") from None
     with open(p, encoding="utf-8-sig") as fh:
         header_line = 0
         header = None
@@ -336,6 +508,10 @@ def _read_csv(p: Path) -> _Table:
         if header is None:
             raise InputError(f"{p}: empty file (no header line of column names)")
         names = [s.strip().strip('"').strip("'").strip() for s in header.rstrip("\n").split(",")]
+        # a header ending in a comma (a spreadsheet's export) has an empty last name: dropped
+        trailing = len(names) > 1 and not names[-1]
+        if trailing:
+            names = names[:-1]
         for j, name in enumerate(names, start=1):
             if not name:
                 raise InputError(f"{p}: line {header_line}: header column {j} has no name")
@@ -353,14 +529,15 @@ def _read_csv(p: Path) -> _Table:
             with warnings.catch_warnings():
                 # an empty body is reported below, with the file name
                 warnings.simplefilter("ignore", UserWarning)
-                data = np.loadtxt(fh, delimiter=",", comments="#", ndmin=2, dtype=np.float64)
+                data = np.loadtxt(fh, delimiter=",", comments="#", ndmin=2, dtype=np.float64,
+                                  usecols=range(len(names)) if trailing else None)
         except ValueError as exc:
-            _diagnose_csv(p, names, header_line)
+            _diagnose_csv(p, names, header_line, trailing)
             raise InputError(f"{p}: cannot read the data rows: {exc}") from None
     if data.shape[0] == 0:
         raise InputError(f"{p}: no data rows after the header (line {header_line})")
     if data.shape[1] != len(names):
-        _diagnose_csv(p, names, header_line)
+        _diagnose_csv(p, names, header_line, trailing)
         raise InputError(f"{p}: rows have {data.shape[1]} cells, the header (line "
                          f"{header_line}) names {len(names)} columns")
     # columns as contiguous arrays: every later step works along time
@@ -404,10 +581,12 @@ def _csv_line_of_row(p: Path, header_line: int, row: int) -> int:
     return -1
 
 
-def _diagnose_csv(p: Path, names: list[str], header_line: int) -> None:
+def _diagnose_csv(p: Path, names: list[str], header_line: int, trailing: bool = False) -> None:
     """Find the first bad cell and raise an error naming its line and column."""
     for lineno, line in _data_lines(p, header_line):
         cells = line.split("#", 1)[0].rstrip("\r\n").split(",")
+        if trailing and len(cells) == len(names) + 1 and not cells[-1].strip():
+            cells = cells[:-1]
         if len(cells) != len(names):
             raise InputError(f"{p}: line {lineno}: {len(cells)} cells, the header (line "
                              f"{header_line}) names {len(names)} columns")

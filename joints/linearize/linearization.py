@@ -282,9 +282,30 @@ def _join(*parts: str) -> str:
     return "; ".join(p for p in parts if p)
 
 
+def _slope(law: Any, name: str, x0: float, v0: float) -> float:
+    """``law.<name>(x0, v0)``, with a surface's huge parameters kept from giving inf * 0.
+
+    A term's slopes are linear in its ``LINEAR`` parameters: where one overflows (``3 k3`` for
+    ``k3 = 1e308``) at a state where the slope is finite (0 at x = 0), the term is evaluated
+    with those parameters scaled down by a power of two and the slope scaled back, exactly.
+    """
+    if not isinstance(law, Surface):
+        return float(getattr(law, name)(x0, v0))
+    total = 0.0
+    for t in law.terms:
+        with np.errstate(over="ignore", invalid="ignore"):
+            val = float(getattr(t, name)(x0, v0))
+        if not math.isfinite(val) and t.LINEAR:
+            scale = 2.0**-64
+            small = t.replace(**{p: getattr(t, p) * scale for p in t.LINEAR})
+            val = float(getattr(small, name)(x0, v0)) / scale
+        total += val
+    return total
+
+
 def _analytic_tangent(law: Any, x0: float, v0: float) -> Linearization:
-    k = float(law.dfdx(x0, v0))
-    c = float(law.dfdv(x0, v0))
+    k = _slope(law, "dfdx", x0, v0)
+    c = _slope(law, "dfdv", x0, v0)
     f0 = float(law.force(x0, v0))
     kinks = getattr(law, "kinks", None)
     if kinks is None or not bool(kinks(x0, v0)):
