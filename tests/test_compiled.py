@@ -291,3 +291,38 @@ def test_quadratic_stiffness_term_agrees_between_c_and_numpy():
     assert a.success and b.success
     scale = np.max(np.abs(b.x))
     np.testing.assert_allclose(a.x, b.x, rtol=0, atol=1e-8 * scale)
+
+
+@pytest.mark.parametrize("out_every", [1, 7, 50])
+@pytest.mark.parametrize("chunk", [1, 3, 10, 49, 1000])
+def test_chunked_run_is_bit_identical_to_one_call(out_every, chunk, rng):
+    # the run is cut into calls so that Ctrl-C is seen; state and energy carried in place
+    boom = nonsmooth_boom()
+    model = compiled.CModel(pack(boom))
+    n_steps = 350
+    fd = rng.normal(0.0, 20.0, (n_steps + 1, 2))
+    s0 = np.zeros(model.n_state)
+    one = compiled.run(model, 1e-4, n_steps, [0, 2], fd, out_every, s0, chunk_steps=n_steps)
+    cut = compiled.run(model, 1e-4, n_steps, [0, 2], fd, out_every, s0, chunk_steps=chunk)
+    assert one.status == cut.status == compiled.FS_OK and cut.n_done == n_steps
+    assert np.array_equal(one.state, cut.state)
+    assert np.array_equal(one.link_force, cut.link_force)
+    assert np.array_equal(one.energy, cut.energy)
+
+
+@pytest.mark.parametrize("chunk", [1, 7, 33])
+def test_chunked_run_reports_failures_where_one_call_does(chunk):
+    boom = nonsmooth_boom(table_extrapolation="error")
+    model = compiled.CModel(pack(boom))
+    fd = np.full((201, 1), 5.0e3)
+    one = compiled.run(model, 1e-4, 200, [2], fd, 10, np.zeros(model.n_state), chunk_steps=200)
+    cut = compiled.run(model, 1e-4, 200, [2], fd, 10, np.zeros(model.n_state), chunk_steps=chunk)
+    assert (cut.status, cut.n_done, cut.fail_link) == (one.status, one.n_done, one.fail_link)
+    assert np.array_equal(one.state, cut.state)
+    model = compiled.CModel(pack(smooth_boom()))
+    fd = np.zeros((101, 1))
+    fd[50, 0] = np.nan
+    one = compiled.run(model, 1e-4, 100, [1], fd, 1, np.zeros(model.n_state), chunk_steps=100)
+    cut = compiled.run(model, 1e-4, 100, [1], fd, 1, np.zeros(model.n_state), chunk_steps=chunk)
+    assert (cut.status, cut.n_done) == (one.status, one.n_done)
+    assert np.array_equal(one.state, cut.state)

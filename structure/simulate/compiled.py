@@ -12,7 +12,8 @@ renamed, so concurrent first uses never load half a file.
 Without a working compiler :func:`load` raises :class:`BuildError`; ``structure.simulate.integrate``
 then falls back to the reference path and says so on the result.
 
-One ctypes call runs a whole simulation (``fs_run``): the per-step cost is the C's alone.
+A simulation is a few ctypes calls of ``fs_run``, each a run of steps lasting about 0.1 s
+(so that Ctrl-C is seen): the per-step cost is the C's alone.
 """
 
 from __future__ import annotations
@@ -339,9 +340,18 @@ class RunOutput:
     fail_link: int
 
 
+#: Wall time one call of ``fs_run`` aims at [s]: a run is cut into calls this long, so that
+#: Ctrl-C (seen by Python between calls) stops it within about this time.
+CHUNK_SECONDS = 0.1
+
+
 def run(model: CModel, h: float, n_steps: int, driven: ArrayLike, f_drv: ArrayLike,
-        out_every: int, state0: ArrayLike, energy: bool = True) -> RunOutput:
-    """Integrate ``n_steps`` RK4 steps in one call of ``fs_run``.
+        out_every: int, state0: ArrayLike, energy: bool = True,
+        chunk_steps: int | None = None) -> RunOutput:
+    """Integrate ``n_steps`` RK4 steps by calls of ``fs_run``, each a bounded run of steps.
+
+    The state and the energy accumulators are carried from call to call in place, so the
+    result is bit-identical to one call for the whole run; between calls Python sees Ctrl-C.
 
     Parameters
     ----------
@@ -353,18 +363,24 @@ def run(model: CModel, h: float, n_steps: int, driven: ArrayLike, f_drv: ArrayLi
     out_every : int   steps between outputs
     state0 : array (n_state,)   initial state
     energy : bool   accumulate the energy balance
+    chunk_steps : int, optional   steps per call (default: sized to :data:`CHUNK_SECONDS`
+        from the time of the first calls)
 
     Returns
     -------
     RunOutput
         Outputs at steps ``0, out_every, ..``, as far as the run got.
     """
+    import time
+
     drv = np.ascontiguousarray(driven, dtype=np.intc).reshape(-1)
     fd = np.ascontiguousarray(f_drv, dtype=np.float64)
     if fd.shape != (n_steps + 1, drv.size):
         raise InputError(f"f_drv must have shape {(n_steps + 1, drv.size)}, got {fd.shape}")
     if n_steps % out_every:
         raise InputError(f"n_steps={n_steps} must be a multiple of out_every={out_every}")
+    if chunk_steps is not None and chunk_steps < 1:
+        raise InputError(f"chunk_steps must be >= 1, got {chunk_steps}")
     state = np.array(state0, dtype=np.float64)
     if state.shape != (model.n_state,):
         raise InputError(f"state0 must have {model.n_state} entries, got shape {state.shape}")
@@ -374,14 +390,62 @@ def run(model: CModel, h: float, n_steps: int, driven: ArrayLike, f_drv: ArrayLi
     out_f = np.zeros((n_out, n))
     e = np.zeros(model.n_energy) if energy else None
     out_e = np.zeros((n_out, model.n_energy)) if energy else None
+    # scratch outputs of a call that ends between two outputs
+    sc_s, sc_f = np.zeros((2, model.n_state)), np.zeros((2, n))
+    sc_e = np.zeros((2, model.n_energy)) if energy else None
     n_done = ctypes.c_long(0)
     fail = ctypes.c_int(-1)
-    code = model.lib.fs_run(
-        model.ref, float(h), int(n_steps), int(drv.size), _iptr(drv) if drv.size else None,
-        _dptr(fd) if fd.size else None, int(out_every), _dptr(state),
-        _dptr(e) if e is not None else None, _dptr(out_s), _dptr(out_f),
-        _dptr(out_e) if out_e is not None else None, ctypes.byref(n_done), ctypes.byref(fail))
+    nd = drv.size
+    row_bytes = 8 * max(nd, 1)
+
+    def call(s0: int, m: int, every: int, o_s: NDArray[np.float64], o_f: NDArray[np.float64],
+             o_e: NDArray[np.float64] | None) -> int:
+        # fd rows s0 .. s0 + m; outputs written from o_s[0] (the state at step s0, again)
+        fptr = (ctypes.cast(fd.ctypes.data + s0 * row_bytes, ctypes.POINTER(ctypes.c_double))
+                if fd.size else None)
+        return int(model.lib.fs_run(
+            model.ref, float(h), int(m), int(nd), _iptr(drv) if nd else None, fptr, int(every),
+            _dptr(state), _dptr(e) if e is not None else None, _dptr(o_s), _dptr(o_f),
+            _dptr(o_e) if o_e is not None else None, ctypes.byref(n_done), ctypes.byref(fail)))
+
+    chunk = chunk_steps or max(out_every, 256)
+    done, code, total = 0, FS_OK, -1
+    if n_steps == 0:
+        code = call(0, 0, out_every, out_s, out_f, out_e)
+        total = n_done.value
+    while done < n_steps:
+        m = min(chunk, n_steps - done)
+        if done % out_every == 0 and m >= out_every:
+            m -= m % out_every  # whole output intervals, written in place
+            k = done // out_every
+            tic = time.perf_counter()
+            code = call(done, m, out_every, out_s[k:], out_f[k:],
+                        None if out_e is None else out_e[k:])
+        else:
+            # part of one output interval: to its end at most, outputs to the scratch rows
+            m = min(m, out_every - done % out_every)
+            tic = time.perf_counter()
+            code = call(done, m, m, sc_s, sc_f, sc_e)
+            if done == 0 and n_done.value >= 0:  # the initial output
+                out_s[0], out_f[0] = sc_s[0], sc_f[0]
+                if out_e is not None and sc_e is not None:
+                    out_e[0] = sc_e[0]
+            if code == FS_OK and (done + m) % out_every == 0:
+                k = (done + m) // out_every
+                out_s[k], out_f[k] = sc_s[1], sc_f[1]
+                if out_e is not None and sc_e is not None:
+                    out_e[k] = sc_e[1]
+        elapsed = time.perf_counter() - tic
+        if code != FS_OK:
+            total = done + max(n_done.value, -1) if not (done == 0 and n_done.value < 0) else -1
+            break
+        done += m
+        if chunk_steps is None:
+            rate = m / max(elapsed, 1e-6)
+            chunk = max(1, min(int(rate * CHUNK_SECONDS), 4 * chunk))
+    if code == FS_OK:
+        total = n_steps
     # n_done = -1 when even the initial output failed: floor division gives 0 valid outputs
-    valid = n_out if code == FS_OK else n_done.value // out_every + 1
+    valid = n_out if code == FS_OK else total // out_every + 1
     return RunOutput(out_s[:valid], out_f[:valid], None if out_e is None else out_e[:valid],
-                     int(n_done.value), int(code), int(fail.value))
+                     int(total), int(code), int(fail.value))

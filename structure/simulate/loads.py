@@ -289,6 +289,12 @@ def random_load(node: int, rms: float, fmax: float, duration: float, seed: int) 
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
         raise InputError(f"random: seed must be an integer, got {seed!r}")
     dt = 0.5 / fmax
+    n_f = duration / dt + 1.0
+    from joints.limits import check_memory
+
+    # the samples, and the step's forces the simulation interpolates from them (~4 copies)
+    check_memory(32.0 * n_f, f"random: fmax={fmax:g} Hz over {duration:g} s ({n_f:.3g} "
+                 f"samples)", "lower fmax or the duration")
     n = int(math.ceil(duration / dt - 1e-9)) + 1
     t = np.arange(n) * dt
     values = rms * np.random.default_rng(int(seed)).standard_normal(n)
@@ -358,18 +364,26 @@ def load_forces_csv(path: str | os.PathLike[str]) -> Sampled:
     InputError
         Naming the file, the column and the row.
     """
+    from joints.io.files import read_text_file
+    from joints.limits import memory_budget
+
     p = Path(path)
-    try:
-        text = p.read_text()
-    except FileNotFoundError:
-        raise InputError(f"{p}: forces file does not exist") from None
-    except OSError as exc:
-        raise InputError(f"{p}: cannot read forces file ({exc.strerror})") from None
+    # parsed row by row in Python: about 20 times the text in memory
+    text = read_text_file(p, "forces file", max_bytes=memory_budget() // 20)
     lines = [(i + 1, ln.strip()) for i, ln in enumerate(text.splitlines())]
     lines = [(i, ln) for i, ln in lines if ln and not ln.startswith("#")]
     if not lines:
         raise InputError(f"{p}: no header line")
-    header = [h.strip() for h in lines[0][1].split(",")]
+    header = [h.strip().strip('"').strip() for h in lines[0][1].split(",")]
+    trailing = len(header) > 1 and not header[-1]
+    if trailing:  # a header ending in a comma (a spreadsheet's export)
+        header = header[:-1]
+    if "force" in header and not any(_column_node(h, "force") is not None for h in header):
+        # a single-joint record: its force drives node 1
+        header = ["force[1]" if h == "force" else h for h in header]
+        _ignored = {"x", "v", "a"}
+    else:
+        _ignored = set()
     if "t" not in header:
         raise InputError(f"{p}: no column 't' (columns: {', '.join(header)})")
     if len(set(header)) != len(header):
@@ -381,22 +395,30 @@ def load_forces_csv(path: str | os.PathLike[str]) -> Sampled:
         node = _column_node(name, "force")
         if node is not None:
             force_cols.append((c, node))
+        elif name in _ignored:
+            continue
         elif not any(_column_node(name, k) is not None for k in _RECORD_COLUMNS):
             raise InputError(f"{p}: unknown column {name!r} (expected 't' and 'force[i]')")
     if not force_cols:
         raise InputError(f"{p}: no 'force[i]' column")
     rows = []
     for lineno, ln in lines[1:]:
-        cells = ln.split(",")
+        cells = ln.split("#", 1)[0].split(",")
+        if trailing and len(cells) == len(header) + 1 and not cells[-1].strip():
+            cells = cells[:-1]
         if len(cells) != len(header):
             raise InputError(f"{p}: line {lineno}: {len(cells)} values for {len(header)} columns")
         row = []
         for c in [header.index("t")] + [c for c, _ in force_cols]:
             try:
-                row.append(float(cells[c]))
+                val = float(cells[c])
             except ValueError:
                 raise InputError(f"{p}: line {lineno}: column {header[c]!r}: not a number "
                                  f"{cells[c].strip()!r}") from None
+            if not math.isfinite(val):
+                raise InputError(f"{p}: line {lineno}: column {header[c]!r}: not finite "
+                                 f"{cells[c].strip()!r}")
+            row.append(val)
         rows.append(row)
     if len(rows) < 2:
         raise InputError(f"{p}: needs >= 2 rows of samples, got {len(rows)}")
@@ -449,8 +471,13 @@ def parse(spec: str, t_end: float | None = None) -> Load:
             nums[key] = float(val)
         except ValueError:
             raise InputError(f"excitation {spec!r}: {key} must be a number, got {val!r}") from None
+        if not math.isfinite(nums[key]):
+            raise InputError(f"excitation {spec!r}: {key} must be finite, got {val!r}")
     for key in ("node", "seed"):
         if key in nums:
+            if key == "seed" and not 0 <= nums[key] < 2**63:
+                raise InputError(f"excitation {spec!r}: seed must be an integer 0 .. 2^63 - 1, "
+                                 f"got {vals[key]!r}")
             if nums[key] != int(nums[key]):
                 raise InputError(f"excitation {spec!r}: {key} must be an integer, got {vals[key]!r}")
             nums[key] = int(nums[key])
