@@ -168,7 +168,7 @@ def test_error_no_motion_channel(tmp_path):
 
 def test_error_boom_columns_given_to_load_record(tmp_path):
     msg = _error(_write(tmp_path / "b.csv", "t,force[1],x[1]\n" + GOOD_ROWS))
-    assert "load_boom_record" in msg
+    assert "--boom BOOM.toml --link J" in msg
 
 
 def test_error_duplicate_column(tmp_path):

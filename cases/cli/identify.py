@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from cases.cli.args import number
 from joints.errors import InputError
 
 EPILOG = """\
@@ -33,7 +34,13 @@ def _grid(text: str) -> int | tuple[int, int]:
                          ) from None
     if len(nums) not in (1, 2) or any(n < 2 for n in nums):
         raise InputError(f"--grid must be an integer >= 2 or NXxNV (e.g. 20x16), got {text!r}")
+    if any(n > MAX_GRID for n in nums):
+        raise InputError(f"--grid: at most {MAX_GRID} cells along an axis, got {text!r}")
     return nums[0] if len(nums) == 1 else (nums[0], nums[1])
+
+
+#: most map cells along one axis (the table a joint file carries grows with their square)
+MAX_GRID = 500
 
 
 def _mass(text: str | None, flag: str) -> float | None:
@@ -86,6 +93,34 @@ def _print_table(ident: Any, out: Path) -> None:
           f"{m.min_count} samples")
     if ident.selection is not None:
         print(f"  terms: {ident.selection.explanation}")
+        print("    (the blocks are consecutive stretches of the record: each model is fitted on "
+              "all blocks but one and scored on the one left out, in turn; whole stretches, "
+              "not scattered samples, so that neighbouring, correlated samples never score "
+              "their own fit)")
+    for w in _quality(ident):
+        print(f"  warning: {w}")
+
+
+#: R^2 below which a fit is called poor
+POOR_R2 = 0.9
+
+
+def _quality(ident: Any) -> list[str]:
+    """Plain warnings on a fit that should not be trusted: poor R^2, negative stiffness."""
+    from joints.linearize.linearization import tangent
+
+    out = []
+    fit = ident.fit
+    if fit.r2 < POOR_R2:
+        out.append(f"poor fit: R^2 = {fit.r2:.3g} (below {POOR_R2}): the terms explain only "
+                   f"{max(fit.r2, 0.0):.0%} of the force; try --terms auto, other terms, "
+                   f"--calibration, or check the channels and their units")
+    k = tangent(fit.surface, 0.0, 0.0).k
+    if k is not None and k < 0:
+        out.append(f"negative stiffness: df/dx = {k:.4g} N/m at x = 0, v = 0, which is "
+                   f"unstable (a mass on it runs away); check the sign of the force and "
+                   f"displacement channels and the test mass")
+    return out
 
 
 def _write_plots(ident: Any, folder: Path) -> list[str]:
@@ -106,29 +141,51 @@ def _write_plots(ident: Any, folder: Path) -> list[str]:
     return written
 
 
+PLOTS = ("surface.png", "projection.png", "residual.png")
+
+
 def _run(args: argparse.Namespace) -> int:
     from joints.identify.pipeline import identify
+    from joints.io.files import Staging, refuse_clobber
     from joints.io.jointfile import save_joint
-    from joints.io.recordio import load_record
+    from joints.io.recordio import load_record, parse_columns
 
     # every argument is checked before the record is read, and nothing is written until
-    # the identification succeeded
+    # the identification succeeded; then every output at once
     grid = _grid(args.grid)
     mass = _mass(args.mass, "--mass")
     cal_mass = _mass(args.cal_mass, "--cal-mass")
     terms = _terms(args.terms)
+    fs = number("--fs", args.fs, positive=True, unit="Hz")
+    columns = parse_columns(args.columns)
     if args.calibration is not None and cal_mass is None:
         raise InputError("--calibration needs --cal-mass (the proof mass in kg)")
     if args.cal_mass is not None and args.calibration is None:
         raise InputError("--cal-mass is given without --calibration")
     if args.min_count < 1:
         raise InputError(f"--min-count must be >= 1, got {args.min_count}")
-    record = load_record(args.record)
+    out = Path(args.output)
+    if out.is_dir():
+        raise InputError(f"-o {out}: is a folder; give the joint file's name (e.g. joint.json)")
+    if args.plot is not None and Path(args.plot).exists() and not Path(args.plot).is_dir():
+        raise InputError(f"--plot {args.plot}: exists and is not a folder")
+    refuse_clobber({"record": args.record, "calibration record": args.calibration,
+                    "boom file": args.boom},
+                   {"-o": out}, {"--plot": (args.plot, lambda rel: rel in PLOTS)})
+    if args.link is not None or args.boom is not None:
+        if args.plot is not None:
+            raise InputError("--plot is for a single-joint record (not with --boom)")
+        return _run_boom_link(args, grid, terms, out)
+    record = load_record(args.record, fs=fs, columns=columns)
+    cells = grid * grid if isinstance(grid, int) else grid[0] * grid[1]
+    if cells > record.n:
+        raise InputError(f"--grid {args.grid}: {cells} cells for {record.n} samples; most "
+                         f"cells would be empty (use at most about sqrt(n) per axis)")
     calibration = None
     if args.calibration is not None:
         from joints.measure.calibration import calibrate
 
-        calibration = calibrate(load_record(args.calibration), cal_mass)
+        calibration = calibrate(load_record(args.calibration, fs=fs, columns=columns), cal_mass)
     progress = None
     if not args.json and sys.stderr.isatty():
         def progress(msg: str) -> None:
@@ -136,18 +193,69 @@ def _run(args: argparse.Namespace) -> int:
     ident = identify(record, mass=mass, calibration=calibration, terms=terms, grid=grid,
                      min_count=args.min_count, drift=not args.no_drift, progress=progress)
     plots: list[str] = []
-    if args.plot is not None:
-        plots = _write_plots(ident, Path(args.plot))
-    save_joint(ident.joint, args.output)
+    with Staging() as st:
+        if args.plot is not None:
+            names = _write_plots(ident, st.folder(args.plot))
+            plots = [str(Path(args.plot) / Path(n).name) for n in names]
+        save_joint(ident.joint, st.file(out))
     if args.json:
         summary = ident.summary()
         summary["joint_file"] = str(args.output)
         summary["plots"] = plots
+        summary["warnings"] = _quality(ident)
         print(json.dumps(summary, allow_nan=False))
     else:
-        _print_table(ident, Path(args.output))
+        _print_table(ident, out)
         for p in plots:
             print(f"  figure {p}")
+    return 0
+
+
+def _run_boom_link(args: argparse.Namespace, grid: Any, terms: Any, out: Path) -> int:
+    """The in-situ map of one link of a boom record: the boom file gives the masses."""
+    from joints.identify.fit import fit_surface
+    from joints.io.files import Staging
+    from joints.io.jointfile import Joint, save_joint
+    from joints.io.recordio import load_boom_record, parse_columns
+    from joints.measure.channels import complete
+    from structure.boomfile import load_boom
+    from structure.discover.insitu import insitu
+
+    if args.link is None or args.boom is None:
+        raise InputError("a boom record needs both --boom BOOM.toml and --link J")
+    if args.mass is not None or args.calibration is not None:
+        raise InputError("--mass and --calibration are for a single-joint record; with --boom "
+                         "the boom file gives the masses")
+    if terms == "auto":
+        raise InputError("--terms auto is for a single-joint record; with --boom give the "
+                         "terms (e.g. --terms linear,coulomb)")
+    boom = load_boom(args.boom)
+    if not 1 <= args.link <= boom.n_nodes:
+        raise InputError(f"--link {args.link}: the boom has links 1..{boom.n_nodes}")
+    fs = number("--fs", args.fs, positive=True, unit="Hz")
+    record = load_boom_record(args.record, fs=fs, columns=parse_columns(args.columns))
+    if any(getattr(record, c) is None for c in ("v", "a")):
+        record = complete(record)
+    s = insitu(boom, record)
+    j = args.link - 1
+    if not s.observable[j]:
+        raise InputError(f"--link {args.link}: on a free base the base's motion is not in the "
+                         f"record, so link 1 is not observable")
+    res = fit_surface(s.d[:, j], s.w[:, j], s.force[:, j], terms)
+    joint = Joint(surface=res.surface, meta={"source": str(args.record), "boom": str(args.boom),
+                                             "link": args.link, "fit": {"r2": res.r2,
+                                                                        "rms": res.rms}})
+    with Staging() as st:
+        save_joint(joint, st.file(out))
+    if args.json:
+        print(json.dumps({"joint_file": str(out), "link": args.link, **res.to_dict()},
+                         allow_nan=False))
+    else:
+        print(f"joint of link {args.link} written to {out}")
+        for t in res.surface.terms:
+            for p in t.PARAMS:
+                print(f"  {t.type:<18s} {p:<8s} {getattr(t, p):14.6g}  {t.UNITS[p]}")
+        print(f"  fit: rms {res.rms:.4g} N, R^2 {res.r2:.6f}")
     return 0
 
 
@@ -174,5 +282,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("-o", "--output", required=True, metavar="JOINT.json",
                    help="joint file to write")
     p.add_argument("--plot", metavar="DIR", help="write surface, projection and residual PNGs")
+    p.add_argument("--fs", metavar="HZ",
+                   help="sample rate [Hz] of a record without a time column (t = i / fs)")
+    p.add_argument("--columns", metavar="NAME=COL,..",
+                   help="map the file's column names to the record's (e.g. force=F1,x=disp)")
+    p.add_argument("--boom", metavar="BOOM.toml",
+                   help="with a boom record: the boom file (its masses) for the map of --link")
+    p.add_argument("--link", type=int, metavar="J",
+                   help="with a boom record and --boom: the link whose force-state map is fitted")
     p.add_argument("--json", action="store_true", help="print the result as one JSON object")
     p.set_defaults(func=_run)

@@ -96,7 +96,7 @@ def check_input_file(path: str | os.PathLike[str], what: str,
     try:
         st = os.stat(p)
     except FileNotFoundError:
-        raise InputError(f"{p}: {what} does not exist") from None
+        raise InputError(f"{p}: no such file ({what} does not exist)") from None
     except OSError as exc:
         raise InputError(f"{p}: cannot read {what} ({exc.strerror})") from None
     if stat.S_ISDIR(st.st_mode):

@@ -294,22 +294,37 @@ def _plan(boom: Boom, load: Load | None, t_end: float, state: str, x0: ArrayLike
             if not 0 <= n <= boom.n_nodes:
                 raise InputError(f"load: node {n} does not exist (the boom has nodes "
                                  f"1..{boom.n_nodes})")
-    h = dt if dt is not None else suggest_dt(sim, xs, vs, load)
-    oi = output_interval if output_interval is not None else h
-    k = max(1, math.ceil(oi / h - 1e-9))
+    h_max = dt if dt is not None else suggest_dt(sim, xs, vs, load)
+    if output_interval is None:
+        # steps land exactly on t_end: h = t_end / ceil(t_end / h_max), an output every step
+        n_f = math.ceil(t_end / h_max - 1e-9)
+        _check_size(sim, load, n_f, n_f, t_end, h_max)
+        n_out = max(1, int(n_f))
+        oi = t_end / n_out
+        k = 1
+    else:
+        oi = output_interval
+        n_f = math.floor(t_end / oi + 1e-9)
+        # steps land on every output time: h = interval / ceil(interval / h_max)
+        k_f = max(1, math.ceil(oi / h_max - 1e-9))
+        _check_size(sim, load, n_f * k_f, n_f, t_end, oi / k_f)
+        n_out = int(n_f)
+        k = int(k_f)
+        if n_out < 1:
+            raise InputError(f"t_end={t_end!r} s is shorter than the output interval {oi!r} s")
+        if abs(n_out * oi - t_end) > 1e-9 * t_end:
+            notes.append(f"stops at t = {n_out * oi:g} s, the last output time <= t_end")
     h = oi / k
-    n_out = math.floor(t_end / oi + 1e-9)
-    if n_out < 1:
-        raise InputError(f"t_end={t_end!r} s is shorter than the output interval {oi!r} s")
-    if abs(n_out * oi - t_end) > 1e-9 * t_end:
-        notes.append(f"stops at t = {n_out * oi:g} s, the last output time <= t_end")
     n_steps = n_out * k
     t_grid = np.arange(n_steps + 1) * h
     if load is not None and load.t_span is not None:
         lo, hi = load.t_span
-        if lo > 1e-12 * max(1.0, t_end) or hi < t_grid[-1] * (1 - 1e-12):
-            raise InputError(f"load: samples cover t in [{lo:g}, {hi:g}] s; the simulation needs "
-                             f"[0, {t_grid[-1]:g}] s")
+        # a fraction of a sample beyond the last one (a t_end written with fewer digits than
+        # the samples' times) holds the last sample; more is refused
+        slack = 0.5 * (load.resolution if math.isfinite(load.resolution) else 0.0)
+        if lo > 1e-12 * max(1.0, t_end) or hi < t_grid[-1] * (1 - 1e-12) - slack:
+            raise InputError(f"load: samples cover t in [{lo:.10g}, {hi:.10g}] s; the simulation "
+                             f"needs [0, {t_grid[-1]:.10g}] s")
     if load is not None and math.isfinite(load.resolution) and h > load.resolution:
         notes.append(f"step {h:g} s is coarser than the load's features ({load.resolution:g} s): "
                      "the load is sampled at the step boundaries")
@@ -334,6 +349,22 @@ def _plan(boom: Boom, load: Load | None, t_end: float, state: str, x0: ArrayLike
             f_drv = np.column_stack([f_drv, np.full(t_grid.size, support)])
     return _Plan(sim, float(h), int(n_steps), int(k), np.array(driven, dtype=np.intc),
                  np.ascontiguousarray(f_drv), np.concatenate([xs, vs]), tuple(notes))
+
+
+def _check_size(boom: Boom, load: Load | None, n_steps: float, n_out: float, t_end: float,
+                h: float) -> None:
+    """Refuse a run whose arrays would not fit in memory, before they are made."""
+    from joints.limits import check_memory
+
+    nd = boom.n_nodes + (boom.base == "free")
+    n_drv = (len(load.nodes) if load is not None else 0) + 1
+    # per step: its time and the driven forces (a few temporaries while they are made);
+    # per output: the state, link forces, energy accumulators, and their CSV's row buffers
+    per_step = 8.0 * (3 + 3 * n_drv)
+    per_out = 8.0 * 3 * (2 * nd + boom.n_nodes + 2 + 3 * boom.n_nodes)
+    check_memory(per_step * n_steps + per_out * n_out,
+                 f"t_end={t_end:g} s at dt={h:.3g} s ({n_steps:.3g} steps, {n_out:.3g} outputs)",
+                 "shorten t_end, raise dt or the output interval")
 
 
 # -- the numpy reference path -------------------------------------------------------------------
