@@ -34,6 +34,24 @@ REPORT_DIR gets report.json ({"steps": [{"effect", "link" (boom only), "params",
 joints/link<j>.json), and figures (residual maps, ranking, overlay, gap per window)."""
 
 
+#: fewest samples in one time window of the gap
+MIN_WINDOW_SAMPLES = 10
+
+
+def _inputs(args: argparse.Namespace, boom: Any = None) -> dict[str, Any]:
+    ins: dict[str, Any] = {"model": args.model, "measured record": args.measured}
+    if boom is not None:
+        ins.update({f"joint file of link {j}": lk.source for j, lk in enumerate(boom.links, 1)
+                    if lk.source not in ("inline", "<memory>", "rig") and Path(lk.source).exists()})
+    return ins
+
+
+def _owns(rel: str) -> bool:
+    """The files discover writes in its report folder."""
+    return (rel in ("report.json", "joint.json", "boom.toml") or rel.endswith(".png")
+            or rel.startswith("joints/"))
+
+
 def _progress(args: argparse.Namespace):
     if args.json or not sys.stderr.isatty():
         return None
@@ -64,6 +82,10 @@ def _load(args: argparse.Namespace) -> tuple[Any, Any, bool, Any]:
     out = Path(args.output)
     if out.exists() and not out.is_dir():
         raise InputError(f"-o {out}: exists and is not a folder (REPORT_DIR is a folder)")
+    from joints.io.files import check_input_file, refuse_clobber
+
+    refuse_clobber(_inputs(args), folders={"-o": (out, _owns)})
+    check_input_file(args.model, "model file")
     model = Path(args.model)
     suffix = model.suffix.lower()
     if suffix == ".json":
@@ -87,16 +109,23 @@ def _load(args: argparse.Namespace) -> tuple[Any, Any, bool, Any]:
         estimate = False
     else:
         raise InputError(f"{model}: MODEL must be a joint file (.json) or a boom file (.toml)")
+    refuse_clobber(_inputs(args, boom), folders={"-o": (out, _owns)})
     if any(getattr(record, c) is None for c in ("v", "a")):
         record = complete(record)
+    if args.windows > max(1, record.n // MIN_WINDOW_SAMPLES):
+        raise InputError(f"--windows {args.windows}: the record has {record.n} samples; at most "
+                         f"{max(1, record.n // MIN_WINDOW_SAMPLES)} windows of "
+                         f">= {MIN_WINDOW_SAMPLES} samples")
     return boom, record, estimate, joint
 
 
-def _write_model(out: Path, d: Any, joint: Any, model_path: Path) -> list[str]:
-    """The updated model into ``out``; returns the files written (relative to ``out``)."""
+def _write_model(out: Path, d: Any, joint: Any, model_path: Path, final: Path) -> list[str]:
+    """The updated model into ``out`` (a staging folder of ``final``); returns the files
+    written (relative to ``out``)."""
+    from joints.io.files import write_text
     from joints.io.jointfile import Joint, TestMass, save_joint
     from structure.boom import Link
-    from structure.boomfile import save_boom
+    from structure.boomfile import boom_to_toml
 
     if joint is not None:
         law = d.boom.links[0].law
@@ -116,9 +145,12 @@ def _write_model(out: Path, d: Any, joint: Any, model_path: Path) -> list[str]:
         rel = f"joints/link{j}.json"
         save_joint(Joint(surface=links[j - 1].law,
                          meta={"discover": {"source": str(model_path), "link": j}}), out / rel)
-        links[j - 1] = Link(links[j - 1].law, kind="joint", source=str((out / rel).resolve()))
+        links[j - 1] = Link(links[j - 1].law, kind="joint",
+                            source=str((final / rel).absolute()))
         written.append(rel)
-    save_boom(d.boom.replace(links=tuple(links)), out / "boom.toml")
+    # joint paths relative to where boom.toml ends up, not to the staging folder
+    write_text(out / "boom.toml", boom_to_toml(d.boom.replace(links=tuple(links)),
+                                               final.absolute()))
     return ["boom.toml", *written]
 
 
@@ -158,8 +190,26 @@ def _figures(out: Path, d: Any) -> list[str]:
     return names + ["overlay.png", "gap_windows.png"]
 
 
+def _finite(obj: Any, notes: list[str] | None = None, path: str = "") -> Any:
+    """``obj`` with every inf / NaN replaced by null, and a note naming each in ``"notes"``."""
+    top = notes is None
+    notes = [] if notes is None else notes
+    if isinstance(obj, float) and not math.isfinite(obj):
+        notes.append(f"{path or 'value'} is {obj!r} (written as null)")
+        return None
+    if isinstance(obj, dict):
+        out: Any = {k: _finite(v, notes, f"{path}.{k}" if path else str(k)) for k, v in obj.items()}
+    elif isinstance(obj, (list, tuple)):
+        out = [_finite(v, notes, f"{path}[{i}]") for i, v in enumerate(obj)]
+    else:
+        return obj
+    if top and notes:
+        out["non_finite"] = notes
+    return out
+
+
 def _run(args: argparse.Namespace) -> int:
-    from joints.io.files import write_json
+    from joints.io.files import Staging, write_json
     from structure.discover.loop import discover
 
     effects = None
@@ -172,14 +222,16 @@ def _run(args: argparse.Namespace) -> int:
                  min_gap_gain=args.min_gap_gain, n_windows=args.windows,
                  progress=_progress(args))
     out = Path(args.output)
-    report = d.to_dict()
+    report = _finite(d.to_dict())
     report["model_file"] = str(args.model)
     report["measured_file"] = str(args.measured)
-    files = _write_model(out, d, joint, Path(args.model))
-    report["files"] = {"model": files, "figures": _figures(out, d)}
-    write_json(out / "report.json", report)
+    with Staging() as st:
+        tmp = st.folder(out)
+        files = _write_model(tmp, d, joint, Path(args.model), out)
+        report["files"] = {"model": files, "figures": _figures(tmp, d)}
+        write_json(tmp / "report.json", report)
     if args.json:
-        print(json.dumps(report))
+        print(json.dumps(report, allow_nan=False))
     else:
         print(d.message)
         for i, s in enumerate(d.accepted, 1):

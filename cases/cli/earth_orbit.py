@@ -96,6 +96,12 @@ def _run(args: argparse.Namespace) -> int:
 
     amp = number("--amplitude", args.amplitude, positive=True)
     boom = load_boom(args.boom)
+    from structure.boomfile import gravity_note
+
+    if gravity_note(args.boom) and not args.json:
+        import sys as _sys
+
+        print(gravity_note(args.boom), file=_sys.stderr)
     eo = earth_orbit(boom, amp, rule=args.rule)
     figures: list[str] = []
     if args.plot:

@@ -137,12 +137,17 @@ def _write_plot(folder: Path, law: Any, vals: dict[str, Any], es: Any, lin: Any)
 
 
 def _run(args: argparse.Namespace) -> int:
+    from joints.io.files import refuse_clobber
     from joints.io.jointfile import load_joint
     from joints.laws.passivity import check_energy
     from joints.linearize.linearization import secant, secant_sweep, tangent, valid_range
     from joints.linearize.reference import earth_vs_space, space_state
 
     vals = _check_args(args)
+    if args.plot is not None and Path(args.plot).exists() and not Path(args.plot).is_dir():
+        raise InputError(f"--plot {args.plot}: exists and is not a folder")
+    refuse_clobber({"joint file": args.joint},
+                   folders={"--plot": (args.plot, lambda rel: rel == "linearize.png")})
     joint = load_joint(args.joint)
     law = joint.law(args.law)
     kind = "surface" if law is joint.surface else "table"
@@ -176,7 +181,11 @@ def _run(args: argparse.Namespace) -> int:
     out["warnings"] = warnings
     plots: list[str] = []
     if args.plot is not None:
-        plots.append(_write_plot(Path(args.plot), law, vals, es, lin))
+        from joints.io.files import Staging
+
+        with Staging() as st:
+            _write_plot(st.folder(args.plot), law, vals, es, lin)
+        plots.append(str(Path(args.plot) / "linearize.png"))
     out["plots"] = plots
     if args.json:
         print(json.dumps(out, allow_nan=False))

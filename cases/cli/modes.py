@@ -22,6 +22,28 @@ frequency.  JSON: {"state", "modes": [{"frequency" Hz, "damping_ratio", "shape",
 ascending frequency, shapes over "dofs" (x[0] is a free base)."""
 
 
+def instability(res: Any) -> list[str]:
+    """Plain warnings for unstable modes (an eigenvalue with a positive real part) and the
+    links with negative stiffness behind them; empty for a stable system."""
+    bad = [r for r, m in enumerate(res.modes, start=1)
+           if complex(m.eigenvalue).real > 1e-9 * max(abs(complex(m.eigenvalue)), 1.0)]
+    if not bad:
+        return []
+    lin = res.linearizations[0]
+    neg = [f"link {j} (k = {k:.4g} N/m)" for j, k in enumerate(lin.k, start=1) if k < 0]
+    out = []
+    for r in bad:
+        s = complex(res.modes[r - 1].eigenvalue)
+        out.append(f"mode {r} is UNSTABLE: it grows as exp({s.real:.4g} t) (doubling every "
+                   f"{math.log(2) / s.real:.3g} s) instead of oscillating; the boom has no "
+                   f"equilibrium to vibrate about here")
+    if neg:
+        out.append(f"negative stiffness on {', '.join(neg)}: the joint pushes away from its "
+                   f"rest state; check that joint's identification (signs of the force and "
+                   f"displacement channels, its R^2), or linearize with --amplitude")
+    return out
+
+
 def format_modes(res: Any) -> str:
     """The modes as a plain-text table."""
     how = ("tangent" if res.amplitude is None
@@ -30,7 +52,12 @@ def format_modes(res: Any) -> str:
     lines = [f"modes in state {res.state!r} (g_eff = {eq.g_eff:g} m/s^2), linearization: {how}",
              f"{'mode':>4} {'kind':>10} {'frequency':>11} {'damping':>10} {'damped f':>10}  shape",
              f"{'':>4} {'':>10} {'[Hz]':>11} {'ratio':>10} {'[Hz]':>10}  ({', '.join(res.dofs)})"]
+    unstable = {int(w.split()[1]) for w in instability(res) if w.startswith("mode ")}
     for r, (m, ok) in enumerate(zip(res.modes, res.converged, strict=True), start=1):
+        if r in unstable:
+            shape = " ".join(f"{s:+.4f}" for s in m.shape)
+            lines.append(f"{r:>4} {'UNSTABLE':>10} {'-':>11} {'-':>10} {'-':>10}  {shape}")
+            continue
         z = f"{m.damping_ratio:.5g}" if math.isfinite(m.damping_ratio) else "inf"
         shape = " ".join(f"{s:+.4f}" for s in m.shape)
         lines.append(f"{r:>4} {m.kind:>10} {m.frequency:>11.6g} {z:>10} {m.damped_frequency:>10.6g}  "
@@ -39,6 +66,7 @@ def format_modes(res: Any) -> str:
         bad = [str(j + 1) for j, k in enumerate(res.linearizations[0].kinks) if k]
         lines.append(f"note: tangent at a kink of the law for link(s) {', '.join(bad)} (friction "
                      f"step or contact edge): its slope is undefined there; try --amplitude")
+    lines += [f"warning: {w}" for w in instability(res)]
     return "\n".join(lines)
 
 
@@ -48,9 +76,17 @@ def _run(args: argparse.Namespace) -> int:
 
     amp = number("--amplitude", args.amplitude, positive=True)
     boom = load_boom(args.boom)
+    from structure.boomfile import gravity_note
+
+    if gravity_note(args.boom) and not args.json:
+        import sys as _sys
+
+        print(gravity_note(args.boom), file=_sys.stderr)
     res = boom_modes(boom, args.state, amp, rule=args.rule)
     if args.json:
-        print(json.dumps(res.to_dict(), indent=2, allow_nan=False))
+        d = res.to_dict()
+        d["warnings"] = instability(res)
+        print(json.dumps(d, indent=2, allow_nan=False))
     else:
         print(format_modes(res))
     return 0

@@ -150,6 +150,9 @@ def _damping_grid(law: Law, xr: tuple[float, float], vr: tuple[float, float], n:
         # the table's own cells, slopes by the local fit with their uncertainty
         ix = np.flatnonzero((law.x >= xr[0]) & (law.x <= xr[1]))
         iv = np.flatnonzero((law.v >= vr[0]) & (law.v <= vr[1]))
+        # a large table: every k-th cell, at most n per axis (each slope is a local fit)
+        ix = ix[::max(1, math.ceil(ix.size / n))]
+        iv = iv[::max(1, math.ceil(iv.size / n))]
         xs, vs = law.x[ix], law.v[iv]
         c = np.full((xs.size, vs.size), np.nan)
         neg = np.zeros(c.shape, bool)
@@ -193,7 +196,8 @@ def check_energy(law: Law, *, x_range: tuple[float, float] | None = None,
     An orbit gains energy when ``E < -max(sigmas * std(E), 1e-9 pi A^2 (|k_eq| + |c_eq| w))``
     (the second term is far above the quadrature error, so a lossless law is not flagged).
     Damping: ``df/dv`` on an ``n_grid`` x ``n_grid`` grid of states (surfaces), or the local-fit
-    slope at every measured cell centre (tables), negative beyond ``sigmas`` standard deviations.
+    slope at the measured cell centres (tables; every k-th cell, at most ``n_grid`` per axis),
+    negative beyond ``sigmas`` standard deviations.
 
     Parameters
     ----------

@@ -814,4 +814,11 @@ def parse_sweep(spec: str) -> Array:
         raise InputError(f"sweep amplitudes must satisfy 0 < A1 < A2 [m], got {spec!r}")
     if n < 2:
         raise InputError(f"sweep needs N >= 2 points, got {spec!r}")
+    if n > MAX_SWEEP:
+        raise InputError(f"sweep: at most {MAX_SWEEP} amplitudes (each is a describing-function "
+                         f"integral), got N = {n}")
     return np.linspace(a1, a2, n)
+
+
+#: most amplitudes of a secant sweep
+MAX_SWEEP = 2000

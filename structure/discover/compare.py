@@ -192,6 +192,10 @@ def _need(rec: BoomRecord, names: tuple[str, ...]) -> None:
                          "(derive v and a with joints.measure.channels.complete)")
 
 
+#: fewest simulated samples a gap is measured over (a tenth of the record, at least this)
+MIN_COMPARED = 5
+
+
 def compare(boom: Boom, record: Record | BoomRecord, *, n_windows: int = DEFAULT_WINDOWS,
             substeps: int = DEFAULT_SUBSTEPS) -> Comparison:
     """Simulate ``boom`` driven by the record's measured forces from its measured start.
@@ -217,6 +221,13 @@ def compare(boom: Boom, record: Record | BoomRecord, *, n_windows: int = DEFAULT
         raise InputError(f"substeps must be an integer >= 1, got {substeps!r}")
     x, v, ok, msg = _simulate(boom, rec.t, rec.force, rec.x[0], rec.v[0], int(substeps))
     n = x.shape[0]
+    if not ok and n < max(MIN_COMPARED, rec.t.size // 10):
+        from joints.errors import NumericalError
+
+        raise NumericalError(f"the model's simulation diverged after {n} of {rec.t.size} "
+                             f"samples ({msg.split(';')[0]}), so no gap can be measured: check "
+                             f"the masses (a tiny mass on a stiff link needs steps far below "
+                             f"the record's sample interval) and the model's units")
     g = gap(rec.t[:n], x, v, rec.x[:n], rec.v[:n], n_windows)
     return Comparison(rec.t[:n], rec.x[:n], rec.v[:n], x, v, g, ok, msg)
 
