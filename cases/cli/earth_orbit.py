@@ -98,10 +98,7 @@ def _run(args: argparse.Namespace) -> int:
     boom = load_boom(args.boom)
     from structure.boomfile import gravity_note
 
-    if gravity_note(args.boom) and not args.json:
-        import sys as _sys
-
-        print(gravity_note(args.boom), file=_sys.stderr)
+    note = gravity_note(args.boom)
     eo = earth_orbit(boom, amp, rule=args.rule)
     figures: list[str] = []
     if args.plot:
@@ -117,6 +114,10 @@ def _run(args: argparse.Namespace) -> int:
         print(eo.table())
         if figures:
             print(f"\nfigures written to {args.plot}: {', '.join(figures)}")
+    if note and not args.json:
+        import sys as _sys
+
+        print(note, file=_sys.stderr)
     return 0
 
 

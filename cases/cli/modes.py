@@ -78,10 +78,7 @@ def _run(args: argparse.Namespace) -> int:
     boom = load_boom(args.boom)
     from structure.boomfile import gravity_note
 
-    if gravity_note(args.boom) and not args.json:
-        import sys as _sys
-
-        print(gravity_note(args.boom), file=_sys.stderr)
+    note = gravity_note(args.boom)
     res = boom_modes(boom, args.state, amp, rule=args.rule)
     if args.json:
         d = res.to_dict()
@@ -89,6 +86,10 @@ def _run(args: argparse.Namespace) -> int:
         print(json.dumps(d, indent=2, allow_nan=False))
     else:
         print(format_modes(res))
+    if note and not args.json:
+        import sys as _sys
+
+        print(note, file=_sys.stderr)
     return 0
 
 

@@ -128,8 +128,6 @@ def _run(args: argparse.Namespace) -> int:
         load = excitation.combine([excitation.parse(s, t_end) for s in args.excitation or []])
     assert t_end is not None
     chatty = sys.stderr.isatty() and not args.json
-    if note and not args.json:
-        print(note, file=sys.stderr)
     if chatty:
         print(f"  .. simulating {boom.n_nodes} nodes to t = {t_end:g} s", file=sys.stderr)
     r = simulate(boom, load, t_end, state=args.state, x0=x0, v0=v0, dt=dt, output_interval=oi,
@@ -140,6 +138,8 @@ def _run(args: argparse.Namespace) -> int:
         write_response(st.file(args.output), r)
         if args.plot:
             _plots(r, st.folder(args.plot))
+    if note and not args.json:
+        print(note, file=sys.stderr)
     summary = {"output": str(args.output), **r.summary()}
     if args.json:
         print(json.dumps(summary, allow_nan=False))

@@ -632,15 +632,18 @@ def _collect(path: str, items: list[tuple[str, Any]]) -> dict[str, Array]:
 
 
 def _read_npz(p: Path) -> _Table:
+    fh = open(p, "rb")  # noqa: SIM115 - closed below on every path
     try:
-        npz = np.load(p, allow_pickle=False)
+        npz = np.load(fh, allow_pickle=False)
     except (zipfile.BadZipFile, OSError, ValueError, EOFError) as exc:
+        fh.close()
         raise InputError(f"{p}: not a readable NPZ file ({exc})") from None
     if not isinstance(npz, np.lib.npyio.NpzFile):
+        fh.close()
         raise InputError(f"{p}: holds a single array, not named columns (use np.savez)")
     meta: dict[str, Any] = {}
     items = []
-    with npz:
+    with fh, npz:
         if not npz.files:
             raise InputError(f"{p}: empty file (no arrays)")
         for name in npz.files:

@@ -249,6 +249,12 @@ class Table:
             raise InputError(f"{where}: 'x' and 'v' must be lists of >= 2 centres")
         xr = d.get("x_range", (x[0] - (x[1] - x[0]) / 2, x[-1] + (x[-1] - x[-2]) / 2))
         vr = d.get("v_range", (v[0] - (v[1] - v[0]) / 2, v[-1] + (v[-1] - v[-2]) / 2))
+        for name, r in (("x_range", xr), ("v_range", vr)):
+            if (not isinstance(r, (list, tuple)) or len(r) != 2
+                    or not all(isinstance(a, (int, float)) and not isinstance(a, bool)
+                               and np.isfinite(a) for a in r)):
+                raise InputError(f"{where}: {name} must be [min, max], two finite numbers, "
+                                 f"got {r!r}")
         try:
             return cls(x, v, f, count, std, valid, tuple(xr), tuple(vr),
                        d.get("fill", "nearest"), d.get("extrapolation", "clamp"))
