@@ -753,7 +753,7 @@ BAD_BOOMS = [
      ["node 1", "'mass'"]),
     ('[boom]\nbase = "fixed"\n' + NODE + 'spring = 3\n[gravity]\ng = 9.81\n',
      ["node 1", "'spring'"]),
-    ('[boom]\nbase = "fixed"\n' + NODE, ["[gravity]"]),
+    ('gravity = 9.81\n[boom]\nbase = "fixed"\n' + NODE, ["[gravity]"]),
     ('[boom]\nbase = "fixed"\n[[boom.node]]\nmass = 1.0\njoint = "gone.json"\n'
      '[gravity]\ng = 0.0\n', ["node 1", "gone.json"]),
 ]

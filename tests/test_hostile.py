@@ -488,3 +488,16 @@ def test_identify_then_plot_writes_everything_and_an_existing_folder_keeps_its_f
     names = sorted(p.name for p in (work / "figs").iterdir())
     assert names == ["mine.txt", "projection.png", "residual.png", "surface.png"]
     assert not [q for q in work.iterdir() if q.name.startswith(".forcestate-")]
+
+
+def test_hdf5_and_tdms_records_name_their_extra_when_missing(work, capsys):
+    import importlib.util
+
+    for suffix, module, extra in ((".h5", "h5py", "hdf5"), (".tdms", "nptdms", "tdms")):
+        (work / f"r{suffix}").write_bytes(b"\x89HDF\r\n\x1a\n" if suffix == ".h5" else b"TDSm")
+        code = main(["identify", f"r{suffix}", "-o", "o.json"])
+        err = capsys.readouterr().err
+        assert code == 2 and len(err.splitlines()) == 1
+        if importlib.util.find_spec(module) is None:
+            assert f"forcestate[{extra}]" in err
+

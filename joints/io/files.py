@@ -142,7 +142,8 @@ def load_json_text(text: str, where: str) -> Any:
     """Parse JSON with limits that make hostile input an :class:`InputError`.
 
     Numbers beyond float range (a 400-digit integer, ``1e999``) and nesting deeper than
-    :data:`MAX_JSON_DEPTH` are refused; ``NaN`` and ``Infinity`` are not JSON and refused.
+    :data:`MAX_JSON_DEPTH` are refused.  ``NaN`` and ``Infinity`` (not JSON, but Python
+    writes them) are read as such, for the field's own check to name the field.
     """
     from joints.errors import InputError
 
@@ -162,12 +163,8 @@ def load_json_text(text: str, where: str) -> Any:
             raise InputError(f"{where}: number {s[:40]!r} is beyond float range")
         return val
 
-    def no_constant(s: str) -> Any:
-        raise InputError(f"{where}: {s} is not a JSON number (write null, or a finite number)")
-
     try:
-        return json.loads(text, parse_int=big_int, parse_float=finite_float,
-                          parse_constant=no_constant)
+        return json.loads(text, parse_int=big_int, parse_float=finite_float)
     except json.JSONDecodeError as exc:
         raise InputError(f"{where}: not valid JSON (line {exc.lineno}: {exc.msg})") from None
     except RecursionError:
