@@ -291,3 +291,34 @@ def test_every_error_names_the_file(tmp_path):
     for name, text in cases.items():
         msg = _error(_write(tmp_path / name, text))
         assert re.search(re.escape(name), msg), msg
+
+
+def test_hdf5_record_is_read_from_any_group(tmp_path):
+    h5py = pytest.importorskip("h5py")
+    t = np.arange(50) / 100.0
+    with h5py.File(tmp_path / "r.h5", "w") as fh:
+        g = fh.create_group("acquisition")
+        g["t"], g["force"], g["x"] = t, np.cos(t), np.sin(t)
+        fh["label"] = np.bytes_("a text dataset is not a channel")
+    r = load_record(tmp_path / "r.h5")
+    assert r.meta["format"] == "hdf5" and np.array_equal(r.x, np.sin(t)) and r.v is None
+
+
+def test_tdms_record_takes_its_time_from_the_waveform_increment(tmp_path):
+    nptdms = pytest.importorskip("nptdms")
+    t = np.arange(50) / 100.0
+    with nptdms.TdmsWriter(tmp_path / "r.tdms") as w:
+        w.write_segment([nptdms.ChannelObject("g", "force", np.cos(t),
+                                              properties={"wf_increment": 0.01}),
+                         nptdms.ChannelObject("g", "x", np.sin(t),
+                                              properties={"wf_increment": 0.01})])
+    r = load_record(tmp_path / "r.tdms")
+    assert r.meta["format"] == "tdms" and np.allclose(r.t, t) and np.array_equal(r.x, np.sin(t))
+
+
+@pytest.mark.parametrize("suffix, module", [(".h5", "h5py"), (".tdms", "nptdms")])
+def test_garbage_hdf5_and_tdms_files_are_input_errors(tmp_path, suffix, module):
+    pytest.importorskip(module)
+    (tmp_path / f"g{suffix}").write_bytes(b"not what it claims" * 20)
+    with pytest.raises(InputError, match=f"g{suffix}"):
+        load_record(tmp_path / f"g{suffix}")

@@ -79,6 +79,11 @@ def _load(args: argparse.Namespace) -> tuple[Any, Any, bool, Any]:
                              f"{0 if name == 'max_steps' else 1}, got {getattr(args, name)}")
     if not (math.isfinite(args.min_gap_gain) and 0.0 <= args.min_gap_gain < 1.0):
         raise InputError(f"--min-gap-gain must be within [0, 1), got {args.min_gap_gain!r}")
+    from cases.cli.args import number
+    from joints.io.recordio import parse_columns
+
+    fs = number("--fs", args.fs, positive=True, unit="Hz")
+    columns = parse_columns(args.columns)
     out = Path(args.output)
     if out.exists() and not out.is_dir():
         raise InputError(f"-o {out}: exists and is not a folder (REPORT_DIR is a folder)")
@@ -90,7 +95,7 @@ def _load(args: argparse.Namespace) -> tuple[Any, Any, bool, Any]:
     suffix = model.suffix.lower()
     if suffix == ".json":
         joint = load_joint(model)
-        record = load_record(args.measured)
+        record = load_record(args.measured, fs=fs, columns=columns)
         if args.mass is not None:
             mass, estimate = args.mass, False
         elif joint.test_mass is not None:
@@ -105,7 +110,7 @@ def _load(args: argparse.Namespace) -> tuple[Any, Any, bool, Any]:
             raise InputError("--mass is for a joint file on the rig; a boom TOML has its masses")
         joint = None
         boom = load_boom(model)
-        record = load_boom_record(args.measured)
+        record = load_boom_record(args.measured, fs=fs, columns=columns)
         estimate = False
     else:
         raise InputError(f"{model}: MODEL must be a joint file (.json) or a boom file (.toml)")
@@ -260,5 +265,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="smallest relative cut of the gap for a step to be kept (default 0.1)")
     p.add_argument("--windows", type=int, default=10, help="time windows of the gap (default 10)")
     p.add_argument("--effects", help="candidate effects, comma separated (default: all)")
+    p.add_argument("--fs", metavar="HZ",
+                   help="sample rate [Hz] of a record without a time column (t = i / fs)")
+    p.add_argument("--columns", metavar="NAME=COL,..",
+                   help="map the file's column names to the record's (e.g. force=F1,x=disp)")
     p.add_argument("--json", action="store_true", help="print the report as one JSON object")
     p.set_defaults(func=_run)

@@ -91,20 +91,33 @@ def write_figures(eo: Any, out: Path, progress: Any = None) -> list[str]:
 
 def _run(args: argparse.Namespace) -> int:
     from cases.cli.args import number
+    from joints.io.files import refuse_clobber
     from structure.boomfile import load_boom
     from structure.earthorbit import earth_orbit
 
     amp = number("--amplitude", args.amplitude, positive=True)
+    if args.plot is not None and Path(args.plot).exists() and not Path(args.plot).is_dir():
+        from joints.errors import InputError
+
+        raise InputError(f"--plot {args.plot}: exists and is not a folder")
     boom = load_boom(args.boom)
+    inputs = {"boom file": args.boom}
+    inputs.update({f"joint file of link {j}": lk.source for j, lk in enumerate(boom.links, 1)
+                   if lk.source not in ("inline", "<memory>")})
+    refuse_clobber(inputs, folders={"--plot": (args.plot, lambda rel: rel.endswith(".png"))})
     from structure.boomfile import gravity_note
 
     note = gravity_note(args.boom)
     eo = earth_orbit(boom, amp, rule=args.rule)
     figures: list[str] = []
     if args.plot:
+        from joints.io.files import Staging
+
         tty = (not args.json) and sys.stderr.isatty()
-        figures = write_figures(eo, Path(args.plot),
-                                (lambda m: print(f"  .. {m}", file=sys.stderr)) if tty else None)
+        with Staging() as st:
+            figures = write_figures(eo, st.folder(args.plot),
+                                    (lambda m: print(f"  .. {m}", file=sys.stderr)) if tty
+                                    else None)
     if args.json:
         d = eo.to_dict()
         if args.plot:

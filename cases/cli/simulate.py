@@ -130,8 +130,11 @@ def _run(args: argparse.Namespace) -> int:
     chatty = sys.stderr.isatty() and not args.json
     if chatty:
         print(f"  .. simulating {boom.n_nodes} nodes to t = {t_end:g} s", file=sys.stderr)
-    r = simulate(boom, load, t_end, state=args.state, x0=x0, v0=v0, dt=dt, output_interval=oi,
-                 method=args.method, rtol=rtol)
+    from cases.cli._progress import bar
+
+    with bar("simulate", enabled=not args.json) as progress:
+        r = simulate(boom, load, t_end, state=args.state, x0=x0, v0=v0, dt=dt,
+                     output_interval=oi, method=args.method, rtol=rtol, progress=progress)
     if not r.success:
         raise NumericalError(r.message)
     with Staging() as st:

@@ -26,6 +26,7 @@ import platform
 import shutil
 import subprocess
 import tempfile
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -347,7 +348,8 @@ CHUNK_SECONDS = 0.1
 
 def run(model: CModel, h: float, n_steps: int, driven: ArrayLike, f_drv: ArrayLike,
         out_every: int, state0: ArrayLike, energy: bool = True,
-        chunk_steps: int | None = None) -> RunOutput:
+        chunk_steps: int | None = None,
+        progress: Callable[[int, int], None] | None = None) -> RunOutput:
     """Integrate ``n_steps`` RK4 steps by calls of ``fs_run``, each a bounded run of steps.
 
     The state and the energy accumulators are carried from call to call in place, so the
@@ -365,6 +367,7 @@ def run(model: CModel, h: float, n_steps: int, driven: ArrayLike, f_drv: ArrayLi
     energy : bool   accumulate the energy balance
     chunk_steps : int, optional   steps per call (default: sized to :data:`CHUNK_SECONDS`
         from the time of the first calls)
+    progress : callable, optional   ``progress(steps_done, n_steps)`` after each call
 
     Returns
     -------
@@ -440,6 +443,8 @@ def run(model: CModel, h: float, n_steps: int, driven: ArrayLike, f_drv: ArrayLi
             total = done + max(n_done.value, -1) if not (done == 0 and n_done.value < 0) else -1
             break
         done += m
+        if progress is not None:
+            progress(done, n_steps)
         if chunk_steps is None:
             rate = m / max(elapsed, 1e-6)
             chunk = max(1, min(int(rate * CHUNK_SECONDS), 4 * chunk))

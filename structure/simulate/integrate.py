@@ -55,6 +55,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -531,7 +532,8 @@ def _reference_steps(plan: _Plan, with_energy: bool) -> compiled.RunOutput:
 
 
 # -- running ----------------------------------------------------------------------------------
-def _compiled_run(plan: _Plan, with_energy: bool) -> tuple[compiled.RunOutput | None, str]:
+def _compiled_run(plan: _Plan, with_energy: bool, progress: Any = None
+                  ) -> tuple[compiled.RunOutput | None, str]:
     """Run in C; (None, reason) when the compiled path is not available for this boom."""
     from structure.simulate.pack import pack
 
@@ -544,7 +546,7 @@ def _compiled_run(plan: _Plan, with_energy: bool) -> tuple[compiled.RunOutput | 
     except compiled.BuildError as exc:
         return None, f"compiled path unavailable ({exc}); used the reference path"
     return compiled.run(model, plan.h, plan.n_steps, plan.driven, plan.f_drv, plan.out_every,
-                        plan.state0, energy=with_energy), ""
+                        plan.state0, energy=with_energy, progress=progress), ""
 
 
 def _failure_message(out: compiled.RunOutput, plan: _Plan) -> str:
@@ -584,12 +586,13 @@ def _response(plan: _Plan, out: compiled.RunOutput, method: str, state: str,
                     method, plan.h, state, max(out.n_done, 0))
 
 
-def _run(plan: _Plan, method: str, state: str, with_energy: bool) -> Response:
+def _run(plan: _Plan, method: str, state: str, with_energy: bool,
+         progress: Any = None) -> Response:
     notes = list(plan.notes)
     out = None
     used = method
     if method == "compiled":
-        out, why = _compiled_run(plan, with_energy)
+        out, why = _compiled_run(plan, with_energy, progress)
         if out is None:
             notes.append(why)
             used = "reference"
@@ -616,7 +619,8 @@ def _difference(a: Response, b: Response) -> float:
 def simulate(boom: Boom, load: Load | None, t_end: float, *, state: str = "orbit",
              x0: ArrayLike | None = None, v0: ArrayLike | None = None, dt: float | None = None,
              output_interval: float | None = None, method: str = "compiled",
-             energy: bool = True, rtol: float | None = None, max_halvings: int = 10) -> Response:
+             energy: bool = True, rtol: float | None = None, max_halvings: int = 10,
+             progress: Callable[[int, int], None] | None = None) -> Response:
     """Integrate the nonlinear boom under a load from an initial state.
 
     Parameters
@@ -639,6 +643,8 @@ def simulate(boom: Boom, load: Load | None, t_end: float, *, state: str = "orbit
     rtol : float, optional   requested relative error of x and v: the step is halved until a
         Richardson estimate (order 4 on smooth laws, 1 on non-smooth ones) meets it
     max_halvings : int   limit of those halvings
+    progress : callable, optional   ``progress(steps_done, n_steps)`` after each call of the
+        compiled driver (a progress bar); not called on the reference path
 
     Returns
     -------
@@ -650,7 +656,7 @@ def simulate(boom: Boom, load: Load | None, t_end: float, *, state: str = "orbit
         raise InputError(f"method must be 'compiled' or 'reference', got {method!r}")
     plan = _plan(boom, load, t_end, state, x0, v0, dt, output_interval)
     if rtol is None:
-        return _run(plan, method, state, energy)
+        return _run(plan, method, state, energy, progress)
     if not (isinstance(rtol, (int, float)) and math.isfinite(rtol) and rtol > 0):
         raise InputError(f"rtol must be a number > 0, got {rtol!r}")
     order = 4 if _smooth(plan.boom) else 1
