@@ -501,3 +501,25 @@ def test_hdf5_and_tdms_records_name_their_extra_when_missing(work, capsys):
         if importlib.util.find_spec(module) is None:
             assert f"forcestate[{extra}]" in err
 
+
+
+def test_ctrl_c_stops_discover_within_a_second_and_keeps_the_report_folder(work):
+    (work / "big.csv").write_text(_record_text(40000, 1000.0))
+    (work / "rep").mkdir()
+    (work / "rep" / "report.json").write_text('{"old": true}\n')
+    before = _snapshot(work / "rep")
+    with subprocess.Popen([sys.executable, "-m", "cases.cli", "discover", "joint.json", "big.csv",
+                           "--mass", "2", "-o", "rep"], cwd=work, stderr=subprocess.PIPE,
+                          stdout=subprocess.DEVNULL, text=True,
+                          env=dict(os.environ, PYTHONPATH=str(ROOT), MPLBACKEND="Agg")) as p:
+        time.sleep(5.0)
+        assert p.poll() is None, p.stderr.read()
+        tic = time.perf_counter()
+        p.send_signal(signal.SIGINT)
+        p.wait(timeout=10)
+        stopped = time.perf_counter() - tic
+        err = p.stderr.read()
+    assert stopped < 1.0, stopped
+    assert p.returncode == 130 and "interrupted" in err
+    assert _snapshot(work / "rep") == before
+    assert not [q for q in work.iterdir() if q.name.startswith(".forcestate-")]
