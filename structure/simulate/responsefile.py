@@ -65,11 +65,12 @@ def read_response(path: str | os.PathLike[str]) -> dict[str, NDArray[np.float64]
     InputError
         Naming the file and the line when it is not a response CSV.
     """
+    from joints.io.files import read_text_file
+    from joints.limits import memory_budget
+
     p = Path(path)
-    try:
-        lines = [ln for ln in p.read_text().splitlines() if ln.strip() and not ln.startswith("#")]
-    except OSError as exc:
-        raise InputError(f"{p}: cannot read the response ({exc.strerror})") from None
+    text = read_text_file(p, "response file", max_bytes=memory_budget() // 20)
+    lines = [ln for ln in text.splitlines() if ln.strip() and not ln.startswith("#")]
     if not lines:
         raise InputError(f"{p}: empty response file")
     header = [h.strip() for h in lines[0].split(",")]
