@@ -7,6 +7,7 @@ import json
 import math
 import os
 import shutil
+import sys
 import tempfile
 from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
@@ -141,15 +142,12 @@ def read_text_file(path: str | os.PathLike[str], what: str,
 def load_json_text(text: str, where: str) -> Any:
     """Parse JSON with limits that make hostile input an :class:`InputError`.
 
-    Numbers beyond float range (a 400-digit integer, ``1e999``) and nesting deeper than
-    :data:`MAX_JSON_DEPTH` are refused.  ``NaN`` and ``Infinity`` (not JSON, but Python
-    writes them) are read as such, for the field's own check to name the field.
+    Numbers beyond float range (a 400-digit integer, ``1e999``) and nesting deeper than the
+    decoder's recursion limit (JSON nested 100,000 deep) are refused.  ``NaN`` and
+    ``Infinity`` (not JSON, but Python writes them) are read as such, for the field's own
+    check to name the field.
     """
     from joints.errors import InputError
-
-    depth = _json_depth(text)
-    if depth > MAX_JSON_DEPTH:
-        raise InputError(f"{where}: JSON nested {depth} deep; at most {MAX_JSON_DEPTH} levels")
 
     def big_int(s: str) -> Any:
         if len(s.lstrip("-")) > 300:
@@ -168,36 +166,8 @@ def load_json_text(text: str, where: str) -> Any:
     except json.JSONDecodeError as exc:
         raise InputError(f"{where}: not valid JSON (line {exc.lineno}: {exc.msg})") from None
     except RecursionError:
-        raise InputError(f"{where}: JSON nested too deep") from None
-
-
-#: Deepest nesting of a JSON input (a joint file needs 4 levels).
-MAX_JSON_DEPTH = 64
-
-
-def _json_depth(text: str) -> int:
-    """Deepest bracket nesting outside strings (a cheap scan, no recursion)."""
-    depth = best = 0
-    in_str = esc = False
-    for ch in text:
-        if in_str:
-            if esc:
-                esc = False
-            elif ch == "\\":
-                esc = True
-            elif ch == '"':
-                in_str = False
-        elif ch == '"':
-            in_str = True
-        elif ch in "[{":
-            depth += 1
-            if depth > best:
-                best = depth
-                if best > MAX_JSON_DEPTH:
-                    return best
-        elif ch in "]}":
-            depth -= 1
-    return best
+        raise InputError(f"{where}: JSON nested too deep (over {sys.getrecursionlimit()} "
+                         f"levels; a joint file has 4)") from None
 
 
 # -- outputs that must not destroy inputs, written all or nothing -------------------------------
