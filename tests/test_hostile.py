@@ -523,3 +523,12 @@ def test_ctrl_c_stops_discover_within_a_second_and_keeps_the_report_folder(work)
     assert p.returncode == 130 and "interrupted" in err
     assert _snapshot(work / "rep") == before
     assert not [q for q in work.iterdir() if q.name.startswith(".forcestate-")]
+
+
+def test_discover_report_never_holds_inf_or_nan():
+    from cases.cli.discover import _finite
+
+    out = _finite({"gap": {"overall": float("inf"), "x": 0.5}, "steps": [{"k": float("nan")}]})
+    assert out["gap"] == {"overall": None, "x": 0.5} and out["steps"] == [{"k": None}]
+    assert len(out["non_finite"]) == 2 and "gap.overall" in out["non_finite"][0]
+    json.dumps(out, allow_nan=False)
