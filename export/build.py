@@ -2,8 +2,10 @@
 
 The sources are the shared core (``boom_core.c``), the generated data header, the instance
 layer and one FMI wrapper; the FMI headers are the standard's, from the installed FMPy
-(``fmpy/c-code``), as an importing tool provides them.  Flags: ``-O2 -fPIC -std=c99
--fvisibility=hidden``, so that only the ``fmi2*`` / ``fmi3*`` functions (marked
+(``fmpy/c-code``), as an importing tool provides them.  The compiler, flags and cache are
+the product's one toolchain (``structure.native.toolchain``: ``-O2 -fPIC -std=c99
+-ffp-contract=off``, so an FMU rounds as the compiled simulation does), plus
+``-fvisibility=hidden``, so that only the ``fmi2*`` / ``fmi3*`` functions (marked
 ``FMI2_Export`` / ``FMI3_Export`` in the headers) are exported; :func:`exported_symbols`
 checks that with ``nm``.
 
@@ -28,10 +30,11 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from joints.errors import InputError
+from structure.native import toolchain
 
 _INCLUDE = re.compile(r'\s*#\s*include\s+"([^"]+)"')
-CFLAGS = ("-O2", "-fPIC", "-std=c99", "-fvisibility=hidden", "-Wall", "-Wextra",
-          "-Wno-unused-parameter")
+#: the product's C flags (structure.native.toolchain), and only the FMI functions exported
+CFLAGS = (*toolchain.CFLAGS, "-fvisibility=hidden", *toolchain.WARNINGS)
 
 
 @dataclass(frozen=True)
@@ -74,29 +77,19 @@ def platform_folder(fmi: int) -> str:
 
 
 def compiler() -> str:
-    """The C compiler: ``$CC`` or ``cc``."""
-    cc = os.environ.get("CC", "cc")
-    if shutil.which(cc) is None:
-        raise InputError(f"export: no C compiler found ({cc!r}); install one or set CC")
+    """The C compiler of the toolchain (``$CC``, else cc, gcc or clang)."""
+    cc = toolchain.find_compiler()
+    if cc is None or shutil.which(cc) is None:
+        raise InputError(f"export: no C compiler found ({cc or 'cc'!r}); install one or set CC")
     return cc
 
 
 def cache_dir() -> Path:
-    """Where built FMU libraries are kept."""
-    root = os.environ.get("FORCESTATE_CACHE")
-    if root:
-        base = Path(root)
-    else:
-        base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "forcestate"
-    return base / "fmu"
+    """Where built FMU libraries are kept: the toolchain's cache, ``fmu/``."""
+    return toolchain.cache_dir("fmu")
 
 
-def _compiler_version(cc: str) -> str:
-    try:
-        return subprocess.run([cc, "--version"], capture_output=True, text=True,
-                              check=False).stdout
-    except OSError:
-        return ""
+_compiler_version = toolchain.compiler_version
 
 
 def _includes(path: Path, dirs: Sequence[Path], seen: set[Path] | None = None) -> list[Path]:
@@ -144,7 +137,8 @@ def compile_shared(source_dir: Path, c_files: Sequence[str], library_name: str,
     Returns
     -------
     BuildResult
-        The library lives in the cache (or a temporary folder when not caching); copy it.
+        The library lives in the cache (or, when not caching, in the temporary folder
+        ``scratch``, which the caller removes); copy it.
 
     Raises
     ------
@@ -162,38 +156,58 @@ def compile_shared(source_dir: Path, c_files: Sequence[str], library_name: str,
             h.update(dep.name.encode() + b"\0" + dep.read_bytes() + b"\0")
         keys.append(h.hexdigest()[:24])
     lib_key = hashlib.sha256(("/".join(keys) + library_name).encode()).hexdigest()[:24]
-    root = cache_dir() if use_cache else Path(tempfile.mkdtemp(prefix="fs-fmu-"))
-    lib = root / lib_key / library_name
-    if use_cache and lib.is_file():
-        return BuildResult(lib, (), True, 0.0)
-    seconds, notes, objects = 0.0, [], []
-    for f, key in zip(c_files, keys, strict=True):
-        obj = root / "obj" / f"{Path(f).stem}-{key}.o"
-        if not (use_cache and obj.is_file()):
-            obj.parent.mkdir(parents=True, exist_ok=True)
-            tmp = obj.with_name(f".{obj.name}.{os.getpid()}.tmp")
-            try:
-                sec, err = _run_cc((cc, *CFLAGS, "-c", "-I", str(source_dir), "-I", str(inc),
-                                    "-o", str(tmp), str(source_dir / f)))
-                os.replace(tmp, obj)  # atomic: a concurrent build sees the whole object
-            finally:
-                tmp.unlink(missing_ok=True)
+    if use_cache:
+        root = cache_dir()
+        lib = root / lib_key / library_name
+        if lib.is_file():
+            return BuildResult(lib, (), True, 0.0)
+    # everything is built in a private folder and only a finished object or library is
+    # moved into the cache: a failing compiler leaves no cache folder or partial file behind
+    work = Path(tempfile.mkdtemp(prefix="fs-fmu-"))
+    try:
+        seconds, notes, objects, fresh = 0.0, [], [], []
+        for f, key in zip(c_files, keys, strict=True):
+            name = f"{Path(f).stem}-{key}.o"
+            cached = root / "obj" / name if use_cache else None
+            if cached is not None and cached.is_file():
+                objects.append(cached)
+                continue
+            obj = work / name
+            sec, err = _run_cc((cc, *CFLAGS, "-c", "-I", str(source_dir), "-I", str(inc),
+                                "-o", str(obj), str(source_dir / f)))
             seconds += sec
             if err:
                 notes.append(err)
-        objects.append(obj)
-    lib.parent.mkdir(parents=True, exist_ok=True)
-    tmp = lib.with_name(f".{library_name}.{os.getpid()}.tmp")
-    cmd = (cc, "-shared", "-o", str(tmp), *map(str, objects), "-lm")
-    try:
+            objects.append(obj)
+            if cached is not None:
+                fresh.append((obj, cached))
+        built = work / library_name
+        cmd = (cc, "-shared", "-o", str(built), *map(str, objects), "-lm")
         sec, err = _run_cc(cmd)
-        os.replace(tmp, lib)
+        if err:
+            notes.append(err)
+        if not use_cache:
+            return BuildResult(built, cmd, False, seconds + sec, "\n".join(notes), work)
+        for obj, cached in fresh:
+            _install(obj, cached)
+        _install(built, lib)
+        shutil.rmtree(work, ignore_errors=True)
+        return BuildResult(lib, cmd, False, seconds + sec, "\n".join(notes), None)
+    except BaseException:
+        shutil.rmtree(work, ignore_errors=True)
+        raise
+
+
+def _install(src: Path, dst: Path) -> None:
+    """Copy a built file into the cache atomically: a concurrent build sees all of it or
+    nothing (a copy beside the target, then a rename)."""
+    dst.parent.mkdir(parents=True, exist_ok=True)
+    tmp = dst.with_name(f".{dst.name}.{os.getpid()}.tmp")
+    try:
+        shutil.copyfile(src, tmp)
+        os.replace(tmp, dst)
     finally:
         tmp.unlink(missing_ok=True)
-    if err:
-        notes.append(err)
-    return BuildResult(lib, cmd, False, seconds + sec, "\n".join(notes),
-                       None if use_cache else root)
 
 
 def exported_symbols(library: Path) -> list[str]:

@@ -297,3 +297,40 @@ PAPER_EARTH_SPACE_REL = 1e-9
 # Ends of the friction band |k x - P| = F and the centre P / k: Brent roots polished to
 # xtol ~1e-15 m on states of ~1e-3 m, rounding of k x - P beside P ~ 20 N: ~1e-12 relative.
 PAPER_BAND_REL = 1e-9
+
+# --- simulation-error refinement and scoring (structure.refine) -------------------------------
+# A noise-free record simulated by the same RK4 from a law in the refined family: the
+# refinement recovers the law to the optimiser's tolerance and the force interpolation's
+# error (linear interpolation reproduces the record's own load exactly): 1e-5.
+REFINE_EXACT_REL = 1e-5
+# Rig at 3.5x its bandwidth (fs 250 Hz, force to 70 Hz, only t, force, x, 1 % noise, mass
+# estimated): the refined c and k3 within the identify targets (3 %); measured over seeds
+# 1-5: c 0.04-0.29 %, k3 0.18-0.95 %.  (k and the mass, correlated, came within 0.5 % on four
+# seeds and 1.13 % on seed 3.)
+REFINE_RIG_C_REL = 0.03
+REFINE_RIG_K3_REL = 0.03
+# "measurably nearer": the refined largest relative error below this fraction of the
+# force-state fit's (measured ratios 0.07-0.44 over seeds 1-5; the force-state fit 0.75-8.1 %)
+REFINE_RIG_NEARER = 0.8
+# score of a linear law against its own record simulated on a finer grid: the force is
+# interpolated band-limited (2e-6 of the amplitude) and RK4 at 0.15 rad per step, 1e-3 NRMSE
+SCORE_SELF_NRMSE = 1e-3
+
+# --- harmonic balance (structure.harmonic) --------------------------------------------------
+# One harmonic of a Duffing oscillator against its closed form (the frequency-amplitude
+# relation): the Newton tolerance is 1e-9 of the force scale and the AFT of a cubic is exact
+# for Nt > 4 H, so only the solver's tolerance is left (measured ~4e-8).
+HB_DUFFING_CLOSED_REL = 1e-6
+# Several harmonics against steady-state RK4 (dt 1e-4 s, ~200 steps per period: error ~1e-7)
+# run until the period repeats to 1e-8: the harmonics beyond H = 7 carry ~1e-6 (measured ~2e-5
+# worst with the period-repeat criterion, away from the turning points).
+HB_TIME_REL = 1e-4
+# Friction (Coulomb ramp) and deadband booms: kinks in the law's slope converge as Nt^-2 in the
+# AFT and as the decay of the harmonics in H; the target, of the curve's peak.
+HB_NONSMOOTH_PEAK = 1e-3
+# The RK4 step of those checks is converged to this of the peak (step halved, compared).
+HB_STEP_CONVERGED = 1e-4
+# One-harmonic EPMC backbone of a Coulomb link against the describing-function secant: the
+# same first-harmonic balance, its Fourier integrals by the trapezoidal rule on 1024 samples
+# against an adaptive quadrature; the ramp's corners leave ~1e-5 (measured 3e-6).
+HB_BACKBONE_SECANT_REL = 1e-3

@@ -17,11 +17,14 @@ examples:
   forcestate identify rig.npz --calibration cal.npz --cal-mass 1.0 --terms auto \\
       -o joint.json --plot figures/
   forcestate identify rig.csv -o joint.json --json      # mass estimated with the joint
+  forcestate identify rig.csv --terms linear,cubic --refine -o joint.json
 
 Without --mass the applied force is fitted as F = M a + f(x, v): the mass comes out with its
 standard error and is written to the joint file as test_mass.  --terms auto compares models
 on held-out time blocks and prints why the winner won.  Terms: linear, cubic, coulomb,
-deadband, quadratic_damping, constant, quadratic_stiffness (comma separated)."""
+deadband, quadratic_damping, constant, quadratic_stiffness (comma separated).  --refine then
+adjusts the fitted surface (and an estimated mass) on the simulation error of the record
+(forcestate refine); the joint file holds the refined surface and the force-state table."""
 
 
 def _grid(text: str) -> int | tuple[int, int]:
@@ -53,6 +56,20 @@ def _mass(text: str | None, flag: str) -> float | None:
     if not (m > 0 and m < float("inf")):
         raise InputError(f"{flag} must be a positive, finite mass in kg, got {text!r}")
     return m
+
+
+def _band(text: str | None) -> tuple[float, float] | None:
+    """``"FMIN:FMAX"`` [Hz] -> (FMIN, FMAX)."""
+    if text is None:
+        return None
+    parts = text.split(":")
+    try:
+        lo, hi = (float(p) for p in parts)
+    except ValueError:
+        raise InputError(f"--band must be FMIN:FMAX in Hz (e.g. 0:150), got {text!r}") from None
+    if not (0 <= lo < hi < float("inf")):
+        raise InputError(f"--band must be FMIN:FMAX with 0 <= FMIN < FMAX [Hz], got {text!r}")
+    return lo, hi
 
 
 def _terms(text: str) -> Any:
@@ -88,6 +105,10 @@ def _print_table(ident: Any, out: Path) -> None:
     for step in ident.steps:
         if step.startswith("x delay refined"):
             print(f"  sync: {step}")
+        elif step.startswith("derivatives: "):
+            print(f"  {step}")
+        elif step.startswith("kinks: "):
+            print(f"  {step}")
     m = ident.fsmap
     print(f"  map: {m.shape[0]} x {m.shape[1]} cells, {int(m.valid.sum())} with >= "
           f"{m.min_count} samples")
@@ -158,12 +179,18 @@ def _run(args: argparse.Namespace) -> int:
     terms = _terms(args.terms)
     fs = number("--fs", args.fs, positive=True, unit="Hz")
     columns = parse_columns(args.columns)
+    band = _band(args.band)
     if args.calibration is not None and cal_mass is None:
         raise InputError("--calibration needs --cal-mass (the proof mass in kg)")
     if args.cal_mass is not None and args.calibration is None:
         raise InputError("--cal-mass is given without --calibration")
     if args.min_count < 1:
         raise InputError(f"--min-count must be >= 1, got {args.min_count}")
+    if not args.refine and (args.segments is not None or args.segment_length is not None):
+        raise InputError("--segments and --segment-length need --refine")
+    from cases.cli.refine import _segments
+
+    n_seg, seg_len = _segments(args)
     out = Path(args.output)
     if out.is_dir():
         raise InputError(f"-o {out}: is a folder; give the joint file's name (e.g. joint.json)")
@@ -173,6 +200,8 @@ def _run(args: argparse.Namespace) -> int:
                     "boom file": args.boom},
                    {"-o": out}, {"--plot": (args.plot, lambda rel: rel in PLOTS)})
     if args.link is not None or args.boom is not None:
+        if args.refine:
+            raise InputError("--refine is for a single-joint record (not with --boom)")
         if args.plot is not None:
             raise InputError("--plot is for a single-joint record (not with --boom)")
         return _run_boom_link(args, grid, terms, out)
@@ -191,7 +220,21 @@ def _run(args: argparse.Namespace) -> int:
         def progress(msg: str) -> None:
             print(f"  .. {msg}", file=sys.stderr, flush=True)
     ident = identify(record, mass=mass, calibration=calibration, terms=terms, grid=grid,
-                     min_count=args.min_count, drift=not args.no_drift, progress=progress)
+                     min_count=args.min_count, drift=not args.no_drift,
+                     derivatives=args.derivatives, band=band, progress=progress)
+    for w in ident.warnings:
+        print(f"warning: {w}", file=sys.stderr)
+    ref = None
+    if args.refine:
+        from cases.cli.refine import refined_joint
+        from structure.refine.fit import refine
+
+        if progress is not None:
+            progress("refining on the simulation error")
+        ref = refine(ident.fit.surface, ident.mass, ident.record,
+                     estimate_mass=ident.mass_estimated, n_segments=n_seg,
+                     segment_length=seg_len)
+        ident = ident.replace(joint=refined_joint(ident.joint, ref))
     plots: list[str] = []
     with Staging() as st:
         if args.plot is not None:
@@ -203,9 +246,16 @@ def _run(args: argparse.Namespace) -> int:
         summary["joint_file"] = str(args.output)
         summary["plots"] = plots
         summary["warnings"] = _quality(ident)
+        if ref is not None:
+            summary["refine"] = ref.to_dict()
         print(json.dumps(summary, allow_nan=False))
     else:
         _print_table(ident, out)
+        if ref is not None:
+            from cases.cli.refine import format_refinement
+
+            print("  refined on the simulation error (the joint file holds these):")
+            print(format_refinement(ref))
         for p in plots:
             print(f"  figure {p}")
     return 0
@@ -277,6 +327,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--grid", default="20", help="map cells: N or NXxNV (default 20, the paper's)")
     p.add_argument("--min-count", type=int, default=5, metavar="N",
                    help="cells with fewer samples are masked (default 5)")
+    p.add_argument("--derivatives", default="auto", choices=("auto", "savgol", "fir", "periodic"),
+                   help="how missing v, a are derived: auto (chosen for the record's band: FFT "
+                        "for whole periods, Savitzky-Golay within fs/10, else a designed "
+                        "zero-phase FIR up to 0.8 of Nyquist), or one of them (default auto)")
+    p.add_argument("--band", metavar="FMIN:FMAX",
+                   help="the record's content band [Hz] for the derivatives (default: "
+                        "estimated from the spectra of the measured channels)")
     p.add_argument("--no-drift", action="store_true",
                    help="do not remove accelerometer drift")
     p.add_argument("-o", "--output", required=True, metavar="JOINT.json",
@@ -290,5 +347,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="with a boom record: the boom file (its masses) for the map of --link")
     p.add_argument("--link", type=int, metavar="J",
                    help="with a boom record and --boom: the link whose force-state map is fitted")
+    p.add_argument("--refine", action="store_true",
+                   help="then refine the surface (and an estimated mass) on the simulation "
+                        "error of the record (see 'forcestate refine --help')")
+    p.add_argument("--segments", metavar="N", help="with --refine: number of segments")
+    p.add_argument("--segment-length", metavar="T", help="with --refine: segment length [s]")
     p.add_argument("--json", action="store_true", help="print the result as one JSON object")
     p.set_defaults(func=_run)

@@ -24,6 +24,7 @@
 #ifndef FS_INSTANCE_H
 #define FS_INSTANCE_H
 
+#include <math.h>   /* before the hidden-visibility block: fs_laws.h uses it */
 #include <stddef.h>
 
 /* Everything below is internal to the FMU's shared library, whatever the build flags: on
@@ -67,6 +68,19 @@ int fsi_reset(fsi_instance *inst);
 void fsi_set_logging(fsi_instance *inst, int on);
 int fsi_kind(const fsi_instance *inst);
 
+/* Live handles: a registry of the wrappers' instance pointers, so that a call with a freed
+ * or foreign pointer (fmi2FreeInstance twice, a call after free) is refused without touching
+ * its memory.  At most FSI_MAX_LIVE instances of one FMU live at a time. */
+#define FSI_MAX_LIVE 4096
+int fsi_handle_add(void *handle);          /* 1, or 0 when the table is full */
+int fsi_handle_live(const void *handle);   /* 1 when handle was added and not removed */
+int fsi_handle_remove(void *handle);       /* 1 when handle was live (it is removed) */
+
+/* Co-simulation sub-steps: a communication step is cut into n equal RK4 sub-steps no longer
+ * than the fixed internal step; a step that needs more than FSI_MAX_SUBSTEPS of them (or is
+ * not finite) is refused with Error rather than integrated with a longer, unstable step. */
+#define FSI_MAX_SUBSTEPS 1e9
+
 /* Phases. */
 int fsi_setup(fsi_instance *inst, double start_time);
 int fsi_enter_initialization(fsi_instance *inst);
@@ -85,7 +99,15 @@ int fsi_check_phase(fsi_instance *inst, const char *function, unsigned allowed_m
 /* Report a call that names an unknown value reference or a variable type with no variables. */
 int fsi_error(fsi_instance *inst, const char *function, const char *what);
 
-/* Co-simulation. */
+/* Co-simulation.  A poll function, when set, is called every FSI_POLL_EVERY sub-steps of a
+ * doStep with the time reached; returning nonzero (with *stop_at, the time the importer
+ * wants the step to end at) ends the step early at the first sub-step boundary at or after
+ * *stop_at, with fsi_returned_early() true and the time reached as the last time.  This is
+ * how an FMI 3.0 importer interrupts a long doStep (intermediateUpdate, earlyReturn). */
+#define FSI_POLL_EVERY 4096
+typedef int (*fsi_poll_fn)(void *env, double t, double *stop_at);
+void fsi_set_poll(fsi_instance *inst, fsi_poll_fn poll, void *env);
+int fsi_returned_early(const fsi_instance *inst);
 int fsi_do_step(fsi_instance *inst, double t, double h, int *terminated, double *last_time);
 double fsi_time(const fsi_instance *inst);
 int fsi_terminated(const fsi_instance *inst);

@@ -34,14 +34,14 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from joints.errors import ForcestateError, InputError
-from structure.native import source_files
+from structure.native import core_sources, toolchain
 from structure.simulate.pack import PackedBoom
 
 Array = NDArray[np.float64]
 
-#: compiler flags of the shared library (part of the cache key)
-CFLAGS = ("-O2", "-fPIC", "-std=c99", "-ffp-contract=off", "-shared")
-LIBS = ("-lm",)
+#: compiler flags of the shared library (part of the cache key): the toolchain's
+CFLAGS = (*toolchain.CFLAGS, "-shared")
+LIBS = toolchain.LIBS
 
 #: ``enum fs_status`` codes and what they mean
 STATUS = {0: "ok", 1: "a link state left a table's measured range (extrapolation 'error')",
@@ -55,34 +55,15 @@ class BuildError(ForcestateError, RuntimeError):
 
 
 # -- building -------------------------------------------------------------------------------
-def cache_dir() -> Path:
-    """Folder of the cached libraries: ``$FORCESTATE_CACHE``, ``$XDG_CACHE_HOME/forcestate``
-    or ``~/.cache/forcestate``."""
-    if os.environ.get("FORCESTATE_CACHE"):
-        return Path(os.environ["FORCESTATE_CACHE"])
-    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
-    return Path(base) / "forcestate"
-
-
-def find_compiler() -> str | None:
-    """The C compiler to use: ``$CC`` when set (even if missing), else cc, gcc or clang."""
-    if os.environ.get("CC"):
-        return os.environ["CC"]
-    for name in ("cc", "gcc", "clang"):
-        path = shutil.which(name)
-        if path:
-            return path
-    return None
+cache_dir = toolchain.cache_dir
+find_compiler = toolchain.find_compiler
 
 
 def _compiler_version(cc: str) -> str:
-    try:
-        out = subprocess.run([cc, "--version"], capture_output=True, text=True, timeout=30)
-    except (OSError, subprocess.SubprocessError) as exc:
-        raise BuildError(f"C compiler {cc!r} does not run ({exc})") from None
-    if out.returncode != 0:
-        raise BuildError(f"C compiler {cc!r} --version failed: {out.stderr.strip()[:200]}")
-    return out.stdout
+    version = toolchain.compiler_version(cc)
+    if not version:
+        raise BuildError(f"C compiler {cc!r} does not run (its --version failed)")
+    return version
 
 
 def library_path(cc: str | None = None) -> Path:
@@ -101,9 +82,9 @@ def library_path(cc: str | None = None) -> Path:
     cc = cc or find_compiler()
     if not cc:
         raise BuildError("no C compiler found (set CC, or install cc / gcc / clang)")
-    header, source = source_files()
+    texts = core_sources()
     h = hashlib.sha256()
-    for part in (header.read_bytes(), source.read_bytes(), cc.encode(),
+    for part in (*(name.encode() + b"\0" + data for name, data in sorted(texts.items())), cc.encode(),
                  _compiler_version(cc).encode(), " ".join(CFLAGS + LIBS).encode(),
                  platform.machine().encode()):
         h.update(part)
@@ -118,7 +99,10 @@ def library_path(cc: str | None = None) -> Path:
         os.close(fd)
     except OSError as exc:
         raise BuildError(f"cache folder {folder} is not writable ({exc.strerror})") from None
-    cmd = [cc, *CFLAGS, "-I", str(header.parent), "-o", tmp, str(source), *LIBS]
+    src = tempfile.mkdtemp(prefix=".boom_core-src-", dir=folder)
+    for name, data in texts.items():
+        Path(src, name).write_bytes(data)
+    cmd = [cc, *CFLAGS, "-I", src, "-o", tmp, str(Path(src, "boom_core.c")), *LIBS]
     try:
         out = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
         if out.returncode != 0:
@@ -130,6 +114,7 @@ def library_path(cc: str | None = None) -> Path:
     finally:
         if os.path.exists(tmp):
             os.unlink(tmp)
+        shutil.rmtree(src, ignore_errors=True)
     return target
 
 
@@ -148,7 +133,8 @@ class _Model(ctypes.Structure):
                 ("term_link", ctypes.POINTER(ctypes.c_int)),
                 ("term_type", ctypes.POINTER(ctypes.c_int)),
                 ("term_param", ctypes.POINTER(ctypes.c_double)), ("n_tables", ctypes.c_int),
-                ("tables", ctypes.POINTER(_Table)), ("link_table", ctypes.POINTER(ctypes.c_int))]
+                ("tables", ctypes.POINTER(_Table)), ("link_table", ctypes.POINTER(ctypes.c_int)),
+                ("term_mode", ctypes.POINTER(ctypes.c_double)), ("mode_reg", ctypes.c_double)]
 
 
 _D = ctypes.POINTER(ctypes.c_double)
