@@ -55,6 +55,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -294,22 +295,37 @@ def _plan(boom: Boom, load: Load | None, t_end: float, state: str, x0: ArrayLike
             if not 0 <= n <= boom.n_nodes:
                 raise InputError(f"load: node {n} does not exist (the boom has nodes "
                                  f"1..{boom.n_nodes})")
-    h = dt if dt is not None else suggest_dt(sim, xs, vs, load)
-    oi = output_interval if output_interval is not None else h
-    k = max(1, math.ceil(oi / h - 1e-9))
+    h_max = dt if dt is not None else suggest_dt(sim, xs, vs, load)
+    if output_interval is None:
+        # steps land exactly on t_end: h = t_end / ceil(t_end / h_max), an output every step
+        n_f = math.ceil(t_end / h_max - 1e-9)
+        _check_size(sim, load, n_f, n_f, t_end, h_max)
+        n_out = max(1, int(n_f))
+        oi = t_end / n_out
+        k = 1
+    else:
+        oi = output_interval
+        n_f = math.floor(t_end / oi + 1e-9)
+        # steps land on every output time: h = interval / ceil(interval / h_max)
+        k_f = max(1, math.ceil(oi / h_max - 1e-9))
+        _check_size(sim, load, n_f * k_f, n_f, t_end, oi / k_f)
+        n_out = int(n_f)
+        k = int(k_f)
+        if n_out < 1:
+            raise InputError(f"t_end={t_end!r} s is shorter than the output interval {oi!r} s")
+        if abs(n_out * oi - t_end) > 1e-9 * t_end:
+            notes.append(f"stops at t = {n_out * oi:g} s, the last output time <= t_end")
     h = oi / k
-    n_out = math.floor(t_end / oi + 1e-9)
-    if n_out < 1:
-        raise InputError(f"t_end={t_end!r} s is shorter than the output interval {oi!r} s")
-    if abs(n_out * oi - t_end) > 1e-9 * t_end:
-        notes.append(f"stops at t = {n_out * oi:g} s, the last output time <= t_end")
     n_steps = n_out * k
     t_grid = np.arange(n_steps + 1) * h
     if load is not None and load.t_span is not None:
         lo, hi = load.t_span
-        if lo > 1e-12 * max(1.0, t_end) or hi < t_grid[-1] * (1 - 1e-12):
-            raise InputError(f"load: samples cover t in [{lo:g}, {hi:g}] s; the simulation needs "
-                             f"[0, {t_grid[-1]:g}] s")
+        # a fraction of a sample beyond the last one (a t_end written with fewer digits than
+        # the samples' times) holds the last sample; more is refused
+        slack = 0.5 * (load.resolution if math.isfinite(load.resolution) else 0.0)
+        if lo > 1e-12 * max(1.0, t_end) or hi < t_grid[-1] * (1 - 1e-12) - slack:
+            raise InputError(f"load: samples cover t in [{lo:.10g}, {hi:.10g}] s; the simulation "
+                             f"needs [0, {t_grid[-1]:.10g}] s")
     if load is not None and math.isfinite(load.resolution) and h > load.resolution:
         notes.append(f"step {h:g} s is coarser than the load's features ({load.resolution:g} s): "
                      "the load is sampled at the step boundaries")
@@ -338,6 +354,22 @@ def _plan(boom: Boom, load: Load | None, t_end: float, state: str, x0: ArrayLike
             f_drv = np.column_stack([f_drv, np.full(t_grid.size, support)])
     return _Plan(sim, float(h), int(n_steps), int(k), np.array(driven, dtype=np.intc),
                  np.ascontiguousarray(f_drv), np.concatenate([xs, vs]), tuple(notes))
+
+
+def _check_size(boom: Boom, load: Load | None, n_steps: float, n_out: float, t_end: float,
+                h: float) -> None:
+    """Refuse a run whose arrays would not fit in memory, before they are made."""
+    from joints.limits import check_memory
+
+    nd = boom.n_nodes + (boom.base == "free")
+    n_drv = (len(load.nodes) if load is not None else 0) + 1
+    # per step: its time and the driven forces (a few temporaries while they are made);
+    # per output: the state, link forces, energy accumulators, and their CSV's row buffers
+    per_step = 8.0 * (3 + 3 * n_drv)
+    per_out = 8.0 * 3 * (2 * nd + boom.n_nodes + 2 + 3 * boom.n_nodes)
+    check_memory(per_step * n_steps + per_out * n_out,
+                 f"t_end={t_end:g} s at dt={h:.3g} s ({n_steps:.3g} steps, {n_out:.3g} outputs)",
+                 "shorten t_end, raise dt or the output interval")
 
 
 # -- the numpy reference path -------------------------------------------------------------------
@@ -501,7 +533,8 @@ def _reference_steps(plan: _Plan, with_energy: bool) -> compiled.RunOutput:
 
 
 # -- running ----------------------------------------------------------------------------------
-def _compiled_run(plan: _Plan, with_energy: bool) -> tuple[compiled.RunOutput | None, str]:
+def _compiled_run(plan: _Plan, with_energy: bool, progress: Any = None
+                  ) -> tuple[compiled.RunOutput | None, str]:
     """Run in C; (None, reason) when the compiled path is not available for this boom."""
     from structure.simulate.pack import pack
 
@@ -514,7 +547,7 @@ def _compiled_run(plan: _Plan, with_energy: bool) -> tuple[compiled.RunOutput | 
     except compiled.BuildError as exc:
         return None, f"compiled path unavailable ({exc}); used the reference path"
     return compiled.run(model, plan.h, plan.n_steps, plan.driven, plan.f_drv, plan.out_every,
-                        plan.state0, energy=with_energy), ""
+                        plan.state0, energy=with_energy, progress=progress), ""
 
 
 def _failure_message(out: compiled.RunOutput, plan: _Plan) -> str:
@@ -603,7 +636,7 @@ def _feedback_run(plan: _Plan, load: Feedback, method: str, with_energy: bool
 
 
 def _run(plan: _Plan, method: str, state: str, with_energy: bool,
-         load: Load | None = None) -> Response:
+         load: Load | None = None, progress: Any = None) -> Response:
     notes = list(plan.notes)
     if isinstance(load, Feedback):
         out, used, note = _feedback_run(plan, load, method, with_energy)
@@ -611,7 +644,7 @@ def _run(plan: _Plan, method: str, state: str, with_energy: bool,
     out = None
     used = method
     if method == "compiled":
-        out, why = _compiled_run(plan, with_energy)
+        out, why = _compiled_run(plan, with_energy, progress)
         if out is None:
             notes.append(why)
             used = "reference"
@@ -638,7 +671,8 @@ def _difference(a: Response, b: Response) -> float:
 def simulate(boom: Boom, load: Load | None, t_end: float, *, state: str = "orbit",
              x0: ArrayLike | None = None, v0: ArrayLike | None = None, dt: float | None = None,
              output_interval: float | None = None, method: str = "compiled",
-             energy: bool = True, rtol: float | None = None, max_halvings: int = 10) -> Response:
+             energy: bool = True, rtol: float | None = None, max_halvings: int = 10,
+             progress: Callable[[int, int], None] | None = None) -> Response:
     """Integrate the nonlinear boom under a load from an initial state.
 
     Parameters
@@ -661,6 +695,8 @@ def simulate(boom: Boom, load: Load | None, t_end: float, *, state: str = "orbit
     rtol : float, optional   requested relative error of x and v: the step is halved until a
         Richardson estimate (order 4 on smooth laws, 1 on non-smooth ones) meets it
     max_halvings : int   limit of those halvings
+    progress : callable, optional   ``progress(steps_done, n_steps)`` after each call of the
+        compiled driver (a progress bar); not called on the reference path
 
     Returns
     -------
@@ -672,7 +708,7 @@ def simulate(boom: Boom, load: Load | None, t_end: float, *, state: str = "orbit
         raise InputError(f"method must be 'compiled' or 'reference', got {method!r}")
     plan = _plan(boom, load, t_end, state, x0, v0, dt, output_interval)
     if rtol is None:
-        return _run(plan, method, state, energy, load)
+        return _run(plan, method, state, energy, load, progress)
     if not (isinstance(rtol, (int, float)) and math.isfinite(rtol) and rtol > 0):
         raise InputError(f"rtol must be a number > 0, got {rtol!r}")
     order = 4 if _smooth(plan.boom) else 1
