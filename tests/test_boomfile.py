@@ -12,7 +12,7 @@ from joints.laws.table import Table
 from joints.laws.terms import Constant, Coulomb, Cubic, Deadband, Linear, QuadraticDamping
 from structure.boom import Boom, Link
 from structure.boomfile import boom_to_toml, load_boom, save_boom
-from structure.simulate.pack import PackedBoom, link_forces, pack
+from structure.simulate.pack import NPARAM, PackedBoom, link_forces, pack
 
 
 def _table(extrapolation: str) -> Table:
@@ -57,8 +57,10 @@ def test_pack_layout_follows_boom_core_h():
     assert p.term_link.tolist() == [0, 0, 1, 1, 3, 3, 3, 4, 4, 4]
     assert p.term_type.tolist() == [1, 2, 1, 3, 1, 3, 4, 5, 6, 1]
     assert p.term_param.dtype == np.float64 and p.term_link.dtype == np.int32
-    # deadband params in the header's order: gap, k, c
-    assert p.term_param.reshape(-1, 3)[6].tolist() == [2e-3, 5e5, 40.0]
+    # deadband params in the header's order: gap, k, c (then unused slots: FS_NPARAM is the
+    # most parameters any registered law has)
+    assert p.term_param.reshape(-1, NPARAM)[6].tolist()[:3] == [2e-3, 5e5, 40.0]
+    assert not np.any(p.term_param.reshape(-1, NPARAM)[6, 3:])
     t = p.tables[0]
     assert t.f.shape == (7 * 5,) and t.f[1 * 5 + 2] == _table("clamp").force_grid[1, 2]
     assert [p.tables[0].extrap, p.tables[1].extrap] == [0, 1]
