@@ -54,3 +54,29 @@ def number(owner: str, name: str, value: Any, *, positive: bool = False,
     if nonnegative and val < 0.0:
         raise InputError(f"{owner}: {name} must be >= 0, got {value!r}")
     return val
+
+
+def positive(name: str, value: Any, unit: str = "") -> float:
+    """``value`` as a finite float > 0, or an :class:`~joints.errors.InputError` naming ``name``.
+
+    Parameters
+    ----------
+    name : str    what the value is, e.g. ``"mass"``, named in errors
+    value : number (not bool)   [unit]
+    unit : str    unit shown in the message, e.g. ``"kg"``
+
+    Raises
+    ------
+    InputError
+        ``"{name} must be a number [unit], got ..."`` or ``"... must be finite and > 0 [unit] ..."``.
+    """
+    u = f" [{unit}]" if unit else ""
+    if isinstance(value, bool):
+        raise InputError(f"{name} must be a number{u}, got {value!r}")
+    try:
+        out = float(value)
+    except (TypeError, ValueError):
+        raise InputError(f"{name} must be a number{u}, got {value!r}") from None
+    if not (math.isfinite(out) and out > 0):
+        raise InputError(f"{name} must be finite and > 0{u}, got {value!r}")
+    return out

@@ -60,6 +60,7 @@ from scipy.optimize import least_squares
 from joints.errors import InputError, NumericalError
 from joints.identify.fsmap import ForceStateMap
 from joints.io.jointfile import TestMass
+from joints.laws.base import term_labels
 from joints.laws.surface import Surface
 from joints.laws.terms import TERM_TYPES, Term
 
@@ -206,13 +207,7 @@ def resolve_terms(terms: Sequence[TermSpec] | str) -> tuple[list[Term], list[boo
 
 
 def _names(terms: Sequence[Term]) -> list[str]:
-    """``type`` per term, with ``#2``, ``#3`` for repeated types."""
-    seen: dict[str, int] = {}
-    out = []
-    for t in terms:
-        seen[t.type] = seen.get(t.type, 0) + 1
-        out.append(t.type if seen[t.type] == 1 else f"{t.type}#{seen[t.type]}")
-    return out
+    return term_labels(terms)
 
 
 def _is_fixed(fixed: Collection[str], tname: str, pname: str) -> bool:

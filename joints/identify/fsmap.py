@@ -36,6 +36,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from joints.checks import positive
 from joints.errors import InputError
 from joints.io.jointfile import JointLaw
 from joints.io.record import Record
@@ -75,13 +76,7 @@ def net_force(force: ArrayLike, a: ArrayLike, mass: float) -> Array:
 
 
 def _positive(val: Any, name: str) -> float:
-    try:
-        out = float(val)
-    except (TypeError, ValueError):
-        raise InputError(f"{name} must be a number, got {val!r}") from None
-    if not (np.isfinite(out) and out > 0):
-        raise InputError(f"{name} must be finite and > 0, got {val!r}")
-    return out
+    return positive(name, val)
 
 
 def _grid(grid: Any) -> tuple[int, int]:

@@ -37,6 +37,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from joints.checks import positive
 from joints.errors import InputError, NumericalError
 from joints.identify.fit import SurfaceFit, TermSpec, fit_map, fit_surface, resolve_terms
 from joints.identify.fsmap import (
@@ -111,13 +112,7 @@ class Identification:
 
 
 def _positive_mass(mass: Any, name: str) -> float:
-    try:
-        m = float(mass)
-    except (TypeError, ValueError):
-        raise InputError(f"{name} must be a number [kg], got {mass!r}") from None
-    if not (np.isfinite(m) and m > 0):
-        raise InputError(f"{name} must be finite and > 0 [kg], got {mass!r}")
-    return m
+    return positive(name, mass, "kg")
 
 
 def prepare(record: Record, calibration: Any = None, drift: bool = True, *,

@@ -34,7 +34,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
@@ -291,6 +291,16 @@ class Term:
         if self.std:
             d["std"] = dict(self.std)
         return d
+
+
+def term_labels(terms: Sequence[Term]) -> list[str]:
+    """``type`` per term, with ``#2``, ``#3`` for a type repeated in a surface."""
+    seen: dict[str, int] = {}
+    out = []
+    for t in terms:
+        seen[t.type] = seen.get(t.type, 0) + 1
+        out.append(t.type if seen[t.type] == 1 else f"{t.type}#{seen[t.type]}")
+    return out
 
 
 def law_class(type_: str, where: str = "term") -> type[Term]:

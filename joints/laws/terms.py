@@ -46,6 +46,13 @@ __all__ = ["TERM_TYPES", "Term", "by_code", "law_class", "term_from_dict", "Line
            "Coulomb", "Stribeck", "Deadband", "QuadraticDamping", "Constant", "QuadraticStiffness"]
 
 
+def _slip_shape(v: Array, v_slip: float) -> Array:
+    """The sign of a friction force: ``sign(v)``, or a microslip ramp ``clip(v / v_slip)``."""
+    if v_slip > 0.0:
+        return np.clip(v / v_slip, -1.0, 1.0)
+    return np.sign(v)
+
+
 def _contact(x: Array, gap: float) -> tuple[Array, Array]:
     """Penetration beyond a symmetric gap and the contact indicator."""
     pen = np.where(x > gap, x - gap, np.where(x < -gap, x + gap, 0.0))
@@ -206,9 +213,7 @@ class Coulomb(Term):
     v_slip: float = 0.0
 
     def _shape(self, v: Array) -> Array:
-        if self.v_slip > 0.0:
-            return np.clip(v / self.v_slip, -1.0, 1.0)
-        return np.sign(v)
+        return _slip_shape(v, self.v_slip)
 
     def force(self, x: ArrayLike, v: ArrayLike) -> Array:
         x, v = np.broadcast_arrays(_arr(x), _arr(v))
@@ -323,9 +328,7 @@ class Stribeck(Term):
     v_slip: float = 0.0
 
     def _shape(self, v: Array) -> Array:
-        if self.v_slip > 0.0:
-            return np.clip(v / self.v_slip, -1.0, 1.0)
-        return np.sign(v)
+        return _slip_shape(v, self.v_slip)
 
     def _decay(self, v: Array) -> Array:
         if self.vs > 0.0:

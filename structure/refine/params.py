@@ -30,7 +30,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from joints.checks import positive
 from joints.errors import InputError
+from joints.laws.base import term_labels
 from joints.laws.surface import Surface
 from joints.laws.table import Table
 
@@ -111,22 +113,11 @@ class Parameters:
 
 
 def _labels(surface: Surface) -> list[str]:
-    seen: dict[str, int] = {}
-    out = []
-    for t in surface.terms:
-        seen[t.type] = seen.get(t.type, 0) + 1
-        out.append(t.type if seen[t.type] == 1 else f"{t.type}#{seen[t.type]}")
-    return out
+    return term_labels(surface.terms)
 
 
 def _check_mass(mass: Any) -> float:
-    try:
-        m = float(mass)
-    except (TypeError, ValueError):
-        raise InputError(f"mass must be a number [kg], got {mass!r}") from None
-    if not (np.isfinite(m) and m > 0):
-        raise InputError(f"mass must be finite and > 0 [kg], got {mass!r}")
-    return m
+    return positive("mass", mass, "kg")
 
 
 def surface_parameters(surface: Surface, mass: float, estimate_mass: bool,
