@@ -42,6 +42,7 @@ Examples
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import Any
 
@@ -49,6 +50,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from joints.errors import InputError
+from joints.laws.surface import Surface
+from joints.laws.table import Table
 from joints.linearize.reference import RULES, StaticState, static_state
 from structure.boom import Boom
 
@@ -123,6 +126,20 @@ def link_loads(boom: Boom, f_ext: ArrayLike | None = None) -> Array:
     return np.cumsum(w[::-1])[::-1]
 
 
+@functools.lru_cache(maxsize=1024)
+def _cached_state(law: Surface, load: float, rule: str, what: str) -> StaticState:
+    return static_state(law, load, rule=rule, what=what)
+
+
+def _link_state(law: Surface | Table, load: float, rule: str, what: str) -> StaticState:
+    """A link's static state; memoized for surfaces (frozen, hashable by their parameters),
+    since a sweep or a Monte Carlo run solves the same unchanged links' states again and
+    again (the link loads do not depend on the joints)."""
+    if isinstance(law, Surface):
+        return _cached_state(law, load, rule, what)
+    return static_state(law, load, rule=rule, what=what)
+
+
 def equilibrium(boom: Boom, f_ext: ArrayLike | None = None, rule: str = "centre") -> Equilibrium:
     """Static equilibrium of a boom under its gravity and static external forces.
 
@@ -151,8 +168,8 @@ def equilibrium(boom: Boom, f_ext: ArrayLike | None = None, rule: str = "centre"
         if abs(net) > 1e-12 * max(1.0, float(np.sum(np.abs(f)))):
             raise InputError(f"{boom.source}: a free base without gravity has no static state under "
                              f"a net external force ({net:g} N)")
-    links = tuple(static_state(lk.law, float(P), rule=rule,
-                               what=f"{boom.source}: link {j}: static load {float(P):g} N")
+    links = tuple(_link_state(lk.law, float(P), rule, f"{boom.source}: link {j}: static load "
+                                                   f"{float(P):g} N")
                   for j, (lk, P) in enumerate(zip(boom.links, loads, strict=True), start=1))
     x = np.cumsum([lk.x0 for lk in links])
     base_weight = boom.base_mass * boom.g_eff if boom.base == "free" and boom.base_mass else 0.0

@@ -72,10 +72,14 @@ CHUNK = 1 << 18
 #: linear solve and the covariance on all of them
 SEARCH_SAMPLES = 200_000
 #: contiguous time blocks for the batch-means standard errors; below MIN_BLOCK_SAMPLES per
-#: block the blocks would be shorter than a slow drive period and only the Gauss-Newton
-#: (independent samples) formula is used
+#: block only the Gauss-Newton (independent samples) formula is used.  Each parameter takes
+#: the larger of the two, so the blocks can only widen an interval.  Over 16 seeded rig
+#: identifications of 2000 samples each (the boom study's quick joints), the Gauss-Newton
+#: formula alone gave 0.33-0.70 of the scatter of the estimates for the stiffnesses of a
+#: cubic and a bumper joint (filtered noise and the contact corner make the residuals
+#: correlated and uneven); with blocks of 100 samples 0.76-0.87
 N_BLOCKS = 20
-MIN_BLOCK_SAMPLES = 500
+MIN_BLOCK_SAMPLES = 100
 #: the scaled design matrix is treated as singular above this condition number
 COND_LIMIT = 1e10
 #: an estimated mass whose variance inflation exceeds this is flagged in the message: at a

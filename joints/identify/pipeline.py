@@ -48,7 +48,7 @@ from joints.identify.fsmap import (
     residual_map,
 )
 from joints.identify.select import Selection, select_terms
-from joints.io.jointfile import Joint
+from joints.io.jointfile import Joint, ParameterCovariance
 from joints.io.record import Record
 
 Array = NDArray[np.float64]
@@ -105,6 +105,28 @@ class Identification:
             d["selection"] = self.selection.to_dict()
         d["steps"] = list(self.steps)
         return d
+
+
+def fit_covariance(fit: SurfaceFit) -> ParameterCovariance:
+    """The fit's covariance named as in the joint file (``"0.linear.k"``, ``"test_mass"``).
+
+    The fit names a parameter ``"<type>.<param>"`` (``"<type>#2.<param>"`` for a second term
+    of one type) and the mass ``"mass"``; the joint file names the term by its index.
+    """
+    index: dict[str, int] = {}
+    seen: dict[str, int] = {}
+    for i, t in enumerate(fit.surface.terms):
+        seen[t.type] = seen.get(t.type, 0) + 1
+        index[t.type if seen[t.type] == 1 else f"{t.type}#{seen[t.type]}"] = i
+    names = []
+    for label in fit.names:
+        if label == "mass":
+            names.append("test_mass")
+            continue
+        tname, _, par = label.partition(".")
+        i = index[tname]
+        names.append(f"{i}.{fit.surface.terms[i].type}.{par}")
+    return ParameterCovariance(tuple(names), 0.5 * (fit.cov + fit.cov.T))
 
 
 def _positive_mass(mass: Any, name: str) -> float:
@@ -253,6 +275,7 @@ def identify(record: Record, mass: float | None = None, calibration: Any = None,
     if selection is not None:
         meta["selection"] = selection.explanation
     joint = Joint(surface=fit.surface, table=table,
-                  test_mass=fit.mass if estimated else None, meta=meta)
+                  test_mass=fit.mass if estimated else None, meta=meta,
+                  covariance=fit_covariance(fit))
     return Identification(joint, fit, fsmap, map_fit, residual, selection, rec, f_net, m_used,
                           estimated, tuple(steps))
