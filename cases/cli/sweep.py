@@ -67,7 +67,8 @@ def _run(args: argparse.Namespace) -> int:
         if client is not None:
             client.close()
     elapsed = time.perf_counter() - t0
-    where = address or f"local {'threads' if args.threads else 'processes'}"
+    where = address or ("this process" if workers == 1 else
+                        f"local {'threads' if args.threads else 'processes'}")
     with staged(args.output) as tmp:
         summary = write_results(spec, outcomes, tmp, figures=not args.no_figures,
                                 extra={"sweep_file": str(args.sweep), "scheduler": where,

@@ -22,6 +22,7 @@ import math
 import multiprocessing
 import os
 import sys
+import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -133,9 +134,14 @@ def dask_map(fn: Callable[[Any], Any], items: Sequence[Any], *, client: Any = No
     if client is not None:
         futures = client.map(fn, list(items), pure=False)
         if progress:
-            from distributed import progress as dist_progress
+            from distributed import as_completed
 
-            dist_progress(futures)
+            t0, n = time.perf_counter(), len(futures)
+            for i, _ in enumerate(as_completed(futures), start=1):
+                el = time.perf_counter() - t0
+                print(f"\r[{'#' * (40 * i // n):<40}] | {100 * i // n}% | {el:.1f} s elapsed, "
+                      f"ETA {el * (n - i) / i:.1f} s  ", end="", file=sys.stderr, flush=True)
+            print(file=sys.stderr)
         return list(client.gather(futures))
     import dask
 
@@ -149,11 +155,25 @@ def dask_map(fn: Callable[[Any], Any], items: Sequence[Any], *, client: Any = No
     context = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
     with dask.config.set({"multiprocessing.context": context}):
         if progress:
-            from dask.diagnostics import ProgressBar
-
-            with ProgressBar(out=sys.stderr, dt=0.5):
+            with _eta_bar():
                 return list(dask.compute(*delayed, **kw))
         return list(dask.compute(*delayed, **kw))
+
+
+def _eta_bar() -> Any:
+    """Dask's progress bar on stderr, with the time left estimated from the rate so far."""
+    from dask.diagnostics import ProgressBar
+    from dask.utils import format_time
+
+    class EtaBar(ProgressBar):  # type: ignore[misc]
+        def _draw_bar(self, frac: float, elapsed: float) -> None:
+            bar = "#" * int(self._width * frac)
+            eta = format_time(elapsed * (1 - frac) / frac) if frac > 0 else "?"
+            self._file.write(f"\r[{bar:<{self._width}}] | {int(100 * frac)}% | "
+                             f"{format_time(elapsed)} elapsed, ETA {eta}  ")
+            self._file.flush()
+
+    return EtaBar(out=sys.stderr, dt=0.5)
 
 
 def mapper(client: Any = None, workers: int | None = None, local: str = "processes",
