@@ -26,8 +26,8 @@ from pathlib import Path
 from cases.uncertainty.coverage import SeedResult, assess, run_seed, truth
 
 
-def _one(seed: int, quick: bool, mc_draws: int) -> dict:
-    return asdict(run_seed(seed, quick=quick, mc_draws=mc_draws))
+def _one(seed: int, quick: bool, mc_draws: int, cutoff: float) -> dict:
+    return asdict(run_seed(seed, quick=quick, mc_draws=mc_draws, cutoff=cutoff))
 
 
 def _load(path: Path) -> list[SeedResult]:
@@ -49,6 +49,8 @@ def main() -> None:
     ap.add_argument("--mc-draws", type=int, default=100)
     ap.add_argument("--mc-every", type=int, default=2, help="Monte Carlo on every n-th seed")
     ap.add_argument("--full", action="store_true", help="the study's full records (4 s), not 1 s")
+    ap.add_argument("--cutoff", type=float, default=1000.0,
+                    help="anti-alias filter of the instruments [Hz] (the study's: 1000)")
     ap.add_argument("--assess", action="store_true", help="only assess the file")
     args = ap.parse_args()
     if not args.assess:
@@ -57,7 +59,8 @@ def main() -> None:
         t0 = time.perf_counter()
         with ProcessPoolExecutor(args.workers) as ex, open(args.out, "a") as fh:
             futs = [ex.submit(_one, s, not args.full,
-                              args.mc_draws if s % args.mc_every == 0 else 0) for s in todo]
+                              args.mc_draws if s % args.mc_every == 0 else 0, args.cutoff)
+                    for s in todo]
             for i, f in enumerate(as_completed(futs), start=1):
                 fh.write(json.dumps(f.result()) + "\n")
                 fh.flush()

@@ -256,3 +256,13 @@ def test_frf_sweep_through_harmonic_balance(folder):
     rows = _rows(folder / "out" / "results.csv")
     amp = {r["analysis.force"]: float(r["value"]) for r in rows if r["output"] == "x[3].peak_amplitude"}
     assert amp["1.0"] > amp["0.5"] > 0
+
+
+def test_parquet_table_matches_the_csv_when_pyarrow_is_there(folder):
+    pq = pytest.importorskip("pyarrow.parquet")
+    sw = _sweep(folder, MC)
+    assert main(["sweep", str(sw), "-o", str(folder / "out"), "--no-figures", "--workers", "1"]) == 0
+    tab = pq.read_table(folder / "out" / "results.parquet").to_pydict()
+    rows = _rows(folder / "out" / "results.csv")
+    assert tab["value"] == [float(r["value"]) for r in rows]
+    assert tab["output"] == [r["output"] for r in rows]

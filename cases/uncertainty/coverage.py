@@ -60,13 +60,15 @@ def build_boom(laws: dict[str, Surface]) -> Boom:
     return Boom(NODE_MASSES, tuple(links), base="free", base_mass=BASE_MASS, g=G)
 
 
-def identify_seed(seed: int, quick: bool = True) -> tuple[dict[str, Surface],
-                                                          dict[str, ParameterCovariance],
-                                                          dict[str, Surface]]:
+def identify_seed(seed: int, quick: bool = True, cutoff: float = 1000.0
+                  ) -> tuple[dict[str, Surface], dict[str, ParameterCovariance], dict[str, Surface]]:
     """The three joints identified from rig records of one seed: laws, covariances, truths.
 
     The rig runs and the instruments are those of :func:`cases.boom.identify_joints`, with
-    their seeds moved by ``seed`` (seed 0 is not the study's own seeds).
+    their seeds moved by ``seed`` (seed 0 is not the study's own seeds); ``cutoff`` [Hz] is
+    the instruments' anti-alias filter (the study's 1 kHz at 2 kHz sampling biases a
+    stiffening joint's linear stiffness by about +0.37 %, measured without noise; 3 kHz by
+    +0.04 %).
     """
     duration = 1.0 if quick else 4.0
     ramp = 1.0 if quick else 2.0
@@ -74,7 +76,8 @@ def identify_seed(seed: int, quick: bool = True) -> tuple[dict[str, Surface],
     laws, covs, truths = {}, {}, {}
     for i, (name, spec) in enumerate(JOINTS.items()):
         rig = Rig(mass=RIG_MASS).attach(*spec["elements"])
-        inst = paper_instruments(100_000 + 10 * seed + i, max_delay=0.0, gain_error=0.0)
+        inst = paper_instruments(100_000 + 10 * seed + i, max_delay=0.0, gain_error=0.0,
+                                 cutoff=cutoff)
         run = run_rig(rig, RampedSine(amplitude=spec["drive"], frequency=20.0, ramp_period=ramp),
                       inst, fs=RIG_FS, duration=duration, seed=200_000 + 10 * seed + i)
         ident = identify(run.record, mass=RIG_MASS, terms=spec["terms"], grid=grid,
@@ -100,9 +103,10 @@ class SeedResult:
     mc: dict[str, tuple[float, float]] | None
 
 
-def run_seed(seed: int, quick: bool = True, mc_draws: int = 0) -> SeedResult:
+def run_seed(seed: int, quick: bool = True, mc_draws: int = 0,
+             cutoff: float = 1000.0) -> SeedResult:
     """Identify, propagate, and return the intervals of :data:`OUTPUTS` for one seed."""
-    laws, covs, _ = identify_seed(seed, quick)
+    laws, covs, _ = identify_seed(seed, quick, cutoff)
     boom = build_boom(laws)
     params = boom_parameters(boom, _link_covariances(covs))
     fn = functools.partial(earth_orbit_outputs, n_modes=2)

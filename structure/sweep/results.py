@@ -135,7 +135,7 @@ def _figures(spec: SweepSpec, outcomes: Sequence[Outcome], out: Path) -> list[st
                     q = np.array([np.nanquantile(per[i], [0.05, 0.5, 0.95]) for i in ok])
                     if len(ok):
                         ax.fill_between(pos[ok], q[:, 0], q[:, 2], color=col, alpha=0.25,
-                                        linewidth=0, label=None if lab is None else f"{lab}, 5-95 %")
+                                        linewidth=0, label="5-95 %" if lab is None else f"{lab}, 5-95 %")
                         ax.plot(pos[ok], q[:, 1], "o-", color=col, markersize=3,
                                 label="median" if lab is None else f"{lab}, median")
                 else:
