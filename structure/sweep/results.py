@@ -85,6 +85,11 @@ def failure_rows(spec: SweepSpec, outcomes: Sequence[Outcome]) -> tuple[list[str
     return header, rows
 
 
+def _succeeded(outcomes: Sequence[Outcome]) -> list[tuple[dict[str, Any], dict[str, float]]]:
+    """(swept values, outputs) of the evaluations that succeeded."""
+    return [(dict(o.task.values), o.outputs) for o in outcomes if o.outputs is not None]
+
+
 def _slug(name: str) -> str:
     return re.sub(r"[^A-Za-z0-9]+", "_", name).strip("_")
 
@@ -96,10 +101,10 @@ def _figures(spec: SweepSpec, outcomes: Sequence[Outcome], out: Path) -> list[st
 
     from joints.plots.maps import save_png
 
-    good = [o for o in outcomes if o.outputs is not None]
+    good = _succeeded(outcomes)
     if not good:
         return []
-    names = list(dict.fromkeys(k for o in good for k in o.outputs))[:MAX_FIGURES]
+    names = list(dict.fromkeys(k for _, out in good for k in out))[:MAX_FIGURES]
     axes = spec.axes
     numeric = [a for a in axes if all(isinstance(v, float) for v in a.values)]
     x_ax = numeric[0] if numeric else (axes[0] if axes else None)
@@ -110,7 +115,7 @@ def _figures(spec: SweepSpec, outcomes: Sequence[Outcome], out: Path) -> list[st
         fig = Figure(figsize=(6.4, 4.0), layout="constrained")
         ax = fig.add_subplot()
         if x_ax is None:
-            vals = np.array([o.outputs[name] for o in good if name in o.outputs], float)
+            vals = np.array([out[name] for _, out in good if name in out], float)
             vals = vals[np.isfinite(vals)]
             ax.hist(vals, bins=max(10, min(60, vals.size // 20)), color="tab:blue", alpha=0.7)
             for q, ls in ((0.05, ":"), (0.5, "-"), (0.95, ":")):
@@ -122,21 +127,21 @@ def _figures(spec: SweepSpec, outcomes: Sequence[Outcome], out: Path) -> list[st
         else:
             gvals = group.values if group is not None else (None,)
             for gi, gv in enumerate(gvals):
-                sel = [o for o in good if name in o.outputs
-                       and (group is None or dict(o.task.values)[group.name] == gv)]
+                sel = [(vals, out) for vals, out in good if name in out
+                       and (group is None or vals[group.name] == gv)]
                 xs = list(x_ax.values)
-                per = [[o.outputs[name] for o in sel if dict(o.task.values)[x_ax.name] == xv]
-                       for xv in xs]
+                per = [[out[name] for vals, out in sel if vals[x_ax.name] == xv] for xv in xs]
                 pos = np.arange(len(xs)) if x_ax not in numeric else np.array(xs, float)
                 col = f"C{gi % 10}"
                 lab = None if group is None else f"{group.name} = {_fmt(gv)}"
                 if spec.samples:
                     ok = [i for i, p in enumerate(per) if p]
-                    q = np.array([np.nanquantile(per[i], [0.05, 0.5, 0.95]) for i in ok])
+                    band = np.array([np.nanquantile(np.asarray(per[i], float), [0.05, 0.5, 0.95])
+                                     for i in ok])
                     if len(ok):
-                        ax.fill_between(pos[ok], q[:, 0], q[:, 2], color=col, alpha=0.25,
+                        ax.fill_between(pos[ok], band[:, 0], band[:, 2], color=col, alpha=0.25,
                                         linewidth=0, label="5-95 %" if lab is None else f"{lab}, 5-95 %")
-                        ax.plot(pos[ok], q[:, 1], "o-", color=col, markersize=3,
+                        ax.plot(pos[ok], band[:, 1], "o-", color=col, markersize=3,
                                 label="median" if lab is None else f"{lab}, median")
                 else:
                     ok = [i for i, p in enumerate(per) if p]
@@ -159,11 +164,11 @@ def _figures(spec: SweepSpec, outcomes: Sequence[Outcome], out: Path) -> list[st
 
 def summarise(spec: SweepSpec, outcomes: Sequence[Outcome]) -> dict[str, Any]:
     """Per output over all evaluations: mean and the 5, 50, 95 % quantiles, and counts."""
-    good = [o for o in outcomes if o.outputs is not None]
-    names = list(dict.fromkeys(k for o in good for k in o.outputs))
+    good = _succeeded(outcomes)
+    names = list(dict.fromkeys(k for _, out in good for k in out))
     stats: dict[str, Any] = {}
     for name in names:
-        v = np.array([o.outputs[name] for o in good if name in o.outputs], float)
+        v = np.array([out[name] for _, out in good if name in out], float)
         v = v[np.isfinite(v)]
         if v.size:
             q = np.quantile(v, [0.05, 0.5, 0.95])

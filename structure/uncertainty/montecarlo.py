@@ -93,7 +93,9 @@ def monte_carlo(analysis: Analysis, boom: Boom, n: int, seed: int, *,
     failures = tuple(r for r in results if isinstance(r, str))
     if not good:
         raise InputError(f"monte carlo: every draw failed; the first: {failures[0]}")
-    mean, std, qs = {}, {}, {q: {} for q in quantiles}
+    mean: dict[str, Array] = {}
+    std: dict[str, Array] = {}
+    qs: dict[float, dict[str, Array]] = {q: {} for q in quantiles}
     samples: dict[str, Array] = {}
     for name in nominal:
         vals = np.array([r.get(name, np.full(np.shape(nominal[name]), math.nan)) for r in good],
