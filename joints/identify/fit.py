@@ -80,6 +80,9 @@ SEARCH_SAMPLES = 200_000
 #: correlated and uneven); with blocks of 100 samples 0.76-0.87
 N_BLOCKS = 20
 MIN_BLOCK_SAMPLES = 100
+#: from this many samples per block the normal equations themselves are summed block by
+#: block (the values' rounding depends on that order, so it is kept apart from the above)
+VALUE_BLOCK_SAMPLES = 500
 #: the scaled design matrix is treated as singular above this condition number
 COND_LIMIT = 1e10
 #: an estimated mass whose variance inflation exceeds this is flagged in the message: at a
@@ -507,9 +510,13 @@ def _final(design: _Design, theta: Array, x: Array, v: Array, y: Array, a: Array
            w: Array | None, chunk: int, blocks: bool, labels: list[str]) -> dict[str, Any]:
     terms = design.with_theta(theta)
     n = x.size
-    n_blocks = N_BLOCKS if blocks and n >= N_BLOCKS * MIN_BLOCK_SAMPLES else 1
+    n_blocks = N_BLOCKS if blocks and n >= N_BLOCKS * VALUE_BLOCK_SAMPLES else 1
     y_shift = float(y[: min(n, 10_000)].mean())
     S = _accumulate(design, terms, x, v, y, a, w, n_blocks, chunk, y_shift)
+    S_cov = S
+    if n_blocks == 1 and blocks and n >= N_BLOCKS * MIN_BLOCK_SAMPLES:
+        # a short record: the block scores come from a second pass, the values from the first
+        S_cov = _accumulate(design, terms, x, v, y, a, w, N_BLOCKS, chunk, y_shift)
     ZZ, Zy = sum(S.ZZ), sum(S.Zy)
     P = int(design.active.sum())
     Q = len(design.nonlinear)
@@ -548,11 +555,12 @@ def _final(design: _Design, theta: Array, x: Array, v: Array, y: Array, a: Array
     cov_iid = s2 * JJinv
     cov = cov_iid
     method = "iid"
-    if n_blocks > 1:
-        g = np.array([T.T @ (Zy_b - ZZ_b[:, :P] @ beta) for ZZ_b, Zy_b in zip(S.ZZ, S.Zy,
+    if len(S_cov.ZZ) > 1:
+        nb = len(S_cov.ZZ)
+        g = np.array([T.T @ (Zy_b - ZZ_b[:, :P] @ beta) for ZZ_b, Zy_b in zip(S_cov.ZZ, S_cov.Zy,
                                                                              strict=True)])
         g -= g.mean(axis=0)  # the block scores sum to ~0 at the optimum; centre exactly
-        meat = g.T @ g * n_blocks / (n_blocks - 1)
+        meat = g.T @ g * nb / (nb - 1)
         cov_blocks = JJinv @ meat @ JJinv
         # the larger standard error of the two, with the correlations of the block estimate
         sd = np.sqrt(np.maximum(np.diag(cov_iid), np.diag(cov_blocks)))
