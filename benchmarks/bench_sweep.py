@@ -78,8 +78,9 @@ def main() -> None:
               f"{args.workers} workers in {wall:.1f} s (target < 30 s; {len(mc.failures)} "
               f"failed; parent CPU {cpu:.1f} s); load {os.getloadavg()[0]:.2f}")
         one = functools.partial(both_states, boom)
-        _, w1, _ = _clock(lambda: [one() for _ in range(20)])
-        print(f"  one draw in this process: {1e3 * w1 / 20:.0f} ms")
+        _, w1, c1 = _clock(lambda: [one() for _ in range(20)])
+        print(f"  one draw in this process: {1e3 * w1 / 20:.0f} ms wall, {1e3 * c1 / 20:.0f} ms CPU "
+              f"(1000 draws on 2 free cores would take about {1000 * c1 / 20 / 2:.0f} s)")
 
         # time responses: the boom study's 5-node boom driven by a sine on the tip
         from cases.boom import boom_toml
@@ -87,7 +88,7 @@ def main() -> None:
         write_text(folder / "boom.toml", boom_toml())
         sweep = "\n".join([
             "[sweep]", 'boom = "boom.toml"', 'state = "orbit"', "",
-            "[sweep.analysis]", 'name = "simulate"', "t_end = 20.0", "output_interval = 0.001",
+            "[sweep.analysis]", 'name = "simulate"', "t_end = 30.0", "output_interval = 0.001",
             'excitation = {kind = "sine", node = 5, amp = 2.0, freq = 8.0}', "",
             "[[sweep.parameter]]", 'name = "analysis.excitation.amp"',
             f"range = [0.5, 5.0, {args.points}]", ""])
@@ -98,8 +99,9 @@ def main() -> None:
 
         opts = point_options(spec.options, {"analysis.excitation.amp": 2.0})
         _, t_point, _ = _clock(lambda: evaluate(spec.boom, "simulate", opts))  # also compiles
-        _, t_point, _ = _clock(lambda: evaluate(spec.boom, "simulate", opts))
-        print(f"time-response point: {t_point:.3f} s each (target >= 0.2 s)")
+        _, t_point, c_point = _clock(lambda: evaluate(spec.boom, "simulate", opts))
+        print(f"time-response point: {t_point:.3f} s wall, {c_point:.3f} s CPU each "
+              "(target >= 0.2 s)")
         runs = {}
         for n in (1, args.workers):
             outcomes, wall, _ = _clock(lambda n=n: run_sweep(spec, workers=n))
