@@ -16,7 +16,7 @@ Examples
 >>> from structure.uncertainty.outputs import modal_outputs
 >>> law = Surface((Linear(k=1000.0, c=0.0, std={"k": 10.0}),))
 >>> mc = monte_carlo(modal_outputs, Boom((1.0,), (Link(law),)), 400, seed=3)
->>> round(float(mc.std["mode[1].frequency"] / mc.nominal["mode[1].frequency"]), 2)
+>>> round(float(mc.std["mode[1].frequency"] / mc.nominal["mode[1].frequency"]), 3)
 0.005
 """
 
