@@ -145,6 +145,7 @@ def test_monte_carlo_sweep_is_the_same_on_one_and_two_workers_and_threads(folder
     assert k == k1
 
 
+@pytest.mark.slow
 def test_sweep_on_a_real_cluster_matches_the_embedded_scheduler(folder, monkeypatch):
     distributed = pytest.importorskip("distributed")
     sw = _sweep(folder, MC)
