@@ -101,6 +101,7 @@ def data_header(lay: Layout, step: float, source: str = "", token: str = TOKEN_P
         f"#define FS_DATA_N_TERMS {p.n_terms}\n",
         f"#define FS_DATA_N_TABLES {p.n_tables}\n",
         f"#define FS_DATA_N_STATE {ns}\n",
+        f"#define FS_DATA_N_DOF {p.n_dof} /* x, v of each; internal states of memory laws after */\n",
         f"#define FS_DATA_N_EVENT {lay.n_event}\n",
         f"#define FS_DATA_STEP {c_double(step)} /* fixed internal RK4 step [s] */\n\n",
     ]

@@ -145,6 +145,20 @@ def _nominals(boom: Boom, n_state: int, base_free: bool) -> list[float]:
     return [xn] * nd + [vn] * nd
 
 
+def _internal_nominals(boom: Boom) -> list[float]:
+    """Model Exchange scales of the memory laws' internal states [their units, N]: the
+    force the law reaches (slip force, saturation) or 1 N."""
+    out: list[float] = []
+    for lk in boom.links:
+        if isinstance(lk.law, Surface):
+            for t in lk.law.terms:
+                if t.N_STATES:
+                    scale = next((float(getattr(t, p)) for p in ("fs",) if p in t.PARAMS
+                                  and getattr(t, p) > 0), 1.0)
+                    out += [min(scale, 1.0)] * t.N_STATES
+    return out
+
+
 def _start_state(boom: Boom, state: str) -> tuple[Boom, list[float] | None]:
     """The boom as the FMU starts (gravity as in ``forcestate simulate --state``) and x0."""
     if state == "orbit":
@@ -157,7 +171,10 @@ def _start_state(boom: Boom, state: str) -> tuple[Boom, list[float] | None]:
     from structure.statics import equilibrium
 
     x = np.asarray(equilibrium(boom).x, float).reshape(-1)
-    return boom, [*x.tolist(), *[0.0] * x.size]
+    from structure.simulate.integrate import _internal_start
+
+    z = _internal_start(boom, x, "earth")
+    return boom, [*x.tolist(), *[0.0] * x.size, *z.tolist()]
 
 
 def _documentation(boom: Boom, lay: Layout, res: dict[str, Any]) -> str:
@@ -290,6 +307,8 @@ def export_fmu(boom: Boom, path: str | Path, *, fmi: int = 2, kind: str = "cs",
 
     ns = 2 * (boom.n_nodes + (boom.base == "free"))
     nominal = _nominals(boom, ns, boom.base == "free") if kind == "me" else None
+    if nominal is not None:
+        nominal += _internal_nominals(boom)
     lay = layout(sim, fmi=fmi, kind=kind, start=x0, v_reg=float(v_reg), nominal=nominal)
     wrapper = f"fmi{fmi}_wrapper.c"
     # boom_core.c is compiled through fs_core.c, which gives it hidden visibility

@@ -80,6 +80,8 @@ def fmi_unit(unit: str) -> tuple[str, dict[str, int]]:
     >>> fmi_unit("N s^2/m^2")
     ('N.s2/m2', {'kg': 1, 'm': -1})
     """
+    if unit == "1":
+        return "1", {}
     num, _, den = unit.partition("/")
     parts, exps = [[], []], {"kg": 0, "m": 0, "s": 0}
     for side, text in enumerate((num, den)):
@@ -99,7 +101,7 @@ def fmi_unit(unit: str) -> tuple[str, dict[str, int]]:
 #: Layout.units)
 UNITS: dict[str, dict[str, int]] = {
     name: fmi_unit(text)[1] for name, text in
-    (("s", "s"), ("m", "m"), ("m/s", "m/s"), ("m/s2", "m/s^2"), ("N", "N"), ("kg", "kg"))}
+    (("s", "s"), ("m", "m"), ("m/s", "m/s"), ("m/s2", "m/s^2"), ("N", "N"), ("kg", "kg"), ("N/s", "N/s"))}
 UNITS["1"] = {}
 
 
@@ -244,7 +246,7 @@ def state_names(packed: PackedBoom) -> list[str]:
     first = 0 if packed.base_free else 1
     pos = [f"x[{i}]" for i in range(first, packed.n_nodes + 1)]
     vel = [f"v[{i}]" for i in range(first, packed.n_nodes + 1)]
-    return pos + vel
+    return pos + vel + packed.internal_names()
 
 
 def n_event_indicators(packed: PackedBoom) -> int:
@@ -293,7 +295,7 @@ def layout(boom: Boom, fmi: int, kind: str, start: Sequence[float] | None = None
     ne = n_event_indicators(packed)
     me = kind == "me"
     b: dict[str, int] = {"TIME": 0, "FORCE": 1}
-    nd = ns // 2  # degrees of freedom: N nodes and a free base
+    nd = packed.n_dof  # degrees of freedom: N nodes and a free base
     b["STATE"] = b["FORCE"] + nd  # one input force[i] per degree of freedom
     b["DER"] = b["STATE"] + ns
     b["LINK_FORCE"] = b["DER"] + ns
@@ -323,6 +325,13 @@ def layout(boom: Boom, fmi: int, kind: str, start: Sequence[float] | None = None
                             "continuous", None, 0.0, "N",
                             f"external force on node {i + 1} along the boom axis"))
     for k, name in enumerate(snames):
+        if k >= 2 * nd:
+            # an internal state of a memory law: its force [N] (every law here holds forces)
+            out.append(Variable(
+                name, b["STATE"] + k, "output", "continuous", "exact", x0[k], "N",
+                f"internal state of {name.rsplit('.', 1)[0]} (spring / hysteretic force; "
+                "start: initial state)", nominal=nom[k] if me else None))
+            continue
         pos = k < nd
         node = "the free base" if name[2:-1] == "0" else f"node {name[2:-1]}"
         out.append(Variable(
@@ -331,10 +340,10 @@ def layout(boom: Boom, fmi: int, kind: str, start: Sequence[float] | None = None
             nominal=nom[k] if me else None))
     if me:
         for k, name in enumerate(snames):
+            unit = "m/s" if k < nd else ("m/s2" if k < 2 * nd else "N/s")
             out.append(Variable(
                 f"der({name})", b["DER"] + k, "local", "continuous", "calculated", None,
-                "m/s" if k < nd else "m/s2", f"time derivative of {name}",
-                derivative_of=b["STATE"] + k))
+                unit, f"time derivative of {name}", derivative_of=b["STATE"] + k))
     for j in range(n):
         out.append(Variable(f"link_force[{j + 1}]", b["LINK_FORCE"] + j, "output", "continuous",
                             "calculated", None, "N",

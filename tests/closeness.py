@@ -118,6 +118,12 @@ ENERGY_SWITCH_PER_STEP = 0.05
 # 1e-11 of integral |f - f(x0, 0)|, which is at most ~100 times the first harmonic in these
 # cases, so 1e-9 still fails on any real error in the integrand or the break points.
 LIN_SECANT_CLOSED_REL = 1e-9
+# describing function of a law with memory by its states integrated cycle after cycle
+# (joints.laws.memory.describing_function, RK4 with 4000 steps per cycle) against its closed
+# form: Maxwell is smooth (RK4 error ~1e-12); the slider of Jenkins and Iwan switches inside
+# a step, first order there: the first harmonic is off by ~(slope) h ~ 2e-4 of k, so 1e-3
+# of the loading slope
+MEMORY_DF_REL = 1e-3
 # Tangent against central finite differences with step h = 1e-6 of the state scale: truncation
 # h^2 |f'''| / 6 over |f'| and rounding eps |f| / h are both below 1e-8 for these laws.
 LIN_FD_REL = 1e-7

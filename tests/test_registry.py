@@ -30,14 +30,35 @@ X_SCALE, V_SCALE = 4e-3, 0.2   # [m], [m/s]: the states drawn below
 
 
 def sample_term(cls: type[Term], rng: np.random.Generator) -> Term:
-    """A term with random positive parameters of each parameter's physical scale (by its unit)."""
+    """A term with random positive parameters of each parameter's physical scale (by its unit).
+
+    Laws with memory get parameters whose hysteresis shows within the states drawn below:
+    Iwan's microslip exponent in (-0.8, -0.2) (its physical range), Bouc-Wen's ``nu`` in
+    [1, 2], ``gamma >= delta`` (admissible) and ``beta`` so that it saturates near 4 N.
+    """
     scale = {"m": 0.3 * X_SCALE, "m/s": 0.3 * V_SCALE, "N/m": 5e3, "N s/m": 8.0, "N/m^3": 3e8,
              "N": 4.0, "N s^2/m^2": 20.0, "N/m^2": 3e5}
     vals = {}
     for p in cls.PARAMS:
         s = scale.get(cls.UNITS.get(p, ""), 1.0)
         vals[p] = s * rng.uniform(0.2, 1.0)
+    if cls.type == "iwan":
+        vals["chi"] = rng.uniform(-0.8, -0.2)
+    if cls.type == "bouc_wen":
+        vals["nu"] = rng.uniform(1.0, 2.0)
+        vals["gamma"] = rng.uniform(0.5, 1.0)
+        vals["delta"] = rng.uniform(-0.5, 1.0) * vals["gamma"]
+        vals["beta"] = vals["alpha"] / ((vals["gamma"] + vals["delta"]) * 4.0 ** vals["nu"])
     return cls(**vals)
+
+
+def sample_states(t: Term, rng: np.random.Generator, n: int) -> np.ndarray:
+    """Internal states (n, N_STATES) a law can reach: on its loading curves within X_SCALE."""
+    x = rng.uniform(-X_SCALE, X_SCALE, (n, 1))
+    z = t.static_state(x[:, 0])
+    # a share of the states away from the virgin curve: unloaded part of the way back
+    back = rng.uniform(0.0, 1.0, (n, 1)) * t.static_state(np.full(n, X_SCALE / 4))
+    return z - np.sign(x) * back
 
 
 def states(rng: np.random.Generator, n: int = 400) -> tuple[np.ndarray, np.ndarray]:
@@ -75,6 +96,9 @@ def test_basis_slopes_and_symmetry(law):
     rng = np.random.default_rng(1)
     t = sample_term(law, rng)
     x, v = states(rng)
+    if law.N_STATES:
+        _memory_law_facts(t, rng, x, v)
+        return
     lin = np.array([getattr(t, p) for p in t.LINEAR])
     np.testing.assert_allclose(t.basis(x, v) @ lin, t.force(x, v), rtol=1e-13, atol=1e-12)
     hx, hv = 1e-9, 1e-8
@@ -90,10 +114,51 @@ def test_basis_slopes_and_symmetry(law):
         np.testing.assert_allclose(t.force(-x, -v), -t.force(x, v), rtol=1e-14, atol=1e-12)
 
 
+def _memory_law_facts(t: Term, rng: np.random.Generator, x: np.ndarray, v: np.ndarray) -> None:
+    """A law with memory: no memoryless force; its force, rates and symmetry with states."""
+    from joints.laws.base import MemoryLawError
+
+    with pytest.raises(MemoryLawError, match=t.type):
+        t.force(x, v)
+    assert t.basis(x, v).shape == (x.size, 0) and t.LINEAR == ()
+    z = sample_states(t, rng, x.size)
+    assert t.initial_state().shape == (t.N_STATES,)
+    f, dz = t.force_state(x, v, z), t.state_rate(x, v, z)
+    assert f.shape == x.shape and dz.shape == (x.size, t.N_STATES)
+    assert np.all(np.isfinite(f)) and np.all(np.isfinite(dz))
+    if t.ODD:
+        np.testing.assert_allclose(t.force_state(-x, -v, -z), -f, rtol=1e-14, atol=1e-12)
+        np.testing.assert_allclose(t.state_rate(-x, -v, -z), -dz, rtol=1e-13, atol=1e-9)
+    # the initial loading slope: a small quick motion dx from rest moves the states by
+    # dz = state_rate(0, v, z0) dx / v
+    z0, dx = t.initial_state(), 1e-9
+    z1 = z0 + t.state_rate(0.0, 1.0, z0) * dx
+    slope = float(t.force_state(dx, 0.0, z1) - t.force_state(0.0, 0.0, z0)) / dx
+    assert float(t.dfdx(0.0, 0.0)) == pytest.approx(slope, rel=1e-6)
+
+
+def _memory_energy(t: Term, rng: np.random.Generator, x: np.ndarray, v: np.ndarray) -> None:
+    """Stored power is the rate of the stored energy; the rest of f v is never negative."""
+    z = sample_states(t, rng, x.size)
+    dz = t.state_rate(x, v, z)
+    assert np.all(t.stored_energy(z) >= 0) and float(np.sum(t.stored_energy(
+        t.initial_state()[None, :]))) == 0.0
+    h = 1e-7
+    du = (t.stored_energy(z + h * dz) - t.stored_energy(z - h * dz)) / (2 * h)
+    pst = t.stored_power(z, dz)
+    np.testing.assert_allclose(pst, du, rtol=1e-6, atol=1e-9 * float(np.max(np.abs(pst))) + 1e-12)
+    loss = t.force_state(x, v, z) * v - pst
+    scale = float(np.max(np.abs(t.force_state(x, v, z) * v))) + 1e-30
+    assert np.all(loss >= -1e-12 * scale), "a memory law never feeds energy in"
+
+
 def test_energy_split_and_potential(law):
     rng = np.random.default_rng(2)
     t = sample_term(law, rng)
     x, v = states(rng)
+    if law.N_STATES:
+        _memory_energy(t, rng, x, v)
+        return
     parts = t.split()
     assert parts is not None, "every law splits its force into stored and dissipated parts"
     total = sum((p.force(x, v) for p in parts if p is not None), np.zeros(x.shape))
@@ -135,6 +200,15 @@ def test_closed_form_secant_matches_the_quadrature(law):
         closed = t.secant(amp, 2 * math.pi * freq)
         if closed is None:
             continue
+        if law.N_STATES:
+            from joints.laws.memory import describing_function
+
+            num = describing_function(t, 0.0, amp, 2 * math.pi * freq, steps=4000)
+            th = np.linspace(0, 2 * np.pi, 721)
+            scale = abs(float(t.dfdx(0.0, 0.0)))
+            assert abs(closed[0] - num["k_eq"]) <= tol.MEMORY_DF_REL * scale
+            assert abs(closed[1] - num["c_eq"]) * 2 * math.pi * freq <= tol.MEMORY_DF_REL * scale
+            continue
         num = secant(Surface((t,)), 0.0, amp, freq)
         th = np.linspace(0, 2 * np.pi, 721)
         # the scale of k_eq: the largest force over the cycle per amplitude
@@ -159,6 +233,11 @@ def test_packed_arrays_and_rig_copy_agree(law):
     t = sample_term(law, rng)
     x, v = states(rng, 100)
     boom = Boom((1.0,), (Link(Surface((t,))),))
+    if law.N_STATES:
+        z = sample_states(t, rng, x.size)
+        got = link_forces(pack(boom), x[:, None], v[:, None], z)[:, 0]
+        np.testing.assert_allclose(got, t.force_state(x, v, z), rtol=1e-14, atol=1e-12)
+        return
     got = link_forces(pack(boom), x[:, None], v[:, None])[:, 0]
     np.testing.assert_allclose(got, t.force(x, v), rtol=1e-14, atol=1e-12)
     force, force_at = scalar_force((t,))
@@ -181,9 +260,22 @@ def test_c_core_agrees_with_the_law(law):
     model = compiled.CModel(pack(boom))
     # a state whose link j has relative motion (x[j], v[j]): cumulative sums
     state = np.concatenate([np.cumsum(x), np.cumsum(v)])
-    got = compiled.link_forces(model, state)
     d = np.diff(np.concatenate([[0.0], np.cumsum(x)]))
     w = np.diff(np.concatenate([[0.0], np.cumsum(v)]))
+    if law.N_STATES:
+        # internal states appended after x and v; the core gives their rates too
+        z = np.concatenate([sample_states(terms[j % 2], rng, 1)[0] for j in range(n)])
+        nz = law.N_STATES
+        got = compiled.link_forces(model, np.concatenate([state, z]))
+        zj = z.reshape(n, nz)
+        want = np.array([float(terms[j % 2].force_state(d[j], w[j], zj[j])) for j in range(n)])
+        np.testing.assert_allclose(got, want, rtol=1e-13, atol=1e-12)
+        ds, _ = compiled.derivatives(model, np.concatenate([state, z]), np.zeros(n))
+        rate = np.concatenate([terms[j % 2].state_rate(d[j], w[j], zj[j]) for j in range(n)])
+        np.testing.assert_allclose(ds[2 * n:], rate, rtol=1e-12,
+                                   atol=1e-12 * float(np.max(np.abs(rate))))
+        return
+    got = compiled.link_forces(model, state)
     want = np.array([float(terms[j % 2].force(d[j], w[j])) for j in range(n)])
     np.testing.assert_allclose(got, want, rtol=1e-13, atol=1e-12)
 

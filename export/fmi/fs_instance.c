@@ -21,7 +21,7 @@
 #define NS FS_DATA_N_STATE
 #define NT FS_DATA_N_TERMS
 #define NE FS_DATA_N_EVENT
-#define ND (NS / 2)
+#define ND FS_DATA_N_DOF  /* state: x[ND], v[ND], then memory-law states */
 /* inputs force[i]: one per degree of freedom, in the state's order (force[0], a free
  * base's, first), exactly the core's f_ext[n_dof] (boom_core.h) */
 #define NF ND

@@ -106,7 +106,7 @@ class Effect:
 #: the memory effects that can be named but not yet added
 LIBRARY: tuple[Effect, ...] = (
     *(Effect(cls.type, cls.EFFECT.name, cls.EFFECT.signature)
-      for cls in TERM_TYPES.values() if cls.EFFECT is not None),
+      for cls in TERM_TYPES.values() if cls.EFFECT is not None and not cls.N_STATES),
     Effect("maxwell", "memory effect (air-spring compressibility, Maxwell element)",
            "no single surface: a loop in the force-displacement projection and a stiffness "
            "that rises with the drive frequency", addable=False),

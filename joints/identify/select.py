@@ -41,11 +41,15 @@ from joints.laws.base import TERM_TYPES
 
 Array = NDArray[np.float64]
 
-#: term types tried on top of the base model: every registered law as often as its ``AUTO``
-#: allows (Coulomb twice: a rig rubs in more than one place), first occurrences first
+#: term types tried on top of the base model: every registered memoryless law as often as its
+#: ``AUTO`` allows (Coulomb twice: a rig rubs in more than one place), first occurrences first.
+#: Laws with memory cannot be fitted to a map: ``MEMORY_CANDIDATES`` are tried by the
+#: simulation-error refinement when the memory diagnostic finds the map not single-valued.
 CANDIDATES: tuple[str, ...] = tuple(
     cls.type for rnd in range(max(c.AUTO for c in TERM_TYPES.values()))
-    for cls in TERM_TYPES.values() if cls.AUTO > rnd)
+    for cls in TERM_TYPES.values() if cls.AUTO > rnd and not cls.N_STATES)
+MEMORY_CANDIDATES: tuple[str, ...] = tuple(
+    cls.type for cls in TERM_TYPES.values() if cls.AUTO and cls.N_STATES)
 #: held-out cut of the rms an added term must make
 MIN_IMPROVEMENT = 0.01
 #: contiguous time blocks of the cross-validation

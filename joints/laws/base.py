@@ -45,6 +45,10 @@ from joints.errors import InputError
 
 Array = NDArray[np.float64]
 
+class MemoryLawError(InputError):
+    """A law with internal states was asked for a force without its states."""
+
+
 #: every registered law class by its ``type`` (filled as the classes are defined)
 TERM_TYPES: dict[str, type[Term]] = {}
 
@@ -111,6 +115,18 @@ class Term:
     REFINES : str or None          a law this one generalises: ``--terms auto`` tries it in
                                    place of that law once the model holds it, not on its own
     N_STATES : int                 internal states of a law with memory (0: memoryless)
+    C_RATE : str                   memory laws: C statements that set ``dz[0..N_STATES)``, the
+                                   rates of the internal states, from ``p``, ``d``, ``w`` and
+                                   ``z`` (the law's states); run only when ``dz`` is not NULL
+    C_POWER : str                  memory laws: C statements that set ``*pst``, the rate of the
+                                   stored energy [W] ``sum dU/dz_i dz_i``, from ``p``, ``z``, ``dz``
+
+    A law with memory (``N_STATES > 0``) has a force ``force_state(x, v, z)`` that depends on
+    its internal states ``z`` as well, which evolve by ``state_rate(x, v, z)`` from
+    ``initial_state()``; it stores ``stored_energy(z)`` [J] and dissipates the rest of the
+    work done on it.  Its ``force(x, v)`` has no history to read: it raises
+    :class:`MemoryLawError` (maps and least-squares fits cannot hold such a law; simulations,
+    describing functions and the simulation-error refinement integrate its states).
     """
 
     type: ClassVar[str] = ""
@@ -127,6 +143,8 @@ class Term:
     AUTO: ClassVar[int] = 0
     REFINES: ClassVar[str | None] = None
     N_STATES: ClassVar[int] = 0
+    C_RATE: ClassVar[str] = ""
+    C_POWER: ClassVar[str] = ""
 
     std: Mapping[str, float] = field(default_factory=dict, kw_only=True, compare=False)
 
@@ -272,9 +290,50 @@ class Term:
         return None
 
     # -- memory ---------------------------------------------------------------------------
+    @property
+    def has_memory(self) -> bool:
+        """True for a law with internal states (``N_STATES > 0``)."""
+        return self.N_STATES > 0
+
     def initial_state(self) -> Array:
         """Internal states at rest [their units], shape ``(N_STATES,)``."""
         return np.zeros(self.N_STATES)
+
+    def force_state(self, x: ArrayLike, v: ArrayLike, z: ArrayLike) -> Array:
+        """Force [N] at ``x`` [m], ``v`` [m/s] and internal states ``z`` (..., N_STATES).
+
+        A memoryless law ignores ``z`` (its ``force(x, v)``).
+        """
+        return self.force(x, v)
+
+    def state_rate(self, x: ArrayLike, v: ArrayLike, z: ArrayLike) -> Array:
+        """Rates ``dz/dt`` (..., N_STATES) of the internal states; empty for a memoryless law."""
+        shape = np.broadcast(_arr(x), _arr(v)).shape
+        return np.zeros((*shape, self.N_STATES))
+
+    def stored_energy(self, z: ArrayLike) -> Array:
+        """Energy [J] stored in the internal states ``z`` (..., N_STATES); 0 at rest."""
+        z = _arr(z)
+        return np.zeros(z.shape[:-1]) if z.ndim else np.zeros(())
+
+    def stored_power(self, z: ArrayLike, dz: ArrayLike) -> Array:
+        """Rate of the stored energy [W], ``sum_i dU/dz_i dz_i``, at states ``z`` and rates ``dz``."""
+        z = _arr(z)
+        return np.zeros(z.shape[:-1])
+
+    def static_state(self, x: ArrayLike) -> Array:
+        """Internal states (..., N_STATES) after ``x`` [m] was applied slowly from rest.
+
+        The Earth (1 g) state of a hysteretic joint depends on the loading path: the product
+        takes the load ramped on quasi-statically from rest (the virgin path).  Memoryless
+        laws have no states.
+        """
+        return np.zeros((*_arr(x).shape, self.N_STATES))
+
+    def static_force(self, x: ArrayLike) -> Array:
+        """Force [N] after ``x`` [m] was applied slowly from rest (the virgin loading curve)."""
+        x = _arr(x)
+        return self.force(x, 0.0 * x)
 
     # -- JSON -------------------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:

@@ -629,6 +629,8 @@ def secant(law: Law, x0: float, amplitude: float, frequency: float) -> Lineariza
     A = _positive("amplitude", amplitude, "m")
     freq = _positive("frequency", frequency, "Hz")
     w = _TWO_PI * freq
+    if isinstance(law, Surface) and any(t.N_STATES for t in law.terms):
+        return _memory_secant(law, x0, A, freq)
     k, c, mean, cyc = _harmonic_law(law, x0, A, w)
     notes = []
     if not cyc.converged:
@@ -657,6 +659,42 @@ def secant(law: Law, x0: float, amplitude: float, frequency: float) -> Lineariza
                          f"valid range x in [{xa:g}, {xb:g}] m, v in [{va:g}, {vb:g}] m/s")
     return Linearization(k, c, "secant", x0, 0.0, mean, k_std, c_std, True, (k, k), (c, c),
                          A, freq, energy, eta, in_range, _join(*notes))
+
+
+def _memory_secant(law: Surface, x0: float, A: float, freq: float) -> Linearization:
+    """Describing function of a surface holding laws with memory (``joints.laws.memory``).
+
+    About ``x0 = 0`` every memory term with a closed form (``Term.secant``: Maxwell, Jenkins,
+    the discretised Iwan) uses it and the memoryless terms their quadrature; otherwise the
+    internal states are integrated cycle after cycle until periodic
+    (:func:`joints.laws.memory.describing_function`), from the state reached by loading
+    ``x0`` slowly from rest.  Standard uncertainties are not propagated (0).
+    """
+    from joints.laws.memory import describing_function
+
+    w = _TWO_PI * freq
+    mem = [t for t in law.terms if t.N_STATES]
+    closed = [t.secant(A, w) for t in mem] if x0 == 0.0 else [None]
+    notes = []
+    if all(cf is not None for cf in closed):
+        rest = Surface(tuple(t for t in law.terms if not t.N_STATES))
+        k = sum(cf[0] for cf in closed)  # type: ignore[index]
+        c = sum(cf[1] for cf in closed)  # type: ignore[index]
+        mean = 0.0
+        if rest.terms:
+            kr, cr, mean, _ = _harmonic_law(rest, x0, A, w)
+            k, c = k + kr, c + cr
+        notes.append("closed-form describing function of the memory law(s)")
+    else:
+        df = describing_function(law.terms, x0, A, w)
+        k, c = df["k_eq"], df["c_eq"]
+        mean = math.nan
+        notes.append(f"memory law(s): states integrated over {df['cycles']} cycles to the "
+                     "periodic state")
+    energy = math.pi * c * w * A**2
+    eta = c * w / k if k > 0.0 else math.nan
+    return Linearization(k, c, "secant", x0, 0.0, mean, 0.0, 0.0, True, (k, k), (c, c), A, freq,
+                         energy, eta, True, _join(*notes))
 
 
 def _surface_secant_std(law: Surface, x0: float, A: float, w: float, cyc: _Cycle) -> tuple[float, float]:

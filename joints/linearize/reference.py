@@ -149,6 +149,18 @@ def _unbounded_domain(g: Any, load: float, band: float, start: float) -> tuple[f
     return start - SEARCH_LIMIT, start + SEARCH_LIMIT
 
 
+def static_force(law: Law, x: Any) -> Any:
+    """Force [N] of a law at rest at ``x`` [m], laws with memory on their virgin loading curve
+    (``x`` applied slowly from rest: the path the product takes for a 1 g state)."""
+    if isinstance(law, Surface) and any(t.N_STATES for t in law.terms):
+        xa = np.asarray(x, float)
+        out = np.zeros(xa.shape)
+        for t in law.terms:
+            out = out + (t.static_force(xa) if t.N_STATES else t.force(xa, 0.0 * xa))
+        return out
+    return np.asarray(law.force(x, 0.0), float)
+
+
 def static_state(law: Law, load: float, *, rule: str = "centre", start: float = 0.0,
                  x_range: tuple[float, float] | None = None, what: str | None = None) -> StaticState:
     """The static state of a joint carrying ``load``: ``f(x0, 0) = load`` (see module docstring).
@@ -179,8 +191,9 @@ def static_state(law: Law, load: float, *, rule: str = "centre", start: float = 
 
     def g(x: Any) -> Any:
         # at rest every Coulomb term (sign(0) = 0, or the microslip ramp) gives no force,
-        # so the law itself is the non-friction part g(x)
-        return np.asarray(law.force(x, 0.0), float)
+        # so the law itself is the non-friction part g(x); a law with memory is taken on its
+        # virgin loading curve (the load ramped on slowly from rest: Term.static_force)
+        return static_force(law, x)
 
     dom = _domain(law, x_range)
     bounded = dom is not None

@@ -17,7 +17,15 @@
 
 static int n_dof(const fs_model *m) { return m->n_nodes + (m->base_free ? 1 : 0); }
 
-int fs_n_state(const fs_model *m) { return 2 * n_dof(m); }
+/* Internal states of the memory laws, appended after x and v in the order of the terms. */
+static int n_internal(const fs_model *m)
+{
+    int k, n = 0;
+    for (k = 0; k < m->n_terms; ++k) n += fs_law_nstate(m->term_type[k]);
+    return n;
+}
+
+int fs_n_state(const fs_model *m) { return 2 * n_dof(m) + n_internal(m); }
 
 int fs_n_energy(const fs_model *m) { return 2 + 3 * m->n_nodes; }
 
@@ -197,27 +205,34 @@ static int table_force(const fs_table *t, double d, double w, double *f)
 }
 
 /* Link forces f[N]; with split != NULL also split[0..N) conservative, split[N..2N)
- * dissipative, split[2N..3N) table parts.  *fail gets the failing link or -1. */
-static int forces(const fs_model *m, const double *s, double *f, double *split, int *fail)
+ * dissipative, split[2N..3N) table parts of the memoryless laws (the work on a memory law
+ * is booked from its stored power, in deriv); with zrate != NULL the rates of the internal
+ * states (zrate[0..n_internal), in the order of the terms).  *fail gets the failing link
+ * or -1. */
+static int forces(const fs_model *m, const double *s, double *f, double *split, double *zrate,
+                  int *fail)
 {
-    const int n = m->n_nodes;
-    int j, k;
+    const int n = m->n_nodes, zs = 2 * n_dof(m);
+    int j, k, off = 0;
     double d, w, cons, diss;
     *fail = -1;
     for (j = 0; j < n; ++j) f[j] = 0.0;
     if (split)
         for (j = 0; j < 3 * n; ++j) split[j] = 0.0;
     for (k = 0; k < m->n_terms; ++k) {
+        const int nz = fs_law_nstate(m->term_type[k]);
         j = m->term_link[k];
         link_state(m, s, j, &d, &w);
         fs_term_force(m->term_type[k], m->term_param + (size_t)k * FS_NPARAM, d, w,
+                      nz ? s + zs + off : NULL,
                       m->term_mode ? (int)m->term_mode[k] : FS_MODE_STATE, m->mode_reg, &cons,
-                      &diss);
+                      &diss, (nz && zrate) ? zrate + off : NULL);
         f[j] += cons + diss;
-        if (split) {
+        if (split && !nz) {
             split[j] += cons;
             split[n + j] += diss;
         }
+        off += nz;
     }
     if (m->link_table)
         for (j = 0; j < n; ++j) {
@@ -245,7 +260,7 @@ static int forces(const fs_model *m, const double *s, double *f, double *split, 
 int fs_link_forces(const fs_model *m, const double *state, double *f_link)
 {
     int fail;
-    return forces(m, state, f_link, NULL, &fail);
+    return forces(m, state, f_link, NULL, NULL, &fail);
 }
 
 /* Derivative of the state for link forces f already computed:
@@ -268,22 +283,26 @@ static int accelerate(const fs_model *m, const double *s, const double *fext, co
     return FS_OK;
 }
 
-/* f[N] may alias ds[0..N): accelerate reads f only before it writes ds[0..n_dof). */
+/* f[N] may alias ds[0..N): accelerate reads f only before it writes ds[0..n_dof).  The
+ * rates of the internal states go to ds[2 n_dof ..). */
 static int deriv(const fs_model *m, const double *s, const double *fext, double *ds, double *f,
                  double *erate, int *fail)
 {
     const int n = m->n_nodes, bf = m->base_free ? 1 : 0, nd = n_dof(m);
+    const int nz = n_internal(m);
     int st, j;
     *fail = -1;
     if (erate) {
         /* the split goes straight into the accumulator slots, then becomes power */
-        st = forces(m, s, f, erate + 2, fail);
+        st = forces(m, s, f, erate + 2, nz ? ds + 2 * nd : NULL, fail);
     } else {
-        st = forces(m, s, f, NULL, fail);
+        st = forces(m, s, f, NULL, nz ? ds + 2 * nd : NULL, fail);
     }
     if (st != FS_OK) return st;
     st = accelerate(m, s, fext, f, ds);
     if (st != FS_OK) return st;
+    for (j = 2 * nd; j < 2 * nd + nz; ++j)
+        if (!isfinite(ds[j])) return FS_NONFINITE;
     if (erate) {
         double p_ext = bf ? fext[0] * s[nd] : 0.0, p_grav = bf ? m->base_mass * s[nd] : 0.0;
         for (j = 0; j < n; ++j) {
@@ -298,6 +317,24 @@ static int deriv(const fs_model *m, const double *s, const double *fext, double 
         }
         erate[0] = p_ext;
         erate[1] = m->g_eff * p_grav;
+        if (nz) {
+            /* a memory law: stored power from its states, the rest of f w dissipated */
+            int k, off = 0;
+            for (k = 0; k < m->n_terms; ++k) {
+                const int type = m->term_type[k], nk = fs_law_nstate(type);
+                const double *p = m->term_param + (size_t)k * FS_NPARAM;
+                double d, w, cons, diss, pst;
+                if (!nk) continue;
+                j = m->term_link[k];
+                link_state(m, s, j, &d, &w);
+                fs_term_force(type, p, d, w, s + 2 * nd + off, FS_MODE_STATE, m->mode_reg,
+                              &cons, &diss, NULL);
+                pst = fs_term_power(type, p, s + 2 * nd + off, ds + 2 * nd + off);
+                erate[2 + j] += pst;
+                erate[2 + n + j] += (cons + diss) * w - pst;
+                off += nk;
+            }
+        }
         for (j = 0; j < 2 + 3 * n; ++j)
             if (!isfinite(erate[j])) return FS_NONFINITE;
     }
@@ -310,7 +347,7 @@ int fs_derivatives(const fs_model *m, const double *state, const double *f_ext, 
     int fail, st;
     /* without f_link the forces live in dstate[0..N) until accelerate overwrites them */
     double *f = f_link ? f_link : dstate;
-    st = forces(m, state, f, NULL, &fail);
+    st = forces(m, state, f, NULL, n_internal(m) ? dstate + 2 * n_dof(m) : NULL, &fail);
     if (st != FS_OK) return st;
     return accelerate(m, state, f_ext, f, dstate);
 }
@@ -391,7 +428,7 @@ static void record(const fs_model *m, const double *y, const double *e, long k, 
 {
     const int ns = fs_n_state(m), n = m->n_nodes, ne = fs_n_energy(m);
     memcpy(out_state + (size_t)k * ns, y, sizeof(double) * (size_t)ns);
-    *st = forces(m, y, out_flink + (size_t)k * n, NULL, fail);
+    *st = forces(m, y, out_flink + (size_t)k * n, NULL, NULL, fail);
     if (e && out_energy) memcpy(out_energy + (size_t)k * ne, e, sizeof(double) * (size_t)ne);
 }
 

@@ -18,8 +18,11 @@
  * external force (FMU input force[i]).  A free base carries g_eff too, and an external
  * force of its own (FMU input force[0], e.g. a spacecraft's thruster or actuator).
  *
- * State vector (n_state = 2 * n_dof, n_dof = N + base_free):
- *     [x_0 (free base only), x_1 .. x_N, v_0 (free base only), v_1 .. v_N]
+ * State vector (n_state = 2 * n_dof + n_z, n_dof = N + base_free):
+ *     [x_0 (free base only), x_1 .. x_N, v_0 (free base only), v_1 .. v_N, z]
+ * z holds the internal states of the laws with memory (fs_law_nstate of each term, in the
+ * order of the terms; n_z = 0 without them), integrated by the same RK4 with their rates
+ * from fs_term_force.
  * External forces f_ext[n_dof] [N], in the same order as the positions:
  *     [f_0 (free base only), f_1 .. f_N]
  * so node i's force is f_ext[base_free + i - 1]; with a fixed base f_ext has N entries.
@@ -78,7 +81,7 @@ typedef struct {
     double mode_reg;      /* [m/s] under modes, the band of an ideal velocity step */
 } fs_model;
 
-/* Number of state variables, 2 * (N + base_free). */
+/* Number of state variables, 2 * (N + base_free) + internal states of the memory laws. */
 int fs_n_state(const fs_model *m);
 
 /* Validate parameters; on failure writes a message naming the parameter into msg. */
@@ -109,6 +112,8 @@ int fs_step(const fs_model *m, double h, const double *f_ext0, const double *f_e
  *     D_j    = int f_diss_j w_j dt           dissipative surface terms of link j:
  *                                            c of linear and deadband, fc, c2
  *     T_j    = int f_table_j w_j dt          table of link j (total only)
+ * A law with memory books its stored power dU/dt = sum dU/dz_i dz_i (fs_term_power) in S_j
+ * and the rest of its power, f w - dU/dt (its hysteretic dissipation), in D_j.
  * so that  W_ext + W_grav = KE(t) - KE(0) + sum_j (S_j + D_j + T_j)  up to the
  * integration error (the kinetic energy KE comes from the state, not an accumulator).
  * A state's rate is not changed by accumulating energy: with and without energy the

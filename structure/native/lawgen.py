@@ -75,6 +75,7 @@ def header() -> str:
     out = [
         _switch_fn("fs_law_known", "int", laws, lambda c: 1, "0"),
         _switch_fn("fs_law_nparam", "int", laws, lambda c: len(c.PARAMS), "0"),
+        _switch_fn("fs_law_nstate", "int", laws, lambda c: c.N_STATES, "0"),
         _switch_fn("fs_law_name", "const char *", laws, lambda c: _c_string(c.type), '"unknown"'),
         _switch_fn("fs_law_switch", "int", laws, lambda c: SWITCH_CODES[c.SWITCH.variable if c.SWITCH
                                                                           else None], "0"),
@@ -97,19 +98,45 @@ def header() -> str:
         "/* One term's force split into its conservative and dissipative parts [N] at the link",
         " * state d [m], w [m/s].  mode: FS_MODE_STATE, or -1, 0, 1 for the piece of a Model",
         " * Exchange mode (below, inside, above the switch band); reg [m/s]: the band of an ideal",
-        " * velocity step under a mode.  An unknown type gives NaN (fs_check refuses it first). */",
-        "static inline void fs_term_force(int type, const double *p, double d, double w, int mode,",
-        "                                 double reg, double *cons, double *diss)",
+        " * velocity step under a mode.  A law with memory (fs_law_nstate > 0) reads its internal",
+        " * states z[0..nstate) and gives its whole force in *cons; with dz != NULL it also sets",
+        " * their rates dz[0..nstate).  An unknown type gives NaN (fs_check refuses it first). */",
+        "static inline void fs_term_force(int type, const double *p, double d, double w,",
+        "                                 const double *z, int mode, double reg, double *cons,",
+        "                                 double *diss, double *dz)",
         "{",
         "    double r;",
-        "    (void)d; (void)w; (void)mode; (void)reg; (void)r;",
+        "    (void)d; (void)w; (void)z; (void)dz; (void)mode; (void)reg; (void)r;",
         "    switch (type) {",
     ]
     for c in laws:
         body.append(f"    case {enum_name(c)}: {{  /* {c.type}: {', '.join(c.PARAMS)} */")
         body += textwrap.indent(textwrap.dedent(c.C_CASE).strip("\n"), " " * 8).splitlines()
+        if c.N_STATES and c.C_RATE.strip():
+            body.append("        if (dz) {")
+            body += textwrap.indent(textwrap.dedent(c.C_RATE).strip("\n"), " " * 12).splitlines()
+            body.append("        }")
         body.append("        return;")
         body.append("    }")
     body += ["    default:", "        *cons = NAN;", "        *diss = NAN;", "    }", "}"]
     out.append("\n".join(body))
+    power = [
+        "/* Rate of the energy stored in a memory law's internal states [W], sum dU/dz_i dz_i,",
+        " * at states z and rates dz; 0 for a memoryless law. */",
+        "static inline double fs_term_power(int type, const double *p, const double *z,",
+        "                                   const double *dz)",
+        "{",
+        "    double pw = 0.0, *pst = &pw;",
+        "    (void)p; (void)z; (void)dz;",
+        "    switch (type) {",
+    ]
+    for c in laws:
+        if not c.N_STATES:
+            continue
+        power.append(f"    case {enum_name(c)}: {{  /* {c.type} */")
+        power += textwrap.indent(textwrap.dedent(c.C_POWER).strip("\n"), " " * 8).splitlines()
+        power.append("        break;")
+        power.append("    }")
+    power += ["    default:", "        break;", "    }", "    return *pst;", "}"]
+    out.append("\n".join(power))
     return "\n".join(pre) + "\n\n" + "\n\n".join(out) + "\n\n#endif\n"

@@ -296,7 +296,8 @@ def derivatives(model: CModel, state: ArrayLike, f_ext: ArrayLike) -> tuple[Arra
     Parameters
     ----------
     model : CModel
-    state : array (n_state,)   positions then velocities (a free base first)
+    state : array (n_state,)   positions, velocities (a free base first), then the
+        internal states of the memory laws
     f_ext : array (N,) or, with a free base, (N + 1,)  [N]   external forces on the nodes;
         N + 1 values put the free base's force first (the core's order, ``boom_core.h``),
         N values leave the base unloaded
@@ -308,7 +309,7 @@ def derivatives(model: CModel, state: ArrayLike, f_ext: ArrayLike) -> tuple[Arra
     """
     s = np.ascontiguousarray(state, dtype=np.float64)
     fe = np.ascontiguousarray(f_ext, dtype=np.float64)
-    n, nd = model.packed.n_nodes, model.n_state // 2
+    n, nd = model.packed.n_nodes, model.packed.n_dof
     if fe.ndim == 1 and fe.size == n and nd > n:
         fe = np.concatenate([[0.0], fe])  # no force on the free base
     if s.shape != (model.n_state,) or fe.shape != (nd,):

@@ -15,6 +15,10 @@ The joint work ``W_j`` splits where the law allows it: for a surface into the *s
 linear and deadband terms, ``fc``, ``c2``; never negative for ``c, fc, c2 >= 0``).  A lookup
 table mixes both in its cells, so only its total is known (``unsplit``).
 
+A law with memory (``joints.laws.memory``) stores ``U(z)`` in its internal states: its stored
+power ``dU/dt = sum dU/dz_i dz_i`` is booked as stored, the rest of its power ``f w - dU/dt``
+(relaxation in a dashpot, slip of a slider: the area of its loops) as dissipated.
+
 The work terms are integrated by the same RK4 stages as the state (augmented states, see
 ``boom_core.h``); the kinetic energy comes from the state.  The residual of the balance is then
 the integration error alone: ``O(h^4)`` on smooth laws (below 1e-6 of the input work at the
@@ -62,14 +66,20 @@ def split(law: Surface | Table) -> tuple[Surface, Surface] | None:
     Returns
     -------
     (conservative, dissipative) : (Surface, Surface) or None
-        ``law.force == conservative.force + dissipative.force``; None for a table or a
-        surface with a term type this module does not classify (its work stays unsplit).
+        ``law.force == conservative.force + dissipative.force`` over the memoryless terms;
+        None for a table or a surface with a term type this module does not classify (its
+        work stays unsplit).  Terms with internal states are left out of both: their work is
+        booked from their stored energy (``Term.stored_power``: stored; the rest of ``f w``:
+        dissipated, the hysteretic loss).
     """
     if not isinstance(law, Surface):
         return None
     cons: list[Term] = []
     diss: list[Term] = []
     for t in law.terms:
+        if t.N_STATES:
+            # a law with memory: its work is split by its states (stored power), not here
+            continue
         parts = t.split()
         if parts is None:
             return None

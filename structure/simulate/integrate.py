@@ -97,6 +97,8 @@ class Response:
     state : str   "orbit" or "earth"
     n_steps : int   completed steps
     error_estimate : float or None   Richardson estimate of the relative error (``rtol=``)
+    z : ndarray (n, n_z) or None   internal states of the laws with memory (``joints.laws.memory``)
+        in the core's order (``PackedBoom.internal_names``); None when the boom has none
     """
 
     t: Array
@@ -113,6 +115,7 @@ class Response:
     state: str
     n_steps: int
     error_estimate: float | None = None
+    z: Array | None = None
 
     @property
     def n_nodes(self) -> int:
@@ -156,6 +159,20 @@ def _link_bounds(law: Surface | Table, d0: float, w0: float) -> tuple[float, flo
     return k, c
 
 
+def _rate_bound(boom: Boom) -> float:
+    """Fastest rate [1/s] of the internal states of the boom's memory laws (0: none)."""
+    out = 0.0
+    for lk in boom.links:
+        if isinstance(lk.law, Surface):
+            rng = lk.law.valid or ((0.0, 0.0), (0.0, 0.0))
+            d_ref = max(map(abs, rng[0]))
+            w_ref = max(map(abs, rng[1]))
+            for t in lk.law.terms:
+                if t.N_STATES:
+                    out = max(out, t.rate_bound(d_ref, w_ref))
+    return out
+
+
 def suggest_dt(boom: Boom, x0: ArrayLike | None = None, v0: ArrayLike | None = None,
                load: Load | None = None) -> float:
     """A step for the boom: ``h = min(0.15 / omega_max, 0.5 / lambda_c, resolution / 10)``.
@@ -166,7 +183,9 @@ def suggest_dt(boom: Boom, x0: ArrayLike | None = None, v0: ArrayLike | None = N
     surface states one, its valid range (cubic and quadratic terms grow with the amplitude:
     a response far beyond both may need a smaller step; it then fails with a message).
     ``0.15`` rad per step keeps RK4's phase error near ``(omega h)^4 / 120 ~ 4e-6`` per
-    radian; the load is resolved with 10 steps per quarter period (or pulse quarter).
+    radian; the load is resolved with 10 steps per quarter period (or pulse quarter); the
+    internal states of laws with memory keep ``h <= 0.5 / rate`` (``Term.rate_bound``, e.g.
+    ``1 / tau`` of a Maxwell element).
 
     Parameters
     ----------
@@ -204,6 +223,11 @@ def suggest_dt(boom: Boom, x0: ArrayLike | None = None, v0: ArrayLike | None = N
         bounds.append(DAMPING_H / lam)
     if load is not None and math.isfinite(load.resolution):
         bounds.append(load.resolution / LOAD_STEPS)
+    rate = _rate_bound(boom)
+    if rate > 0:
+        # an internal state relaxing at this rate: RK4 is stable to h rate < 2.78, accurate
+        # like the damping bound at h rate <= 0.5
+        bounds.append(DAMPING_H / rate)
     if not bounds:
         raise InputError("dt: the boom has no stiffness or damping and the load no time scale "
                          "to choose a step from; give dt")
@@ -321,8 +345,39 @@ def _plan(boom: Boom, load: Load | None, t_end: float, state: str, x0: ArrayLike
         else:
             driven.append(-1)
             f_drv = np.column_stack([f_drv, np.full(t_grid.size, support)])
+    z0 = _internal_start(sim, xs, state)
     return _Plan(sim, float(h), int(n_steps), int(k), np.array(driven, dtype=np.intc),
-                 np.ascontiguousarray(f_drv), np.concatenate([xs, vs]), tuple(notes))
+                 np.ascontiguousarray(f_drv), np.concatenate([xs, vs, z0]), tuple(notes))
+
+
+def internal_layout(boom: Boom) -> list[tuple[int, int, int]]:
+    """``(link, term index, offset)`` of every memory term, offsets into the internal states.
+
+    The order is the core's (``structure.simulate.pack``): links in order, terms in order.
+    """
+    out, off = [], 0
+    for j, lk in enumerate(boom.links):
+        if isinstance(lk.law, Surface):
+            for i, t in enumerate(lk.law.terms):
+                if t.N_STATES:
+                    out.append((j, i, off))
+                    off += t.N_STATES
+    return out
+
+
+def _internal_start(boom: Boom, xs: Array, state: str) -> Array:
+    """Internal states at the start: at rest, or after the initial displacement was applied
+    slowly from rest (the 1 g load ramped on: ``Term.static_state``)."""
+    lay = internal_layout(boom)
+    if not lay:
+        return np.zeros(0)
+    x = xs if boom.base == "free" else np.concatenate([[0.0], xs])
+    d = np.diff(x)
+    parts = []
+    for j, i, _ in lay:
+        t = boom.links[j].law.terms[i]
+        parts.append(t.static_state(float(d[j])) if d[j] != 0.0 else t.initial_state())
+    return np.concatenate(parts)
 
 
 # -- the numpy reference path -------------------------------------------------------------------
@@ -349,22 +404,42 @@ class _Reference:
             groups.setdefault(key, []).append(j)
             laws[key] = lk.law
         self.groups = []
+        self.nz = 0
+        offsets = {(j, i): off for j, i, off in internal_layout(boom)}
+        for j, i, _ in internal_layout(boom):
+            self.nz += boom.links[j].law.terms[i].N_STATES
         for key, idx in groups.items():
             law = laws[key]
-            self.groups.append((law, np.array(idx), energy_mod.split(law)))
+            mem = None
+            if isinstance(law, Surface) and any(t.N_STATES for t in law.terms):
+                # per memory term: the state indices (len(idx), N_STATES) of its links
+                mem = [(i, 2 * self.nd + np.array([offsets[(j, i)] for j in idx])[:, None]
+                        + np.arange(t.N_STATES)[None, :])
+                       for i, t in enumerate(law.terms) if t.N_STATES]
+            self.groups.append((law, np.array(idx), energy_mod.split(law), mem))
 
     def _d_w(self, y: Array) -> tuple[Array, Array]:
-        x, v = y[:self.nd], y[self.nd:]
+        x, v = y[:self.nd], y[self.nd:2 * self.nd]
         if not self.bf:
             x, v = np.concatenate([[0.0], x]), np.concatenate([[0.0], v])
         return np.diff(x), np.diff(v)
 
-    def forces(self, y: Array, split: bool) -> tuple[Array, Array | None]:
+    def forces(self, y: Array, split: bool, zrate: Array | None = None,
+               mpow: Array | None = None) -> tuple[Array, Array | None]:
+        """Link forces and (split) their parts; with ``zrate`` the internal states' rates,
+        with ``mpow`` (2 N) the stored and dissipated powers of the memory laws [W]."""
         d, w = self._d_w(y)
         f = np.zeros(self.n)
         parts = np.zeros(3 * self.n) if split else None
-        for law, idx, halves in self.groups:
+        for law, idx, halves, mem in self.groups:
             dj, wj = d[idx], w[idx]
+            if mem is not None:
+                fj = self._memory_force(law, mem, y, dj, wj, zrate, mpow, idx)
+                f[idx] = fj
+                if parts is not None and halves is not None:
+                    parts[idx] = halves[0].force(dj, wj)
+                    parts[self.n + idx] = halves[1].force(dj, wj)
+                continue
             bad = ~(np.isfinite(dj) & np.isfinite(wj))
             if bad.any() and isinstance(law, Table):
                 raise _LawFailure(compiled.FS_NONFINITE, int(idx[np.flatnonzero(bad)[0]]))
@@ -387,25 +462,53 @@ class _Reference:
             raise _LawFailure(compiled.FS_NONFINITE, int(np.flatnonzero(bad)[0]))
         return f, parts
 
+    def _memory_force(self, law: Surface, mem: list, y: Array, dj: Array, wj: Array,
+                      zrate: Array | None, mpow: Array | None, idx: Array) -> Array:
+        """Force of a surface holding memory terms (terms in order, as the C core sums them)."""
+        fj = np.zeros(dj.shape)
+        cols = dict(mem)
+        for i, t in enumerate(law.terms):
+            if not t.N_STATES:
+                fj = fj + (t.force(dj, wj) + 0.0)
+                continue
+            z = y[cols[i]]
+            ft = t.force_state(dj, wj, z)
+            fj = fj + ft
+            if zrate is not None or mpow is not None:
+                dz = t.state_rate(dj, wj, z)
+                if zrate is not None:
+                    zrate[cols[i] - 2 * self.nd] = dz
+                if mpow is not None:
+                    pst = t.stored_power(z, dz)
+                    mpow[idx] += pst
+                    mpow[self.n + idx] += ft * wj - pst
+        return fj
+
     def deriv(self, y: Array, fe: Array, fb: float, with_energy: bool
               ) -> tuple[Array, Array | None]:
-        f, parts = self.forces(y, with_energy)
+        zrate = np.zeros(self.nz) if self.nz else None
+        mpow = np.zeros(2 * self.n) if (self.nz and with_energy) else None
+        f, parts = self.forces(y, with_energy, zrate, mpow)
         net = (fe + self.m * self.g) - f
         net[:-1] = net[:-1] + f[1:]
         a = net / self.m
         if self.bf:
             a = np.concatenate([[((self.m0 * self.g + fb) + f[0]) / self.m0], a])
-        dy = np.concatenate([y[self.nd:], a])
+        dy = np.concatenate([y[self.nd:2 * self.nd], a])
+        if zrate is not None:
+            dy = np.concatenate([dy, zrate])
         if not np.all(np.isfinite(dy)):
             raise _LawFailure(compiled.FS_NONFINITE, -1)
         if not with_energy:
             return dy, None
-        v = y[self.nd:]
+        v = y[self.nd:2 * self.nd]
         vn = v[self.bf:]
         _, w = self._d_w(y)
         p_ext = (fb * v[0] if self.bf else 0.0) + float(fe @ vn)
         p_grav = self.g * ((self.m0 * v[0] if self.bf else 0.0) + float(self.m @ vn))
         er = np.concatenate([[p_ext, p_grav], parts * np.tile(w, 3)])
+        if mpow is not None:
+            er[2:2 + 2 * self.n] += mpow
         if not np.all(np.isfinite(er)):
             raise _LawFailure(compiled.FS_NONFINITE, -1)
         return dy, er
@@ -420,7 +523,7 @@ def _reference_run(plan: _Plan, with_energy: bool) -> compiled.RunOutput:
 
 def _reference_steps(plan: _Plan, with_energy: bool) -> compiled.RunOutput:
     ref = _Reference(plan.boom)
-    n, ns, ne = ref.n, 2 * ref.nd, 2 + 3 * ref.n
+    n, ns, ne = ref.n, 2 * ref.nd + ref.nz, 2 + 3 * ref.n
     h = plan.h
     h2, h3, h6 = 0.5 * h, h / 3.0, h / 6.0
     n_out = plan.n_steps // plan.out_every + 1
@@ -531,15 +634,16 @@ def _response(plan: _Plan, out: compiled.RunOutput, method: str, state: str,
     if with_energy and out.energy is not None:
         masses = np.concatenate([[b.base_mass], b.masses]) if bf else np.array(b.masses)
         known = np.array([energy_mod.split(lk.law) is not None for lk in b.links])
-        en = energy_mod.from_accumulators(t, out.energy, energy_mod.kinetic(masses, s[:, nd:]),
+        en = energy_mod.from_accumulators(t, out.energy, energy_mod.kinetic(masses, s[:, nd:2 * nd]),
                                           known)
     ok = out.status == compiled.FS_OK
     msg = "ok" if ok else _failure_message(out, plan)
     if notes:
         msg += "; " + "; ".join(notes)
-    return Response(t, s[:, bf:nd].copy(), s[:, nd + bf:].copy(), out.link_force, en,
+    z = s[:, 2 * nd:].copy() if s.shape[1] > 2 * nd else None
+    return Response(t, s[:, bf:nd].copy(), s[:, nd + bf:2 * nd].copy(), out.link_force, en,
                     s[:, 0].copy() if bf else None, s[:, nd].copy() if bf else None, ok, msg,
-                    method, plan.h, state, max(out.n_done, 0))
+                    method, plan.h, state, max(out.n_done, 0), z=z)
 
 
 def _run(plan: _Plan, method: str, state: str, with_energy: bool) -> Response:

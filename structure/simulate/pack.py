@@ -205,9 +205,40 @@ class PackedBoom:
         return self.n_nodes + self.base_free
 
     @property
+    def term_nstate(self) -> list[int]:
+        """Internal states of each term (``N_STATES`` of its law; 0 for memoryless laws)."""
+        return [by_code()[c].N_STATES for c in self.term_type.tolist()]
+
+    @property
+    def n_internal(self) -> int:
+        """Internal states of the memory laws, appended after x and v (``boom_core.h``)."""
+        return int(sum(self.term_nstate))
+
+    @property
     def n_state(self) -> int:
-        """State size ``2 n_dof`` (``fs_n_state``)."""
-        return 2 * self.n_dof
+        """State size ``2 n_dof + n_internal`` (``fs_n_state``)."""
+        return 2 * self.n_dof + self.n_internal
+
+    def internal_names(self) -> list[str]:
+        """Names of the internal states, ``"link{j}.{type}{t}.z[{i}]"`` (j, t, i 1-based)."""
+        names, seen = [], {}
+        for link, code, nz in zip(self.term_link.tolist(), self.term_type.tolist(),
+                                  self.term_nstate, strict=True):
+            kind = _TYPE_BY_CODE[code]
+            seen[(link, kind)] = seen.get((link, kind), 0) + 1
+            names += [f"link{link + 1}.{kind}{seen[(link, kind)]}.z[{i + 1}]" for i in range(nz)]
+        return names
+
+    def initial_internal(self) -> Array:
+        """Internal states at rest (each law's ``initial_state``), in the core's order."""
+        parts = [self.term(k).initial_state() for k in range(self.n_terms)]
+        return np.concatenate([np.zeros(0), *parts])
+
+    def term(self, k: int) -> Any:
+        """Term ``k`` rebuilt from its code and parameters through the registry."""
+        cls = by_code()[int(self.term_type[k])]
+        p = self.term_param.reshape(-1, NPARAM)[k]
+        return cls(**dict(zip(cls.PARAMS, p.tolist(), strict=False)))
 
     def param_names(self) -> list[str]:
         """Names of the used ``term_param`` slots, ``"link{j}.{type}{t}.{param}"`` (j 1-based).
@@ -300,7 +331,8 @@ def _table_force(t: PackedTable, d: Array, w: Array) -> Array:
     return bilinear(t.xc, t.vc, t.f.reshape(t.nx, t.nv), d, w)
 
 
-def link_forces(packed: PackedBoom, d: ArrayLike, w: ArrayLike) -> Array:
+def link_forces(packed: PackedBoom, d: ArrayLike, w: ArrayLike, z: ArrayLike | None = None
+                ) -> Array:
     """Link forces [N] from the packed arrays alone (what ``fs_link_forces`` computes).
 
     Parameters
@@ -308,6 +340,8 @@ def link_forces(packed: PackedBoom, d: ArrayLike, w: ArrayLike) -> Array:
     packed : PackedBoom
     d : array (..., N)  [m]     link relative displacements ``x_j - x_{j-1}``
     w : array (..., N)  [m/s]   link relative velocities ``v_j - v_{j-1}``
+    z : array (..., n_internal), optional   internal states of the memory laws (default
+        each law's ``initial_state``)
 
     Returns
     -------
@@ -320,8 +354,18 @@ def link_forces(packed: PackedBoom, d: ArrayLike, w: ArrayLike) -> Array:
                          f"got shape {d.shape}")
     out = np.zeros(d.shape)
     params = packed.term_param.reshape(-1, NPARAM)
-    for link, code, p in zip(packed.term_link.tolist(), packed.term_type.tolist(), params,
-                             strict=True):
+    zall = (np.broadcast_to(packed.initial_internal(), (*d.shape[:-1], packed.n_internal))
+            if z is None else np.asarray(z, float))
+    off = 0
+    for k, (link, code, p) in enumerate(zip(packed.term_link.tolist(), packed.term_type.tolist(),
+                                            params, strict=True)):
+        nz = packed.term_nstate[k]
+        if nz:
+            term = packed.term(k)
+            out[..., link] += term.force_state(d[..., link], w[..., link],
+                                               zall[..., off:off + nz])
+            off += nz
+            continue
         out[..., link] += _term_force(code, p, d[..., link], w[..., link])
     for link, ti in enumerate(packed.link_table.tolist()):
         if ti >= 0:
