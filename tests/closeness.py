@@ -124,6 +124,11 @@ LIN_SECANT_CLOSED_REL = 1e-9
 # a step, first order there: the first harmonic is off by ~(slope) h ~ 2e-4 of k, so 1e-3
 # of the loading slope
 MEMORY_DF_REL = 1e-3
+# the stored work booked by RK4 (stages of z dz / k) against U(z) at the outputs: to round-off
+# on smooth laws; a slider's rate jumps inside the step where it starts to slip, so each
+# onset leaves O(h^2) there: measured 1.1e-5 of the work in for the 20 Iwan elements at
+# h = 2e-4 s over 1 s at 8 Hz, 5e-5 leaves room
+MEMORY_STORED_SLIP_REL = 5e-5
 # Tangent against central finite differences with step h = 1e-6 of the state scale: truncation
 # h^2 |f'''| / 6 over |f'| and rounding eps |f| / h are both below 1e-8 for these laws.
 LIN_FD_REL = 1e-7

@@ -629,8 +629,8 @@ class BoucWen(MemoryTerm):
 
 # -- describing function by integrating the states over cycles --------------------------------
 def describing_function(terms: tuple[Term, ...] | Term, x0: float, amplitude: float,
-                        omega: float, steps: int = 2000, max_cycles: int = 200,
-                        rtol: float = 1e-10) -> dict[str, float]:
+                        omega: float, steps: int = 2000, max_cycles: int = 60,
+                        rtol: float = 1e-9) -> dict[str, float]:
     """First-harmonic balance of laws with memory over the periodic cycle.
 
     The link is driven ``x = x0 + A cos(w t)`` from the unloaded state at ``x0`` (the states

@@ -207,7 +207,9 @@ def static_state(law: Law, load: float, *, rule: str = "centre", start: float = 
     # Loading from ``start`` moves the joint along its law towards the load (to larger x for a
     # law whose force grows with x at the start): the state is the first crossing on that
     # side.  Roots on the other side (a softening law's unstable branch) are not reached.
-    k_start = tangent(law, start_c, 0.0).k
+    memory = isinstance(law, Surface) and any(t.N_STATES for t in law.terms)
+    # a law with memory: its initial loading slope (the force itself needs the states)
+    k_start = float(law.dfdx(start_c, 0.0)) if memory else tangent(law, start_c, 0.0).k
     if math.isfinite(k_start) and k_start != 0.0:
         trend = math.copysign(1.0, k_start)
     else:  # flat or kinked at the start (inside a deadband): the law's trend over the range
