@@ -120,6 +120,17 @@ ENERGY_SWITCH_PER_STEP = 0.05
 # 1e-11 of integral |f - f(x0, 0)|, which is at most ~100 times the first harmonic in these
 # cases, so 1e-9 still fails on any real error in the integrand or the break points.
 LIN_SECANT_CLOSED_REL = 1e-9
+# describing function of a law with memory by its states integrated cycle after cycle
+# (joints.laws.memory.describing_function, RK4 with 4000 steps per cycle) against its closed
+# form: Maxwell is smooth (RK4 error ~1e-12); the slider of Jenkins and Iwan switches inside
+# a step, first order there: the first harmonic is off by ~(slope) h ~ 2e-4 of k, so 1e-3
+# of the loading slope
+MEMORY_DF_REL = 1e-3
+# the stored work booked by RK4 (stages of z dz / k) against U(z) at the outputs: to round-off
+# on smooth laws; a slider's rate jumps inside the step where it starts to slip, so each
+# onset leaves O(h^2) there: measured 1.1e-5 of the work in for the 20 Iwan elements at
+# h = 2e-4 s over 1 s at 8 Hz, 5e-5 leaves room
+MEMORY_STORED_SLIP_REL = 5e-5
 # Tangent against central finite differences with step h = 1e-6 of the state scale: truncation
 # h^2 |f'''| / 6 over |f'| and rounding eps |f| / h are both below 1e-8 for these laws.
 LIN_FD_REL = 1e-7

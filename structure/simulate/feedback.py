@@ -61,7 +61,7 @@ def run_feedback(rhs: Rhs, link_forces: Callable[[Array], Array], load: Feedback
     nd = n_nodes + base_free
     cols = np.array([base_free + n - 1 for n in load.nodes], dtype=int)
     n_out = n_steps // out_every + 1
-    out_s = np.zeros((n_out, 2 * nd))
+    out_s = np.zeros((n_out, len(state0)))   # x, v, then any internal states
     out_f = np.zeros((n_out, n_nodes))
     out_e = np.zeros((n_out, n_energy)) if with_energy else None
     y = np.array(state0, float)
@@ -69,7 +69,7 @@ def run_feedback(rhs: Rhs, link_forces: Callable[[Array], Array], load: Feedback
 
     def stage(t: float, s: Array) -> tuple[Array, Array]:
         fe = fixed.copy()
-        x, v = s[base_free:nd], s[nd + base_free:]
+        x, v = s[base_free:nd], s[nd + base_free:2 * nd]
         np.add.at(fe, cols, load.at(t, x, v))
         return rhs(s, fe)
 
