@@ -48,6 +48,7 @@ from cases.paper.experiments import (
 from cases.paper.figures import damper_figure, error_figure
 from cases.paper.linearization import carrying, earth_vs_space_study
 from cases.paper.report import write_report
+from joints.errors import ForcestateError
 from joints.identify.accuracy import TARGETS as ACCURACY_TARGETS
 from joints.identify.fsmap import force_state_map
 from joints.identify.pipeline import Identification, identify
@@ -59,6 +60,7 @@ from joints.measure.instruments import Instruments, paper_instruments
 from joints.plots.maps import plot_projection, plot_surface, save_png
 from joints.rig import PAPER_FN, Rig, calibration_run, run_rig
 from joints.rig.drives import RampedSine
+from joints.rig.elements import Flexure
 
 Progress = Callable[[str], None] | None
 
@@ -119,7 +121,7 @@ def _calibrate(inst: Instruments, s: Settings, seed: int) -> tuple[Any, dict[str
     cal_run = calibration_run(inst, s.fs, s.cal_duration, seed, proof_mass=PROOF_MASS)
     cal = calibrate(cal_run.record, PROOF_MASS)
     truth = cal_run.truth
-    info = {"proof_mass": PROOF_MASS, "channels": {}}
+    info: dict[str, Any] = {"proof_mass": PROOF_MASS, "channels": {}}
     est = _cal_table(cal)
     for ch in ("force", "x", "v", "a"):
         info["channels"][ch] = {
@@ -148,7 +150,7 @@ def _drive(d: Drive, s: Settings) -> RampedSine:
 def _plot_law(ident: Identification, flexure_removed: bool) -> tuple[Any, Surface, Any]:
     """The map to plot, the fitted law drawn over it, and the samples of the projection."""
     fit = ident.fit.surface
-    x, v = ident.record.x, ident.record.v
+    x, v = ident.record.require("x"), ident.record.require("v")
     if not flexure_removed:
         return ident.fsmap, fit, (x, ident.f_net)
     # the paper took the flexure's stiffness out of the friction, cubic and bumper maps
@@ -193,6 +195,8 @@ def _run_one(exp: Experiment, d: Drive, inst: Instruments, cal: Any, s: Settings
         res["map_fit"] = compare(truth, ident.map_fit.surface, LABELS[exp.key])
     if exp.key == "damper":
         eq = run.truth.dashpot_equivalent()
+        if eq is None:
+            raise ForcestateError(f"paper: the {exp.key} rig has no dashpot equivalent")
         res["dashpot_equivalent"] = {"k": eq.k, "c": eq.c}
     if figures:
         res["figures"] = _figures(exp, d, ident, out)
@@ -214,15 +218,18 @@ def _row_dict(rows: list[Row]) -> dict[str, Any]:
     return {r.key: r.to_dict() for r in rows}
 
 
-def _param(res: dict[str, Any], key: str) -> Row | None:
-    return next((r for r in res["rows"] if r.key == key), None)
+def _param(res: dict[str, Any], key: str) -> Row:
+    row = next((r for r in res["rows"] if r.key == key), None)
+    if row is None:
+        raise ForcestateError(f"paper: {res['experiment']} run has no parameter {key!r}")
+    return row
 
 
 def _tables(results: list[dict[str, Any]], decays: dict[str, Any]) -> dict[str, Any]:
     """The analogues of the paper's Tables 1-3 and of its cubic and bumper results."""
     by = {(r["experiment"], r["drive_hz"]): r for r in results}
     k_true = Rig(mass=MASS).natural_frequency
-    k_flex = next(e.k for e in Rig(mass=MASS).elements)
+    k_flex = next(e.k for e in Rig(mass=MASS).parts if isinstance(e, Flexure))
     t1 = [{"technique": "rig truth (static stiffness)", "k": k_flex, "k_std": 0.0,
            "fn": k_true, "truth_k": k_flex}]
     dec = decays.get("spring")
@@ -337,7 +344,7 @@ def run(out: Path, quick: bool = False, progress: Progress = None) -> dict[str, 
 
     say("Earth versus space linearization of the identified joints")
     # each joint from its lowest-frequency test (below resonance): the widest tested range
-    lowest = {}
+    lowest: dict[str, dict[str, Any]] = {}
     for r in results:
         if r["experiment"] not in lowest or r["drive_hz"] < lowest[r["experiment"]]["drive_hz"]:
             lowest[r["experiment"]] = r

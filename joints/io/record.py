@@ -72,6 +72,13 @@ class Record:
         """Sample rate [Hz]."""
         return 1.0 / self.dt
 
+    def require(self, name: str) -> Array:
+        """The channel ``name`` [SI units of the channel]; :class:`InputError` if it is absent."""
+        val = getattr(self, name)
+        if val is None:
+            raise InputError(f"{self.source}: no {name!r} channel")
+        return val
+
     def replace(self, **changes: Any) -> Record:
         """A copy with channels changed (``dataclasses.replace``)."""
         return dataclasses.replace(self, **changes)
@@ -166,6 +173,13 @@ class BoomRecord:
     def fs(self) -> float:
         """Sample rate [Hz]."""
         return 1.0 / self.dt
+
+    def require(self, name: str) -> Array:
+        """The channel ``name`` [SI units of the channel]; :class:`InputError` if it is absent."""
+        val = getattr(self, name)
+        if val is None:
+            raise InputError(f"{self.source}: no {name!r} channel")
+        return val
 
     def replace(self, **changes: Any) -> BoomRecord:
         """A copy with channels changed (``dataclasses.replace``)."""

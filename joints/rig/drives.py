@@ -45,7 +45,7 @@ from scipy.interpolate import CubicSpline
 from scipy.signal import chirp as _chirp
 
 from joints.checks import number
-from joints.errors import InputError
+from joints.errors import ForcestateError, InputError
 
 Array = NDArray[np.float64]
 
@@ -181,14 +181,20 @@ class RampedSine(Excitation):
         if self.envelope not in ("hann", "triangle"):
             raise InputError(f"RampedSine: envelope must be 'hann' or 'triangle', "
                              f"got {self.envelope!r}")
-        if self.ramp_period * self.frequency < 2.0:
+        if self._ramp * self.frequency < 2.0:
             raise InputError(f"RampedSine: ramp_period must span at least 2 carrier cycles, got "
                              f"ramp_period={self.ramp_period!r} s at {self.frequency!r} Hz")
+
+    @property
+    def _ramp(self) -> float:
+        if self.ramp_period is None:  # __post_init__ always sets it
+            raise ForcestateError("RampedSine: ramp_period not set")
+        return self.ramp_period
 
     def envelope_at(self, t: ArrayLike) -> Array:
         """The amplitude envelope ``e(t)`` in [0, 1] (zero before ``t = 0``)."""
         t = np.asarray(t, dtype=float)
-        phase = np.mod(t, self.ramp_period) / self.ramp_period
+        phase = np.mod(t, self._ramp) / self._ramp
         if self.envelope == "hann":
             e = np.sin(np.pi * phase) ** 2
         else:
@@ -206,7 +212,7 @@ class RampedSine(Excitation):
     @property
     def max_frequency(self) -> float:
         # the envelope adds side bands at +- 1 / ramp_period around the carrier
-        return self.frequency + 2.0 / self.ramp_period
+        return self.frequency + 2.0 / self._ramp
 
 
 @dataclass(frozen=True)
@@ -334,7 +340,8 @@ class BandLimitedRandom(Excitation):
 
     def force(self, t: ArrayLike) -> Array:
         t = np.asarray(t, dtype=float)
-        return np.asarray(self._spline(np.mod(t, self.duration)), dtype=float)
+        spline: CubicSpline = self.__dict__["_spline"]  # set in __post_init__
+        return np.asarray(spline(np.mod(t, self.duration)), dtype=float)
 
     @property
     def max_frequency(self) -> float:

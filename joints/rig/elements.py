@@ -39,7 +39,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from joints.checks import number
-from joints.errors import InputError
+from joints.errors import ForcestateError, InputError
 from joints.laws.surface import Surface
 from joints.laws.terms import Coulomb, Cubic, Deadband, Linear, Term
 
@@ -240,19 +240,26 @@ class Rig:
                                  f"got {el!r}")
         object.__setattr__(self, "elements", els)
 
+    @property
+    def parts(self) -> tuple[Element, ...]:
+        """The elements attached (``elements`` after ``None`` became the paper's flexure)."""
+        if self.elements is None:  # __post_init__ always sets them
+            raise ForcestateError("Rig: elements not set")
+        return self.elements
+
     def attach(self, *elements: Element) -> Rig:
         """A copy with more elements attached."""
-        return dataclasses.replace(self, elements=self.elements + tuple(elements))
+        return dataclasses.replace(self, elements=self.parts + tuple(elements))
 
     @property
     def terms(self) -> tuple[Term, ...]:
         """Surface terms of the memoryless elements, one per element, in order."""
-        return tuple(_term_of(e) for e in self.elements if not isinstance(e, AirDashpot))
+        return tuple(_term_of(e) for e in self.parts if not isinstance(e, AirDashpot))
 
     @property
     def dashpots(self) -> tuple[AirDashpot, ...]:
         """The memory elements."""
-        return tuple(e for e in self.elements if isinstance(e, AirDashpot))
+        return tuple(e for e in self.parts if isinstance(e, AirDashpot))
 
     @property
     def surface(self) -> Surface:

@@ -155,15 +155,15 @@ class Motion:
         return max(rates)
 
     def _hermite(self, u: ArrayLike) -> tuple[Array, Array, Array, Array, Array, Array]:
-        u = np.clip(np.asarray(u, dtype=float), self.t[0], self.t[-1])
-        s = (u - self.t[0]) / self.step
+        uc = np.clip(np.asarray(u, dtype=float), self.t[0], self.t[-1])
+        s = (uc - self.t[0]) / self.step
         i = np.clip(np.floor(s).astype(np.intp), 0, self.t.size - 2)
         th = s - i
         h00 = (1.0 + 2.0 * th) * (1.0 - th) ** 2
         h10 = th * (1.0 - th) ** 2 * self.step
         h01 = th * th * (3.0 - 2.0 * th)
         h11 = th * th * (th - 1.0) * self.step
-        return u, i, h00, h10, h01, h11
+        return uc, i, h00, h10, h01, h11
 
     def sample(self, name: str, u: ArrayLike) -> Array:
         """Channel ``name`` (force, x, v, a) at times ``u`` [s].
@@ -222,13 +222,15 @@ def integrate(rig: Rig, excitation: Excitation, t0: float, n_steps: int, step: f
         kinks = kink_points(rig.terms)
         if len(dps) <= 1:
             ka, rt = (dps[0].k_air, 1.0 / dps[0].tau) if dps else (0.0, 0.0)
-            X, V, S1 = rk4(rig.mass, fnl, fat, ka, rt, kinks, F, Fm, step, x0, v0)
+            Xl, Vl, S1 = rk4(rig.mass, fnl, fat, ka, rt, kinks, F, Fm, step, x0, v0)
+            X, V = np.asarray(Xl, dtype=float), np.asarray(Vl, dtype=float)
             dash = np.asarray(S1, dtype=float)[:, None] if dps else np.zeros((n_steps + 1, 0))
         else:
-            X, V, S = rk4_many(rig.mass, fat, [d.k_air for d in dps],
+            Xl, Vl, S = rk4_many(rig.mass, fat, [d.k_air for d in dps],
                                 [1.0 / d.tau for d in dps], kinks, F, Fm, step, x0, v0)
+            X, V = np.asarray(Xl, dtype=float), np.asarray(Vl, dtype=float)
             dash = np.asarray(S, dtype=float).reshape(n_steps + 1, len(dps))
-    t = tt[0::2]
+    t = np.asarray(tt[0::2], dtype=float)
     x, v, force = np.asarray(X), np.asarray(V), f_all[0::2]
     with np.errstate(all="ignore"):
         a = (force - rig.surface.force(x, v) - dash.sum(axis=1)) / rig.mass
