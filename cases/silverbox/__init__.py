@@ -13,10 +13,14 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from joints.errors import InputError
-from joints.identify.fit import fit_surface
+from joints.errors import ForcestateError, InputError
+from joints.identify.fit import SurfaceFit, fit_surface
 from joints.io.files import atomic_open, write_json, write_text
+from joints.io.jointfile import TestMass
 from joints.io.record import Record
+from joints.laws.surface import Surface
+from joints.laws.table import Table
+from joints.laws.terms import Term
 from joints.plots.maps import save_png
 from structure.discover.compare import Comparison, compare, rig_boom
 from structure.discover.loop import Discovery, discover
@@ -196,6 +200,20 @@ def _say(progress: Progress, msg: str) -> None:
         progress(msg)
 
 
+def _mass(fit: SurfaceFit) -> TestMass:
+    """The mass the fit estimated (every fit here estimates it from the acceleration)."""
+    if fit.mass is None:
+        raise ForcestateError("silverbox: the force-state fit did not estimate the mass")
+    return fit.mass
+
+
+def _terms(law: Surface | Table) -> tuple[Term, ...]:
+    """The terms of a law (a fitted surface in this study)."""
+    if not isinstance(law, Surface):
+        raise ForcestateError(f"silverbox: the model's law is a {type(law).__name__}, not a surface")
+    return law.terms
+
+
 def _nrms(c: Comparison) -> float:
     """NRMS of the output y (the displacement): the measured channel."""
     return float(c.gap.x)
@@ -227,8 +245,9 @@ def run(out: Path, quick: bool = False, progress: Progress = None) -> dict[str, 
     #    the input has a DC part), the "mass" estimated with the rest
     lin_rec = recs[LINEAR_LEVEL]
     _say(progress, f"identifying the linear model at {LINEAR_LEVEL} mV")
-    lin = fit_surface(lin_rec.x, lin_rec.v, lin_rec.force, ["linear", "constant"], a=lin_rec.a)
-    model = rig_boom(lin.surface, lin.mass.value, source=f"linear model ({LINEAR_LEVEL} mV)")
+    lin = fit_surface(lin_rec.require("x"), lin_rec.require("v"), lin_rec.force, ["linear", "constant"],
+                      a=lin_rec.a)
+    model = rig_boom(lin.surface, _mass(lin).value, source=f"linear model ({LINEAR_LEVEL} mV)")
 
     # 2. the workflow at the highest level
     _say(progress, f"discovering what the linear model misses at {DISCOVER_LEVEL} mV")
@@ -236,7 +255,7 @@ def run(out: Path, quick: bool = False, progress: Progress = None) -> dict[str, 
                  max_steps=2 if quick else 4, substeps=1, progress=progress)
 
     # 3. predict every level by simulation with its measured input, before and after
-    rows = []
+    rows: list[dict[str, Any]] = []
     for L in predict:
         _say(progress, f"predicting {L} mV")
         before = compare(model, recs[L], substeps=1)
@@ -253,7 +272,7 @@ def run(out: Path, quick: bool = False, progress: Progress = None) -> dict[str, 
     # 4. force-state fit, then simulation-error refinement, at one level and at several;
     #    every level predicted in its periodic steady state
     _say(progress, "refining on the simulation error (one level, several levels)")
-    refined = refine_levels(levels, [t.type for t in d.boom.links[0].law.terms], quick)
+    refined = refine_levels(levels, [t.type for t in _terms(d.boom.links[0].law)], quick)
     figs.append(_refine_figure(refined, out, dpi))
     summary: dict[str, Any] = {
         "study": "silverbox", "quick": quick, "source": levels[LINEAR_LEVEL].source,
@@ -261,12 +280,12 @@ def run(out: Path, quick: bool = False, progress: Progress = None) -> dict[str, 
         "samples": recs[DISCOVER_LEVEL].n,
         "linear_model": {"level_mV": LINEAR_LEVEL,
                          "terms": [t.to_dict() for t in lin.surface.terms],
-                         "mass": {"value": lin.mass.value, "std": lin.mass.std}},
+                         "mass": {"value": _mass(lin).value, "std": _mass(lin).std}},
         "discover_level_mV": DISCOVER_LEVEL,
         "named": named, "names_cubic": "cubic" in named,
         "steps": [s.to_dict(rig=True) | {"links": None} for s in d.accepted],
         "stopped": d.to_dict()["stopped"],
-        "final_model": {"terms": [t.to_dict() for t in d.boom.links[0].law.terms],
+        "final_model": {"terms": [t.to_dict() for t in _terms(d.boom.links[0].law)],
                         "mass": d.boom.masses[0]},
         "message": d.message,
         "levels": [{k: v for k, v in row.items() if k != "_cmp"} for row in rows],
@@ -314,14 +333,14 @@ def refine_levels(levels: dict[int, Level], terms: list[str], quick: bool = Fals
         cat = {c: np.concatenate([getattr(r, c) for r in fit_recs]) for c in ("x", "v", "a",
                                                                              "force")}
         fs = fit_surface(cat["x"], cat["v"], cat["force"], terms, a=cat["a"])
-        ref = refine(fs.surface, fs.mass.value, fit_recs, estimate_mass=True, interp="periodic",
+        ref = refine(fs.surface, _mass(fs).value, fit_recs, estimate_mass=True, interp="periodic",
                      substeps=REFINE_SUBSTEPS, max_nfev=10 if quick else 50)
-        before = _levels_nrmse(fs.surface, fs.mass.value, recs)
+        before = _levels_nrmse(fs.surface, _mass(fs).value, recs)
         after = _levels_nrmse(ref.law, ref.mass, recs)
         out.append({"levels_fitted_mV": list(use), "terms": terms,
                     "force_state": {"terms": [t.to_dict() for t in fs.surface.terms],
-                                    "mass": fs.mass.value},
-                    "refined": {"terms": [t.to_dict() for t in ref.law.terms],
+                                    "mass": _mass(fs).value},
+                    "refined": {"terms": [t.to_dict() for t in _terms(ref.law)],
                                 "mass": ref.mass, "mass_std": ref.mass_std,
                                 "objective": [ref.objective_start, ref.objective_end]},
                     "nrmse_before": {str(L): v for L, v in before.items()},
@@ -361,8 +380,10 @@ def _figures(d: Discovery, rows: list[dict[str, Any]], out: Path, dpi: int,
         if quick and k > 1:
             break
         ev = step.evidence[0]
+        if ev.residual is None or ev.ranking is None:
+            raise ForcestateError(f"silverbox: step {k} has no residual map or ranking")
         before = d.boom_before if k == 1 else d.steps[k - 2].boom_after
-        terms = ", ".join(t.type for t in before.links[0].law.terms)
+        terms = ", ".join(t.type for t in _terms(before.links[0].law))
         fig = dp.residual_figure(ev.residual, units=units, v_factor=1e3,
                                  title=f"Silverbox {DISCOVER_LEVEL} mV, step {k}: residual of "
                                        f"the model with {terms} "

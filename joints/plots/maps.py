@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.colors import Normalize, TwoSlopeNorm
-from matplotlib.figure import Figure
+from matplotlib.figure import Figure, SubFigure
 from numpy.typing import ArrayLike
 
 from joints.identify.fsmap import ForceStateMap
@@ -241,7 +241,8 @@ def plot_residual_map(resmap: ForceStateMap, ax: Axes | None = None, *,
     return [mesh, cb]
 
 
-def save_png(fig: Figure, path: str | os.PathLike[str], dpi: int = 130) -> None:
-    """Write a figure as PNG atomically (never a half-written file)."""
+def save_png(fig: Figure | SubFigure, path: str | os.PathLike[str], dpi: int = 130) -> None:
+    """Write a figure (a subfigure: its whole figure) as PNG atomically (never half-written)."""
+    root = fig.figure if isinstance(fig, SubFigure) else fig
     with atomic_open(path, "wb") as fh:
-        fig.savefig(fh, format="png", dpi=dpi)
+        root.savefig(fh, format="png", dpi=dpi)
