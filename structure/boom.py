@@ -94,6 +94,13 @@ class Boom:
         return len(self.masses)
 
     @property
+    def free_base_mass(self) -> float:
+        """Mass of the free base [kg]; :class:`InputError` on a fixed base."""
+        if self.base != "free" or self.base_mass is None:
+            raise InputError(f"{self.source}: a {self.base} base has no base mass")
+        return float(self.base_mass)
+
+    @property
     def g_eff(self) -> float:
         """Net gravity along the axis after off-loading, ``g (1 - offload)`` [m/s^2]."""
         return self.g * (1.0 - self.offload)

@@ -61,7 +61,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from joints.errors import InputError, OutOfRangeError
+from joints.errors import ForcestateError, InputError, OutOfRangeError
 from joints.laws.surface import Surface
 from joints.laws.table import Table
 from structure.boom import Boom
@@ -282,7 +282,7 @@ def _plan(boom: Boom, load: Load | None, t_end: float, state: str, x0: ArrayLike
         if boom.base == "free":
             # the 1 g fixture holds the whole weight on the base (structure.statics); it is
             # soft, so the base stays free in the dynamics, with that support force acting
-            total = boom.base_mass + sum(boom.masses)
+            total = boom.free_base_mass + sum(boom.masses)
             support = -total * boom.g_eff
             notes.append(f"free base held in 1 g by a soft fixture ({support:g} N on the base)")
     vs = _initial(boom, v0, nd, "v0") if v0 is not None else np.zeros(nd)
@@ -352,7 +352,7 @@ class _Reference:
         self.bf = int(boom.base == "free")
         self.nd = self.n + self.bf
         self.m = np.array(boom.masses)
-        self.m0 = float(boom.base_mass) if self.bf else 0.0
+        self.m0 = boom.free_base_mass if self.bf else 0.0
         self.g = boom.g_eff
         groups: dict[Any, list[int]] = {}
         laws: dict[Any, Surface | Table] = {}
@@ -383,6 +383,8 @@ class _Reference:
             try:
                 fj = law.force(dj, wj)
             except OutOfRangeError:
+                if not isinstance(law, Table):
+                    raise
                 (x0, x1), (v0, v1) = law.valid_range
                 out = (dj < x0) | (dj > x1) | (wj < v0) | (wj > v1)
                 raise _LawFailure(compiled.FS_OUT_OF_RANGE, int(idx[np.flatnonzero(out)[0]])) \
@@ -412,6 +414,8 @@ class _Reference:
             raise _LawFailure(compiled.FS_NONFINITE, -1)
         if not with_energy:
             return dy, None
+        if parts is None:  # forces() splits the link forces whenever energy is asked for
+            raise ForcestateError("reference integrator: link force parts missing")
         v = y[self.nd:]
         vn = v[self.bf:]
         _, w = self._d_w(y)
@@ -476,7 +480,7 @@ def _reference_steps(plan: _Plan, with_energy: bool) -> compiled.RunOutput:
             for fe, fb, wacc, wnext in ((fem, fbm, h3, h2), (fem, fbm, h3, h), (fe1, fb1, h6, None)):
                 k, er = ref.deriv(ytmp, fe, fb, with_energy)
                 acc = acc + wacc * k
-                if eacc is not None:
+                if eacc is not None and er is not None:
                     eacc = eacc + wacc * er
                 if wnext is not None:
                     ytmp = y + wnext * k
@@ -521,8 +525,8 @@ def _failure_message(out: compiled.RunOutput, plan: _Plan) -> str:
     t0 = max(out.n_done, 0) * plan.h
     when = f"in the step from t = {t0:g} s" if out.n_done >= 0 else "at the initial state"
     link = out.fail_link
-    if out.status == compiled.FS_OUT_OF_RANGE and link >= 0:
-        law = plan.boom.links[link].law
+    law = plan.boom.links[link].law if link >= 0 else None
+    if out.status == compiled.FS_OUT_OF_RANGE and isinstance(law, Table):
         (x0, x1), (v0, v1) = law.valid_range
         return (f"link {link + 1}: its state left the table's measured range x in [{x0:g}, {x1:g}] m, "
                 f"v in [{v0:g}, {v1:g}] m/s (extrapolation 'error') {when}")
@@ -538,7 +542,7 @@ def _response(plan: _Plan, out: compiled.RunOutput, method: str, state: str,
     b = plan.boom
     nd, bf = b.n_nodes + (b.base == "free"), int(b.base == "free")
     s = out.state
-    t = np.arange(s.shape[0]) * (plan.out_every * plan.h)
+    t = np.arange(s.shape[0], dtype=float) * (plan.out_every * plan.h)
     en = None
     if with_energy and out.energy is not None:
         masses = np.concatenate([[b.base_mass], b.masses]) if bf else np.array(b.masses)
@@ -606,8 +610,8 @@ def _run(plan: _Plan, method: str, state: str, with_energy: bool,
          load: Load | None = None) -> Response:
     notes = list(plan.notes)
     if isinstance(load, Feedback):
-        out, used, note = _feedback_run(plan, load, method, with_energy)
-        return _response(plan, out, used, state, notes + ([note] if note else []), with_energy)
+        fb_out, used, note = _feedback_run(plan, load, method, with_energy)
+        return _response(plan, fb_out, used, state, notes + ([note] if note else []), with_energy)
     out = None
     used = method
     if method == "compiled":
