@@ -30,7 +30,7 @@ from joints.errors import InputError
 from joints.laws.table import Table
 from joints.linearize.linearization import Law, Linearization, Sweep, secant_sweep, valid_range
 from joints.linearize.reference import EarthSpace, StateLinearization, earth_vs_space
-from joints.plots.maps import quad_surface
+from joints.plots.maps import axes3d, quad_surface
 
 MM = 1e3  # m -> mm on the axes
 X_LABEL = "displacement x [mm]"
@@ -90,8 +90,7 @@ def plot_tangent_planes(law: Law, states: Mapping[str, Linearization | StateLine
     -------
     list of artists
     """
-    if ax is None:
-        ax = Figure(figsize=(7.0, 5.6), layout="constrained").add_subplot(projection="3d")
+    ax3 = axes3d(ax, size=(7.0, 5.6))
     xr, vr = _ranges(law, x_range, v_range)
     if isinstance(law, Table):
         X, V = np.meshgrid(law.x, law.v, indexing="ij")
@@ -99,7 +98,7 @@ def plot_tangent_planes(law: Law, states: Mapping[str, Linearization | StateLine
     else:
         X, V = np.meshgrid(np.linspace(*xr, n), np.linspace(*vr, n), indexing="ij")
         Z = np.asarray(law.force(X, V), float)
-    arts: list[Any] = [quad_surface(ax, X * MM, V * MM, Z, cmap="Greys", alpha=0.45,
+    arts: list[Any] = [quad_surface(ax3, X * MM, V * MM, Z, cmap="Greys", alpha=0.45,
                                     edgecolor="0.45", linewidth=0.25, zorder=1)]
     hx, hv = patch * (xr[1] - xr[0]), patch * (vr[1] - vr[0])
     for i, (name, t) in enumerate(_states(states)):
@@ -114,20 +113,20 @@ def plot_tangent_planes(law: Law, states: Mapping[str, Linearization | StateLine
         cs = f"{t.c:.4g} N s/m" if c is not None else "undefined (step)"
         lab = f"{_label(name)}: k = {ks}, c = {cs}"
         if k is not None and c is not None:
-            arts.append(ax.plot_surface(PX * MM, PV * MM, PZ, color=col, alpha=0.75, shade=False, zorder=3))
+            arts.append(ax3.plot_surface(PX * MM, PV * MM, PZ, color=col, alpha=0.75, shade=False, zorder=3))
         else:
-            arts += ax.plot(PX.ravel() * MM, PV.ravel() * MM, PZ.ravel(), color=col, linewidth=3.0, zorder=3)
-        arts += ax.plot([t.x0 * MM], [t.v0 * MM], [t.f0], "o", color=col, markersize=6,
+            arts += ax3.plot(PX.ravel() * MM, PV.ravel() * MM, PZ.ravel(), color=col, linewidth=3.0, zorder=3)
+        arts += ax3.plot([t.x0 * MM], [t.v0 * MM], [t.f0], "o", color=col, markersize=6,
                         markeredgecolor="k", zorder=4, label=lab)
-    ax.set_xlabel(X_LABEL, labelpad=6)
-    ax.set_ylabel(V_LABEL, labelpad=6)
-    ax.set_zlabel(F_LABEL, labelpad=6)
-    ax.view_init(elev=elev, azim=azim)
-    ax.set_box_aspect(None, zoom=0.86)  # keeps the z label inside a narrow panel
-    ax.tick_params(labelsize=8)
-    ax.legend(loc="upper left", fontsize=8)
+    ax3.set_xlabel(X_LABEL, labelpad=6)
+    ax3.set_ylabel(V_LABEL, labelpad=6)
+    ax3.set_zlabel(F_LABEL, labelpad=6)
+    ax3.view_init(elev=elev, azim=azim)
+    ax3.set_box_aspect(None, zoom=0.86)  # keeps the z label inside a narrow panel
+    ax3.tick_params(labelsize=8)
+    ax3.legend(loc="upper left", fontsize=8)
     if title:
-        ax.set_title(title)
+        ax3.set_title(title)
     return arts
 
 
@@ -194,8 +193,9 @@ def plot_secant_curves(sweeps: Mapping[str, Sweep], axes: Sequence[Axes] | None 
     ax_k, ax_c = axes
     arts: list[Any] = []
     marked = False
-    styles = ({"linestyle": "-", "marker": "o", "markersize": 4.5, "linewidth": 2.2},
-              {"linestyle": "--", "marker": "s", "markersize": 2.5, "linewidth": 1.2})
+    styles: tuple[dict[str, Any], ...] = (
+        {"linestyle": "-", "marker": "o", "markersize": 4.5, "linewidth": 2.2},
+        {"linestyle": "--", "marker": "s", "markersize": 2.5, "linewidth": 1.2})
     for i, (name, sw) in enumerate(sweeps.items()):
         col = _colour(name, i)
         A = sw.amplitude * MM

@@ -26,8 +26,10 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.colors import Normalize, TwoSlopeNorm
 from matplotlib.figure import Figure, SubFigure
+from mpl_toolkits.mplot3d import Axes3D
 from numpy.typing import ArrayLike
 
+from joints.errors import InputError
 from joints.identify.fsmap import ForceStateMap
 from joints.io.files import atomic_open
 from joints.io.jointfile import JointLaw
@@ -44,6 +46,17 @@ def _axes(ax: Axes | None, three_d: bool, size: tuple[float, float] = (6.4, 4.8)
         return ax
     fig = Figure(figsize=size, layout="constrained")
     return fig.add_subplot(projection="3d") if three_d else fig.add_subplot()
+
+
+def axes3d(ax: Axes | None, size: tuple[float, float] = (6.4, 4.8)) -> Any:
+    """``ax`` checked to be 3-D (``projection="3d"``), or new 3-D axes of a new figure when None.
+
+    Typed ``Any``: ``mpl_toolkits.mplot3d`` ships no type information.
+    """
+    a = _axes(ax, True, size)
+    if not isinstance(a, Axes3D):
+        raise InputError(f"ax must be 3-D axes (projection='3d'), got {type(a).__name__}")
+    return a
 
 
 def _centres(fsmap: ForceStateMap) -> tuple[np.ndarray, np.ndarray]:
@@ -118,25 +131,25 @@ def plot_surface(fsmap: ForceStateMap, ax: Axes | None = None, fitted: JointLaw 
     -------
     list of artists (the surface, the wire frame when drawn)
     """
-    ax = _axes(ax, True)
+    ax3 = axes3d(ax)
     X, V = _centres(fsmap)
     Z = np.where(fsmap.valid, fsmap.mean, np.nan)
     finite = Z[np.isfinite(Z)]
     norm = Normalize(*(np.percentile(finite, [1, 99]) if finite.size else (0.0, 1.0)))
-    arts: list[Any] = [quad_surface(ax, X * MM, V * MM, Z, cmap=cmap, norm=norm,
+    arts: list[Any] = [quad_surface(ax3, X * MM, V * MM, Z, cmap=cmap, norm=norm,
                                     edgecolor="0.25", linewidth=0.3, alpha=0.95)]
     if fitted is not None:
         F = np.where(fsmap.valid, fitted.force(X, V), np.nan)
-        arts.append(ax.plot_wireframe(X * MM, V * MM, np.ma.masked_invalid(F), color="k",
+        arts.append(ax3.plot_wireframe(X * MM, V * MM, np.ma.masked_invalid(F), color="k",
                                       linewidth=0.6, rstride=1, cstride=1))
-    ax.set_xlabel(X_LABEL, labelpad=6)
-    ax.set_ylabel(V_LABEL, labelpad=6)
-    ax.set_zlabel(F_LABEL, labelpad=6)
-    ax.view_init(elev=elev, azim=azim)
-    ax.set_box_aspect(None, zoom=0.88)  # room for the axis labels inside the figure
-    ax.tick_params(labelsize=8)
+    ax3.set_xlabel(X_LABEL, labelpad=6)
+    ax3.set_ylabel(V_LABEL, labelpad=6)
+    ax3.set_zlabel(F_LABEL, labelpad=6)
+    ax3.view_init(elev=elev, azim=azim)
+    ax3.set_box_aspect(None, zoom=0.88)  # room for the axis labels inside the figure
+    ax3.tick_params(labelsize=8)
     if title:
-        ax.set_title(title, fontsize=10)
+        ax3.set_title(title, fontsize=10)
     return arts
 
 

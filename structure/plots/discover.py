@@ -27,7 +27,7 @@ from matplotlib.figure import Figure
 
 from joints.effects.library import Ranking
 from joints.identify.residual import ResidualMap
-from joints.plots.maps import MM, plot_projection, plot_residual_map, plot_surface
+from joints.plots.maps import MM, axes3d, plot_projection, plot_residual_map, plot_surface
 from structure.discover.compare import Comparison, Gap
 
 RESIDUAL_LABEL = "residual f_net - f_model [N]"
@@ -44,9 +44,9 @@ def _axes(ax: Axes | None, three_d: bool = False, size: tuple[float, float] = (7
 def plot_residual_surface(rmap: ResidualMap, ax: Axes | None = None, *,
                           title: str | None = None, **kwargs: Any) -> list[Any]:
     """3-D residual force-state map: mean residual of every cell over (x, v) (paper style)."""
-    ax = _axes(ax, True)
-    arts = plot_surface(rmap.map, ax, title=title, **kwargs)
-    ax.set_zlabel(RESIDUAL_SHORT, labelpad=4)
+    ax3 = axes3d(ax, size=(7.0, 4.2))
+    arts = plot_surface(rmap.map, ax3, title=title, **kwargs)
+    ax3.set_zlabel(RESIDUAL_SHORT, labelpad=4)
     return arts
 
 
@@ -200,8 +200,8 @@ def plot_gap_levels(labels: Sequence[str], before: Sequence[float], after: Seque
     """Gap of the old and new model per record (e.g. per excitation level), log scale."""
     ax = _axes(ax, size=(7.0, 3.6))
     i = np.arange(len(labels))
-    arts = [ax.bar(i - 0.2, before, width=0.4, color="tab:red", alpha=0.7, label="old model"),
-            ax.bar(i + 0.2, after, width=0.4, color="tab:blue", label="new model")]
+    arts: list[Any] = [ax.bar(i - 0.2, before, width=0.4, color="tab:red", alpha=0.7, label="old model"),
+                       ax.bar(i + 0.2, after, width=0.4, color="tab:blue", label="new model")]
     if limit is not None:
         arts.append(ax.axhline(limit, color="k", linestyle=":", linewidth=1.0,
                                label=f"{limit:.0%}"))
