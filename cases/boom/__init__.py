@@ -110,8 +110,8 @@ def identify_joints(out: Path, quick: bool, progress: Progress = None) -> dict[s
         save_joint(ident.joint, out / "joints" / f"{name}.json")
         rec = run.record
         facts[name] = {"ident": ident, "truth": run.truth.surface, "title": spec["title"],
-                       "x_range": (float(np.min(rec.x)), float(np.max(rec.x))),
-                       "v_range": (float(np.min(rec.v)), float(np.max(rec.v))),
+                       "x_range": (float(np.min(rec.require("x"))), float(np.max(rec.require("x")))),
+                       "v_range": (float(np.min(rec.require("v"))), float(np.max(rec.require("v")))),
                        "n": int(rec.n), "duration": duration, "drive": spec["drive"]}
     return facts
 

@@ -123,7 +123,7 @@ def _open_loop(fmus: dict[str, dict[str, Any]], boom_file: Path, table_file: Pat
                          load_target="boom", ramp=True, record=[f"boom.{c}" for c in xs])
         r = ref[info["boom"]]
         got = res.values[::10]
-        want = np.column_stack([r.base_x, r.x])
+        want = np.column_stack([r.base()[0], r.x])
         runs[name] = {"t": res.t[::10], "x": got, "rel_diff": _rel(got, want),
                       "comm_step": step, "input": "ramped" if info["fmi"] == 2 else "held"}
     # Model Exchange by CVode from the state the impulse leaves (no input: fmpy applies ME
@@ -134,7 +134,7 @@ def _open_loop(fmus: dict[str, dict[str, Any]], boom_file: Path, table_file: Pat
     t_kick = IMPULSE["t0"] + IMPULSE["width"]
     k0 = int(math.ceil(t_kick / oi - 1e-9))
     r = ref["boom.toml"]
-    start = {"x[0]": float(r.base_x[k0]), "v[0]": float(r.base_v[k0])}
+    start = {"x[0]": float(r.base()[0][k0]), "v[0]": float(r.base()[1][k0])}
     start.update({f"x[{i + 1}]": float(r.x[k0, i]) for i in range(n)})
     start.update({f"v[{i + 1}]": float(r.v[k0, i]) for i in range(n)})
     t0 = float(r.t[k0])
@@ -146,7 +146,7 @@ def _open_loop(fmus: dict[str, dict[str, Any]], boom_file: Path, table_file: Pat
     _, first = np.unique(k[ok], return_index=True)
     o = o[ok][first]
     got = np.column_stack([o[c] for c in xs])
-    want = np.column_stack([r.base_x, r.x])[k0:k0 + got.shape[0]]
+    want = np.column_stack([r.base()[0], r.x])[k0:k0 + got.shape[0]]
     runs["fmi2_me"] = {"t": o["time"], "x": got, "rel_diff": _rel(got, want),
                        "comm_step": None, "input": "none (from the post-impulse state)"}
     return {"reference": ref, "runs": runs, "load": load, "output_interval": oi}

@@ -42,7 +42,8 @@ def free_decay(rig: Rig, instruments: Instruments, calibration: Any, fs: float,
     run = run_rig(rig, Sine(amplitude=0.0, frequency=1.0), instruments, fs, duration, seed,
                   x0=x0)
     rec, _ = prepare(run.record, calibration, drift=False)
-    t, x = rec.t, rec.x - np.median(rec.x[-rec.n // 10:])
+    xr = rec.require("x")
+    t, x = rec.t, xr - np.median(xr[-rec.n // 10:])
     # only the part of the decay well above the noise
     big = np.abs(x) > 0.05 * np.abs(x).max()
     last = np.flatnonzero(big)[-1]

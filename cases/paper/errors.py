@@ -59,8 +59,8 @@ def net_force_error(rig: Rig, ratio: float, instruments: Instruments, calibratio
     is left there after calibration: residual delays and gains, drift).
     """
     f = ratio * PAPER_FN
-    k = sum(e.k for e in rig.elements if isinstance(e, Flexure))
-    c = sum(e.c for e in rig.elements if isinstance(e, Flexure))
+    k = sum(e.k for e in rig.parts if isinstance(e, Flexure))
+    c = sum(e.c for e in rig.parts if isinstance(e, Flexure))
     w = 2 * math.pi * f
     amp = AMPLITUDE * abs(k - rig.mass * w * w + 1j * c * w)
     ramp = ramp_period(f, max(2.0, 20.0 / f))
@@ -72,7 +72,7 @@ def net_force_error(rig: Rig, ratio: float, instruments: Instruments, calibratio
     tau = run.truth.delays["x"]
     keep = rec.t - tau >= run.truth.t[0]
     true = CubicSpline(run.truth.t, run.truth.joint_force)(rec.t[keep] - tau)
-    err = net_force(rec.force, rec.a, rig.mass)[keep] - true
+    err = net_force(rec.force, rec.require("a"), rig.mass)[keep] - true
     spec = np.fft.rfft(err)
     freq = np.fft.rfftfreq(err.size, 1.0 / fs)
     inband = np.fft.irfft(np.where(freq <= 3.0 * f, spec, 0.0), err.size)

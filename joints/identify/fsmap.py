@@ -331,8 +331,9 @@ def map_record(record: Record, mass: float, grid: int | tuple[int, int] = DEFAUL
     if missing:
         raise InputError(f"{record.source}: column(s) {missing} needed for the force-state map "
                          "(derive them first with joints.measure.channels.complete)")
-    f = net_force(record.force, record.a, mass)
-    return force_state_map(record.x, record.v, f, grid, min_count=min_count, mass=float(mass))
+    f = net_force(record.force, record.require("a"), mass)
+    return force_state_map(record.require("x"), record.require("v"), f, grid, min_count=min_count,
+                           mass=float(mass))
 
 
 def residual_map(fsmap: ForceStateMap, x: ArrayLike, v: ArrayLike, f_net: ArrayLike,

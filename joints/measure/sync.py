@@ -128,7 +128,7 @@ def refine_x_delay(record: Record, cal: Calibration, *, band_mult: float = BAND_
         return cal, XDelayRefinement(False, message="the calibration is not relative to x")
     rc = apply_calibration(record, cal)
     dt = uniform_dt(rc.t, rc.source)
-    fd = dominant_frequency(rc.x, dt)
+    fd = dominant_frequency(rc.require("x"), dt)
     n = rc.n
     if not (fd > 0 and math.isfinite(fd)) or n * dt * fd < blocks * MIN_CYCLES:
         return cal, XDelayRefinement(False, message=f"too few drive cycles ({n * dt * fd:.3g}) "
@@ -137,7 +137,7 @@ def refine_x_delay(record: Record, cal: Calibration, *, band_mult: float = BAND_
     edge = max(8, int(round(2.0 / (fd * dt))))   # two drive periods: the stencils' end windows
     # both sides through the same zero-phase low-pass, so that content of v beyond the band
     # (impacts, friction steps) does not meet a derivative of x that lacks it
-    xs, vs = lowpass(rc.x, dt, f_max), lowpass(rc.v, dt, f_max)
+    xs, vs = lowpass(rc.require("x"), dt, f_max), lowpass(rc.require("v"), dt, f_max)
     A = _derivatives(xs, dt, min(2.0 * f_max, 0.1 / dt))[edge:n - edge]
     v = vs[edge:n - edge]
     # block jackknife: the lag with one contiguous block left out (blocks of a ramped drive

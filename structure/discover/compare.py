@@ -215,10 +215,11 @@ def compare(boom: Boom, record: Record | BoomRecord, *, n_windows: int = DEFAULT
                          f"{boom.source} has {boom.n_nodes}")
     if isinstance(substeps, bool) or not isinstance(substeps, (int, np.integer)) or substeps < 1:
         raise InputError(f"substeps must be an integer >= 1, got {substeps!r}")
-    x, v, ok, msg = _simulate(boom, rec.t, rec.force, rec.x[0], rec.v[0], int(substeps))
+    rx, rv = rec.require("x"), rec.require("v")
+    x, v, ok, msg = _simulate(boom, rec.t, rec.require("force"), rx[0], rv[0], int(substeps))
     n = x.shape[0]
-    g = gap(rec.t[:n], x, v, rec.x[:n], rec.v[:n], n_windows)
-    return Comparison(rec.t[:n], rec.x[:n], rec.v[:n], x, v, g, ok, msg)
+    g = gap(rec.t[:n], x, v, rx[:n], rv[:n], n_windows)
+    return Comparison(rec.t[:n], rx[:n], rv[:n], x, v, g, ok, msg)
 
 
 # -- simulation -----------------------------------------------------------------------------

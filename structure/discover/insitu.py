@@ -103,11 +103,11 @@ def insitu(boom: Boom, record: BoomRecord | Record, masses: NDArray[np.float64] 
     m = np.asarray(boom.masses if masses is None else masses, dtype=float)
     if m.shape != (boom.n_nodes,) or not np.all(m > 0):
         raise InputError(f"masses must be {boom.n_nodes} values > 0 kg, got {m!r}")
-    node_force = rec.force + m * boom.g_eff - m * rec.a
+    node_force = rec.require("force") + m * boom.g_eff - m * rec.require("a")
     f = outboard_sum(node_force)
     zero = np.zeros((rec.n, 1))
-    d = np.diff(np.hstack([zero, rec.x]), axis=1)
-    w = np.diff(np.hstack([zero, rec.v]), axis=1)
+    d = np.diff(np.hstack([zero, rec.require("x")]), axis=1)
+    w = np.diff(np.hstack([zero, rec.require("v")]), axis=1)
     obs = np.ones(boom.n_nodes, dtype=bool)
     if boom.base == "free":
         obs[0] = False

@@ -228,7 +228,7 @@ def _link_force_target(ins: Any, rec: BoomRecord, boom: Boom, j: int,
     """The force a link must explain, and the mass column when the rig's mass is estimated."""
     if estimate_mass:
         # rig: F = m (a - g) + f(x, v), the mass one more linear unknown
-        return rec.force[:, 0], {"mass": rec.a[:, 0] - boom.g_eff}
+        return rec.require("force")[:, 0], {"mass": rec.require("a")[:, 0] - boom.g_eff}
     return ins.force[:, j], None
 
 

@@ -155,8 +155,8 @@ def steady_state(boom: Boom, state: str, node: int, force: float, frequency: flo
                      method=method, energy=False)
         if not r.success:
             raise NumericalError(f"steady state at {frequency:g} Hz: {r.message}")
-        x = np.column_stack([r.base_x, r.x]) if free else r.x
-        v = np.column_stack([r.base_v, r.v]) if free else r.v
+        x = np.column_stack([r.base()[0], r.x]) if free else r.x
+        v = np.column_stack([r.base()[1], r.v]) if free else r.v
         periods += CHUNK
         last = x[-samples - 1:-1]
         before = x[-2 * samples - 1:-samples - 1] if prev is None else prev

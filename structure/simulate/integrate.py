@@ -129,6 +129,12 @@ class Response:
         """Number of nodes N."""
         return int(self.x.shape[1])
 
+    def base(self) -> tuple[Array, Array]:
+        """The free base's displacement [m] and velocity [m/s]; :class:`InputError` when fixed."""
+        if self.base_x is None or self.base_v is None:
+            raise InputError("the response has no base motion (the base is fixed)")
+        return self.base_x, self.base_v
+
     def summary(self) -> dict[str, Any]:
         """JSON-ready summary: run facts, extremes, energy balance."""
         out: dict[str, Any] = {

@@ -49,7 +49,8 @@ def write_response(path: str | os.PathLike[str], response: Response) -> None:
     free = r.base_x is not None
     parts = [r.t[:, None]]
     if free:
-        parts += [r.base_x[:, None], r.base_v[:, None]]
+        bx, bv = r.base()
+        parts += [bx[:, None], bv[:, None]]
     parts += [r.x, r.v, r.link_force]
     data = np.hstack(parts)
     with atomic_open(path, "w") as fh:
