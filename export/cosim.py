@@ -517,7 +517,7 @@ def cosimulate(components: Sequence[Component], connections: Sequence[Connection
     n_points = math.floor((t_end - t0) / step + 1e-9) + 1
     _check_memory(n_points, len(rec) + 1 + len(load_inputs))
     n_steps = int(n_points - 1)
-    times = t0 + step * np.arange(n_steps + 1)
+    times = t0 + step * np.arange(n_steps + 1, dtype=float)
     values = np.full((n_steps + 1, len(rec)), np.nan)
     f_all = np.asarray(load.forces(times), float) if load is not None else None
     started: list[Component] = []

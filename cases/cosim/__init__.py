@@ -109,7 +109,7 @@ def _open_loop(fmus: dict[str, dict[str, Any]], boom_file: Path, table_file: Pat
     # the impulse sampled on the step grid: the load both sides integrate (simulate ramps
     # linearly between samples inside each RK4 step, and so does an FMI 2.0 FMU given the
     # slopes; FMI 3.0 Co-Simulation holds each sample over its step)
-    t_grid = step * np.arange(int(round(t_end / step)) + 1)
+    t_grid = step * np.arange(int(round(t_end / step)) + 1, dtype=float)
     load = Sampled(t_grid, Impulse(node=n, **IMPULSE).forces(t_grid), (n,))
     oi = 10 * step
     ref = {b: simulate(bm, load, t_end, dt=step, output_interval=oi)
@@ -160,7 +160,7 @@ def _ecospy_check(fmus: dict[str, dict[str, Any]], step: float, n_steps: int) ->
         return {"available": False, "why": str(exc).splitlines()[0]}
     ecospy.EcosLib.set_log_level("warn")
     out: dict[str, Any] = {"available": True}
-    t = np.arange(n_steps + 1) * step
+    t = np.arange(n_steps + 1, dtype=float) * step
     for name in ("fmi2_cs", "fmi3_cs"):
         path = fmus[name]["path"]
         n = fmus[name]["inputs"]

@@ -359,7 +359,7 @@ class _CV:
 def _solve(G: Array, g: Array) -> Array:
     if G.shape[0] == 0:
         return np.zeros(0)
-    return np.linalg.lstsq(G, g, rcond=1e-11)[0]
+    return np.asarray(np.linalg.lstsq(G, g, rcond=1e-11)[0], dtype=float)
 
 
 def _cv(X: Array, y: Array, p: _Problem) -> _CV:

@@ -343,7 +343,7 @@ def _welch(sig: Array, dt: float, nperseg: int, n_groups: int) -> _Spectra:
     step = nperseg // 2
     nseg = (n - nperseg) // step + 1
     win = np.hanning(nperseg + 2)[1:-1]
-    f = np.fft.rfftfreq(nperseg, dt)
+    f = np.asarray(np.fft.rfftfreq(nperseg, dt), dtype=float)
     nc = sig.shape[1]
     group_of = np.minimum(np.arange(nseg) * n_groups // nseg, n_groups - 1)
     groups = np.zeros((n_groups, f.size, nc, nc), dtype=complex)
@@ -362,7 +362,7 @@ def _welch(sig: Array, dt: float, nperseg: int, n_groups: int) -> _Spectra:
 
 
 def _phi(name: str, om: Array, m0: float, k_s: float, c_s: float,
-         resp: Mapping[str, Array] | None = None) -> NDArray[np.complex128]:
+         resp: Mapping[str, Array] | None = None) -> NDArray[np.complexfloating[Any, Any]]:
     """Compared signal over true displacement, ``Phi_c(w)``.
 
     The comparisons are made between acceleration-like signals: ``d^2x/dt^2`` and ``dv/dt``

@@ -202,8 +202,9 @@ class Evaluation:
     J : ndarray (n_unknowns, n_unknowns)   dR/dQ
     dw : ndarray (n_unknowns,)   dR/dw  [N s/rad]
     dF : ndarray (n_unknowns,)   dR/dF
-    Kx, Kv : ndarray (n_unknowns, n_unknowns)   the links' coefficient Jacobians on displacement
-        and on velocity coefficients (for Hill's method), before the base row is replaced
+    Kx, Kv : ndarray (n_unknowns, n_unknowns) or None   the links' coefficient Jacobians on displacement
+        and on velocity coefficients (for Hill's method, None without it), before the base row is
+        replaced
     scale : float  [N]   force scale of the residual
     """
 
@@ -211,8 +212,8 @@ class Evaluation:
     J: Array
     dw: Array
     dF: Array
-    Kx: Array
-    Kv: Array
+    Kx: Array | None
+    Kv: Array | None
     scale: float
 
 
@@ -249,7 +250,7 @@ def evaluate_point(pb: Problem, Q: Array, w: float, F: float, hill: bool = False
     R[:, 0] -= pb.static
     R[pb.drive, 2] -= F
     nu = nd * nc
-    J = np.kron(np.diag(pb.m), w * w * D2)
+    J = np.asarray(np.kron(np.diag(pb.m), w * w * D2), dtype=float)
     dw = (2.0 * w * pb.m[:, None] * (Q @ D2.T)).ravel()
     Kx = np.zeros((nu, nu)) if hill else None
     Kv = np.zeros((nu, nu)) if hill else None
@@ -269,7 +270,7 @@ def evaluate_point(pb: Problem, Q: Array, w: float, F: float, hill: bool = False
         dw[o * nc:(o + 1) * nc] += dfw
         if i >= 0:
             dw[i * nc:(i + 1) * nc] -= dfw
-        if hill:
+        if Kx is not None and Kv is not None:  # hill
             jx = b.P @ (kx[:, None] * b.E) if kx.ndim == 1 else b.P @ kx @ b.E
             jv = b.P @ (kv[:, None] * b.E) if kv.ndim == 1 else b.P @ kv @ b.E
             _add_link(Kx, jx, i, o, nc)

@@ -35,6 +35,7 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import NDArray
 
+from joints.errors import InputError
 from structure.harmonic.solve import Evaluation, Problem, incidence, link_slopes
 
 Array = NDArray[np.float64]
@@ -110,6 +111,8 @@ def hill_exponents(pb: Problem, ev: Evaluation, w: float) -> NDArray[np.complex1
     ev : Evaluation   from ``solve.evaluate_point(.., hill=True)`` at the solution
     w : float  [rad/s]
     """
+    if ev.Kx is None or ev.Kv is None:
+        raise InputError("hill_exponents: the evaluation has no Kx, Kv (evaluate with hill=True)")
     b = pb.basis
     nc, nd = b.n_coeff, pb.n_dof
     Dk = np.kron(np.eye(nd), b.D)

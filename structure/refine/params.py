@@ -235,12 +235,12 @@ def table_parameters(table: Table, mass: float, estimate_mass: bool,
         raise InputError(f"smooth must be >= 0, got {smooth!r}")
     wx = _hat(table.x, np.linspace(table.x[0], table.x[-1], gx))
     wv = _hat(table.v, np.linspace(table.v[0], table.v[-1], gv))
-    basis = np.kron(wx, wv)                      # (nx*nv, gx*gv), row-major cells and nodes
+    basis = np.asarray(np.kron(wx, wv), dtype=float)  # (nx*nv, gx*gv), row-major cells and nodes
     lap = np.vstack([np.kron(_laplacian_1d(gx), np.eye(gv)), np.kron(np.eye(gx), _laplacian_1d(gv))])
     f_scale = float(np.sqrt(np.mean(table.force_grid ** 2))) or 1.0
     names = [f"cell[{i},{j}]" for i in range(gx) for j in range(gv)]
     nc = len(names)
-    vals, scale = list(np.zeros(nc)), [f_scale] * nc
+    vals, scale = [0.0] * nc, [f_scale] * nc
     lo, hi = [-np.inf] * nc, [np.inf] * nc
     units = ["N"] * nc
     if estimate_mass:

@@ -121,7 +121,7 @@ def _run(boom: Boom, f: Array, dt: float, r: int, x0: Array, v0: Array
     from structure.simulate.loads import Sampled
 
     h = dt / r
-    tf = np.arange(f.shape[0]) * h
+    tf = np.arange(f.shape[0], dtype=float) * h
     load = Sampled(tf, f, tuple(range(1, boom.n_nodes + 1)), source="measured force")
     state = "earth" if boom.g_eff != 0.0 else "orbit"
     res = simulate(boom, load, float(tf[-1]), state=state, x0=x0, v0=v0, dt=h,

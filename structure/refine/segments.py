@@ -247,7 +247,7 @@ class Simulator:
         from structure.simulate.integrate import simulate
         from structure.simulate.loads import Sampled
 
-        tf = np.arange(n_steps + 1) * seg.h
+        tf = np.arange(n_steps + 1, dtype=float) * seg.h
         load = Sampled(tf, f[:, None], (1,), source="measured force")
         res = simulate(self.boom, load, float(tf[-1]), x0=[x0], v0=[v0], dt=seg.h,
                        output_interval=seg.h * r, method="reference", energy=False)

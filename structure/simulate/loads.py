@@ -290,7 +290,7 @@ def random_load(node: int, rms: float, fmax: float, duration: float, seed: int) 
         raise InputError(f"random: seed must be an integer, got {seed!r}")
     dt = 0.5 / fmax
     n = int(math.ceil(duration / dt - 1e-9)) + 1
-    t = np.arange(n) * dt
+    t = np.arange(n, dtype=float) * dt
     values = rms * np.random.default_rng(int(seed)).standard_normal(n)
     return Sampled(t, values[:, None], (node,), source=f"random(seed={seed})")
 
