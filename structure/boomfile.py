@@ -248,7 +248,7 @@ def boom_to_toml(boom: Boom, base_dir: str | os.PathLike[str] = ".") -> str:
                 lines.append('law = "table"')
         elif isinstance(law, Table):
             raise InputError(f"boom file: node {i}: a table link must come from a joint file")
-        elif link.kind == "linear" and law.types() == ["linear"]:
+        elif link.kind == "linear" and law.types() == ["linear"] and isinstance(law.terms[0], Linear):
             t = law.terms[0]
             lines += [f"k = {_toml_value(t.k)}", f"c = {_toml_value(t.c)}"]
         else:

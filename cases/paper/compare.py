@@ -61,9 +61,9 @@ def keyed(surface: Surface) -> dict[str, tuple[float, float, str]]:
     coul = sorted((t for t in surface.terms if isinstance(t, Coulomb)), key=lambda t: -t.fc)
     others = [t for t in surface.terms if not isinstance(t, Coulomb)]
     out: dict[str, tuple[float, float, str]] = {}
-    for i, t in enumerate(coul):
-        for p in t.PARAMS:
-            out[f"coulomb#{i + 1}.{p}"] = (getattr(t, p), t.std.get(p, 0.0), t.UNITS[p])
+    for i, ct in enumerate(coul):
+        for p in ct.PARAMS:
+            out[f"coulomb#{i + 1}.{p}"] = (getattr(ct, p), ct.std.get(p, 0.0), ct.UNITS[p])
     seen: dict[str, int] = {}
     for t in others:
         seen[t.type] = seen.get(t.type, 0) + 1

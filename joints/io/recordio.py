@@ -136,8 +136,8 @@ def load_record(path: str | os.PathLike[str]) -> Record:
     _validate(table, used)
     meta = {**table.meta, "format": table.fmt, "columns": list(used),
             "ignored_columns": [n for n in cols if n not in used]}
-    return Record(t=cols["t"], source=table.path, meta=meta,
-                  **{c: cols.get(c) for c in CHANNELS})
+    return Record(t=cols["t"], force=cols["force"], source=table.path, meta=meta,
+                  **{c: cols.get(c) for c in CHANNELS if c != "force"})
 
 
 def load_boom_record(path: str | os.PathLike[str]) -> BoomRecord:
@@ -536,7 +536,8 @@ def save_record(record: Record | BoomRecord, path: str | os.PathLike[str]) -> No
     columns = _columns_of(record)
     if suffix == ".npz":
         with atomic_open(p, "wb") as fh:
-            np.savez(fh, __meta__=np.array(meta_json), **columns)
+            # numpy's stub lets ** fill its allow_pickle flag, so it rejects a dict of arrays
+            np.savez(fh, __meta__=np.array(meta_json), **columns)  # type: ignore[arg-type]
         return
     names = list(columns)
     units = ", ".join(f"{n} [{_unit(n)}]" for n in names[:6])

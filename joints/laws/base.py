@@ -168,7 +168,7 @@ class Term:
         """Parameters that enter the force nonlinearly (fitted by Levenberg-Marquardt)."""
         return tuple(p for p in self.PARAMS if p not in self.LINEAR)
 
-    def replace(self, **changes: float) -> Term:
+    def replace(self, **changes: Any) -> Term:
         """A copy with some parameters changed (``dataclasses.replace``)."""
         return dataclasses.replace(self, **changes)
 

@@ -45,6 +45,7 @@ from scipy.optimize import brentq
 
 from joints.errors import InputError
 from joints.laws.surface import Surface
+from joints.laws.terms import Coulomb
 from joints.linearize.linearization import (
     Law,
     Linearization,
@@ -98,8 +99,9 @@ def _friction(law: Law) -> tuple[float, float]:
     """(ideal, microslip) total Coulomb levels [N] of a surface; a table shows neither."""
     if not isinstance(law, Surface):
         return 0.0, 0.0
-    ideal = sum(t.fc for t in law.terms if t.type == "coulomb" and t.v_slip == 0.0)
-    slip = sum(t.fc for t in law.terms if t.type == "coulomb" and t.v_slip > 0.0)
+    coul = [t for t in law.terms if t.type == "coulomb" and isinstance(t, Coulomb)]
+    ideal = sum(t.fc for t in coul if t.v_slip == 0.0)
+    slip = sum(t.fc for t in coul if t.v_slip > 0.0)
     return float(ideal), float(slip)
 
 

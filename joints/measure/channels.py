@@ -111,7 +111,7 @@ class Stencil:
                 f"amplitude error <= {self.error:.1e} up to {self.f_max:.4g} Hz, zero phase")
 
 
-def _legendre_fit_operator(positions: Array, window: int, polyorder: int, deriv: int,
+def _legendre_fit_operator(positions: ArrayLike, window: int, polyorder: int, deriv: int,
                            dt: float) -> Array:
     """Rows mapping a window of samples to the derivative of its least-squares polynomial.
 

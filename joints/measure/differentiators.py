@@ -572,9 +572,9 @@ def choose(channels: Mapping[str, ArrayLike], differentiate: Mapping[str, ArrayL
     else:  # fir
         f_design = min(max(f_band, default_f), FIR_MAX_FRACTION * nyq)
         for d in orders:
-            st = fir_design(dt, f_design, d, fir_tol)
-            stencils[d] = st
-            error[d] = float(np.abs(st.response(np.linspace(f_band / 400, min(f_band, 0.999 * nyq),
+            fst = fir_design(dt, f_design, d, fir_tol)
+            stencils[d] = fst
+            error[d] = float(np.abs(fst.response(np.linspace(f_band / 400, min(f_band, 0.999 * nyq),
                                                             400), dt) - 1).max())
     if chosen != "periodic" and f_band > f_design * (1 + 1e-9):
         worst = max(error.values()) if error else math.nan

@@ -199,13 +199,13 @@ class Quantizer:
 
     def apply(self, y: ArrayLike) -> tuple[Array, int]:
         """Quantised samples and the number of samples clipped at full scale."""
-        y = np.asarray(y, dtype=float)
+        ya = np.asarray(y, dtype=float)
         n_sat = 0
         if self.full_scale is not None:
-            over = np.abs(y) > self.full_scale
+            over = np.abs(ya) > self.full_scale
             n_sat = int(np.count_nonzero(over))
-            y = np.clip(y, -self.full_scale, self.full_scale)
-        return self.lsb * np.round(y / self.lsb), n_sat
+            ya = np.clip(ya, -self.full_scale, self.full_scale)
+        return self.lsb * np.round(ya / self.lsb), n_sat
 
 
 @dataclass(frozen=True)

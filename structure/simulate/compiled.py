@@ -33,7 +33,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from joints.errors import ForcestateError, InputError, NumericalError
 from structure.native import core_sources, toolchain
-from structure.simulate.pack import PackedBoom
+from structure.simulate.pack import PackedBoom, PackedTable
 
 Array = NDArray[np.float64]
 
@@ -228,7 +228,7 @@ class CModel:
             key = (t.xc.tobytes(), t.vc.tobytes(), t.f.tobytes(), t.x_lo, t.x_hi, t.v_lo,
                    t.v_hi, t.extrap)
             remap.append(unique.setdefault(key, len(unique)))
-        first: dict[int, object] = {}
+        first: dict[int, PackedTable] = {}
         for t, i in zip(packed.tables, remap, strict=True):
             first.setdefault(i, t)
         tables = (_Table * max(1, len(unique)))()
