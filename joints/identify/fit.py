@@ -303,7 +303,7 @@ class _Design:
     def with_theta(self, theta: Array) -> list[Term]:
         ts = list(self.terms)
         for q, nl in zip(self.nonlinear, theta, strict=True):
-            ts[q.term] = dataclasses.replace(ts[q.term], **{q.name: float(nl)})
+            ts[q.term] = ts[q.term].replace(**{q.name: float(nl)})
         return ts
 
     def columns(self, terms: Sequence[Term], x: Array, v: Array, a: Array | None,

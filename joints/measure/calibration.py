@@ -802,17 +802,17 @@ def _calibrate_welch(cal_record: Record, proof_mass: float, *, reference: str | 
     sgn, pairs, sol = fit.sign, fit.pairs, fit.sol
     g_ref = float(reference_gain)
     delay, gain, delay_std, gain_std = {}, {}, {}, {}
-    for c, name in enumerate(names):
-        g = sgn[c] * math.exp(lg[c]) * g_ref
-        if c == r:
+    for ci, name in enumerate(names):
+        g = sgn[ci] * math.exp(lg[ci]) * g_ref
+        if ci == r:
             gain[name], gain_std[name] = g, abs(float(reference_gain_std))
             delay[name], delay_std[name] = 0.0, 0.0
             continue
-        q = free.index(c)
+        q = free.index(ci)
         gain[name] = g
         rel = std[q]  # std of the log gain
         gain_std[name] = abs(g) * math.hypot(rel, reference_gain_std / g_ref)
-        delay[name] = float(tau[c])
+        delay[name] = float(tau[ci])
         delay_std[name] = float(std[len(free) + q] * dt)
     per_pair = {}
     offset = 0
