@@ -343,7 +343,7 @@ def _welch(sig: Array, dt: float, nperseg: int, n_groups: int) -> _Spectra:
     step = nperseg // 2
     nseg = (n - nperseg) // step + 1
     win = np.hanning(nperseg + 2)[1:-1]
-    f = np.fft.rfftfreq(nperseg, dt)
+    f = np.asarray(np.fft.rfftfreq(nperseg, dt), dtype=float)
     nc = sig.shape[1]
     group_of = np.minimum(np.arange(nseg) * n_groups // nseg, n_groups - 1)
     groups = np.zeros((n_groups, f.size, nc, nc), dtype=complex)
@@ -362,7 +362,7 @@ def _welch(sig: Array, dt: float, nperseg: int, n_groups: int) -> _Spectra:
 
 
 def _phi(name: str, om: Array, m0: float, k_s: float, c_s: float,
-         resp: Mapping[str, Array] | None = None) -> NDArray[np.complex128]:
+         resp: Mapping[str, Array] | None = None) -> NDArray[np.complexfloating[Any, Any]]:
     """Compared signal over true displacement, ``Phi_c(w)``.
 
     The comparisons are made between acceleration-like signals: ``d^2x/dt^2`` and ``dv/dt``
@@ -802,17 +802,17 @@ def _calibrate_welch(cal_record: Record, proof_mass: float, *, reference: str | 
     sgn, pairs, sol = fit.sign, fit.pairs, fit.sol
     g_ref = float(reference_gain)
     delay, gain, delay_std, gain_std = {}, {}, {}, {}
-    for c, name in enumerate(names):
-        g = sgn[c] * math.exp(lg[c]) * g_ref
-        if c == r:
+    for ci, name in enumerate(names):
+        g = sgn[ci] * math.exp(lg[ci]) * g_ref
+        if ci == r:
             gain[name], gain_std[name] = g, abs(float(reference_gain_std))
             delay[name], delay_std[name] = 0.0, 0.0
             continue
-        q = free.index(c)
+        q = free.index(ci)
         gain[name] = g
         rel = std[q]  # std of the log gain
         gain_std[name] = abs(g) * math.hypot(rel, reference_gain_std / g_ref)
-        delay[name] = float(tau[c])
+        delay[name] = float(tau[ci])
         delay_std[name] = float(std[len(free) + q] * dt)
     per_pair = {}
     offset = 0

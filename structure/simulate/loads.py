@@ -296,7 +296,7 @@ def random_load(node: int, rms: float, fmax: float, duration: float, seed: int) 
     check_memory(32.0 * n_f, f"random: fmax={fmax:g} Hz over {duration:g} s ({n_f:.3g} "
                  f"samples)", "lower fmax or the duration")
     n = int(math.ceil(duration / dt - 1e-9)) + 1
-    t = np.arange(n) * dt
+    t = np.arange(n, dtype=float) * dt
     values = rms * np.random.default_rng(int(seed)).standard_normal(n)
     return Sampled(t, values[:, None], (node,), source=f"random(seed={seed})")
 
