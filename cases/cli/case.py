@@ -14,15 +14,27 @@ from joints.errors import InputError
 
 
 def available() -> dict[str, str]:
-    """Study names and their one-line descriptions."""
+    """Study names and their one-line descriptions.
+
+    Read from each study's source (its docstring and a module-level ``run``) without
+    importing it: listing the studies must not load every study's dependencies.
+    """
+    import ast
+
     import cases
 
     out = {}
     for info in pkgutil.iter_modules(cases.__path__):
-        if info.ispkg:
-            mod = importlib.import_module(f"cases.{info.name}")
-            if hasattr(mod, "run"):
-                out[info.name] = (mod.__doc__ or "").strip().splitlines()[0] if mod.__doc__ else ""
+        if not info.ispkg or info.name == "cli":
+            continue
+        init = Path(cases.__path__[0]) / info.name / "__init__.py"
+        try:
+            tree = ast.parse(init.read_text(encoding="utf-8"))
+        except (OSError, SyntaxError):
+            continue
+        if any(isinstance(node, ast.FunctionDef) and node.name == "run" for node in tree.body):
+            doc = ast.get_docstring(tree) or ""
+            out[info.name] = doc.strip().splitlines()[0] if doc.strip() else ""
     return dict(sorted(out.items()))
 
 

@@ -8,8 +8,6 @@ import re
 import sys
 from pathlib import Path
 
-import numpy as np
-
 from cases.cli.args import number
 from joints.errors import InputError, NumericalError
 
@@ -97,6 +95,8 @@ def run(fmu: str | Path, t_end: float, step: float | None = None, forces: str | 
 
 
 def _run(args: argparse.Namespace) -> int:
+    import numpy as np
+
     from cases.cli._outputs import refuse_output_over_inputs
     from joints.io.files import atomic_open
 

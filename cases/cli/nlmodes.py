@@ -7,8 +7,6 @@ import json
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from cases.cli.frf import harmonics_of, integer, load_for_harmonic, parse_range
 from joints.errors import NumericalError
 
@@ -65,6 +63,8 @@ def _plot(bb: Any, folder: Path) -> str:
 
 
 def _run(args: argparse.Namespace) -> int:
+    import numpy as np
+
     from structure.harmonic.nlmodes import backbone
     from structure.harmonic.solve import problem
 
