@@ -479,6 +479,15 @@ def test_unstable_boom_is_named_unstable(work, capsys):
     assert main(["modes", "neg.toml"]) == 0
     out = capsys.readouterr().out
     assert "UNSTABLE" in out and "negative stiffness" in out and "inf" not in out
+    # earth-orbit names it in both states, on stderr and in its JSON
+    assert main(["earth-orbit", "neg.toml"]) == 0
+    err = capsys.readouterr().err
+    assert "earth: mode" in err and "UNSTABLE" in err and "negative stiffness" in err
+    assert main(["earth-orbit", "neg.toml", "--json"]) == 0
+    import json
+
+    d = json.loads(capsys.readouterr().out)
+    assert any("UNSTABLE" in w for w in d["warnings"])
 
 
 def test_identify_then_plot_writes_everything_and_an_existing_folder_keeps_its_files(work, capsys):

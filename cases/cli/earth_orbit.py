@@ -109,6 +109,10 @@ def _run(args: argparse.Namespace) -> int:
 
     note = gravity_note(args.boom)
     eo = earth_orbit(boom, amp, rule=args.rule)
+    from cases.cli.modes import instability
+
+    warnings = [f"{name}: {w}" for name, res in (("earth", eo.earth), ("orbit", eo.orbit))
+                for w in instability(res)]
     figures: list[str] = []
     if args.plot:
         from joints.io.files import Staging
@@ -122,15 +126,17 @@ def _run(args: argparse.Namespace) -> int:
         d = eo.to_dict()
         if args.plot:
             d["figures"] = [str(Path(args.plot) / f) for f in figures]
+        d["warnings"] = warnings
         print(json.dumps(d, indent=2, allow_nan=False))
     else:
         print(eo.table())
         if figures:
             print(f"\nfigures written to {args.plot}: {', '.join(figures)}")
+    if not args.json:
+        for w in warnings:
+            print(f"warning: {w}", file=sys.stderr)
     if note and not args.json:
-        import sys as _sys
-
-        print(note, file=_sys.stderr)
+        print(note, file=sys.stderr)
     return 0
 
 
