@@ -24,8 +24,9 @@ force[i], x[i], v[i], a[i] per node; missing v, a are derived).
 
 The gap is the normalised RMS error of displacement and velocity, sqrt((g_x^2 + g_v^2) / 2)
 with g_x = rms(x_sim - x_meas) / rms(x_meas) (the NRMSE of x), over the record and per time
-window.  Each step ranks the candidate effects (coulomb, cubic, deadband, quadratic_damping,
-quadratic_stiffness, constant, linear, maxwell) on every link's residual force-state map,
+window.  Each step ranks the candidate effects (coulomb, stribeck, cubic, deadband,
+quadratic_damping, quadratic_stiffness, constant, linear, maxwell) on every link's residual
+force-state map,
 adds the winner, refits the link and re-simulates; it stops when nothing explains the
 residual better than noise.
 

@@ -22,7 +22,8 @@ examples:
 Without --mass the applied force is fitted as F = M a + f(x, v): the mass comes out with its
 standard error and is written to the joint file as test_mass.  --terms auto compares models
 on held-out time blocks and prints why the winner won.  Terms: linear, cubic, coulomb,
-deadband, quadratic_damping, constant, quadratic_stiffness (comma separated).  --refine then
+stribeck, deadband, quadratic_damping, constant, quadratic_stiffness (comma separated; auto
+tries stribeck in place of a coulomb term it has chosen).  --refine then
 adjusts the fitted surface (and an estimated mass) on the simulation error of the record
 (forcestate refine); the joint file holds the refined surface and the force-state table."""
 
