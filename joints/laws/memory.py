@@ -32,8 +32,8 @@ Examples
 --------
 >>> m = Maxwell(k=1.0e4, c=20.0)
 >>> k_eq, c_eq = m.secant(1e-3, 2 * math.pi * 80.0)   # tau = 2 ms, w tau ~ 1
->>> round(k_eq, 1), round(c_eq, 4)
-(5023.7, 9.9525)
+>>> round(k_eq, 1), round(c_eq, 4)          # k (w tau)^2 / (1 + (w tau)^2), c / (1 + (w tau)^2)
+(5026.5, 9.947)
 >>> j = Jenkins(k=1.0e4, fs=5.0)
 >>> j.secant(1e-4, 10.0)            # below slip (A < fs / k): the spring alone
 (10000.0, 0.0)
