@@ -18,8 +18,37 @@ Array = NDArray[np.float64]
 CHANNELS = ("force", "x", "v", "a")
 
 
+class _Sampled:
+    """What a single-joint record and a boom record share: the time base, required channels."""
+
+    t: Array
+    source: str
+
+    @property
+    def dt(self) -> float:
+        """Median sample interval [s]."""
+        return float(np.median(np.diff(self.t)))
+
+    @property
+    def fs(self) -> float:
+        """Sample rate [Hz]."""
+        return 1.0 / self.dt
+
+    def require(self, name: str) -> Array:
+        """The channel ``name`` [SI units of the channel]; :class:`InputError` if it is absent."""
+        val = getattr(self, name)
+        if val is None:
+            raise InputError(f"{self.source}: no {name!r} channel")
+        return val
+
+
+def _sliced(rec: Any, names: tuple[str, ...], start: int, stop: int | None) -> dict[str, Any]:
+    s = np.s_[start:stop]
+    return {n: (None if getattr(rec, n) is None else getattr(rec, n)[s]) for n in names}
+
+
 @dataclass(frozen=True, eq=False)
-class Record:
+class Record(_Sampled):
     """One joint record, samples along axis 0 (time first).
 
     Parameters
@@ -62,39 +91,20 @@ class Record:
         """Number of samples."""
         return int(self.t.size)
 
-    @property
-    def dt(self) -> float:
-        """Median sample interval [s]."""
-        return float(np.median(np.diff(self.t)))
-
-    @property
-    def fs(self) -> float:
-        """Sample rate [Hz]."""
-        return 1.0 / self.dt
-
-    def require(self, name: str) -> Array:
-        """The channel ``name`` [SI units of the channel]; :class:`InputError` if it is absent."""
-        val = getattr(self, name)
-        if val is None:
-            raise InputError(f"{self.source}: no {name!r} channel")
-        return val
-
     def replace(self, **changes: Any) -> Record:
         """A copy with channels changed (``dataclasses.replace``)."""
         return dataclasses.replace(self, **changes)
 
     def slice(self, start: int, stop: int | None = None) -> Record:
         """The samples ``start:stop``."""
-        s = np.s_[start:stop]
-        return self.replace(**{n: (None if getattr(self, n) is None else getattr(self, n)[s])
-                               for n in ("t", *CHANNELS)})
+        return self.replace(**_sliced(self, ("t", *CHANNELS), start, stop))
 
 
 BOOM_CHANNELS = ("force", "x", "v", "a", "link_force")
 
 
 @dataclass(frozen=True, eq=False)
-class BoomRecord:
+class BoomRecord(_Sampled):
     """A record of a boom test or simulation: every node's channels, time first.
 
     Node ``i`` (1-based, 1 next to the base) is column ``i - 1`` of each array; link ``j`` joins
@@ -164,32 +174,13 @@ class BoomRecord:
         """Number of nodes N."""
         return next(getattr(self, c).shape[1] for c in BOOM_CHANNELS if getattr(self, c) is not None)
 
-    @property
-    def dt(self) -> float:
-        """Median sample interval [s]."""
-        return float(np.median(np.diff(self.t)))
-
-    @property
-    def fs(self) -> float:
-        """Sample rate [Hz]."""
-        return 1.0 / self.dt
-
-    def require(self, name: str) -> Array:
-        """The channel ``name`` [SI units of the channel]; :class:`InputError` if it is absent."""
-        val = getattr(self, name)
-        if val is None:
-            raise InputError(f"{self.source}: no {name!r} channel")
-        return val
-
     def replace(self, **changes: Any) -> BoomRecord:
         """A copy with channels changed (``dataclasses.replace``)."""
         return dataclasses.replace(self, **changes)
 
     def slice(self, start: int, stop: int | None = None) -> BoomRecord:
         """The samples ``start:stop``."""
-        s = np.s_[start:stop]
-        return self.replace(**{n: (None if getattr(self, n) is None else getattr(self, n)[s])
-                               for n in ("t", *BOOM_CHANNELS)})
+        return self.replace(**_sliced(self, ("t", *BOOM_CHANNELS), start, stop))
 
     def node(self, i: int) -> Record:
         """Node ``i`` (1-based) as a single-joint :class:`Record` of its absolute motion.
