@@ -127,5 +127,5 @@ def test_rig_at_3p5x_bandwidth_identifies_as_if_oversampled(seed):
     assert lin.k == pytest.approx(k, rel=IDENT_K_REL)
     assert lin.c == pytest.approx(c, rel=IDENT_C_REL)
     assert cub.k3 == pytest.approx(k3, rel=IDENT_K3_REL)
-    assert any(s.startswith("derivatives: fir") for s in ident.steps)
+    assert any(s.kind == "derivatives" and s.text.startswith("derivatives: fir") for s in ident.steps)
     assert ident.joint.meta["derivatives"]["method"] == "fir"

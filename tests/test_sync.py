@@ -118,4 +118,4 @@ def test_identified_damping_on_rig_chains_the_calibration_alone_misses(seed):
     assert abs(old / truth - 1) > 0.03          # the case this refinement is for
     assert abs(new / truth - 1) < 0.03
     assert abs(new / truth - 1) < abs(old / truth - 1)
-    assert any(s.startswith("x delay refined on the record") for s in ident.steps)
+    assert any(s.kind == "sync" and s.text.startswith("x delay refined on the record") for s in ident.steps)

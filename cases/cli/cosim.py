@@ -97,13 +97,12 @@ def run(fmu: str | Path, t_end: float, step: float | None = None, forces: str | 
 def _run(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from cases.cli._outputs import refuse_output_over_inputs
-    from joints.io.files import atomic_open
+    from joints.io.files import atomic_open, refuse_clobber
 
     t_end = number("--t-end", args.t_end, positive=True)
     step = number("--step", args.step, positive=True)
-    refuse_output_over_inputs(args.output, [("the FMU", args.fmu)]
-                              + ([("the --input force file", args.input)] if args.input else []))
+    refuse_clobber({"FMU": args.fmu, "--input force file": args.input},
+                   files={"-o": args.output})
     chatty = sys.stderr.isatty() and not args.json
 
     def progress(msg: str) -> None:

@@ -59,13 +59,13 @@ def _progress(args: argparse.Namespace):
     return lambda msg: print(f"  .. {msg}", file=sys.stderr, flush=True)
 
 
-def _load(args: argparse.Namespace) -> tuple[Any, Any, bool, Any]:
-    """(boom, record, estimate_mass, joint or None)."""
+def _load(args: argparse.Namespace) -> tuple[Any, Any, Any]:
+    """(boom or None, record, joint or None): a boom TOML gives the boom, a joint file the
+    joint (the rig boom is built from it by :func:`structure.discover.loop.discover_joint`)."""
     from joints.io.jointfile import load_joint
     from joints.io.recordio import load_boom_record, load_record
     from joints.measure.channels import complete
     from structure.boomfile import load_boom
-    from structure.discover.compare import rig_boom
 
     if args.mass is not None:
         try:
@@ -94,55 +94,40 @@ def _load(args: argparse.Namespace) -> tuple[Any, Any, bool, Any]:
     check_input_file(args.model, "model file")
     model = Path(args.model)
     suffix = model.suffix.lower()
+    boom = joint = None
     if suffix == ".json":
         joint = load_joint(model)
         record = load_record(args.measured, fs=fs, columns=columns)
-        if args.mass is not None:
-            mass, estimate = args.mass, False
-        elif joint.test_mass is not None:
-            mass, estimate = joint.test_mass.value, True
-        else:
+        if args.mass is None and joint.test_mass is None:
             raise InputError(f"{model}: the rig's test mass is unknown: give --mass M, or a joint "
                              "file with a 'test_mass'")
-        law = joint.law("surface")
-        boom = rig_boom(law, mass, source=str(model))
     elif suffix == ".toml":
         if args.mass is not None:
             raise InputError("--mass is for a joint file on the rig; a boom TOML has its masses")
-        joint = None
         boom = load_boom(model)
         record = load_boom_record(args.measured, fs=fs, columns=columns)
-        estimate = False
+        refuse_clobber(_inputs(args, boom), folders={"-o": (out, _owns)})
     else:
         raise InputError(f"{model}: MODEL must be a joint file (.json) or a boom file (.toml)")
-    refuse_clobber(_inputs(args, boom), folders={"-o": (out, _owns)})
     if any(getattr(record, c) is None for c in ("v", "a")):
         record = complete(record)
     if args.windows > max(1, record.n // MIN_WINDOW_SAMPLES):
         raise InputError(f"--windows {args.windows}: the record has {record.n} samples; at most "
                          f"{max(1, record.n // MIN_WINDOW_SAMPLES)} windows of "
                          f">= {MIN_WINDOW_SAMPLES} samples")
-    return boom, record, estimate, joint
+    return boom, record, joint
 
 
 def _write_model(out: Path, d: Any, joint: Any, model_path: Path, final: Path) -> list[str]:
     """The updated model into ``out`` (a staging folder of ``final``); returns the files
-    written (relative to ``out``)."""
+    written (relative to ``out``).  ``joint`` is the updated joint (rig) or None (boom)."""
     from joints.io.files import write_text
-    from joints.io.jointfile import Joint, TestMass, save_joint
+    from joints.io.jointfile import Joint, save_joint
     from structure.boom import Link
     from structure.boomfile import boom_to_toml
 
     if joint is not None:
-        law = d.boom.links[0].law
-        meta = dict(joint.meta)
-        meta["discover"] = {"source": str(model_path), "added": [s.effect for s in d.accepted],
-                            "message": d.message}
-        tm = joint.test_mass
-        if d.mass_estimated and d.accepted:
-            tm = TestMass(float(d.boom.masses[0]), 0.0)
-        save_joint(Joint(surface=law, table=joint.table, test_mass=tm, meta=meta),
-                   out / "joint.json")
+        save_joint(joint, out / "joint.json")
         return ["joint.json"]
     written = []
     links = list(d.boom.links)
@@ -216,17 +201,21 @@ def _finite(obj: Any, notes: list[str] | None = None, path: str = "") -> Any:
 
 def _run(args: argparse.Namespace) -> int:
     from joints.io.files import Staging, write_json
-    from structure.discover.loop import discover
+    from structure.discover.loop import discover, discover_joint
 
     effects = None
     if args.effects:
         from joints.effects.library import effect
 
         effects = [effect(e.strip()).type for e in args.effects.split(",") if e.strip()]
-    boom, record, estimate, joint = _load(args)
-    d = discover(boom, record, estimate_mass=estimate, effects=effects, max_steps=args.max_steps,
-                 min_gap_gain=args.min_gap_gain, n_windows=args.windows,
-                 progress=_progress(args))
+    boom, record, joint = _load(args)
+    options = dict(effects=effects, max_steps=args.max_steps, min_gap_gain=args.min_gap_gain,
+                   n_windows=args.windows, progress=_progress(args))
+    if joint is not None:
+        d, joint = discover_joint(joint, record, mass=args.mass, **options)
+        joint.meta["discover"] = {"source": str(args.model), **joint.meta["discover"]}
+    else:
+        d = discover(boom, record, **options)
     out = Path(args.output)
     report = _finite(d.to_dict())
     report["model_file"] = str(args.model)

@@ -54,7 +54,6 @@ def _made_parents(out: Path) -> list[Path]:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from cases.cli._outputs import refuse_output_over_inputs
     from export.package import export_fmu
     from export.validate import validate
     from structure.boomfile import load_boom
@@ -64,11 +63,13 @@ def _run(args: argparse.Namespace) -> int:
     out = Path(args.output)
     if out.suffix != ".fmu":
         raise InputError(f"-o {out}: an FMU file name ends in .fmu")
-    refuse_output_over_inputs(out, [("the boom file", args.boom)])
+    from joints.io.files import refuse_clobber
+
+    refuse_clobber({"boom file": args.boom}, files={"-o": out})
     boom = load_boom(args.boom)
-    refuse_output_over_inputs(out, [(f"the joint file of link {j}", lk.source)
-                                    for j, lk in enumerate(boom.links, start=1)
-                                    if lk.source != "inline"])
+    refuse_clobber({f"joint file of link {j}": lk.source
+                    for j, lk in enumerate(boom.links, start=1) if lk.source != "inline"},
+                   files={"-o": out})
     chatty = sys.stderr.isatty() and not args.json
     if chatty:
         print(f"  .. exporting {boom.n_nodes} nodes as FMI {args.fmi}.0 {args.kind.upper()}",

@@ -104,12 +104,10 @@ def _print_table(ident: Any, out: Path) -> None:
     print(f"  fit: rms {fit.rms:.4g} N, R^2 {fit.r2:.6f}, {fit.n} samples, "
           f"condition {fit.cond:.3g}, {fit.message}")
     for step in ident.steps:
-        if step.startswith("x delay refined"):
-            print(f"  sync: {step}")
-        elif step.startswith("derivatives: "):
-            print(f"  {step}")
-        elif step.startswith("kinks: "):
-            print(f"  {step}")
+        if step.kind == "sync":
+            print(f"  sync: {step.text}")
+        elif step.kind in ("derivatives", "kinks"):
+            print(f"  {step.text}")
     m = ident.fsmap
     print(f"  map: {m.shape[0]} x {m.shape[1]} cells, {int(m.valid.sum())} with >= "
           f"{m.min_count} samples")

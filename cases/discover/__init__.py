@@ -100,7 +100,7 @@ def _rig_case(name: str, element: Any, expected: str | None, inst: Any, cal: Any
         "gap_before": d.first.gap.overall, "gap_after": d.last.gap.overall,
         "gap_ratio": d.last.gap.overall / d.first.gap.overall,
         "truth_gap": truth_gap, "message": d.message, "seconds": dt,
-        "prepare": steps, "figures": figs,
+        "prepare": [s.text for s in steps], "figures": figs,
         "ranking": (d.steps[0].evidence[0].ranking.to_dict()
                     if d.steps and d.steps[0].evidence[0].ranking is not None else None),
     }

@@ -56,6 +56,26 @@ Array = NDArray[np.float64]
 Progress = Callable[[str], None] | None
 
 
+@dataclass(frozen=True)
+class Step:
+    """One thing the pipeline did: a stable key for programs and a sentence for people.
+
+    Parameters
+    ----------
+    kind : str   one of ``"calibration"``, ``"sync"`` (the delay of x refined on the record),
+        ``"drift"``, ``"derivatives"`` (the differentiator chosen), ``"derived"`` (channels
+        derived), ``"selection"`` (terms chosen), ``"kinks"``, ``"mass"`` (estimated with the
+        joint), ``"fit"``, ``"map_fit"`` (the fit to the cell means failed)
+    text : str   what was done, in words (the joint file's ``meta.steps`` holds these)
+    """
+
+    kind: str
+    text: str
+
+    def __str__(self) -> str:
+        return self.text
+
+
 @dataclass(frozen=True, eq=False)
 class Identification:
     """Everything :func:`identify` found.
@@ -72,7 +92,7 @@ class Identification:
     f_net : ndarray (n,)  [N]  net force ``F - M a`` of ``record``
     mass : float  [kg]         the test mass used for the net force
     mass_estimated : bool      True when ``mass`` came out of the fit
-    steps : tuple of str       what the pipeline did, in order
+    steps : tuple of Step      what the pipeline did, in order
     warnings : tuple of str    what the user must be told (the CLI prints them on stderr)
     """
 
@@ -86,7 +106,7 @@ class Identification:
     f_net: Array
     mass: float
     mass_estimated: bool
-    steps: tuple[str, ...] = field(default=())
+    steps: tuple[Step, ...] = field(default=())
     warnings: tuple[str, ...] = field(default=())
 
     def replace(self, **changes: Any) -> Identification:
@@ -106,7 +126,7 @@ class Identification:
                             "rms": self.map_fit.rms, "r2": self.map_fit.r2}
         if self.selection is not None:
             d["selection"] = self.selection.to_dict()
-        d["steps"] = list(self.steps)
+        d["steps"] = [s.text for s in self.steps]
         d["warnings"] = list(self.warnings)
         return d
 
@@ -140,7 +160,7 @@ def _positive_mass(mass: Any, name: str) -> float:
 def prepare(record: Record, calibration: Any = None, drift: bool = True, *,
             refine_delay: bool = True, derivatives: str = "auto",
             band: tuple[float, float] | None = None,
-            warnings: list[str] | None = None) -> tuple[Record, list[str]]:
+            warnings: list[str] | None = None) -> tuple[Record, list[Step]]:
     """Steps 1-3 of the pipeline: calibration, accelerometer drift, missing channels.
 
     Parameters
@@ -158,9 +178,9 @@ def prepare(record: Record, calibration: Any = None, drift: bool = True, *,
 
     Returns
     -------
-    (Record, list of str)   the record ready to map, and the steps taken
+    (Record, list of Step)   the record ready to map, and the steps taken
     """
-    steps: list[str] = []
+    steps: list[Step] = []
     if record.n < 2:
         raise InputError(f"{record.source}: a record needs at least 2 samples, got {record.n}")
     if calibration is not None:
@@ -175,17 +195,17 @@ def prepare(record: Record, calibration: Any = None, drift: bool = True, *,
         q = getattr(calibration, "quality", {}) or {}
         how = (f", {q['method']} fit, reduced chi-square {q['chi2_red']:.3g}"
                if "method" in q and "chi2_red" in q else "")
-        steps.append(f"calibration applied (delays and gains{how}; {n0 - record.n} end "
-                     "samples trimmed)")
+        steps.append(Step("calibration", f"calibration applied (delays and gains{how}; "
+                          f"{n0 - record.n} end samples trimmed)"))
         if warnings is not None:
             warnings.extend(q.get("warnings", []))
         if refine_delay and sync.applied:
-            steps.append(sync.message)
+            steps.append(Step("sync", sync.message))
     if drift and record.a is not None and record.x is not None:
         from joints.measure.channels import remove_drift
 
         record = remove_drift(record)
-        steps.append("accelerometer drift removed against d2x/dt2")
+        steps.append(Step("drift", "accelerometer drift removed against d2x/dt2"))
     missing = [c for c in ("x", "v", "a") if getattr(record, c) is None]
     if missing:
         from joints.measure.channels import complete
@@ -195,14 +215,14 @@ def prepare(record: Record, calibration: Any = None, drift: bool = True, *,
         if note is not None:
             err = ", ".join(f"{k} {v:.2g}" for k, v in note["error"].items())
             trim = record.meta.get("trimmed_samples", [0, 0])[0]
-            steps.append(f"derivatives: {note['method']} ({note['reason']}), band "
-                         f"{note['f_band']:.4g} Hz"
-                         + (" (given)" if band is not None else " (estimated)")
-                         + f", worst amplitude error over it {err}"
-                         + (f", {trim} end samples trimmed" if trim else ""))
+            steps.append(Step("derivatives", f"derivatives: {note['method']} ({note['reason']}), "
+                              f"band {note['f_band']:.4g} Hz"
+                              + (" (given)" if band is not None else " (estimated)")
+                              + f", worst amplitude error over it {err}"
+                              + (f", {trim} end samples trimmed" if trim else "")))
             if warnings is not None:
                 warnings.extend(note["warnings"])
-        steps.append(f"derived channel(s) {', '.join(missing)}")
+        steps.append(Step("derived", f"derived channel(s) {', '.join(missing)}"))
     return record, steps
 
 
@@ -300,13 +320,14 @@ def identify(record: Record, mass: float | None = None, calibration: Any = None,
         else:
             selection = select_terms(x, v, net_force(F, a, mass))
         terms = list(selection.terms)
-        steps.append(f"terms chosen: {selection.explanation}")
+        steps.append(Step("selection", f"terms chosen: {selection.explanation}"))
 
     noise = None
     if smooth_kinks and any(t.type in ("deadband", "coulomb") for t in resolve_terms(terms)[0]):
         noise = measured_noise(record, rec)
-        steps.append(f"kinks: deadband corners and friction steps fitted as smoothed by the "
-                     f"noise of x ({noise[0] * 1e6:.3g} um) and v ({noise[1] * 1e3:.3g} mm/s)")
+        steps.append(Step("kinks", "kinks: deadband corners and friction steps fitted as smoothed "
+                          f"by the noise of x ({noise[0] * 1e6:.3g} um) and v "
+                          f"({noise[1] * 1e3:.3g} mm/s)"))
     say("fitting the surface to the samples")
     if mass is None:
         fit = fit_surface(x, v, F, terms, a=a, noise=noise)
@@ -317,15 +338,16 @@ def identify(record: Record, mass: float | None = None, calibration: Any = None,
                 "positive; the record does not determine the mass (give --mass, or drive "
                 "nearer resonance)")
         m_used, estimated = fit.mass.value, True
-        steps.append(f"mass estimated with the joint: {fit.mass.value:.6g} "
-                     f"+- {fit.mass.std:.2g} kg")
+        steps.append(Step("mass", f"mass estimated with the joint: {fit.mass.value:.6g} "
+                          f"+- {fit.mass.std:.2g} kg"))
     else:
         fit = None
         m_used, estimated = mass, False
     f_net = net_force(F, a, m_used)
     if fit is None:
         fit = fit_surface(x, v, f_net, terms, noise=noise)
-    steps.append(f"surface fitted to {fit.n} samples: rms {fit.rms:.4g} N, R^2 {fit.r2:.6f}")
+    steps.append(Step("fit", f"surface fitted to {fit.n} samples: rms {fit.rms:.4g} N, "
+                             f"R^2 {fit.r2:.6f}"))
 
     say("mapping the net force")
     fsmap = force_state_map(x, v, f_net, grid, min_count=min_count, mass=m_used)
@@ -334,7 +356,7 @@ def identify(record: Record, mass: float | None = None, calibration: Any = None,
         try:
             map_fit = fit_map(fsmap, [t.type for t in fit.surface.terms])
         except (NumericalError, InputError) as exc:
-            steps.append(f"fit to the cell means failed: {exc}")
+            steps.append(Step("map_fit", f"fit to the cell means failed: {exc}"))
     residual = residual_map(fsmap, x, v, f_net, fit.surface)
     table = fsmap.to_table(fill=fill, extrapolation=extrapolation)
     meta: dict[str, Any] = {
@@ -342,7 +364,7 @@ def identify(record: Record, mass: float | None = None, calibration: Any = None,
         "min_count": fsmap.min_count, "mass_used": m_used, "mass_estimated": estimated,
         "fit": {"rms": fit.rms, "r2": fit.r2, "cond": fit.cond, "std_method": fit.std_method,
                 "message": fit.message},
-        "steps": steps,
+        "steps": [s.text for s in steps],
     }
     if "derivatives" in rec.meta:
         meta["derivatives"] = rec.meta["derivatives"]

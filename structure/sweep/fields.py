@@ -25,9 +25,9 @@ import re
 from typing import Any
 
 from joints.errors import InputError
+from joints.laws.base import term_labels
 from joints.laws.surface import Surface
 from structure.boom import Boom
-from structure.uncertainty.params import term_labels
 
 _NODE = re.compile(r"^node\[(\d+)\]\.mass$")
 _LINK = re.compile(r"^link\[(\d+)\]\.([a-z_]+(?:#\d+)?)\.([a-z0-9_]+)$")

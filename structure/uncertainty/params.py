@@ -33,8 +33,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from joints.errors import InputError
 from joints.io.jointfile import ParameterCovariance, load_joint
+from joints.laws.base import term_labels
 from joints.laws.surface import Surface
-from joints.laws.terms import Term
 from structure.boom import Boom, Link
 
 Array = NDArray[np.float64]
@@ -67,16 +67,6 @@ class BoomParameters:
     def size(self) -> int:
         """Number of parameters p."""
         return len(self.names)
-
-
-def term_labels(terms: tuple[Term, ...] | list[Term]) -> list[str]:
-    """``type`` per term, ``type#2``, ``type#3`` for repeated types (as the fit names them)."""
-    seen: dict[str, int] = {}
-    out = []
-    for t in terms:
-        seen[t.type] = seen.get(t.type, 0) + 1
-        out.append(t.type if seen[t.type] == 1 else f"{t.type}#{seen[t.type]}")
-    return out
 
 
 def _link_covariance(link: Link, given: ParameterCovariance | None = None
