@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 
 from cases.paper.compare import Row, compare
+from cases.paper.dashpot import fit_maxwell
 from cases.paper.decay import free_decay
 from cases.paper.errors import error_analysis
 from cases.paper.experiments import (
@@ -45,7 +46,7 @@ from cases.paper.experiments import (
     ramp_period,
 )
 from cases.paper.figures import damper_figure, error_figure
-from cases.paper.linearization import carrying, earth_vs_space_study
+from cases.paper.linearization import carrying, earth_vs_space_study, hysteresis_study
 from cases.paper.report import write_report
 from cases.study import Progress
 from joints.errors import ForcestateError
@@ -338,7 +339,8 @@ def run(out: Path, quick: bool = False, progress: Progress = None) -> dict[str, 
             damper_points.append({"f": r["drive_hz"], "k": kd["k_damper"],
                                   "k_std": kd["k_damper_std"], "c": kd["c"],
                                   "c_std": kd["c_std"]})
-    save_png(damper_figure(DAMPER, damper_points), out / "damper_vs_frequency.png")
+    maxwell = fit_maxwell(damper_points) if damper_points else None
+    save_png(damper_figure(DAMPER, damper_points, maxwell), out / "damper_vs_frequency.png")
 
     say("Earth versus space linearization of the identified joints")
     # each joint from its lowest-frequency test (below resonance): the widest tested range
@@ -351,6 +353,7 @@ def run(out: Path, quick: bool = False, progress: Progress = None) -> dict[str, 
         {k: {"file": r["joint_file"], "drive_hz": r["drive_hz"], "title": titles[k]}
          for k, r in lowest.items()}, out, mass=MASS, offload=0.0, say=say)
     load = earth_space["setting"]
+    hysteresis = hysteresis_study(out, MASS, quick=quick, say=say)
     joint_files = [{"file": r["joint_file"], "experiment": r["experiment"],
                     "drive_hz": r["drive_hz"],
                     **carrying(out / r["joint_file"], load["preload"], load["offload"])}
@@ -374,6 +377,9 @@ def run(out: Path, quick: bool = False, progress: Progress = None) -> dict[str, 
                         for r in results],
         "decay": decays, "tables": tables, "error_analysis": errors,
         "joint_files": joint_files, "earth_vs_space": earth_space,
+        "dashpot_maxwell": (None if maxwell is None
+                            else {k: v for k, v in maxwell.items() if k != "term"}),
+        "hysteresis": hysteresis,
         "acceptance": acceptance,
         "acceptance_met": all(a["met"] for a in acceptance),
         "figures": sorted(p.name for p in out.glob("*.png")),

@@ -12,17 +12,27 @@ from matplotlib.figure import Figure
 from joints.rig import AirDashpot
 
 
-def damper_figure(dashpot: AirDashpot, points: Sequence[dict[str, float]]) -> Figure:
+def damper_figure(dashpot: AirDashpot, points: Sequence[dict[str, float]],
+                  maxwell: dict[str, Any] | None = None) -> Figure:
     """k_eff(f) and c_eff(f) of the Maxwell dashpot (closed form) with the identified points.
 
     ``points``: dicts with ``f`` [Hz], ``k`` and ``k_std`` [N/m], ``c`` and ``c_std`` [N s/m].
+    ``maxwell``: the one Maxwell law identified from the points
+    (:func:`cases.paper.dashpot.fit_maxwell`), drawn over the whole band.
     """
     fig = Figure(figsize=(8.0, 3.6), layout="constrained")
     ax_k, ax_c = fig.subplots(1, 2)
     f = np.linspace(0.5, 60.0, 300)
     k, c = np.array([dashpot.equivalent(fi) for fi in f]).T
-    ax_k.plot(f, k, "-", color="C0", label="Maxwell element, closed form")
-    ax_c.plot(f, c, "-", color="C0", label="Maxwell element, closed form")
+    ax_k.plot(f, k, "-", color="C0", label="rig truth (Maxwell element)")
+    ax_c.plot(f, c, "-", color="C0", label="rig truth (Maxwell element)")
+    if maxwell is not None:
+        law = maxwell["term"]   # its own describing function (linear: any amplitude)
+        km, cm = np.array([law.secant(1.0, 2.0 * np.pi * fi)[:2] for fi in f]).T
+        lab = (f"one Maxwell law from the fits (k {maxwell['k']:.4g} N/m, "
+               f"c {maxwell['c']:.3g} N s/m)")
+        ax_k.plot(f, km, "--", color="C2", label=lab)
+        ax_c.plot(f, cm, "--", color="C2", label=lab)
     fp = [p["f"] for p in points]
     ax_k.errorbar(fp, [p["k"] for p in points], yerr=[2 * p["k_std"] for p in points], fmt="o",
                   color="C3", capsize=3, label="force-state map fit (± 2 std)")
@@ -33,9 +43,9 @@ def damper_figure(dashpot: AirDashpot, points: Sequence[dict[str, float]]) -> Fi
     ax_c.set_xlabel("drive frequency [Hz]")
     ax_c.set_ylabel("damping c_eff [N s/m]")
     ax_c.set_ylim(0.0, 1.15 * dashpot.c)
-    for ax in (ax_k, ax_c):
+    for ax, where in ((ax_k, "lower right"), (ax_c, "lower left")):
         ax.grid(True, linewidth=0.3, alpha=0.6)
-        ax.legend(fontsize=8, loc="best")
+        ax.legend(fontsize=8, loc=where)
     fig.suptitle("Air dashpot: stiffness rises, damping falls with frequency (cf. Table 2)",
                  fontsize=10)
     return fig

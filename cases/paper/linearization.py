@@ -125,3 +125,48 @@ def earth_vs_space_study(files: dict[str, dict[str, Any]], out: Path, mass: floa
     return {"setting": {"mass": mass, "g": G, "preload": preload, "offload": offload,
                         "load": preload * (1.0 - offload), "amplitude": amplitude},
             "joints": joints}
+
+
+def hysteretic_joint() -> Any:
+    """The Fig. 13 analogue's joint with memory: the rig's flexure and cubic wire spring with a
+    Jenkins slider (a bolted lap that sticks below 6 N through a spring as stiff as the
+    flexure, and slips above it).  Not one of the paper's joints: the paper's map has no
+    memory; this shows what a joint with memory does to the 1 g versus orbit comparison."""
+    from joints.laws.memory import Jenkins
+    from joints.laws.surface import Surface
+    from joints.laws.terms import Cubic, Linear
+
+    return Surface((Linear(k=9553.777060254497), Cubic(k3=4.5e9), Jenkins(k=9553.777060254497,
+                                                                       fs=6.0)))
+
+
+def hysteresis_study(out: Path, mass: float, frequency: float = 5.0, quick: bool = False,
+                     say: Callable[[str], None] | None = None) -> dict[str, Any]:
+    """Loops and describing functions of :func:`hysteretic_joint` in orbit and in 1 g;
+    writes ``fig13_hysteresis.png``.
+
+    Parameters
+    ----------
+    out : Path   the study's output folder
+    mass : float  [kg]   carried mass; the preload is its weight ``mass * G`` [N]
+    frequency : float  [Hz]   drive frequency of the cycles
+    quick : bool   fewer amplitudes and coarser cycles
+
+    Returns
+    -------
+    dict   :meth:`joints.linearize.hysteresis.EarthSpaceLoops.to_dict` plus ``"joint"`` (the
+    law's terms) and ``"figure"``
+    """
+    from joints.linearize.hysteresis import earth_space_loops
+    from joints.plots.hysteresis import hysteresis_figure
+
+    (say or (lambda _m: None))("Earth versus space: a joint with memory (Jenkins slider)")
+    law = hysteretic_joint()
+    amps = np.geomspace(1e-4, 3e-3, 4 if quick else 9)
+    h = earth_space_loops(law, mass * G, amps, frequency, steps=100 if quick else 300)
+    save_png(hysteresis_figure(h, title=f"Jenkins slider (6 N) with the cubic flexure, "
+                                        f"{mass * G:.3g} N in 1 g: loops and describing function "
+                                        f"(cf. paper Fig. 13)"),
+             out / "fig13_hysteresis.png")
+    return {**h.to_dict(), "joint": [t.to_dict() for t in law.terms],
+            "figure": "fig13_hysteresis.png"}

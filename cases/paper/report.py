@@ -195,6 +195,40 @@ def _earth_space_section(s: dict[str, Any]) -> list[str]:
     L += [j["command"] for j in es["joints"].values()]
     L += ["```", "", "Add `--json` for the machine-readable form, `--sweep A1:A2:N` for the "
           "k_eq(A), c_eq(A) curves, `--plot DIR` for the figure.", ""]
+    if s.get("hysteresis"):
+        L += _hysteresis_section(s["hysteresis"])
+    return L
+
+
+def _tiny(v: float, scale: float) -> str:
+    """``v`` to 4 digits, or 0 where it is rounding (below 1e-12 of ``scale``)."""
+    return "0" if abs(v) <= 1e-12 * abs(scale) else f"{v:.4g}"
+
+
+def _hysteresis_section(h: dict[str, Any]) -> list[str]:
+    """A joint with memory about its 1 g and orbit states (loops and describing function)."""
+    sp, ea = h["states"]["space"], h["states"]["earth"]
+    L = ["### A joint with memory in 1 g and in orbit", "",
+         "None of the paper's joints has memory, so its map is one surface. A joint that "
+         "sticks and slips (here the rig's flexure and cubic wire spring with a Jenkins "
+         "slider: a spring as stiff as the flexure in series with a 6 N slider) has no single "
+         "surface: its force over a cycle is a loop, and the loop depends on the amplitude. "
+         f"The 1 g state takes the load ({ea['load']:.4g} N) ramped on slowly from rest, "
+         f"along the virgin loading curve: x0 = {1e3 * ea['x0']:.4g} mm, with the slider "
+         "slipped to its limit. Each loop is the periodic cycle x = x0 + A cos(w t) at "
+         f"{h['frequency']:g} Hz reached after that (`joints.linearize.hysteresis`).", "",
+         "| A [mm] | orbit k_eq [N/m] | 1 g k_eq [N/m] | orbit c_eq [N s/m] | 1 g c_eq [N s/m] "
+         "| energy per cycle [J] (orbit / 1 g) |", "|---|---|---|---|---|---|"]
+    for a, b in zip(sp["loops"], ea["loops"], strict=True):
+        L.append(f"| {1e3 * a['amplitude']:.3g} | {a['k_eq']:.5g} | {b['k_eq']:.5g} | "
+                 f"{_tiny(a['c_eq'], a['k_eq'])} | {_tiny(b['c_eq'], b['k_eq'])} | "
+                 f"{_tiny(a['energy'], 1.0)} / {_tiny(b['energy'], 1.0)} |")
+    L += ["", "The slider's loop does not care where it sits: the dissipation (c_eq, energy "
+          "per cycle) is the same in both states within the cycle integration. The stiffness "
+          "does not: the cubic spring is stiffer about the 1 g deflection, so a ground test "
+          "reads a higher k_eq at every amplitude, and the slip, which softens the joint "
+          "above A = fs / k, comes on at the same amplitude in both.", "",
+          _img(h["figure"], "hysteresis loops and describing function, 1 g and orbit"), ""]
     return L
 
 
@@ -285,6 +319,26 @@ def write_report(path: str | os.PathLike[str], s: dict[str, Any]) -> None:
     L += ["", "The paper's Table 2: " + "; ".join(
         f"{n}: {c} N s/m, {w} Hz" + (f", {k} N/m" if k else "") for n, c, w, k in PAPER_TABLE2)
         + ".", ""]
+    mx = s.get("dashpot_maxwell")
+    if mx:
+        L += [f"**The dashpot as one Maxwell law.** The damper's own k_eff and c_eff at every "
+              f"drive, fitted together (weighted by the planar fits' standard errors; "
+              f"`cases.paper.dashpot`), give one law: air column k = {_pm(mx['k'], mx['k_std'])} "
+              f"N/m, orifice c = {_pm(mx['c'], mx['c_std'])} N s/m, relaxation time "
+              f"tau = {1e3 * mx['tau']:.4g} ms (rig truth {s['truth']['damper']['k_air']:g} "
+              f"N/m, {s['truth']['damper']['c']:g} N s/m)"
+              + (f", reduced chi-square {mx['chi2_red']:.3g} over {mx['dof']} degrees of "
+                 "freedom" if mx["chi2_red"] is not None else
+                 " (one drive: exactly determined, nothing left to check it against)")
+              + ". What that one law gives at each drive, against the planar fit there:", "",
+              "| drive [Hz] | planar k_eff [N/m] | Maxwell k_eq [N/m] | difference | planar "
+              "c_eff [N s/m] | Maxwell c_eq [N s/m] | difference |", "|---|---|---|---|---|---|---|"]
+        for d in mx["drives"]:
+            L.append(f"| {d['f']:g} | {_pm(d['k_planar'], d['k_planar_std'])} | {d['k_eq']:.4g} | "
+                     f"{100 * d['k_rel']:+.2f} % ({d['k_z']:+.2f} std) | "
+                     f"{_pm(d['c_planar'], d['c_planar_std'])} | {d['c_eq']:.4g} | "
+                     f"{100 * d['c_rel']:+.2f} % ({d['c_z']:+.2f} std) |")
+        L.append("")
     if any(e["experiment"] == "damper" for e in s["experiments"]):
         L += [_img("damper_vs_frequency.png", "dashpot k_eff and c_eff against frequency"), ""]
     L += ["## Table 3 analogue: Coulomb friction", "",

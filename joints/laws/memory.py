@@ -43,7 +43,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import Any, ClassVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -630,7 +630,7 @@ class BoucWen(MemoryTerm):
 # -- describing function by integrating the states over cycles --------------------------------
 def describing_function(terms: tuple[Term, ...] | Term, x0: float, amplitude: float,
                         omega: float, steps: int = 2000, max_cycles: int = 60,
-                        rtol: float = 1e-9) -> dict[str, float]:
+                        rtol: float = 1e-9, loop: bool = False) -> dict[str, Any]:
     """First-harmonic balance of laws with memory over the periodic cycle.
 
     The link is driven ``x = x0 + A cos(w t)`` from the unloaded state at ``x0`` (the states
@@ -646,10 +646,12 @@ def describing_function(terms: tuple[Term, ...] | Term, x0: float, amplitude: fl
     ----------
     terms : Term or tuple of Term   the joint's terms (memoryless ones too)
     x0 : float  [m]   amplitude : float  [m] > 0   omega : float  [rad/s] > 0
+    loop : bool   also return the periodic cycle: ``x`` [m] and ``force`` [N], arrays of
+        ``steps + 1`` samples over one period (the hysteresis loop)
 
     Returns
     -------
-    dict with k_eq [N/m], c_eq [N s/m], energy [J], loss_factor, cycles
+    dict with k_eq [N/m], c_eq [N s/m], energy [J], loss_factor, cycles (and x, force)
     """
     ts = (terms,) if isinstance(terms, Term) else tuple(terms)
     if not (amplitude > 0 and omega > 0):
@@ -680,6 +682,7 @@ def describing_function(terms: tuple[Term, ...] | Term, x0: float, amplitude: fl
         cycles += 1
         start = [z.copy() for z in zs]
         f[0] = force(0.0, zs)
+        zmax = max([0.0] + [float(np.max(np.abs(z))) for z in zs])
         for i in range(n):
             a = th[i]
             # the midpoint of a step never sits on a reversal (n even: theta = pi is a node);
@@ -691,7 +694,9 @@ def describing_function(terms: tuple[Term, ...] | Term, x0: float, amplitude: fl
             zs = [z + h / 6 * (p + 2 * q + 2 * r + s)
                   for z, p, q, r, s in zip(zs, k1, k2, k3, k4, strict=True)]
             f[i + 1] = force(th[i + 1], zs)
-        scale = max([float(np.max(np.abs(z))) for z in zs] + [1e-300])
+            zmax = max([zmax] + [float(np.max(np.abs(z))) for z in zs])
+        # the states' size over the cycle (not at its end, where they may pass through zero)
+        scale = max(zmax, 1e-300)
         change = max([float(np.max(np.abs(z - s))) for z, s in zip(zs, start, strict=True)]
                      + [0.0])
         if change <= rtol * scale:
@@ -702,5 +707,10 @@ def describing_function(terms: tuple[Term, ...] | Term, x0: float, amplitude: fl
     k_eq = fc / (math.pi * amplitude)
     c_eq = -fs_ / (math.pi * amplitude * omega)
     e = math.pi * c_eq * omega * amplitude**2
-    return {"k_eq": k_eq, "c_eq": c_eq, "energy": e,
-            "loss_factor": c_eq * omega / k_eq if k_eq != 0 else math.inf, "cycles": cycles}
+    out: dict[str, Any] = {"k_eq": k_eq, "c_eq": c_eq, "energy": e,
+                           "loss_factor": c_eq * omega / k_eq if k_eq != 0 else math.inf,
+                           "cycles": cycles}
+    if loop:
+        out["x"] = x0 + amplitude * np.cos(th)
+        out["force"] = f.copy()
+    return out
