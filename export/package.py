@@ -293,6 +293,11 @@ def export_fmu(boom: Boom, path: str | Path, *, fmi: int = 2, kind: str = "cs",
         step = suggest_dt(sim)
     if not (isinstance(step, (int, float)) and math.isfinite(step) and step > 0):
         raise InputError(f"export: step must be a finite time > 0 s, got {step!r}")
+    if kind == "me":
+        for j, lk in enumerate(boom.links, start=1):
+            for t in getattr(lk.law, "terms", ()):
+                if t.ME_REFUSAL:
+                    raise InputError(f"export: link {j} has a {t.type} term: {t.ME_REFUSAL}")
     ideal = _has_ideal_coulomb(boom)
     if v_reg is None:
         if kind == "me" and ideal:

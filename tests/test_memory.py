@@ -272,3 +272,38 @@ def test_fmu_state_snapshot_restores_the_internal_states(tmp_path):
     f.freeFMUstate(snap)
     f.terminate()
     f.freeInstance()
+
+
+@needs_cc
+@pytest.mark.parametrize("name", ["maxwell", "bouc_wen"])
+def test_me_fmu_with_smooth_memory_laws_equals_simulate(tmp_path, name):
+    """Model Exchange (CVode, rtol 1e-12) integrates the internal states with the mechanical
+    ones.  Started from rest with initial velocities (x = 0, so the internal states start at
+    their initial state on both sides), it meets simulate's RK4 at dt = 2.5e-5 (whose own
+    error there was measured 1.6e-9 of the response for bouc_wen, 1.2e-9 for maxwell)."""
+    from fmpy import simulate_fmu
+
+    from export.package import export_fmu
+
+    b = boom_with(LAWS[name])
+    path = tmp_path / f"me_{name}.fmu"
+    export_fmu(b, path, fmi=2, kind="me")
+    v0 = [0.3, -0.2]
+    o = simulate_fmu(str(path), stop_time=0.5, output_interval=0.01, output=["x[1]", "x[2]"],
+                     relative_tolerance=1e-12, start_values={"v[1]": v0[0], "v[2]": v0[1]})
+    t = np.round(np.asarray(o["time"]) / 0.01)
+    keep = np.concatenate([[True], np.diff(t) > 0])
+    got = np.column_stack([o["x[1]"], o["x[2]"]])[keep]
+    r = simulate(b, None, 0.5, x0=[0.0, 0.0], v0=v0, dt=2.5e-5, output_interval=0.01)
+    assert got.shape == r.x.shape
+    assert np.max(np.abs(got - r.x)) <= tol.FMU_ME_SMOOTH_REL * np.ptp(r.x)
+
+
+@pytest.mark.parametrize("name", ["jenkins", "iwan"])
+def test_me_export_of_a_slider_law_is_refused(tmp_path, name):
+    from export.package import export_fmu
+    from joints.errors import InputError
+
+    with pytest.raises(InputError, match=f"link 1 has a {name} term: .*Co-Simulation"):
+        export_fmu(boom_with(LAWS[name]), tmp_path / "x.fmu", kind="me")
+    assert list(tmp_path.iterdir()) == []

@@ -120,6 +120,8 @@ class Term:
                                    ``z`` (the law's states); run only when ``dz`` is not NULL
     C_POWER : str                  memory laws: C statements that set ``*pst``, the rate of the
                                    stored energy [W] ``sum dU/dz_i dz_i``, from ``p``, ``z``, ``dz``
+    ME_REFUSAL : str               why a Model Exchange FMU cannot hold the law ("": it can;
+                                   export refuses ``kind="me"`` with this reason otherwise)
 
     A law with memory (``N_STATES > 0``) has a force ``force_state(x, v, z)`` that depends on
     its internal states ``z`` as well, which evolve by ``state_rate(x, v, z)`` from
@@ -145,6 +147,7 @@ class Term:
     N_STATES: ClassVar[int] = 0
     C_RATE: ClassVar[str] = ""
     C_POWER: ClassVar[str] = ""
+    ME_REFUSAL: ClassVar[str] = ""
 
     std: Mapping[str, float] = field(default_factory=dict, kw_only=True, compare=False)
 

@@ -274,6 +274,9 @@ class Jenkins(MemoryTerm):
     """
 
     type: ClassVar[str] = "jenkins"
+    ME_REFUSAL: ClassVar[str] = (
+        "its slider's state rate jumps between stick and slip, and Model Exchange has no event "
+        "indicators for that switch (the ODE solver fails or drifts): export Co-Simulation")
     PARAMS: ClassVar[tuple[str, ...]] = ("k", "fs")
     UNITS: ClassVar[dict[str, str]] = {"k": "N/m", "fs": "N"}
     NONNEGATIVE: ClassVar[tuple[str, ...]] = ("k", "fs")
@@ -412,6 +415,9 @@ class Iwan(MemoryTerm):
     """
 
     type: ClassVar[str] = "iwan"
+    ME_REFUSAL: ClassVar[str] = (
+        "its slider's state rate jumps between stick and slip, and Model Exchange has no event "
+        "indicators for that switch (the ODE solver fails or drifts): export Co-Simulation")
     PARAMS: ClassVar[tuple[str, ...]] = ("fs", "kt", "chi", "beta")
     UNITS: ClassVar[dict[str, str]] = {"fs": "N", "kt": "N/m", "chi": "1", "beta": "1"}
     NONNEGATIVE: ClassVar[tuple[str, ...]] = ("fs", "kt", "beta")
