@@ -86,6 +86,7 @@ def data_header(lay: Layout, step: float, source: str = "", token: str = TOKEN_P
     nominal = [lay.by_vr[b["STATE"] + k].nominal or 1.0 for k in range(ns)]
     g = lay.by_name["gravity.g"].start
     offload = lay.by_name["gravity.offload"].start
+    assert g is not None and offload is not None  # the layout starts both parameters
     names: list[str | None] = [None] * lay.vr_end
     for v in lay.variables:
         names[v.vr] = v.name

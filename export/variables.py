@@ -83,7 +83,8 @@ def fmi_unit(unit: str) -> tuple[str, dict[str, int]]:
     if unit == "1":
         return "1", {}
     num, _, den = unit.partition("/")
-    parts, exps = [[], []], {"kg": 0, "m": 0, "s": 0}
+    parts: list[list[str]] = [[], []]
+    exps = {"kg": 0, "m": 0, "s": 0}
     for side, text in enumerate((num, den)):
         for tok in text.split():
             sym, _, power = tok.partition("^")

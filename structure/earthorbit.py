@@ -100,7 +100,7 @@ def _links(res: ModalResult) -> tuple[LinkProperties, ...]:
     for j, st in enumerate(res.equilibrium.links):
         amp = None if lin.amplitude is None else float(lin.amplitude[j])
         note = "; ".join(m for m in (st.message, lin.links[j].message if lin.links else "") if m)
-        out.append(LinkProperties(st.x0, st.load, tuple(st.band), float(lin.k[j]), float(lin.c[j]),
+        out.append(LinkProperties(st.x0, st.load, st.band, float(lin.k[j]), float(lin.c[j]),
                                   lin.method, amp, lin.frequency, bool(lin.kinks[j]), note,
                                   lin.links[j] if lin.links else None))
     return tuple(out)
@@ -208,11 +208,11 @@ class EarthOrbit:
         lines += ["", f"{'mode':>4} {'kind':>10} {'f earth':>10} {'f orbit':>10} {'df':>8} "
                       f"{'zeta earth':>11} {'zeta orbit':>11} {'dzeta':>10} {'MAC':>6}",
                   f"{'':>4} {'':>10} {'[Hz]':>10} {'[Hz]':>10} {'[%]':>8} {'':>11} {'':>11} {'':>10} {'':>6}"]
-        for r, d in enumerate(self.mode_differences(), start=1):
-            kind = d["kind"][0] if d["kind"][0] == d["kind"][1] else "/".join(d["kind"])
-            lines.append(f"{r:>4} {kind:>10} {d['earth_frequency']:>10.5g} {d['orbit_frequency']:>10.5g} "
-                         f"{_pct(d['df_rel']):>8} {_num(d['earth_damping_ratio']):>11} "
-                         f"{_num(d['orbit_damping_ratio']):>11} {_num(d['dzeta']):>10} {d['mac']:>6.3f}")
+        for r, md in enumerate(self.mode_differences(), start=1):
+            kind = md["kind"][0] if md["kind"][0] == md["kind"][1] else "/".join(md["kind"])
+            lines.append(f"{r:>4} {kind:>10} {md['earth_frequency']:>10.5g} {md['orbit_frequency']:>10.5g} "
+                         f"{_pct(md['df_rel']):>8} {_num(md['earth_damping_ratio']):>11} "
+                         f"{_num(md['orbit_damping_ratio']):>11} {_num(md['dzeta']):>10} {md['mac']:>6.3f}")
         return "\n".join(lines)
 
 

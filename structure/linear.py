@@ -132,7 +132,7 @@ def assemble(masses: ArrayLike, k: ArrayLike, c: ArrayLike,
     B[np.arange(n)[has], inner[has]] = -1.0
     K = B.T @ (k[:, None] * B)
     C = B.T @ (c[:, None] * B)
-    M = np.diag(np.concatenate([[float(base_mass)], m]) if free else m)
+    M = np.diag(np.concatenate([[float(base_mass)], m]) if base_mass is not None else m)
     return M, K, C
 
 

@@ -102,6 +102,7 @@ def _run(args: argparse.Namespace) -> int:
 
     t_end = number("--t-end", args.t_end, positive=True)
     step = number("--step", args.step, positive=True)
+    assert t_end is not None  # --t-end is required
     refuse_output_over_inputs(args.output, [("the FMU", args.fmu)]
                               + ([("the --input force file", args.input)] if args.input else []))
     chatty = sys.stderr.isatty() and not args.json

@@ -7,9 +7,12 @@ import json
 import math
 import sys
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from joints.errors import InputError
+
+if TYPE_CHECKING:
+    from joints.io.record import BoomRecord, Record
 
 EPILOG = """\
 examples:
@@ -96,7 +99,7 @@ def _load(args: argparse.Namespace) -> tuple[Any, Any, bool, Any]:
     suffix = model.suffix.lower()
     if suffix == ".json":
         joint = load_joint(model)
-        record = load_record(args.measured, fs=fs, columns=columns)
+        record: Record | BoomRecord = load_record(args.measured, fs=fs, columns=columns)
         if args.mass is not None:
             mass, estimate = args.mass, False
         elif joint.test_mass is not None:
@@ -117,7 +120,7 @@ def _load(args: argparse.Namespace) -> tuple[Any, Any, bool, Any]:
         raise InputError(f"{model}: MODEL must be a joint file (.json) or a boom file (.toml)")
     refuse_clobber(_inputs(args, boom), folders={"-o": (out, _owns)})
     if any(getattr(record, c) is None for c in ("v", "a")):
-        record = complete(record)
+        record = complete(record)  # type: ignore[type-var]  # mypy does not split the union over R
     if args.windows > max(1, record.n // MIN_WINDOW_SAMPLES):
         raise InputError(f"--windows {args.windows}: the record has {record.n} samples; at most "
                          f"{max(1, record.n // MIN_WINDOW_SAMPLES)} windows of "
@@ -243,8 +246,10 @@ def _run(args: argparse.Namespace) -> int:
         for i, s in enumerate(d.accepted, 1):
             where = "" if d.rig else f" link {s.link}"
             params = ", ".join(f"{k} = {v:.4g}" for k, v in s.params.items())
+            gap_after = s.gap_after
+            assert gap_after is not None  # an accepted step was simulated
             print(f"  step {i}: {s.effect}{where} ({params}); gap {s.gap_before.overall:.4g} -> "
-                  f"{s.gap_after.overall:.4g}")
+                  f"{gap_after.overall:.4g}")
         print(f"wrote {out}/report.json, {', '.join(files)} and figures")
     return 0
 

@@ -139,6 +139,7 @@ def _run(args: argparse.Namespace) -> int:
     if chatty:
         print(f"  .. harmonic balance, {H} harmonics, {pb.basis.n_time} samples", file=sys.stderr)
     if args.band is not None:
+        assert force is not None
         br = frequency_response(pb, force, f1, f2, points=points)
     else:
         assert freq is not None

@@ -215,6 +215,7 @@ def _run(args: argparse.Namespace) -> int:
     if args.calibration is not None:
         from joints.measure.calibration import calibrate
 
+        assert cal_mass is not None  # --calibration needs --cal-mass (checked above)
         calibration = calibrate(load_record(args.calibration, fs=fs, columns=columns), cal_mass)
     progress = None
     if not args.json and sys.stderr.isatty():

@@ -140,6 +140,7 @@ def _run(args: argparse.Namespace) -> int:
     from joints.io.files import refuse_clobber
     from joints.io.jointfile import load_joint
     from joints.laws.passivity import check_energy
+    from joints.laws.surface import Surface
     from joints.linearize.linearization import secant, secant_sweep, tangent, valid_range
     from joints.linearize.reference import earth_vs_space, space_state
 
@@ -190,7 +191,7 @@ def _run(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(out, allow_nan=False))
         return 0
-    terms = f": {' + '.join(law.types())}" if kind == "surface" else ""
+    terms = f": {' + '.join(law.types())}" if isinstance(law, Surface) else ""
     print(f"joint {args.joint} ({kind}{terms})")
     if es is not None:
         _print_state("earth (1 g)", es.earth.tangent, es.earth.secant, es.earth.state)

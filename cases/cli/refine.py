@@ -100,7 +100,11 @@ def _run(args: argparse.Namespace) -> int:
         raise InputError(f"{args.joint}: holds no test_mass; give --mass (the test mass in kg)")
     record = load_record(args.record)
     law = joint.law("table" if args.table else "surface")
-    m0 = mass if mass is not None else joint.test_mass.value
+    if mass is not None:
+        m0 = mass
+    else:
+        assert joint.test_mass is not None  # checked above
+        m0 = joint.test_mass.value
     ref = refine(law, m0, record, estimate_mass=mass is None, n_segments=n_seg,
                  segment_length=seg_len)
     save_joint(refined_joint(joint, ref), args.output)

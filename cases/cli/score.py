@@ -5,9 +5,13 @@ from __future__ import annotations
 import argparse
 import json
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from cases.cli.args import number
 from joints.errors import InputError
+
+if TYPE_CHECKING:
+    from joints.io.record import BoomRecord, Record
 
 EPILOG = """\
 examples:
@@ -41,7 +45,7 @@ def _run(args: argparse.Namespace) -> int:
         if mass is not None:
             raise InputError("--mass applies to a joint file; a boom file states its masses")
         boom = load_boom(model)
-        record = load_boom_record(args.record)
+        record: Record | BoomRecord = load_boom_record(args.record)
     else:
         from joints.io.jointfile import load_joint
         from joints.io.recordio import load_record

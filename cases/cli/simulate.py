@@ -67,6 +67,7 @@ def _start_state(path: str) -> tuple[list[float], list[float]]:
         rec = load_record(p)
         if rec.x is None or rec.v is None:
             rec = complete(rec)
+        assert rec.x is not None and rec.v is not None  # complete() derives both
         return [float(rec.x[0])], [float(rec.v[0])]
     except InputError as first:
         try:
@@ -118,6 +119,7 @@ def _run(args: argparse.Namespace) -> int:
     if args.plot is not None and Path(args.plot).resolve() == Path(args.output).resolve():
         raise InputError("-o and --plot name the same path")
     note = gravity_note(args.boom)
+    load: excitation.Load | None
     if args.input:
         load = excitation.load_forces_csv(args.input)
         if t_end is None:

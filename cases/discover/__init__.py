@@ -91,7 +91,8 @@ def _rig_case(name: str, element: Any, expected: str | None, inst: Any, cal: Any
     truth_terms = {t.type: t.params for t in run.truth.surface.terms if t.type != "linear"}
     if isinstance(element, AirDashpot):
         truth_terms = {"maxwell": {"k": element.k_air, "c": element.c}}
-    got = d.accepted[0].params if d.accepted else (stop.params if named_only else {})
+    got = d.accepted[0].params if d.accepted else (
+        stop.params if stop is not None and named_only else {})
     found = named[0] if named else named_only
     return {
         "name": name, "hidden": expected, "named": found, "added": named,
@@ -112,6 +113,8 @@ def _figures(d: Discovery, out: Path, stem: str, label: str, dpi: int) -> list[s
     if step is not None:
         link = step.link or 1
         ev = next(e for e in step.evidence if e.link == link)
+        # the studies' joints sit on a fixed base, so every link is observable and ranked
+        assert ev.residual is not None and ev.ranking is not None
         fig = dp.residual_figure(ev.residual, title=f"{label}: residual of the model as given "
                                                     f"(link {link}; {ev.residual.explained:.0%} "
                                                     "a function of the state)")
@@ -123,7 +126,7 @@ def _figures(d: Discovery, out: Path, stem: str, label: str, dpi: int) -> list[s
     node = d.boom.n_nodes
     fig = dp.overlay_figure(d.first, d.last if d.accepted else None, node=node,
                             title=f"{label}: node {node}, measured, model as given and with "
-                                  f"{', '.join(s.effect for s in d.accepted) or 'nothing'} added")
+                                  f"{', '.join(str(s.effect) for s in d.accepted) or 'nothing'} added")
     save_png(fig, out / f"{stem}_overlay.png", dpi=dpi)
     names.append(f"{stem}_overlay.png")
     return names
@@ -157,7 +160,8 @@ def _boom_case(hidden: tuple[int, Any] | None, duration: float, fs: float, out: 
         "params": d.accepted[0].params if d.accepted else {},
         "gap_before": d.first.gap.overall, "gap_after": d.last.gap.overall,
         "gap_ratio": d.last.gap.overall / d.first.gap.overall, "truth_gap": truth_gap,
-        "links_explained": {e.link: e.residual.explained for e in step.evidence},
+        "links_explained": {e.link: None if e.residual is None else e.residual.explained
+                            for e in step.evidence},
         "message": d.message, "seconds": dt, "figures": figs,
     }
 
@@ -168,8 +172,11 @@ def _boom_figures(d: Discovery, out: Path, stem: str, dpi: int) -> list[str]:
     fig = Figure(figsize=(15.0, 4.6), layout="constrained")
     # one force scale for all links, so that the wrong joint stands out at a glance
     zmax = max(float(np.nanmax(np.abs(np.where(e.residual.map.valid, e.residual.map.mean,
-                                                np.nan)))) for e in step.evidence)
+                                                np.nan)))) for e in step.evidence
+               if e.residual is not None)
     for k, ev in enumerate(step.evidence, start=1):
+        if ev.residual is None:  # a link the record does not observe has no map to draw
+            continue
         ax = fig.add_subplot(1, len(step.evidence), k, projection="3d")
         dp.plot_residual_surface(ev.residual, ax,
                                  title=f"link {ev.link}: {ev.residual.explained:.0%} a function "

@@ -315,6 +315,7 @@ def _problem(x: ArrayLike, v: ArrayLike, force: ArrayLike, model: Surface | Tabl
 def _candidate_columns(eff: Effect, nl: float | None, p: _Problem) -> Array:
     """Columns of the candidate's linear parameters for nonlinear parameter value ``nl``."""
     if eff.type == "maxwell":
+        assert nl is not None  # the relaxation time is maxwell's searched parameter
         return _maxwell_state(p.t, p.x, float(nl))[:, None]
     return _term_with_nl(TERM_TYPES[eff.type], nl).basis(p.x, p.v)
 
@@ -323,7 +324,7 @@ def _term_with_nl(cls: type[Term], nl: float | None) -> Term:
     name = cls.search_param()
     if name is None or nl is None:
         return cls()
-    return cls(**{name: float(nl)})
+    return cls(**{name: float(nl)})  # type: ignore[arg-type]  # PARAMS are the subclass fields
 
 
 def _nl_name(eff: Effect) -> str | None:
@@ -528,7 +529,7 @@ def _evidence(eff: Effect, params: Mapping[str, float], p: _Problem) -> str:
         return (f"memory: series spring {g['k']:.3g} N/m relaxing in tau = {tau:.3g} s "
                 f"(stiffness rises with frequency near 1/(2 pi tau) = {1 / (2 * math.pi * tau):.3g} Hz)")
     try:
-        term = TERM_TYPES[eff.type](**params)
+        term = TERM_TYPES[eff.type](**params)  # type: ignore[arg-type]  # PARAMS are the subclass fields
     except InputError:
         return ""
     return term.evidence(p.x, p.v)
@@ -539,6 +540,7 @@ def _build(eff: Effect, nl: float | None, lin: Array) -> tuple[dict[str, float],
     """Parameters and term from the nonlinear value and the linear coefficients."""
     if eff.type == "maxwell":
         k = float(lin[0])
+        assert nl is not None  # the relaxation time is maxwell's searched parameter
         params = {"k": k, "c": k * float(nl)}
         ok = k > 0
         return params, None, "" if ok else "fitted series stiffness is not positive"
@@ -548,9 +550,10 @@ def _build(eff: Effect, nl: float | None, lin: Array) -> tuple[dict[str, float],
         params[q] = float(val)
     nlname = _nl_name(eff)
     if nlname is not None:
+        assert nl is not None  # an effect with a searched parameter was fitted with one
         params[nlname] = float(nl)
     try:
-        term = cls(**params)
+        term = cls(**params)  # type: ignore[arg-type]  # PARAMS are the subclass fields
     except InputError as exc:   # e.g. fc < 0: the data want the opposite of friction
         return params, None, str(exc)
     problem = term.problem()

@@ -51,7 +51,7 @@ import dataclasses
 import math
 from collections.abc import Collection, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -388,8 +388,8 @@ class _Projector:
     def __init__(self, design: _Design, x: Array, v: Array, y: Array, a: Array | None,
                  w: Array | None):
         self.design, self.x, self.v, self.a = design, x, v, a
-        self.sw = None if w is None else np.sqrt(w)
-        self.y = y if w is None else y * self.sw
+        self.sw: Array | None = None if w is None else np.sqrt(w)
+        self.y = y if self.sw is None else y * self.sw
         moving = {q.term for q in design.nonlinear}
         self.cache = {i: design.basis(t, x, v) for i, t in enumerate(design.terms)
                       if i not in moving}
@@ -565,7 +565,7 @@ def _solve_scaled(G: Array, b: Array, labels: Sequence[str]) -> tuple[Array, Arr
     zero = d <= 0
     if np.any(zero):
         raise NumericalError(
-            f"fit: column(s) {[labels[i] for i in np.flatnonzero(zero)]} are zero over the "
+            f"fit: column(s) {[labels[int(i)] for i in np.flatnonzero(zero)]} are zero over the "
             "data, so their parameters cannot be identified (a gap wider than every |x|, "
             "a term the motion never exercises?)")
     Gs = G / np.outer(d, d)
@@ -592,13 +592,14 @@ def _final(design: _Design, theta: Array, x: Array, v: Array, y: Array, a: Array
     if n_blocks == 1 and blocks and n >= N_BLOCKS * MIN_BLOCK_SAMPLES:
         # a short record: the block scores come from a second pass, the values from the first
         S_cov = _accumulate(design, terms, x, v, y, a, w, N_BLOCKS, chunk, y_shift)
-    ZZ, Zy = sum(S.ZZ), sum(S.Zy)
+    # the block lists are never empty, so each sum is an array
+    ZZ, Zy = cast(Array, sum(S.ZZ)), cast(Array, sum(S.Zy))
     P = int(design.active.sum())
     Q = len(design.nonlinear)
     beta, Ginv, cond_lin = _solve_scaled(ZZ[:P, :P], Zy[:P], labels[:P])
     nw = sum(S.n)
     yy = sum(S.yy)
-    rss = yy - 2.0 * beta @ Zy[:P] + beta @ ZZ[:P, :P] @ beta
+    rss = float(yy - 2.0 * beta @ Zy[:P] + beta @ ZZ[:P, :P] @ beta)
     if rss < 1e-9 * yy:  # the sums cancel to noise: recompute the residual explicitly
         r = y - _matvec(design.columns(terms, x, v, a), beta)
         rss = float(r @ r) if w is None else float(w @ (r * r))
@@ -710,8 +711,8 @@ def _fit(x: Array, v: Array, y: Array, a: Array | None, w: Array | None,
         bad = None
         for j, lb in enumerate(labels[: len(beta)]):
             tn, _, pn = lb.partition(".")
-            t = ts[tnames.index(tn)] if tn in tnames else None
-            if t is not None and pn in t.NONNEGATIVE and beta[j] < 0:
+            owner = ts[tnames.index(tn)] if tn in tnames else None
+            if owner is not None and pn in owner.NONNEGATIVE and beta[j] < 0:
                 bad = lb
                 break
         if bad is None:

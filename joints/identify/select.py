@@ -231,9 +231,9 @@ def select_terms(x: ArrayLike, v: ArrayLike, f: ArrayLike, *, a: ArrayLike | Non
             stop = f"{current.label} already fits to rounding error"
             break
         step += 1
-        scored = [_score(_move(current.terms, c), xs, vs, fs, as_, folds, step)
+        scored = [_score(moved, xs, vs, fs, as_, folds, step)
                   for c in dict.fromkeys(remaining)  # a repeated type is one model per step
-                  if _move(current.terms, c) is not None]
+                  if (moved := _move(current.terms, c)) is not None]
         if not scored:
             stop = "no candidate applies to the model"
             break

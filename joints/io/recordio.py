@@ -476,7 +476,7 @@ def _read_tdms(p: Path) -> _Table:
     cols = _collect(str(p), items)
     if "t" not in cols and increment is not None and increment > 0 and cols:
         n = next(iter(cols.values())).shape[0]
-        cols = {"t": np.arange(n) * increment, **cols}
+        cols = {"t": np.arange(n, dtype=float) * increment, **cols}
     return _Table(str(p), "tdms", cols, lambda row: f"sample {row + 1}", {})
 
 

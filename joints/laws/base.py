@@ -319,6 +319,11 @@ class Term:
         shape = np.broadcast(_arr(x), _arr(v)).shape
         return np.zeros((*shape, self.N_STATES))
 
+    def rate_bound(self, d_ref: float, w_ref: float) -> float:
+        """Upper bound [1/s] of ``|d(dz/dt)/dz|``, the fastest rate of the internal states over
+        ``|x| <= d_ref`` [m], ``|v| <= w_ref`` [m/s] (0: no states, or none that bounds the step)."""
+        return 0.0
+
     def stored_energy(self, z: ArrayLike) -> Array:
         """Energy [J] stored in the internal states ``z`` (..., N_STATES); 0 at rest."""
         z = _arr(z)

@@ -95,10 +95,6 @@ class MemoryTerm(Term):
     def step_bounds(self, d0: float, w0: float, d_ref: float, w_ref: float) -> tuple[float, float]:
         return abs(self._slope()), 0.0
 
-    def rate_bound(self, d_ref: float, w_ref: float) -> float:
-        """Upper bound [1/s] of ``|d(dz/dt)/dz|``, the fastest rate of the internal states."""
-        return 0.0
-
     def static_state(self, x: ArrayLike) -> Array:
         """States after ``x`` [m] applied slowly from rest: ``dz/dx`` integrated along the path.
 

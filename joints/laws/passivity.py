@@ -235,6 +235,7 @@ def check_energy(law: Law, *, x_range: tuple[float, float] | None = None,
                 for V in v_max * np.arange(1, nv + 1) / nv:
                     freq = V / (2.0 * math.pi * A)
                     q = secant(law, float(x0), float(A), float(freq))
+                    assert q.energy_per_cycle is not None  # a secant always has it
                     E = float(q.energy_per_cycle)
                     e_std = float(q.energy_std) if q.energy_std is not None else 0.0
                     o = Orbit(float(x0), float(A), float(freq), E, e_std)

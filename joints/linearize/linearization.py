@@ -696,11 +696,12 @@ def _memory_secant(law: Surface, x0: float, A: float, freq: float) -> Linearizat
     w = _TWO_PI * freq
     mem = [t for t in law.terms if t.N_STATES]
     closed = [t.secant(A, w) for t in mem] if x0 == 0.0 else [None]
+    pairs = [cf for cf in closed if cf is not None]
     notes = []
-    if all(cf is not None for cf in closed):
+    if len(pairs) == len(closed):
         rest = Surface(tuple(t for t in law.terms if not t.N_STATES))
-        k = sum(cf[0] for cf in closed)  # type: ignore[index]
-        c = sum(cf[1] for cf in closed)  # type: ignore[index]
+        k = sum((cf[0] for cf in pairs), 0.0)
+        c = sum((cf[1] for cf in pairs), 0.0)
         mean = 0.0
         if rest.terms:
             kr, cr, mean, _ = _harmonic_law(rest, x0, A, w)

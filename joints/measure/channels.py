@@ -63,7 +63,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, TypeVar
+from typing import Any, TypeVar, cast
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -611,10 +611,11 @@ def complete(record: R, *, f_max: float | None = None, tol: float = 1e-3,
                          f"removed, zero-phase high-pass at {fl:.4g} Hz")
         return integrate(y, dt, k, f_low=fl, degree=degree)
 
+    # one channel at least is present (checked above): a when x and v are not, x when a and v are not
     if v is None:
-        v = d(x, 1, "v") if x is not None else i(a, 1, "v", "a")
+        v = d(x, 1, "v") if x is not None else i(cast(Array, a), 1, "v", "a")
     if a is None:
-        a = d(v, 1, "a") if v_measured else d(x, 2, "a")
+        a = d(v, 1, "a") if v_measured else d(cast(Array, x), 2, "a")
     if x is None:
         x = i(v, 1, "x", "v" if v_measured else "v (itself integrated from a)")
     meta: dict[str, Any] = {**record.meta, "derived": {**record.meta.get("derived", {}),
@@ -685,7 +686,8 @@ def estimate_drift(a: ArrayLike, dt: float, *, x: ArrayLike | None = None,
         raise InputError(f"f_cut must be a frequency in (0, fs/2) Hz, got {f_cut!r}")
     if x is None and v is None:
         return lowpass(arr, dt, f_cut, taper=True)
-    ref_sig, deriv = (_as_series(x, "x"), 2) if x is not None else (_as_series(v, "v"), 1)
+    # not both are None (returned above)
+    ref_sig, deriv = (_as_series(x, "x"), 2) if x is not None else (_as_series(cast(ArrayLike, v), "v"), 1)
     if ref_sig.shape != arr.shape:
         raise InputError(f"a has shape {arr.shape}, the reference channel {ref_sig.shape}")
     stencil = savgol_design(dt, min(0.1 / dt, 8.0 * f_cut), deriv, 1e-3,

@@ -273,17 +273,17 @@ def _refit(boom: Boom, rec: BoomRecord, j: int, cand: Candidate,
 
     law = boom.links[j].law
     assert isinstance(law, Surface)
+    assert cand.term is not None  # a candidate that earns its place and is addable has a term
     ins = insitu(boom, rec)
     y, cols = _link_force_target(ins, rec, boom, j, estimate_mass)
     terms = list(law.terms) + [cand.term]
     try:
         fit = fit_surface(ins.d[:, j], ins.w[:, j], y, terms,
                           a=None if cols is None else cols["mass"])
+        note = "" if fit.success else f"refit: {fit.message}"
     except (InputError, NumericalError) as exc:
         fit = None
         note = f"refit failed ({exc}); the screening fit is used"
-    else:
-        note = "" if fit.success else f"refit: {fit.message}"
     if fit is None or not fit.success:
         quick = refit_surface(law, cand)
         mass = cand.refit.get("mass") if estimate_mass else None
@@ -351,9 +351,9 @@ def discover(boom: Boom, record: Record | BoomRecord, *, estimate_mass: bool = F
         evidence = _evidence(current, rec, estimate_mass, effects, folds, min_gain, grid)
         choices = _choices(evidence)
         if not choices:
-            ranked = [e for e in evidence if e.ranking is not None]
-            why = ranked[0].ranking.message if len(ranked) == 1 else "; ".join(
-                f"link {e.link}: {e.ranking.message}" for e in ranked)
+            ranked = [(e.link, e.ranking) for e in evidence if e.ranking is not None]
+            why = ranked[0][1].message if len(ranked) == 1 else "; ".join(
+                f"link {link}: {r.message}" for link, r in ranked)
             message = (why if len(ranked) == 1 else
                        f"nothing explains the residual better than noise on any link ({why})")
             steps.append(Step(None, None, {}, cmp_cur.gap, None, False, message, evidence,
@@ -418,8 +418,10 @@ def discover(boom: Boom, record: Record | BoomRecord, *, estimate_mass: bool = F
         break
     added = [s for s in steps if s.accepted]
     if added:
+        gap_final = added[-1].gap_after
+        assert gap_final is not None  # an accepted step was simulated
         message = (f"added {', '.join(f'{s.effect} (link {s.link})' for s in added)}: gap "
-                   f"{initial.gap.overall:.4g} -> {added[-1].gap_after.overall:.4g}; "
+                   f"{initial.gap.overall:.4g} -> {gap_final.overall:.4g}; "
                    + message)
     m0 = boom.masses[0] if rig else None
     return Discovery(boom, current, tuple(steps), message, initial, rig, m0,

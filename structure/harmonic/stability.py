@@ -30,6 +30,7 @@ of the whole chain: the two nearest 1 (nearest 0) are left out.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 import scipy.linalg
@@ -54,8 +55,11 @@ def _omega_max(pb: Problem) -> float:
     return float(np.sqrt(max(np.max(np.abs(lam)), 1e-300)))
 
 
-def floquet_multipliers(pb: Problem, Q: Array, w: float) -> NDArray[np.complex128] | None:
-    """The ``2 n_dof`` Floquet multipliers (module notes); None for laws with memory."""
+def floquet_multipliers(pb: Problem, Q: Array, w: float) -> NDArray[np.inexact[Any]] | None:
+    """The ``2 n_dof`` Floquet multipliers (module notes); None for laws with memory.
+
+    A real array when every multiplier is real (``numpy.linalg.eigvals``), else complex.
+    """
     kxs, kvs = link_slopes(pb, Q, w)
     if any(k.ndim != 1 for k in (*kxs, *kvs)):
         return None
@@ -129,7 +133,7 @@ def hill_exponents(pb: Problem, ev: Evaluation, w: float) -> NDArray[np.complex1
     return lam[keep]
 
 
-def stable_multipliers(pb: Problem, mu: NDArray[np.complex128]) -> bool:
+def stable_multipliers(pb: Problem, mu: NDArray[np.inexact[Any]]) -> bool:
     """True when every multiplier (a free base's two rigid-body ones left out) has ``|mu| < 1``."""
     mu = np.asarray(mu)
     if pb.free:

@@ -53,7 +53,7 @@ import math
 from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -378,7 +378,8 @@ def _free(law: Surface | Table, mass: float, parts: list[Segments]) -> SimError:
         return errs[0]
 
     def pool(vals: list[float | None]) -> float | None:
-        return None if vals[0] is None else float(np.sqrt(np.mean(np.square(vals))))
+        # a channel is in every record or in none (vals[0] tells)
+        return None if vals[0] is None else float(np.sqrt(np.mean(np.square(cast(list[float], vals)))))
 
     return SimError(pool([e.rmse_x for e in errs]), pool([e.nrmse_x for e in errs]),  # type: ignore[arg-type]
                     pool([e.rmse_v for e in errs]), pool([e.nrmse_v for e in errs]))

@@ -57,7 +57,7 @@ import dataclasses
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -412,7 +412,7 @@ def _internal_start(boom: Boom, xs: Array, state: str) -> Array:
     d = np.diff(x)
     parts = []
     for j, i, _ in lay:
-        t = boom.links[j].law.terms[i]
+        t = cast(Surface, boom.links[j].law).terms[i]  # memory terms are on surfaces only
         parts.append(t.static_state(float(d[j])) if d[j] != 0.0 else t.initial_state())
     return np.concatenate(parts)
 
@@ -457,7 +457,7 @@ class _Reference:
         self.nz = 0
         offsets = {(j, i): off for j, i, off in internal_layout(boom)}
         for j, i, _ in internal_layout(boom):
-            self.nz += boom.links[j].law.terms[i].N_STATES
+            self.nz += cast(Surface, boom.links[j].law).terms[i].N_STATES  # surfaces only
         for key, idx in groups.items():
             law = laws[key]
             mem = None
@@ -484,7 +484,7 @@ class _Reference:
         for law, idx, halves, mem in self.groups:
             dj, wj = d[idx], w[idx]
             if mem is not None:
-                fj = self._memory_force(law, mem, y, dj, wj, zrate, mpow, idx)
+                fj = self._memory_force(cast(Surface, law), mem, y, dj, wj, zrate, mpow, idx)
                 f[idx] = fj
                 if parts is not None and halves is not None:
                     parts[idx] = halves[0].force(dj, wj)

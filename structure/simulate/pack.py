@@ -221,7 +221,8 @@ class PackedBoom:
 
     def internal_names(self) -> list[str]:
         """Names of the internal states, ``"link{j}.{type}{t}.z[{i}]"`` (j, t, i 1-based)."""
-        names, seen = [], {}
+        names: list[str] = []
+        seen: dict[tuple[int, str], int] = {}
         for link, code, nz in zip(self.term_link.tolist(), self.term_type.tolist(),
                                   self.term_nstate, strict=True):
             kind = _TYPE_BY_CODE[code]
@@ -246,7 +247,8 @@ class PackedBoom:
         ``t`` counts the terms of that type on the link from 1, so names are unique; the
         order is that of the used slots in ``term_param``.  Export names FMU parameters so.
         """
-        names, seen = [], {}
+        names: list[str] = []
+        seen: dict[tuple[int, str], int] = {}
         for link, code in zip(self.term_link.tolist(), self.term_type.tolist(), strict=True):
             kind = _TYPE_BY_CODE[code]
             seen[(link, kind)] = seen.get((link, kind), 0) + 1

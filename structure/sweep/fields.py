@@ -82,7 +82,7 @@ def get_field(boom: Boom, name: str) -> float:
     if kind == "node":
         return float(boom.masses[at])
     j, ti, par = at
-    return float(getattr(boom.links[j].law.terms[ti], par))  # type: ignore[union-attr]
+    return float(getattr(boom.links[j].law.terms[ti], par))
 
 
 def set_field(boom: Boom, name: str, value: float) -> Boom:

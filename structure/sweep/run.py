@@ -165,7 +165,7 @@ def _eta_bar() -> Any:
     from dask.diagnostics import ProgressBar
     from dask.utils import format_time
 
-    class EtaBar(ProgressBar):  # type: ignore[misc]
+    class EtaBar(ProgressBar):
         def _draw_bar(self, frac: float, elapsed: float) -> None:
             bar = "#" * int(self._width * frac)
             eta = format_time(elapsed * (1 - frac) / frac) if frac > 0 else "?"
