@@ -101,6 +101,7 @@ def _run(args: argparse.Namespace) -> int:
 
     t_end = number("--t-end", args.t_end, positive=True)
     step = number("--step", args.step, positive=True)
+    assert t_end is not None  # --t-end is required
     refuse_clobber({"FMU": args.fmu, "--input force file": args.input},
                    files={"-o": args.output})
     chatty = sys.stderr.isatty() and not args.json

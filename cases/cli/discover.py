@@ -7,9 +7,12 @@ import json
 import math
 import sys
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from joints.errors import InputError
+
+if TYPE_CHECKING:
+    from joints.io.record import BoomRecord, Record
 
 EPILOG = """\
 examples:
@@ -97,7 +100,7 @@ def _load(args: argparse.Namespace) -> tuple[Any, Any, Any]:
     boom = joint = None
     if suffix == ".json":
         joint = load_joint(model)
-        record = load_record(args.measured, fs=fs, columns=columns)
+        record: Record | BoomRecord = load_record(args.measured, fs=fs, columns=columns)
         if args.mass is None and joint.test_mass is None:
             raise InputError(f"{model}: the rig's test mass is unknown: give --mass M, or a joint "
                              "file with a 'test_mass'")
@@ -110,7 +113,7 @@ def _load(args: argparse.Namespace) -> tuple[Any, Any, Any]:
     else:
         raise InputError(f"{model}: MODEL must be a joint file (.json) or a boom file (.toml)")
     if any(getattr(record, c) is None for c in ("v", "a")):
-        record = complete(record)
+        record = complete(record)  # type: ignore[type-var]  # mypy does not split the union over R
     if args.windows > max(1, record.n // MIN_WINDOW_SAMPLES):
         raise InputError(f"--windows {args.windows}: the record has {record.n} samples; at most "
                          f"{max(1, record.n // MIN_WINDOW_SAMPLES)} windows of "
@@ -232,8 +235,10 @@ def _run(args: argparse.Namespace) -> int:
         for i, s in enumerate(d.accepted, 1):
             where = "" if d.rig else f" link {s.link}"
             params = ", ".join(f"{k} = {v:.4g}" for k, v in s.params.items())
+            gap_after = s.gap_after
+            assert gap_after is not None  # an accepted step was simulated
             print(f"  step {i}: {s.effect}{where} ({params}); gap {s.gap_before.overall:.4g} -> "
-                  f"{s.gap_after.overall:.4g}")
+                  f"{gap_after.overall:.4g}")
         print(f"wrote {out}/report.json, {', '.join(files)} and figures")
     return 0
 
