@@ -330,15 +330,28 @@ def write_report(path: str | os.PathLike[str], s: dict[str, Any]) -> None:
               + (f", reduced chi-square {mx['chi2_red']:.3g} over {mx['dof']} degrees of "
                  "freedom" if mx["chi2_red"] is not None else
                  " (one drive: exactly determined, nothing left to check it against)")
-              + ". What that one law gives at each drive, against the planar fit there:", "",
-              "| drive [Hz] | planar k_eff [N/m] | Maxwell k_eq [N/m] | difference | planar "
-              "c_eff [N s/m] | Maxwell c_eq [N s/m] | difference |", "|---|---|---|---|---|---|---|"]
+              + ". What that one law gives at each drive, against the planar fit there "
+              "(difference: Maxwell minus planar, in % and in the planar fit's standard "
+              "errors) and against the rig's truth:", "",
+              "| drive [Hz] | planar k_eff [N/m] | Maxwell k_eq [N/m] | difference | truth "
+              "k_eff | planar c_eff [N s/m] | Maxwell c_eq [N s/m] | difference | truth c_eff |",
+              "|---|---|---|---|---|---|---|---|---|"]
+        tr = s["truth"]["damper"]
+        tau = tr["c"] / tr["k_air"]
         for d in mx["drives"]:
+            wt2 = (2 * math.pi * d["f"] * tau) ** 2
             L.append(f"| {d['f']:g} | {_pm(d['k_planar'], d['k_planar_std'])} | {d['k_eq']:.4g} | "
                      f"{100 * d['k_rel']:+.2f} % ({d['k_z']:+.2f} std) | "
+                     f"{tr['k_air'] * wt2 / (1 + wt2):.4g} | "
                      f"{_pm(d['c_planar'], d['c_planar_std'])} | {d['c_eq']:.4g} | "
-                     f"{100 * d['c_rel']:+.2f} % ({d['c_z']:+.2f} std) |")
+                     f"{100 * d['c_rel']:+.2f} % ({d['c_z']:+.2f} std) | "
+                     f"{tr['c'] / (1 + wt2):.4g} |")
         L.append("")
+        if mx["chi2_red"] is not None and mx["chi2_red"] > 2.0:
+            L += [f"A reduced chi-square of {mx['chi2_red']:.3g}: the planar fits scatter about "
+                  f"the one law {math.sqrt(mx['chi2_red']):.2g} times more than their standard "
+                  "errors say, so the differences in standard errors above overstate how far "
+                  "the law is from each fit; the truth column shows which side is off.", ""]
     if any(e["experiment"] == "damper" for e in s["experiments"]):
         L += [_img("damper_vs_frequency.png", "dashpot k_eff and c_eff against frequency"), ""]
     L += ["## Table 3 analogue: Coulomb friction", "",
