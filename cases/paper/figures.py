@@ -43,7 +43,7 @@ def damper_figure(dashpot: AirDashpot, points: Sequence[dict[str, float]],
     ax_c.set_xlabel("drive frequency [Hz]")
     ax_c.set_ylabel("damping c_eff [N s/m]")
     ax_c.set_ylim(0.0, 1.15 * dashpot.c)
-    for ax, where in ((ax_k, "lower right"), (ax_c, "lower left")):
+    for ax, where in ((ax_k, "upper left"), (ax_c, "lower left")):
         ax.grid(True, linewidth=0.3, alpha=0.6)
         ax.legend(fontsize=8, loc=where)
     fig.suptitle("Air dashpot: stiffness rises, damping falls with frequency (cf. Table 2)",
