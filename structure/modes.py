@@ -45,6 +45,12 @@ _ZERO_TOL = 1e-9
 #: fixed-point iteration of an amplitude-dependent (secant) mode
 SECANT_RTOL = 1e-10
 SECANT_MAXITER = 200
+#: [m] the amplitude of the small-amplitude describing function that stands for the tangent
+#: of a law with memory (its force depends on the motion's history, so it has no slopes in
+#: (x, v)): far below the slip displacement of any slider (fs / k of bolted and truss joints
+#: is microns and up), so a hysteretic law is stuck; a Maxwell element is linear and does not
+#: depend on it
+MEMORY_TANGENT_AMPLITUDE = 1e-9
 
 
 @dataclass(frozen=True, eq=False)
@@ -245,7 +251,9 @@ def boom_modes(boom: Boom, state: str = "orbit", amplitude: float | None = None,
     boom : Boom
     state : str   "earth" (the boom's gravity, 1 g equilibrium; a free base held by the
         fixture in statics and free in the modes) or "orbit" (no gravity)
-    amplitude : float, optional  [m]   None: tangent linearization.  Otherwise every link is
+    amplitude : float, optional  [m]   None: tangent linearization (a link with memory, which
+        has no slopes, by its describing function at a vanishing amplitude,
+        :data:`MEMORY_TANGENT_AMPLITUDE`, at the mode's own frequency).  Otherwise every link is
         linearized by its secant at this amplitude of its relative motion about its
         reference state, at the frequency of the mode being found: mode r is the r-th
         non-rigid mode of the boom so linearized at mode r's own natural frequency (a fixed
@@ -260,13 +268,20 @@ def boom_modes(boom: Boom, state: str = "orbit", amplitude: float | None = None,
     ModalResult
     """
     eq = reference_state(boom, state, f_ext, rule)
-    lin = linearize(boom, eq)
     rigid = boom.base == "free"
+    memory = any(getattr(t, "N_STATES", 0) for lk in boom.links
+                 for t in getattr(lk.law, "terms", ()))
+    if memory:
+        # no slopes: the small-amplitude describing function at each mode's own frequency
+        # (a fixed point, as the secant), started from the links at 1 Hz
+        lin = linearize(boom, eq, "secant", MEMORY_TANGENT_AMPLITUDE, 1.0)
+    else:
+        lin = linearize(boom, eq)
     tangent = eigenmodes(lin.M, lin.K, lin.C, rigid=rigid)
-    if amplitude is None:
+    if amplitude is None and not memory:
         n = len(tangent)
         return ModalResult(state, eq, tangent, (lin,), None, (True,) * n, (0,) * n)
-    A = float(amplitude)
+    A = MEMORY_TANGENT_AMPLITUDE if amplitude is None else float(amplitude)
     if not (math.isfinite(A) and A > 0):
         raise InputError(f"amplitude must be > 0 m, got {amplitude!r}")
     modes, lins, conv, its = [], [], [], []
@@ -289,7 +304,8 @@ def boom_modes(boom: Boom, state: str = "orbit", amplitude: float | None = None,
         its.append(it)
     order = sorted(range(len(modes)), key=lambda i: (modes[i].kind != "rigid", modes[i].frequency))
     return ModalResult(state, eq, tuple(modes[i] for i in order), tuple(lins[i] for i in order),
-                       A, tuple(conv[i] for i in order), tuple(its[i] for i in order))
+                       None if amplitude is None else A, tuple(conv[i] for i in order),
+                       tuple(its[i] for i in order))
 
 
 def _secant_mode(boom: Boom, eq: Equilibrium, start: Mode, rank: int, A: float, rigid: bool,

@@ -307,3 +307,41 @@ def test_me_export_of_a_slider_law_is_refused(tmp_path, name):
     with pytest.raises(InputError, match=f"link 1 has a {name} term: .*Co-Simulation"):
         export_fmu(boom_with(LAWS[name]), tmp_path / "x.fmu", kind="me")
     assert list(tmp_path.iterdir()) == []
+
+
+# -- modes of booms with memory laws --------------------------------------------------------------
+def test_modes_of_a_stuck_slider_boom_are_those_of_its_stick_stiffness():
+    """At a vanishing amplitude a Jenkins or Iwan slider is stuck: the boom's modes are those
+    of the same boom with the slider's spring (Jenkins k, Iwan kt) in place of the law."""
+    from structure.modes import boom_modes
+
+    for name, k_stick in (("jenkins", LAWS["jenkins"].k), ("iwan", LAWS["iwan"].kt)):
+        got = boom_modes(boom_with(LAWS[name])).modes
+        want = boom_modes(boom_with(Linear(k=k_stick))).modes
+        for g, w in zip(got, want, strict=True):
+            assert g.frequency == pytest.approx(w.frequency, rel=1e-9)
+            assert g.damping_ratio == pytest.approx(w.damping_ratio, rel=1e-6)
+
+
+def test_modes_of_a_maxwell_boom_against_the_augmented_eigenproblem():
+    """A Maxwell link is linear, so its boom has exact modes: the eigenvalues of the
+    first-order system with the element's force as a state.  The modes take the Maxwell
+    element's describing function at each mode's undamped frequency, not at its complex
+    eigenvalue, so they differ by O(zeta) of the element's share: measured 1.5e-4 / 5.4e-4 in
+    frequency and 1.3 % / 2.7 % in damping ratio; asserted at 1e-3 and 5 %."""
+    from structure.modes import boom_modes
+
+    law = LAWS["maxwell"]
+    m, k1, c1 = 0.5, 6e3, 1.0
+    A = np.zeros((5, 5))          # x1 x2 v1 v2 z
+    A[0, 2] = A[1, 3] = 1.0
+    A[2, :] = [-2 * k1 / m, k1 / m, -2 * c1 / m, c1 / m, -1 / m]
+    A[3, :4] = [k1 / m, -k1 / m, c1 / m, -c1 / m]
+    A[4, 2], A[4, 4] = law.k, -1.0 / law.tau
+    ev = [s for s in np.linalg.eigvals(A) if s.imag > 0]
+    exact = sorted((abs(s) / (2 * np.pi), -s.real / abs(s)) for s in ev)
+    got = boom_modes(boom_with(law)).modes
+    assert len(got) == 2
+    for g, (f, zeta) in zip(got, exact, strict=True):
+        assert g.frequency == pytest.approx(f, rel=1e-3)
+        assert g.damping_ratio == pytest.approx(zeta, rel=0.05)

@@ -680,6 +680,7 @@ def describing_function(terms: tuple[Term, ...] | Term, x0: float, amplitude: fl
 
     cycles = 0
     f = np.zeros(n + 1)
+    last = complex(math.nan, math.nan)
     for _ in range(max_cycles):
         cycles += 1
         start = [z.copy() for z in zs]
@@ -703,6 +704,13 @@ def describing_function(terms: tuple[Term, ...] | Term, x0: float, amplitude: fl
                      + [0.0])
         if change <= rtol * scale:
             break
+        # or the first harmonic itself repeats (states that creep by rounding-level amounts
+        # per cycle, e.g. a Bouc-Wen loop at a vanishing amplitude, leave it unchanged)
+        harmonic = complex(float(np.sum(f[:-1] * np.cos(th[:-1]))),
+                           float(np.sum(f[:-1] * np.sin(th[:-1]))))
+        if cycles > 1 and abs(harmonic - last) <= rtol * max(abs(harmonic), 1e-300):
+            break
+        last = harmonic
     # trapezoid over the periodic cycle: spectrally accurate for smooth periodic integrands
     fc = float(np.sum(f[:-1] * np.cos(th[:-1]))) * h
     fs_ = float(np.sum(f[:-1] * np.sin(th[:-1]))) * h
