@@ -19,6 +19,7 @@ from typing import Any, NoReturn
 
 EXIT_INPUT = 2
 EXIT_INTERNAL = 3
+EXIT_PIPE = 141
 
 
 def _use_headless_matplotlib() -> None:
@@ -71,7 +72,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     Exit codes: 0 success; 2 bad input (the product's own errors of ``joints.errors``, a
     file that cannot be read or written, a usage error), one line on stderr; 3 an internal
     error (a bug), one line saying how to report it, the traceback only with ``--debug``;
-    130 interrupted (Ctrl-C), with every pre-existing output unchanged.
+    130 interrupted (Ctrl-C), with every pre-existing output unchanged; 141 (as a process
+    ended by SIGPIPE) when the reader of stdout closed it, silently.
     """
     _use_headless_matplotlib()
     from joints.errors import ForcestateError
@@ -84,6 +86,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"forcestate {verb}: interrupted; no output was changed", file=sys.stderr)
         return 130
+    except BrokenPipeError:
+        # the reader of stdout went away (`| head`): nothing to tell it; quiet, as a process
+        # killed by SIGPIPE, and no second error when Python flushes stdout at exit
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_PIPE
     except (ForcestateError, OSError) as exc:
         msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         if isinstance(exc, OSError):
