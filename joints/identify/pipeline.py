@@ -74,6 +74,10 @@ class Identification:
     mass_estimated : bool      True when ``mass`` came out of the fit
     steps : tuple of str       what the pipeline did, in order
     warnings : tuple of str    what the user must be told (the CLI prints them on stderr)
+    memory : MemoryDiagnostic or None   is the map single-valued, what memory it shows
+        (:mod:`joints.identify.memory`; None when it could not be run)
+    memory_choice : MemoryChoice or None   with ``terms="auto"`` on a map that is not
+        single-valued: the memory laws scored on held-out blocks
     """
 
     joint: Joint
@@ -88,6 +92,8 @@ class Identification:
     mass_estimated: bool
     steps: tuple[str, ...] = field(default=())
     warnings: tuple[str, ...] = field(default=())
+    memory: Any = None
+    memory_choice: Any = None
 
     def replace(self, **changes: Any) -> Identification:
         """A copy with fields changed (``dataclasses.replace``)."""
@@ -106,6 +112,10 @@ class Identification:
                             "rms": self.map_fit.rms, "r2": self.map_fit.r2}
         if self.selection is not None:
             d["selection"] = self.selection.to_dict()
+        if self.memory is not None:
+            d["memory"] = self.memory.to_dict()
+            if self.memory_choice is not None:
+                d["memory"]["choice"] = self.memory_choice.to_dict()
         d["steps"] = list(self.steps)
         d["warnings"] = list(self.warnings)
         return d
@@ -276,7 +286,11 @@ def identify(record: Record, mass: float | None = None, calibration: Any = None,
     if mass is not None:
         mass = _positive_mass(mass, "mass")
     auto = isinstance(terms, str) and terms.strip() == "auto"
+    memory_law = None
     if not auto:
+        from joints.identify.memory import given_memory_law
+
+        memory_law, terms = given_memory_law(terms)
         resolve_terms(terms)  # fail on an unknown term before any work
     from joints.measure.differentiators import METHODS
 
@@ -335,7 +349,45 @@ def identify(record: Record, mass: float | None = None, calibration: Any = None,
             map_fit = fit_map(fsmap, [t.type for t in fit.surface.terms])
         except (NumericalError, InputError) as exc:
             steps.append(f"fit to the cell means failed: {exc}")
-    residual = residual_map(fsmap, x, v, f_net, fit.surface)
+    from joints.identify import memory as mem
+
+    diag, choice = None, None
+    try:
+        sx, sv = measured_noise(record, rec)
+        diag = mem.memory_diagnostic(rec.t, x, v, f_net, noise=(None, sx or None, sv or None),
+                                     baseline=fit.surface.force(x, v))
+    except (NumericalError, InputError) as exc:
+        steps.append(f"memory diagnostic not run: {exc}")
+    if diag is not None:
+        steps.append(diag.lines()[0])
+        if not diag.single_valued:
+            warnings.append(diag.warning)
+    law_fit = None
+    if memory_law is not None:
+        say(f"fitting linear + {memory_law} along the measured path")
+        law_fit = mem.fit_memory(rec.t, x, v, F if mass is None else f_net, memory_law, a=a,
+                                 mass=mass)
+    elif auto and diag is not None and not diag.single_valued:
+        say("scoring memory laws on held-out time blocks")
+        assert selection is not None
+        base_rms = next((c.rms for c in selection.ranking if c.terms == selection.terms),
+                        float("inf"))
+        choice = mem.compare_memory(rec.t, x, v, F if mass is None else f_net, base_rms, a=a,
+                                    mass=mass)
+        steps.append(choice.explanation)
+        law_fit = choice.fit
+    if law_fit is not None:
+        fit, map_fit = mem.as_surface_fit(law_fit, F if mass is None else f_net), None
+        if law_fit.mass is not None:
+            m_used, estimated = law_fit.mass, True
+        f_net = net_force(F, a, m_used)
+        steps.append(f"memory law fitted along the path: {mem.describe_fit(law_fit)}")
+        fsmap = force_state_map(x, v, f_net, grid, min_count=min_count, mass=m_used)
+        residual = force_state_map(x, v, f_net - mem.memory_force(fit.surface, rec.t, x, v),
+                                   fsmap.shape, min_count=fsmap.min_count,
+                                   x_range=fsmap.x_range, v_range=fsmap.v_range, mass=m_used)
+    else:
+        residual = residual_map(fsmap, x, v, f_net, fit.surface)
     table = fsmap.to_table(fill=fill, extrapolation=extrapolation)
     meta: dict[str, Any] = {
         "source": str(record.source), "samples": int(rec.n), "grid": list(fsmap.shape),
@@ -354,4 +406,4 @@ def identify(record: Record, mass: float | None = None, calibration: Any = None,
                   test_mass=fit.mass if estimated else None, meta=meta,
                   covariance=fit_covariance(fit))
     return Identification(joint, fit, fsmap, map_fit, residual, selection, rec, f_net, m_used,
-                          estimated, tuple(steps), tuple(warnings))
+                          estimated, tuple(steps), tuple(warnings), diag, choice)

@@ -99,6 +99,12 @@ class MemoryTerm(Term):
         """Upper bound [1/s] of ``|d(dz/dt)/dz|``, the fastest rate of the internal states."""
         return 0.0
 
+    def slip_limits(self) -> Array:
+        """Per state, the level [state unit] where its rate switches (a slider starts to slip:
+        ``|z_i| <= L_i`` with ``dz_i/dt`` the elastic one inside); inf for a state without a
+        switch.  Integrators locate the instant a state reaches its limit."""
+        return np.full(self.N_STATES, np.inf)
+
     def static_state(self, x: ArrayLike) -> Array:
         """States after ``x`` [m] applied slowly from rest: ``dz/dx`` integrated along the path.
 
@@ -316,6 +322,10 @@ class Jenkins(MemoryTerm):
     def static_state(self, x: ArrayLike) -> Array:
         return np.clip(self.k * _arr(x), -self.fs, self.fs)[..., None]
 
+    def slip_limits(self) -> Array:
+        """``(fs,)``: the spring force where the slider slips [N]."""
+        return np.array([self.fs])
+
     def secant(self, amplitude: float, omega: float) -> tuple[float, float]:
         return jenkins_secant(self.k, self.fs, amplitude, omega)
 
@@ -449,8 +459,16 @@ class Iwan(MemoryTerm):
 
     def elements(self) -> tuple[Array, Array]:
         """Stiffness [N/m] and slip force [N] of each Jenkins element (:func:`iwan_elements`)."""
-        k, f, *_ = iwan_elements(self.fs, self.kt, self.chi, self.beta)
-        return k, f
+        cached = self.__dict__.get("_elements")
+        if cached is None:
+            k, f, *_ = iwan_elements(self.fs, self.kt, self.chi, self.beta)
+            cached = (k, f)
+            object.__setattr__(self, "_elements", cached)   # frozen: computed once
+        return cached
+
+    def slip_limits(self) -> Array:
+        """The slip force of each Jenkins element [N]."""
+        return self.elements()[1].copy()
 
     def _slope(self) -> float:
         return self.kt

@@ -112,13 +112,16 @@ class Truth:
         bumpers) combined where the sum is exact (:attr:`Rig.surface`).  Friction of the
         device and of the LVT stay two Coulomb terms when their ``v_slip`` differ; at
         ``|v|`` beyond both ramps the friction level is :attr:`fc_total`.
-    dashpots : tuple of AirDashpot   the memory elements (not in ``surface``)
+    dashpots : tuple of AirDashpot   the air dashpots (not in ``surface``)
+    memory : tuple of Term   the attached laws with internal states (not in ``surface``)
     drive_frequency : float or None  [Hz]
     t : ndarray (n,)  [s]            sample times of the record
     x, v, a : ndarray (n,)  [m, m/s, m/s^2]   clean motion at ``t``
     force : ndarray (n,)  [N]        clean applied force
     joint_force : ndarray (n,)  [N]  ``force - mass * a``: surface force + dashpot force
     dashpot_force : ndarray (n,)  [N]   the air dashpots' part of ``joint_force``
+    memory_force : ndarray (n,)  [N]    the memory laws' part of ``joint_force``
+    states : ndarray (n, N)   the memory laws' internal states at ``t`` (``rig.memory`` order)
     instruments : Instruments        the chain the record went through
     delays : dict  [s]   per channel, pure delay + filter DC group delay (``total_delay``)
     gains : dict  [-]    per channel, measured / true
@@ -155,6 +158,9 @@ class Truth:
     pre_roll: float
     step_rate: float
     method: str
+    memory: tuple[Any, ...] = ()
+    memory_force: Array = dataclasses.field(default_factory=lambda: np.zeros(0))
+    states: Array = dataclasses.field(default_factory=lambda: np.zeros((0, 0)))
 
     @property
     def natural_frequency(self) -> float:
@@ -308,7 +314,8 @@ def _run(rig: Rig, excitation: Excitation, inst: Instruments, fs: float, t_out: 
         drift={c: meas[c].drift for c in CHANNELS if inst.channel(c).drift is not None},
         noise_std={c: meas[c].noise_std for c in CHANNELS},
         saturated={c: meas[c].saturated for c in CHANNELS},
-        step=h, oversample=ovs, pre_roll=n_pre * h, step_rate=step_rate, method=motion.method)
+        step=h, oversample=ovs, pre_roll=n_pre * h, step_rate=step_rate, method=motion.method,
+        memory=rig.memory, memory_force=motion.memory_force[idx], states=motion.states[idx])
     return RigRun(record=record, truth=truth)
 
 

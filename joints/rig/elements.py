@@ -18,7 +18,14 @@ c)                 (rubber-covered bumpers)
 LVTFriction(fc,    as Friction; the velocity transducer's own small    ``Coulomb``
 v_slip)            friction (paper Fig. 8: "less than 1 N")
 any ``Term``       its ``force(x, v)``                                 itself
+a memory law       ``force_state(x, v, z)``, ``dz/dt = state_rate``    itself (``maxwell``,
+                   (:mod:`joints.laws.memory`), its states from rest   ``jenkins``, ``iwan``,
+                                                                       ``bouc_wen``)
 =================  ==================================================  =====================
+
+A law with internal states attached to the rig is integrated with its own ``state_rate`` and
+``force_state`` (:mod:`joints.rig.states`); it is not part of :attr:`Rig.surface` (it has no
+force at a state alone) but of :attr:`Rig.memory`.
 
 :class:`Rig` holds the mass and the elements; :mod:`joints.rig.integrate` integrates it and
 :mod:`joints.rig` drives and measures it.
@@ -204,6 +211,10 @@ Element = Flexure | AirDashpot | Friction | CubicSpring | Bumpers | Term
 _MEMORYLESS = (Flexure, Friction, CubicSpring, Bumpers)
 
 
+def _is_memory(el: Any) -> bool:
+    return isinstance(el, Term) and el.N_STATES > 0
+
+
 def _term_of(el: Any) -> Term:
     return el if isinstance(el, Term) else el.term
 
@@ -254,7 +265,13 @@ class Rig:
     @property
     def terms(self) -> tuple[Term, ...]:
         """Surface terms of the memoryless elements, one per element, in order."""
-        return tuple(_term_of(e) for e in self.parts if not isinstance(e, AirDashpot))
+        return tuple(_term_of(e) for e in self.parts
+                     if not isinstance(e, AirDashpot) and not _is_memory(e))
+
+    @property
+    def memory(self) -> tuple[Term, ...]:
+        """The attached laws with internal states (``N_STATES > 0``), in order."""
+        return tuple(e for e in self.parts if _is_memory(e))  # type: ignore[misc]
 
     @property
     def dashpots(self) -> tuple[AirDashpot, ...]:
@@ -271,7 +288,7 @@ class Rig:
     @property
     def natural_frequency(self) -> float:
         """Undamped natural frequency of the linear springs [Hz]:
-        ``sqrt(sum k / m) / (2 pi)``."""
+        ``sqrt(sum k / m) / (2 pi)`` (memory laws and dashpots not counted)."""
         k = sum(t.k for t in self.terms if isinstance(t, Linear))
         return math.sqrt(max(k, 0.0) / self.mass) / (2.0 * math.pi)
 

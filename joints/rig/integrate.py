@@ -18,7 +18,7 @@ motion at ``t - delay``.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -31,6 +31,7 @@ from joints.measure.instruments import CHANNELS
 from joints.rig.drives import Excitation
 from joints.rig.elements import Rig
 from joints.rig.rk4 import kink_points, rk4, rk4_many, scalar_force
+from joints.rig.states import MemoryLaws, rk4_states
 
 Array = NDArray[np.float64]
 
@@ -43,7 +44,7 @@ STEP_RATE_SLACK = 2.0
 
 
 def _is_linear(rig: Rig) -> bool:
-    return all(type(t) in (Linear, Constant) for t in rig.terms)
+    return not rig.memory and all(type(t) in (Linear, Constant) for t in rig.terms)
 
 
 def _lti(rig: Rig, f_all: Array, step: float, x0: float,
@@ -123,6 +124,10 @@ class Motion:
     dashpot : ndarray (n, n_dashpots)  [N]   air-dashpot forces (their states)
     step : float  [s]
     method : {"exact", "rk4"}   how it was integrated (see :func:`simulate`)
+    states : ndarray (n, N)   internal states of the memory laws (``rig.memory``, in order)
+    memory_force : ndarray (n,)  [N]   the memory laws' force
+    memory_rate : ndarray (n,)  [N/s]  its time derivative (for the interpolation)
+    events : int   slider switches located (:mod:`joints.rig.states`)
     """
 
     rig: Rig
@@ -135,6 +140,10 @@ class Motion:
     dashpot: Array
     step: float
     method: str
+    states: Array = field(default_factory=lambda: np.zeros((0, 0)))
+    memory_force: Array = field(default_factory=lambda: np.zeros(0))
+    memory_rate: Array = field(default_factory=lambda: np.zeros(0))
+    events: int = 0
 
     @property
     def joint_force(self) -> Array:
@@ -152,6 +161,9 @@ class Motion:
                  2.0 * math.pi * self.excitation.max_frequency]
         for d in self.rig.dashpots:
             rates += [1.0 / d.tau, math.sqrt(d.k_air / m)]
+        d_ref, w_ref = float(np.max(np.abs(self.x))), float(np.max(np.abs(self.v)))
+        for t in self.rig.memory:
+            rates += [math.sqrt(abs(float(t.dfdx(0.0, 0.0))) / m), t.rate_bound(d_ref, w_ref)]
         return max(rates)
 
     def _hermite(self, u: ArrayLike) -> tuple[Array, Array, Array, Array, Array, Array]:
@@ -190,6 +202,8 @@ class Motion:
             for j, d in enumerate(self.rig.dashpots):
                 sj = self.dashpot[:, j]
                 f = f - interp(sj, d.k_air * self.v - sj / d.tau)
+            if self.rig.memory:
+                f = f - interp(self.memory_force, self.memory_rate)
             return f / self.rig.mass
         raise InputError(f"Motion.sample: unknown channel {name!r} (known: {', '.join(CHANNELS)})")
 
@@ -214,8 +228,16 @@ def integrate(rig: Rig, excitation: Excitation, t0: float, n_steps: int, step: f
         raise InputError("excitation: force(t) must return finite values of the shape of t")
     dps = rig.dashpots
     exact = _lti(rig, f_all, step, x0, v0) if method == "auto" and _is_linear(rig) else None
+    laws = MemoryLaws(rig.memory)
+    Z = np.zeros((n_steps + 1, 0))
+    events = 0
     if exact is not None:
         X, V, dash = exact
+    elif rig.memory:
+        fnl, _ = scalar_force(rig.terms)
+        X, V, dash, Z, events = rk4_states(
+            rig.mass, fnl, laws, [d.k_air for d in dps], [1.0 / d.tau for d in dps],
+            f_all[0::2].tolist(), f_all[1::2].tolist(), step, x0, v0)
     else:
         F, Fm = f_all[0::2].tolist(), f_all[1::2].tolist()
         fnl, fat = scalar_force(rig.terms)
@@ -232,15 +254,29 @@ def integrate(rig: Rig, excitation: Excitation, t0: float, n_steps: int, step: f
             dash = np.asarray(S, dtype=float).reshape(n_steps + 1, len(dps))
     t = np.asarray(tt[0::2], dtype=float)
     x, v, force = np.asarray(X), np.asarray(V), f_all[0::2]
+    fmem, dmem = _memory_force(laws, x, v, Z, step)
     with np.errstate(all="ignore"):
-        a = (force - rig.surface.force(x, v) - dash.sum(axis=1)) / rig.mass
+        a = (force - rig.surface.force(x, v) - dash.sum(axis=1) - fmem) / rig.mass
     bad = ~(np.isfinite(x) & np.isfinite(v) & np.isfinite(a))
     if bad.any():
         j = int(np.argmax(bad))
         raise NumericalError(f"rig integration diverged at t = {t[j]:.6g} s (step {step:.3g} s); "
                              "check the element parameters or pass a larger oversample")
     return Motion(rig=rig, excitation=excitation, t=t, x=x, v=v, a=a, force=force, dashpot=dash,
-                  step=step, method="exact" if exact is not None else "rk4")
+                  step=step, method="exact" if exact is not None else "rk4", states=Z,
+                  memory_force=fmem, memory_rate=dmem, events=events)
+
+
+def _memory_force(laws: MemoryLaws, x: Array, v: Array, Z: Array,
+                  step: float) -> tuple[Array, Array]:
+    """The memory laws' force [N] at the grid and its time derivative [N/s] (a directional
+    difference of ``force_state`` along the laws' own rate, for the Hermite interpolant)."""
+    if not laws.laws:
+        return np.zeros(x.size), np.zeros(x.size)
+    f = np.asarray(laws.force(x, v, Z), float)
+    dz = laws.rate(x, v, Z)
+    eps = 1e-6 * step
+    return f, (np.asarray(laws.force(x, v, Z + eps * dz), float) - f) / eps
 
 
 def simulate(rig: Rig, excitation: Excitation, duration: float, step: float, *,
@@ -307,4 +343,8 @@ def choose_oversample(rig: Rig, excitation: Excitation, fs: float) -> int:
     for d in rig.dashpots:
         k += d.k_air
         rates += [1.0 / d.tau, math.sqrt(k / m)]
+    for t in rig.memory:
+        # a memory law's initial loading slope (its stiffest) and its states' own rate
+        k += abs(float(t.dfdx(0.0, 0.0)))
+        rates += [math.sqrt(k / m), t.rate_bound(0.0, 0.0)]
     return max(1, math.ceil(max(rates) / (fs * STEP_RATE)))
