@@ -347,3 +347,18 @@ HB_STEP_CONVERGED = 1e-4
 # same first-harmonic balance, its Fourier integrals by the trapezoidal rule on 1024 samples
 # against an adaptive quadrature; the ramp's corners leave ~1e-5 (measured 3e-6).
 HB_BACKBONE_SECANT_REL = 1e-3
+
+# --- memory laws on the rig and their identification -------------------------------------------
+# A Maxwell term on the rig (RK4 of its own state_rate, step * rate <= 0.05) against the air
+# dashpot propagated exactly: RK4's global error, measured 7e-9 of the amplitude at 4 kHz.
+MEMORY_RIG_AGREE = 1e-6
+# The rig's Jenkins force against the play operator on its sampled path: the path between
+# grid points is not monotone at a reversal (an overshoot ~ a h^2 / 8 of x) -- ~1e-4 of fs.
+JENKINS_PATH_AGREE = 1e-3
+# The issue's targets: k and fs (Jenkins), k and c (Maxwell) within 3 % on rig records with
+# 0.5 % noise and a calibrated chain; a record of another drive predicted within NRMSE 2 %.
+MEMORY_PARAM_REL = 0.03
+MEMORY_PREDICT_NRMSE = 0.02
+# Synthetic force along a known path with 0.5 % noise: the path fit recovers k and fs / c to
+# ~noise / sqrt(n) ~ 1e-3; 1 % leaves a wide margin.
+MEMORY_SYNTH_REL = 0.01

@@ -23,7 +23,11 @@ Without --mass the applied force is fitted as F = M a + f(x, v): the mass comes 
 standard error and is written to the joint file as test_mass.  --terms auto compares models
 on held-out time blocks and prints why the winner won.  Terms: linear, cubic, coulomb,
 stribeck, deadband, quadratic_damping, constant, quadratic_stiffness (comma separated; auto
-tries stribeck in place of a coulomb term it has chosen).  --refine then
+tries stribeck in place of a coulomb term it has chosen).  Every run checks whether the
+force-state map is single-valued (memory: within-cell scatter against noise, loops against
+state) and warns when it is not; --terms auto then also scores linear + jenkins (hysteresis)
+and linear + maxwell (relaxation), fitted along the measured path, and --terms linear,jenkins
+or linear,maxwell fits one of them directly.  --refine then
 adjusts the fitted surface (and an estimated mass) on the simulation error of the record
 (forcestate refine); the joint file holds the refined surface and the force-state table."""
 
@@ -113,6 +117,11 @@ def _print_table(ident: Any, out: Path) -> None:
     m = ident.fsmap
     print(f"  map: {m.shape[0]} x {m.shape[1]} cells, {int(m.valid.sum())} with >= "
           f"{m.min_count} samples")
+    if ident.memory is not None:
+        for line in ident.memory.lines():
+            print(f"  {line}")
+        if ident.memory_choice is not None:
+            print(f"  {ident.memory_choice.explanation}")
     if ident.selection is not None:
         print(f"  terms: {ident.selection.explanation}")
         print("    (the blocks are consecutive stretches of the record: each model is fitted on "
@@ -137,7 +146,11 @@ def _quality(ident: Any) -> list[str]:
         out.append(f"poor fit: R^2 = {fit.r2:.3g} (below {POOR_R2}): the terms explain only "
                    f"{max(fit.r2, 0.0):.0%} of the force; try --terms auto, other terms, "
                    f"--calibration, or check the channels and their units")
-    k = tangent(fit.surface, 0.0, 0.0).k
+    if any(t.N_STATES for t in fit.surface.terms):
+        # a memory law has no force at a state alone: its slope from rest (initial loading)
+        k = float(fit.surface.dfdx(0.0, 0.0))
+    else:
+        k = tangent(fit.surface, 0.0, 0.0).k
     if k is not None and k < 0:
         out.append(f"negative stiffness: df/dx = {k:.4g} N/m at x = 0, v = 0, which is "
                    f"unstable (a mass on it runs away); check the sign of the force and "

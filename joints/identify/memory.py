@@ -251,9 +251,33 @@ class MemoryDiagnostic:
                 "loops": [lp.to_dict() for lp in self.loops], "warning": self.warning}
 
 
-def _cell_planes(x: Array, v: Array, f: Array, grid: int, sx: float, sv: float, sf: float
-                 ) -> tuple[Array, float, float, int]:
-    """Residual of a local plane per cell, the pooled rms and what noise leaves."""
+def _cells(x: Array, v: Array, grid: int) -> list[NDArray[np.intp]]:
+    """Sample indices of each cell with >= MIN_CELL samples."""
+    ix = np.clip(((x - x.min()) / (np.ptp(x) or 1.0) * grid).astype(int), 0, grid - 1)
+    iv = np.clip(((v - v.min()) / (np.ptp(v) or 1.0) * grid).astype(int), 0, grid - 1)
+    cell = ix * grid + iv
+    order = np.argsort(cell, kind="stable")
+    bounds = np.flatnonzero(np.diff(cell[order])) + 1
+    return [idx for idx in np.split(order, bounds) if idx.size >= MIN_CELL]
+
+
+def _deplane(x: Array, v: Array, cells: list[NDArray[np.intp]], Y: Array) -> Array:
+    """Columns of ``Y`` minus their local plane in (x, v) per cell (0 outside the cells): the
+    part of each that no memoryless map holds."""
+    out = np.zeros_like(Y)
+    for idx in cells:
+        A = np.column_stack([np.ones(idx.size), x[idx] - x[idx].mean(), v[idx] - v[idx].mean()])
+        coef, *_ = np.linalg.lstsq(A, Y[idx], rcond=None)
+        out[idx] = Y[idx] - A @ coef
+    return out
+
+
+def _cell_planes(x: Array, v: Array, f: Array, grid: int, sx: float, sv: float, sf: float,
+                 f_all: Array | None = None) -> tuple[Array, float, float, int]:
+    """Residual of a local plane per cell, the pooled rms and what noise leaves (with the
+    slopes of the whole force ``f_all`` when ``f`` is a residual about a baseline: the noise
+    of x and v enters through the baseline too)."""
+    fa = f if f_all is None else f_all
     ix = np.clip(((x - x.min()) / (np.ptp(x) or 1.0) * grid).astype(int), 0, grid - 1)
     iv = np.clip(((v - v.min()) / (np.ptp(v) or 1.0) * grid).astype(int), 0, grid - 1)
     cell = ix * grid + iv
@@ -267,16 +291,16 @@ def _cell_planes(x: Array, v: Array, f: Array, grid: int, sx: float, sv: float, 
     for idx in np.split(order, bounds):
         if idx.size < MIN_CELL:
             continue
-        if v[idx].min() < 0.0 < v[idx].max():
-            # a friction step at v = 0 is memoryless but no plane: leave these cells out
-            res[idx] = f[idx] - f[idx].mean()
-            used[idx] = True
-            continue
         A = np.column_stack([np.ones(idx.size), x[idx] - x[idx].mean(), v[idx] - v[idx].mean()])
         coef, *_ = np.linalg.lstsq(A, f[idx], rcond=None)
         r = f[idx] - A @ coef
+        if f_all is not None:
+            coef, *_ = np.linalg.lstsq(A, fa[idx], rcond=None)
         res[idx] = r
         used[idx] = True
+        if v[idx].min() < 0.0 < v[idx].max():
+            # a friction step at v = 0 is memoryless but no plane: out of the scatter test
+            continue
         k = idx.size - 3
         rss += float(r @ r)
         exp += k * (sf**2 + (coef[1] * sx) ** 2 + (coef[2] * sv) ** 2)
@@ -356,12 +380,14 @@ def memory_diagnostic(t: ArrayLike, x: ArrayLike, v: ArrayLike, f_net: ArrayLike
     sx = _noise(x, dt) if given[1] is None else float(given[1])
     sv = _noise(v, dt) if given[2] is None else float(given[2])
     fb = f if baseline is None else f - np.asarray(baseline, float)
-    res, scatter, expected, cells = _cell_planes(x, v, fb, int(grid), sx, sv, sf)
+    res, scatter, expected, cells = _cell_planes(x, v, fb, int(grid), sx, sv, sf,
+                                                 None if baseline is None else f)
     ratio = scatter / expected if expected > 0 else math.inf
     single = bool(ratio <= SCATTER_LIMIT)
     f0 = dominant_frequency(t, x)
     fam = _families(t, x, f0)
-    shares = {k: _share(res, A) for k, A in fam.items()}
+    cl = _cells(x, v, int(grid))
+    shares = {k: _share(res, _deplane(x, v, cl, A)) for k, A in fam.items()}
     if single:
         kind = "none"
     elif shares["hysteresis"] > shares["relaxation"] + KIND_MARGIN:
@@ -441,6 +467,7 @@ class MemoryFit:
         cycle], and the law's starting parameters
     shape : float            the searched shape parameter (yield width ``fs / k`` [m] or
         relaxation time ``tau`` [s])
+    cond : float             condition number of the column-scaled design
     """
 
     surface: Surface
@@ -451,6 +478,7 @@ class MemoryFit:
     r2: float
     start: dict[str, float]
     shape: float
+    cond: float = 1.0
 
 
 def _reversal_slopes(x: Array, f: Array, window: float) -> tuple[float, float]:
@@ -559,6 +587,12 @@ def fit_memory(t: ArrayLike, x: ArrayLike, v: ArrayLike, force: ArrayLike, law: 
         acc = None
         f_est = y
     sel = np.ones(x.size, bool) if rows is None else np.asarray(rows, bool)
+    # the states low-passed above the band where they carry motion: the noise of x would
+    # otherwise wobble the play state below its plateau while slipping (fs biased up) and
+    # attenuate the stiffness (errors in variables)
+    from joints.effects.library import smooth_states
+
+    x, v, _ = smooth_states(t, x, v)
     span = float(np.ptp(x)) or 1.0
     f0 = dominant_frequency(t, x)
     w = 2.0 * math.pi * max(f0, 1e-6)
@@ -635,7 +669,9 @@ def fit_memory(t: ArrayLike, x: ArrayLike, v: ArrayLike, force: ArrayLike, law: 
     lo_x, hi_x = float(np.min(x)), float(np.max(x))
     lo_v, hi_v = float(np.min(v)), float(np.max(v))
     surf = Surface((lin, term), valid=((lo_x, hi_x), (lo_v, hi_v)))
-    return MemoryFit(surf, law, m, m_std, math.sqrt(rss / max(n, 1)), r2, start, shape)
+    As = A[sel] / np.sqrt(np.sum(A[sel] ** 2, axis=0))
+    cond = float(np.linalg.cond(As))
+    return MemoryFit(surf, law, m, m_std, math.sqrt(rss / max(n, 1)), r2, start, shape, cond)
 
 
 def memory_force(surface: Surface, t: ArrayLike, x: ArrayLike, v: ArrayLike) -> Array:
@@ -767,7 +803,7 @@ def as_surface_fit(mf: MemoryFit, force: ArrayLike) -> Any:
         sds.append(mf.mass_std)
     return SurfaceFit(mf.surface, TestMass(mf.mass, mf.mass_std) if mf.mass is not None else None,
                       tuple(names), np.array(vals), np.diag(np.square(sds)), mf.rms, mf.r2,
-                      int(np.asarray(force).size), float("nan"), True,
+                      int(np.asarray(force).size), mf.cond, True,
                       f"linear + {mf.law} fitted along the measured path (equation error; "
                       f"shape {mf.shape:.4g} searched, the rest linear least squares)",
                       std_method="iid", method="path")
