@@ -362,3 +362,7 @@ MEMORY_PREDICT_NRMSE = 0.02
 # Synthetic force along a known path with 0.5 % noise: the path fit recovers k and fs / c to
 # ~noise / sqrt(n) ~ 1e-3; 1 % leaves a wide margin.
 MEMORY_SYNTH_REL = 0.01
+# Refinement on a record simulated by the same core with the same steps (one segment, so every
+# memory state starts from rest as in the record): the minimum is the truth; the optimiser's
+# tolerances leave ~1e-6, 1e-3 leaves a margin.
+MEMORY_REFINE_REL = 1e-3

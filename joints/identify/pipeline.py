@@ -402,6 +402,8 @@ def identify(record: Record, mass: float | None = None, calibration: Any = None,
         meta["warnings"] = list(warnings)
     if selection is not None:
         meta["selection"] = selection.explanation
+    if diag is not None:
+        meta["memory"] = diag.to_dict()
     joint = Joint(surface=fit.surface, table=table,
                   test_mass=fit.mass if estimated else None, meta=meta,
                   covariance=fit_covariance(fit))

@@ -10,10 +10,12 @@ rig lives by role in
 
 * :mod:`joints.rig.elements` -- the nouns: :class:`Rig` and its elements (``Flexure``,
   ``AirDashpot``, ``Friction``, ``LVTFriction``, ``CubicSpring``, ``Bumpers``, or any
-  ``Term``), :func:`paper_flexure`;
+  ``Term``, memory laws of :mod:`joints.laws.memory` included), :func:`paper_flexure`;
 * :mod:`joints.rig.integrate` -- the motion without instruments: :func:`simulate`,
   :class:`Motion`, :func:`choose_oversample` (exact for a linear rig, else RK4);
-* :mod:`joints.rig.rk4` -- the event-located RK4 inner loop.
+* :mod:`joints.rig.rk4` -- the event-located RK4 inner loop;
+* :mod:`joints.rig.states` -- RK4 of a rig holding memory laws (their own ``state_rate``, the
+  slider switches located).
 
 Their user-facing names (``__all__`` below) are importable from here too.
 
