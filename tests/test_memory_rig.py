@@ -146,3 +146,23 @@ def test_memory_law_identified_on_the_rig(law, seed):
     (amplitude and frequency) is predicted within MEMORY_PREDICT_NRMSE."""
     _check(law, seed)
 
+
+
+@pytest.mark.slow
+def test_iwan_and_bouc_wen_run_on_the_rig():
+    """The other memory laws run on the rig through the same path: Iwan's elements stay within
+    their slip forces (each switch located), Bouc-Wen stays below its saturation."""
+    from joints.laws.memory import BoucWen, Iwan
+    from joints.rig import Rig, simulate
+    from joints.rig.drives import RampedSine
+
+    exc = RampedSine(amplitude=25.0, frequency=5.0, ramp_period=0.4)
+    iw = Iwan(fs=4.0, kt=1.5e4, chi=-0.5, beta=0.1)
+    m = simulate(Rig().attach(iw), exc, 0.3, 1 / 2000.0)
+    assert m.events > 10
+    assert np.all(np.abs(m.states) <= iw.slip_limits() * (1 + 1e-12))
+    assert np.max(np.abs(m.memory_force)) <= 4.0 * (1 + 1e-9)
+    bw = BoucWen(alpha=1.5e4, beta=1.0, gamma=2e3, delta=1e3, nu=1.0)
+    m = simulate(Rig().attach(bw), exc, 0.3, 1 / 2000.0)
+    assert np.max(np.abs(m.memory_force)) <= bw.z_max * (1 + 1e-6)
+    assert np.max(np.abs(m.memory_force)) > 0.5 * bw.z_max
