@@ -10,10 +10,12 @@ rig lives by role in
 
 * :mod:`joints.rig.elements` -- the nouns: :class:`Rig` and its elements (``Flexure``,
   ``AirDashpot``, ``Friction``, ``LVTFriction``, ``CubicSpring``, ``Bumpers``, or any
-  ``Term``), :func:`paper_flexure`;
+  ``Term``, memory laws of :mod:`joints.laws.memory` included), :func:`paper_flexure`;
 * :mod:`joints.rig.integrate` -- the motion without instruments: :func:`simulate`,
   :class:`Motion`, :func:`choose_oversample` (exact for a linear rig, else RK4);
-* :mod:`joints.rig.rk4` -- the event-located RK4 inner loop.
+* :mod:`joints.rig.rk4` -- the event-located RK4 inner loop;
+* :mod:`joints.rig.states` -- RK4 of a rig holding memory laws (their own ``state_rate``, the
+  slider switches located).
 
 Their user-facing names (``__all__`` below) are importable from here too.
 
@@ -112,13 +114,16 @@ class Truth:
         bumpers) combined where the sum is exact (:attr:`Rig.surface`).  Friction of the
         device and of the LVT stay two Coulomb terms when their ``v_slip`` differ; at
         ``|v|`` beyond both ramps the friction level is :attr:`fc_total`.
-    dashpots : tuple of AirDashpot   the memory elements (not in ``surface``)
+    dashpots : tuple of AirDashpot   the air dashpots (not in ``surface``)
+    memory : tuple of Term   the attached laws with internal states (not in ``surface``)
     drive_frequency : float or None  [Hz]
     t : ndarray (n,)  [s]            sample times of the record
     x, v, a : ndarray (n,)  [m, m/s, m/s^2]   clean motion at ``t``
     force : ndarray (n,)  [N]        clean applied force
     joint_force : ndarray (n,)  [N]  ``force - mass * a``: surface force + dashpot force
     dashpot_force : ndarray (n,)  [N]   the air dashpots' part of ``joint_force``
+    memory_force : ndarray (n,)  [N]    the memory laws' part of ``joint_force``
+    states : ndarray (n, N)   the memory laws' internal states at ``t`` (``rig.memory`` order)
     instruments : Instruments        the chain the record went through
     delays : dict  [s]   per channel, pure delay + filter DC group delay (``total_delay``)
     gains : dict  [-]    per channel, measured / true
@@ -155,6 +160,9 @@ class Truth:
     pre_roll: float
     step_rate: float
     method: str
+    memory: tuple[Any, ...] = ()
+    memory_force: Array = dataclasses.field(default_factory=lambda: np.zeros(0))
+    states: Array = dataclasses.field(default_factory=lambda: np.zeros((0, 0)))
 
     @property
     def natural_frequency(self) -> float:
@@ -308,7 +316,8 @@ def _run(rig: Rig, excitation: Excitation, inst: Instruments, fs: float, t_out: 
         drift={c: meas[c].drift for c in CHANNELS if inst.channel(c).drift is not None},
         noise_std={c: meas[c].noise_std for c in CHANNELS},
         saturated={c: meas[c].saturated for c in CHANNELS},
-        step=h, oversample=ovs, pre_roll=n_pre * h, step_rate=step_rate, method=motion.method)
+        step=h, oversample=ovs, pre_roll=n_pre * h, step_rate=step_rate, method=motion.method,
+        memory=rig.memory, memory_force=motion.memory_force[idx], states=motion.states[idx])
     return RigRun(record=record, truth=truth)
 
 
