@@ -43,6 +43,9 @@ DISCOVER_PARAM_REL = 0.05
 # the Maxwell element's series stiffness named from a broadband test (its relaxation time
 # sits inside the band, so the stiffness is identified, if loosely)
 DISCOVER_MAXWELL_K_REL = 0.1
+# a memory effect discover adds must cut the gap at least fivefold (measured on the dashpot
+# rig: 1.947 -> 0.0055)
+DISCOVER_MEMORY_GAP_RATIO_MAX = 0.2
 # Silverbox: simulated output at every level not used for fitting within 5 % NRMS (issue 6)
 SILVERBOX_NRMS_MAX = 0.05
 

@@ -12,7 +12,12 @@ from joints.rig import AirDashpot, Bumpers, CubicSpring, Flexure, Friction, Rig,
 from joints.rig.drives import BandLimitedRandom, RampedSine
 from structure.discover.compare import compare, rig_boom
 from structure.discover.loop import discover, discover_joint
-from tests.closeness import DISCOVER_GAP_RATIO_MAX, DISCOVER_MAXWELL_K_REL, DISCOVER_PARAM_REL
+from tests.closeness import (
+    DISCOVER_GAP_RATIO_MAX,
+    DISCOVER_MAXWELL_K_REL,
+    DISCOVER_MEMORY_GAP_RATIO_MAX,
+    DISCOVER_PARAM_REL,
+)
 
 # the paper's 2 kg, 11 Hz article with a little flexure damping (an undamped article
 # integrates the force noise without bound, so no model could follow it for 16 s)
@@ -73,15 +78,20 @@ def test_rig_without_a_hidden_effect_adds_nothing():
     assert d.to_dict()["steps"] == []
 
 
-def test_memory_effect_is_named_not_added():
-    # a broadband drive shows the air dashpot's stiffness rising with frequency
+def test_relaxation_is_named_by_kind_added_and_cuts_the_gap_fivefold():
+    # a broadband drive shows the air dashpot's stiffness rising with frequency: the residual
+    # holds a relaxation (maxwell), not a hysteresis; it is added as a law with memory
     run = rig_record(AirDashpot(k_air=3000.0, c=20.0),
                      excitation=BandLimitedRandom(rms=15.0, f_lo=1.0, f_hi=60.0, duration=16.0,
                                                   seed=2))
     d = discover(model(), run.record)
-    assert d.accepted == ()
-    assert d.steps[-1].effect == "maxwell" and "named, not added" in d.message
-    assert d.steps[-1].params["k"] == pytest.approx(3000.0, rel=DISCOVER_MAXWELL_K_REL)
+    assert [s.effect for s in d.accepted] == ["maxwell"]
+    step = d.accepted[0]
+    assert "rate-dependent relaxation" in step.reason
+    assert step.gap_after is not None
+    assert step.gap_after.overall <= DISCOVER_MEMORY_GAP_RATIO_MAX * step.gap_before.overall
+    assert step.params["k"] == pytest.approx(3000.0, rel=DISCOVER_MAXWELL_K_REL)
+    assert step.params["c"] == pytest.approx(20.0, rel=DISCOVER_MAXWELL_K_REL)
 
 
 def test_discover_joint_refits_an_estimated_mass():

@@ -232,6 +232,19 @@ def _link_force_target(ins: Any, rec: BoomRecord, boom: Boom, j: int,
     return ins.force[:, j], None
 
 
+def _split_memory(law: Any, t: Array, d: Array, w: Array) -> tuple[Any, Surface | None, Array]:
+    """A surface's memoryless part, its memory part (None: none) and the memory part's force
+    along the measured path [N] (zeros without one): the residual maps and the effect
+    rankings work on the memoryless part, with the memory laws' force taken off the target."""
+    if not isinstance(law, Surface) or not any(t_.N_STATES for t_ in law.terms):
+        return law, None, np.zeros(d.shape)
+    from joints.identify.memory import memory_force
+
+    mem = Surface(tuple(t_ for t_ in law.terms if t_.N_STATES))
+    rest = tuple(t_ for t_ in law.terms if not t_.N_STATES)
+    return (Surface(rest, valid=law.valid) if rest else None), mem, memory_force(mem, t, d, w)
+
+
 def _evidence(boom: Boom, rec: BoomRecord, estimate_mass: bool, effects: Sequence[str] | None,
               folds: int, min_gain: float, grid: int) -> tuple[LinkEvidence, ...]:
     ins = insitu(boom, rec)
@@ -242,14 +255,16 @@ def _evidence(boom: Boom, rec: BoomRecord, estimate_mass: bool, effects: Sequenc
                                                        "is not in the record"))
             continue
         d, w = ins.d[:, j], ins.w[:, j]
-        rmap = residual_map(d, w, ins.force[:, j], link.law, grid=grid, link=j + 1,
+        law, _, f_mem = _split_memory(link.law, ins.t, d, w)
+        rmap = residual_map(d, w, ins.force[:, j] - f_mem, law, grid=grid, link=j + 1,
                             label=f"link {j + 1}")
         y, cols = _link_force_target(ins, rec, boom, j, estimate_mass)
+        y = y - f_mem
         cand = effects
         note = ""
         if isinstance(link.law, Table):
             note = "a lookup table: its residual is ranked, but no term can be added to it"
-        ranking = rank_effects(d, w, y, link.law, t=rec.t, columns=cols, effects=cand,
+        ranking = rank_effects(d, w, y, law, t=rec.t, columns=cols, effects=cand,
                                folds=folds, min_gain=min_gain)
         out.append(LinkEvidence(j + 1, rmap, ranking, note))
     return tuple(out)
@@ -271,14 +286,18 @@ def _refit(boom: Boom, rec: BoomRecord, j: int, cand: Candidate,
     """The link's surface with the candidate added and every term refitted."""
     from joints.identify.fit import fit_surface
 
-    law = boom.links[j].law
-    assert isinstance(law, Surface)
+    full = boom.links[j].law
+    assert isinstance(full, Surface)
     assert cand.term is not None  # a candidate that earns its place and is addable has a term
     ins = insitu(boom, rec)
+    # memory laws are kept as they are: the memoryless terms and the candidate are refitted
+    # to the force left once the memory laws' force along the path is taken off
+    law, mem, f_mem = _split_memory(full, ins.t, ins.d[:, j], ins.w[:, j])
+    mem_terms = () if mem is None else mem.terms
     y, cols = _link_force_target(ins, rec, boom, j, estimate_mass)
-    terms = list(law.terms) + [cand.term]
+    terms = list(law.terms if law is not None else ()) + [cand.term]
     try:
-        fit = fit_surface(ins.d[:, j], ins.w[:, j], y, terms,
+        fit = fit_surface(ins.d[:, j], ins.w[:, j], y - f_mem, terms,
                           a=None if cols is None else cols["mass"])
         note = "" if fit.success else f"refit: {fit.message}"
     except (InputError, NumericalError) as exc:
@@ -287,8 +306,55 @@ def _refit(boom: Boom, rec: BoomRecord, j: int, cand: Candidate,
     if fit is None or not fit.success:
         quick = refit_surface(law, cand)
         mass = cand.refit.get("mass") if estimate_mass else None
-        return quick, mass, note
-    return fit.surface, (fit.mass.value if fit.mass is not None else None), note
+        return _with_memory(quick, mem_terms, full), mass, note
+    return (_with_memory(fit.surface, mem_terms, full),
+            (fit.mass.value if fit.mass is not None else None), note)
+
+
+def _with_memory(surface: Surface, mem_terms: tuple[Any, ...], full: Surface) -> Surface:
+    """``surface`` with the memory terms put back before its last (the added) term, so the
+    added term stays last (the step reports its parameters)."""
+    if not mem_terms:
+        return surface
+    ts = tuple(surface.terms)
+    return Surface(ts[:-1] + tuple(mem_terms) + ts[-1:], valid=full.valid)
+
+
+#: how discover names the memory laws it adds: the kind of memory each stands for
+MEMORY_KINDS = {"jenkins": "rate-independent hysteresis (a stick-slip loop that changes with "
+                           "amplitude, not with frequency)",
+                "maxwell": "rate-dependent relaxation (a loop that changes with frequency)"}
+
+
+def _memory_refit(boom: Boom, rec: BoomRecord, j: int) -> tuple[Surface, str, str] | None:
+    """The link's surface with the memory law its residual holds, or None.
+
+    The link's residual force (its in-situ force minus its model along the measured path) is
+    scored on held-out time blocks against ``linear + jenkins`` (hysteresis) and
+    ``linear + maxwell`` (relaxation) (:func:`joints.identify.memory.compare_memory`); the
+    winner's terms are added to the link.  Returns ``(surface, law, explanation)``.
+    """
+    from joints.identify.memory import compare_memory, memory_force
+
+    law = boom.links[j].law
+    if not isinstance(law, Surface):
+        return None
+    ins = insitu(boom, rec)
+    d, w = ins.d[:, j], ins.w[:, j]
+    model = (memory_force(law, ins.t, d, w) if any(t.N_STATES for t in law.terms)
+             else law.force(d, w))
+    r = ins.force[:, j] - model
+    rms = float(np.sqrt(np.mean(r * r)))
+    if not rms > 0.0:
+        return None
+    try:
+        choice = compare_memory(ins.t, d, w, r, rms, mass=0.0)
+    except (InputError, NumericalError):
+        return None
+    if choice.fit is None or choice.winner not in MEMORY_KINDS:
+        return None
+    return (Surface(tuple(law.terms) + tuple(choice.fit.surface.terms), valid=law.valid),
+            choice.winner, choice.explanation)
 
 
 def _with_link(boom: Boom, j: int, surface: Surface, mass: float | None) -> Boom:
@@ -366,14 +432,19 @@ def discover(boom: Boom, record: Record | BoomRecord, *, estimate_mass: bool = F
             if tries >= MAX_TRIES:
                 break
             j = link - 1
+            mem = None
             if not cand.effect.addable:
-                lead = "the best explanation is" if not rejected else "next came"
-                reason = (f"{lead} {cand.effect.name} on link {link} ({cand.evidence}): a "
-                          "memory effect that a force-state surface cannot hold (it needs an "
-                          "augmented state), so it is named, not added")
-                rejected.append(Step(cand.effect.type, link, dict(cand.params), cmp_cur.gap,
-                                     None, False, reason, evidence, cand, cmp_cur, None, current))
-                break
+                mem = _memory_refit(current, rec, j)
+                if mem is None:
+                    lead = "the best explanation is" if not rejected else "next came"
+                    reason = (f"{lead} {cand.effect.name} on link {link} ({cand.evidence}): "
+                              "a memory effect, but no memory law (jenkins: hysteresis; "
+                              "maxwell: relaxation) explains the link's residual on held-out "
+                              "time blocks, so it is named, not added")
+                    rejected.append(Step(cand.effect.type, link, dict(cand.params),
+                                         cmp_cur.gap, None, False, reason, evidence, cand,
+                                         cmp_cur, None, current))
+                    break
             if not isinstance(current.links[j].law, Surface):
                 if any(r.link == link for r in rejected):
                     continue   # the table's best candidate is already told
@@ -384,24 +455,30 @@ def discover(boom: Boom, record: Record | BoomRecord, *, estimate_mass: bool = F
                                      evidence, cand, cmp_cur, None, current))
                 continue
             tries += 1
-            say(f"step {it + 1}: adding {cand.effect.type} to link {link} and re-simulating")
-            surf, mass, note = _refit(current, rec, j, cand, estimate_mass)
+            if mem is not None:
+                surf, etype, note = mem
+                mass = None
+                ename = f"{etype} ({MEMORY_KINDS[etype]})"
+            else:
+                etype, ename = cand.effect.type, cand.effect.name
+                surf, mass, note = _refit(current, rec, j, cand, estimate_mass)
+            say(f"step {it + 1}: adding {etype} to link {link} and re-simulating")
             trial = _with_link(current, j, surf, mass)
             try:
                 cmp_new = compare(trial, rec, n_windows=n_windows, substeps=substeps)
             except (InputError, NumericalError) as exc:
-                rejected.append(Step(cand.effect.type, link, dict(cand.params), cmp_cur.gap,
+                rejected.append(Step(etype, link, dict(cand.params), cmp_cur.gap,
                                      None, False, f"simulation failed: {exc}", evidence, cand,
                                      cmp_cur, None, current))
                 continue
             g0, g1 = cmp_cur.gap.overall, cmp_new.gap.overall
             ok = cmp_new.success and g1 <= (1.0 - min_gap_gain) * g0
             sim_note = "" if cmp_new.success else f" (simulation: {cmp_new.message})"
-            reason = (f"{cand.effect.name} on link {link}: gap {g0:.4g} -> {g1:.4g}{sim_note}, "
+            reason = (f"{ename} on link {link}: gap {g0:.4g} -> {g1:.4g}{sim_note}, "
                       + ("kept" if ok else f"not kept (a step must cut the gap by at least "
                                            f"{min_gap_gain:.0%})")
                       + (f"; {note}" if note else ""))
-            step = Step(cand.effect.type, link, dict(surf.terms[-1].params), cmp_cur.gap,
+            step = Step(etype, link, dict(surf.terms[-1].params), cmp_cur.gap,
                         cmp_new.gap, ok, reason, evidence, cand, cmp_cur, cmp_new,
                         trial if ok else current, mass)
             if ok:
