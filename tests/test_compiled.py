@@ -327,3 +327,44 @@ def test_chunked_run_reports_failures_where_one_call_does(chunk):
     cut = compiled.run(model, 1e-4, 100, [1], fd, 1, np.zeros(model.n_state), chunk_steps=chunk)
     assert (cut.status, cut.n_done) == (one.status, one.n_done)
     assert np.array_equal(one.state, cut.state)
+
+
+def _every_law_boom(base: str, g: float):
+    from joints.laws.surface import Surface
+    from joints.laws.terms import Linear, QuadraticStiffness, Stribeck
+    from structure.boom import Boom, Link
+
+    b = nonsmooth_boom(base=base, g=g)
+    extra = Link(Surface((Stribeck(fc=2.0, fs=3.0, vs=0.05, v_slip=0.01),
+                          Linear(k=1.0e4, c=1.0), QuadraticStiffness(k2=1.0e6))))
+    return dataclasses.replace(b, masses=(*b.masses, 0.7), links=(*b.links, extra))
+
+
+@pytest.mark.parametrize("base,g", [("fixed", 0.0), ("free", 9.81)])
+@pytest.mark.parametrize("out_every", [1, 7])
+def test_driver_is_bit_identical_to_the_checked_step(base, g, out_every, rng):
+    # the driver's fused steps (batches of one law, checks at the outputs) against the
+    # checked step fs_step_energy (the core the FMU steps), every law without memory
+    boom = _every_law_boom(base, g)
+    model = compiled.CModel(pack(boom))
+    n_steps, nd = 140, model.packed.n_dof
+    fd = rng.normal(0.0, 30.0, (n_steps + 1, 3))
+    driven = [-1, 1, 4] if base == "free" else [0, 1, 4]
+    s0 = np.concatenate([rng.uniform(-1e-3, 1e-3, nd), rng.uniform(-0.1, 0.1, nd)])
+    out = compiled.run(model, 2e-4, n_steps, driven, fd, out_every, s0)
+    assert out.status == compiled.FS_OK
+    dp = compiled._dptr
+    s, e = s0.copy(), np.zeros(model.n_energy)
+    work = np.zeros(5 * model.n_state + 2 * model.n_energy)
+    bf = int(base == "free")
+    for k in range(n_steps):
+        f0, f1 = np.zeros(nd), np.zeros(nd)
+        for c, node in enumerate(driven):
+            f0[bf + node], f1[bf + node] = fd[k, c], fd[k + 1, c]
+        assert model.lib.fs_step_energy(model.ref, 2e-4, dp(f0), dp(f1), dp(s), dp(e),
+                                        dp(work)) == 0
+        if (k + 1) % out_every == 0:
+            i = (k + 1) // out_every
+            assert np.array_equal(out.state[i], s), k
+            assert np.array_equal(out.energy[i], e), k
+            assert np.array_equal(out.link_force[i], compiled.link_forces(model, s)), k

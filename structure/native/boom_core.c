@@ -432,6 +432,252 @@ static void record(const fs_model *m, const double *y, const double *e, long k, 
     if (e && out_energy) memcpy(out_energy + (size_t)k * ne, e, sizeof(double) * (size_t)ne);
 }
 
+/* ------------------------------------------------------------------ fast driver */
+
+/* The driver's steps run through a plan made once per call of fs_run: the terms grouped in
+ * batches of one type and one position within their link (the first term of every link,
+ * by type, then the second ..), so that each batch is one loop with its law inlined
+ * (fs_batch_force, generated from the law registry) and every link sums its terms in their
+ * order, as forces() does; the link states d, w and forces f as plain arrays; the RK4
+ * stages, the external force and the energy rates fused into one loop over the nodes.  The
+ * checks are hoisted out of the steps: a non-finite value, once in the state or the
+ * accumulators, stays there (y + anything is not finite), so the driver checks them at each
+ * output only, and a failed check (or a table's status) replays the interval from its start
+ * with the checked step (rk4 above), which stops where and as rk4 stops.  The fast step
+ * performs the same floating point operations as rk4 in the same order: the two give the
+ * same numbers bit for bit.  Boom with memory laws or Model Exchange modes use rk4. */
+typedef struct {
+    int n_batch, n_tab, n_drv;
+    int *btype, *bstart, *bcount;   /* batch b: its law, first entry, number of entries */
+    int *bterm, *blink;             /* entries: term index, link index */
+    int *tlink;                     /* links with a table, in order */
+    int *drv;                       /* driven nodes 0..N-1, increasing, once each */
+    double *d, *w, *f, *cs, *cd, *ft, *fm;  /* [N] link states, forces, splits; fm [n_dof] */
+    double *acc, *ytmp, *eacc;      /* [ns], [ns], [ne] */
+    void *ints, *dbls;
+} fast_plan;
+
+static void fast_free(fast_plan *P)
+{
+    free(P->ints);
+    free(P->dbls);
+}
+
+/* 1 and a plan when the fast step applies (no memory law, no modes); 0 when rk4 must run;
+ * -1 when out of memory. */
+static int fast_make(const fs_model *m, int n_driven, const int *driven, fast_plan *P)
+{
+    const int n = m->n_nodes, nt = m->n_terms, nd = n_dof(m), ns = fs_n_state(m);
+    const int ne = fs_n_energy(m);
+    int k, j, pos, type, maxpos = 0, *cnt, *tpos, nb = 0, ne_ = 0;
+    unsigned char present[65] = {0};
+    memset(P, 0, sizeof *P);
+    if (m->term_mode || n_internal(m) > 0) return 0;
+    for (k = 0; k < nt; ++k) {
+        type = m->term_type[k];
+        if (!fs_law_known(type) || fs_law_nstate(type) > 0 || type < 0 || type > 64) return 0;
+        present[type] = 1;
+    }
+    /* ints: btype, bstart, bcount (<= nt each), bterm, blink (nt), tlink (n), drv (n), and
+     * scratch cnt (n) and tpos (nt) */
+    P->ints = malloc(sizeof(int) * (size_t)(5 * nt + 3 * n + nt + 3));
+    P->dbls = malloc(sizeof(double) * (size_t)(6 * n + nd + 2 * ns + ne + 1));
+    if (!P->ints || !P->dbls) {
+        fast_free(P);
+        return -1;
+    }
+    P->btype = (int *)P->ints;
+    P->bstart = P->btype + nt + 1;
+    P->bcount = P->bstart + nt + 1;
+    P->bterm = P->bcount + nt + 1;
+    P->blink = P->bterm + nt;
+    P->tlink = P->blink + nt;
+    P->drv = P->tlink + n;
+    cnt = P->drv + n;
+    tpos = cnt + n;
+    for (j = 0; j < n; ++j) cnt[j] = 0;
+    for (k = 0; k < nt; ++k) {
+        tpos[k] = cnt[m->term_link[k]]++;
+        if (tpos[k] + 1 > maxpos) maxpos = tpos[k] + 1;
+    }
+    for (pos = 0; pos < maxpos; ++pos)
+        for (type = 0; type <= 64; ++type) {
+            int first = ne_;
+            if (!present[type]) continue;
+            for (k = 0; k < nt; ++k)
+                if (tpos[k] == pos && m->term_type[k] == type) {
+                    P->bterm[ne_] = k;
+                    P->blink[ne_] = m->term_link[k];
+                    ++ne_;
+                }
+            if (ne_ > first) {
+                P->btype[nb] = type;
+                P->bstart[nb] = first;
+                P->bcount[nb] = ne_ - first;
+                ++nb;
+            }
+        }
+    P->n_batch = nb;
+    if (m->link_table)
+        for (j = 0; j < n; ++j)
+            if (m->link_table[j] >= 0) P->tlink[P->n_tab++] = j;
+    for (j = 0; j < n; ++j) cnt[j] = 0;
+    for (k = 0; k < n_driven; ++k)
+        if (driven[k] >= 0) cnt[driven[k]] = 1;
+    for (j = 0; j < n; ++j)
+        if (cnt[j]) P->drv[P->n_drv++] = j;
+    P->d = (double *)P->dbls;
+    P->w = P->d + n;
+    P->f = P->w + n;
+    P->cs = P->f + n;
+    P->cd = P->cs + n;
+    P->ft = P->cd + n;
+    P->fm = P->ft + n;
+    P->acc = P->fm + nd;
+    P->ytmp = P->acc + ns;
+    P->eacc = P->ytmp + ns;
+    for (j = 0; j < nd; ++j) P->fm[j] = 0.0;
+    return 1;
+}
+
+/* Link states and forces at state s into P->d, P->w, P->f (with split: the conservative,
+ * dissipative and table parts into P->cs, P->cd, P->ft); the status of the tables. */
+static int fast_forces(const fs_model *m, fast_plan *P, const double *s, int split)
+{
+    const int n = m->n_nodes, bf = m->base_free ? 1 : 0, nd = n_dof(m);
+    const double *x = s, *v = s + nd;
+    double *restrict d = P->d, *restrict w = P->w, *restrict f = P->f;
+    int j, b, st = FS_OK;
+    if (bf) {
+        for (j = 0; j < n; ++j) {
+            d[j] = x[j + 1] - x[j];
+            w[j] = v[j + 1] - v[j];
+        }
+    } else {
+        d[0] = x[0] - 0.0;
+        w[0] = v[0] - 0.0;
+        for (j = 1; j < n; ++j) {
+            d[j] = x[j] - x[j - 1];
+            w[j] = v[j] - v[j - 1];
+        }
+    }
+    for (j = 0; j < n; ++j) f[j] = 0.0;
+    if (split)
+        for (j = 0; j < n; ++j) P->cs[j] = P->cd[j] = 0.0;
+    for (b = 0; b < P->n_batch; ++b)
+        fs_batch_force(P->btype[b], P->bcount[b], P->bterm + P->bstart[b],
+                       P->blink + P->bstart[b], m->term_param, d, w, f, split ? P->cs : NULL,
+                       split ? P->cd : NULL);
+    for (b = 0; b < P->n_tab; ++b) {
+        double fv = 0.0;
+        const int jt = P->tlink[b];
+        const int ts = table_force(&m->tables[m->link_table[jt]], d[jt], w[jt], &fv);
+        if (ts != FS_OK) st = ts;
+        f[jt] += fv;
+        P->ft[jt] = 0.0 + fv;
+    }
+    return st;
+}
+
+/* One fast RK4 step of state y (and energy e, or NULL) in place; f0, f1 [n_dof] as rk4's.
+ * Returns the tables' status (a non-finite value is left for the caller to find). */
+static int fast_step(const fs_model *m, fast_plan *P, double h, const double *f0,
+                     const double *f1, double *y, double *e)
+{
+    const int n = m->n_nodes, bf = m->base_free ? 1 : 0, nd = n_dof(m), ne = fs_n_energy(m);
+    const double h2 = 0.5 * h, h3 = h / 3.0, h6 = h / 6.0, g = m->g_eff;
+    const double *mass = m->mass, *f = P->f, *w = P->w;
+    double *acc = P->acc, *yt = P->ytmp, *ea = P->eacc;
+    double *fm = P->fm;
+    int i, q, stage, st = FS_OK;
+    if (bf) fm[0] = 0.5 * (f0[0] + f1[0]);
+    for (i = 0; i < P->n_drv; ++i) {
+        q = bf + P->drv[i];
+        fm[q] = 0.5 * (f0[q] + f1[q]);
+    }
+    if (e) memcpy(ea, e, sizeof(double) * (size_t)ne);
+    for (stage = 0; stage < 4; ++stage) {
+        const double *ys = stage == 0 ? y : yt;
+        const double *fe = stage == 0 ? f0 : (stage == 3 ? f1 : fm);
+        const double wacc = (stage == 0 || stage == 3) ? h6 : h3;
+        const double wnext = stage < 2 ? h2 : h;
+        const int ts = fast_forces(m, P, ys, e != NULL);
+        if (ts != FS_OK) st = ts;
+        if (e) {
+            /* energy rates in rk4's order (deriv), fused into the accumulators */
+            double p_ext = bf ? fe[0] * ys[nd] : 0.0, p_grav = bf ? m->base_mass * ys[nd] : 0.0;
+            for (i = 0; i < P->n_drv; ++i) {
+                q = bf + P->drv[i];
+                p_ext += fe[q] * ys[nd + q];
+            }
+            if (g != 0.0) {
+                for (i = 0; i < n; ++i) p_grav += mass[i] * ys[nd + bf + i];
+                ea[1] += wacc * (g * p_grav);
+            }
+            ea[0] += wacc * p_ext;
+            for (i = 0; i < n; ++i) {
+                ea[2 + i] += wacc * (P->cs[i] * w[i]);
+                ea[2 + n + i] += wacc * (P->cd[i] * w[i]);
+            }
+            for (i = 0; i < P->n_tab; ++i) {
+                const int jt = P->tlink[i];
+                ea[2 + 2 * n + jt] += wacc * (P->ft[jt] * w[jt]);
+            }
+        }
+        if (bf) {
+            const double a = ((m->base_mass * g + fe[0]) + f[0]) / m->base_mass;
+            const double kx = ys[nd];
+            if (stage == 0) {
+                acc[0] = y[0] + wacc * kx;
+                acc[nd] = y[nd] + wacc * a;
+            } else {
+                acc[0] += wacc * kx;
+                acc[nd] += wacc * a;
+            }
+            if (stage < 3) {
+                yt[0] = y[0] + wnext * kx;
+                yt[nd] = y[nd] + wnext * a;
+            }
+        }
+        /* node i is state entry q = bf + i: its rate k_x = v (read before it is written),
+         * k_v = a; stage 0 starts acc from y, the last stage writes y */
+        for (i = 0; i < n; ++i) {
+            double net = (fe[bf + i] + mass[i] * g) - f[i], a, kx;
+            q = bf + i;
+            if (i + 1 < n) net += f[i + 1];
+            a = net / mass[i];
+            kx = ys[nd + q];
+            if (stage == 0) {
+                acc[q] = y[q] + wacc * kx;
+                acc[nd + q] = y[nd + q] + wacc * a;
+            } else {
+                acc[q] += wacc * kx;
+                acc[nd + q] += wacc * a;
+            }
+            if (stage < 3) {
+                yt[q] = y[q] + wnext * kx;
+                yt[nd + q] = y[nd + q] + wnext * a;
+            }
+        }
+    }
+    memcpy(y, acc, sizeof(double) * (size_t)(2 * nd));
+    if (e) memcpy(e, ea, sizeof(double) * (size_t)ne);
+    return st;
+}
+
+/* 1 when a[0..n) are all finite (x - x is 0 for a finite x, NaN otherwise). */
+static int all_finite(const double *a, int n)
+{
+    double s0 = 0.0, s1 = 0.0;
+    int i;
+    for (i = 0; i + 1 < n; i += 2) {
+        s0 += a[i] - a[i];
+        s1 += a[i + 1] - a[i + 1];
+    }
+    if (i < n) s0 += a[i] - a[i];
+    return (s0 + s1) == 0.0;
+}
+
 int fs_run(const fs_model *m, double h, long n_steps, int n_driven, const int *driven,
            const double *f_drv, long out_every, double *state, double *energy,
            double *out_state, double *out_flink, double *out_energy, long *n_done,
@@ -439,9 +685,10 @@ int fs_run(const fs_model *m, double h, long n_steps, int n_driven, const int *d
 {
     const int ns = fs_n_state(m), n = m->n_nodes, nd = n_dof(m), ne = fs_n_energy(m);
     const int bf = m->base_free ? 1 : 0;
-    double *work, *fa, *fb;
-    long step;
-    int st = FS_OK, i;
+    double *work, *fa, *fb, *ck;
+    fast_plan P;
+    long step, s0;
+    int st = FS_OK, i, fast;
     *n_done = 0;
     *fail_link = -1;
     if (!isfinite(h) || !(h > 0.0) || n_steps < 0 || out_every < 1 || n_steps % out_every != 0
@@ -449,29 +696,73 @@ int fs_run(const fs_model *m, double h, long n_steps, int n_driven, const int *d
         return FS_BAD_MODEL;
     for (i = 0; i < n_driven; ++i)
         if (driven[i] < -bf || driven[i] >= n) return FS_BAD_MODEL;
-    work = (double *)calloc((size_t)(5 * ns + 2 * ne + 2 * nd), sizeof(double));
-    if (!work) return FS_NO_MEMORY;
+    fast = fast_make(m, n_driven, driven, &P);
+    if (fast < 0) return FS_NO_MEMORY;
+    work = (double *)calloc((size_t)(5 * ns + 2 * ne + 2 * nd + ns + ne), sizeof(double));
+    if (!work) {
+        if (fast) fast_free(&P);
+        return FS_NO_MEMORY;
+    }
     fa = work + 5 * ns + 2 * ne;   /* full external force vectors f_ext[n_dof] at the step ends */
     fb = fa + nd;
+    ck = fb + nd;                  /* the state and energy at the last output (a replay's start) */
     record(m, state, energy, 0, out_state, out_flink, out_energy, fail_link, &st);
     if (st != FS_OK) *n_done = -1;   /* not even the initial output is valid */
-    for (step = 0; step < n_steps && st == FS_OK; ++step) {
-        const double *r0 = f_drv + (size_t)step * n_driven, *r1 = r0 + n_driven;
-        for (i = 0; i < n_driven; ++i) {
-            /* node driven[i] is entry bf + driven[i]; a free base (-1) is entry 0 */
-            fa[bf + driven[i]] = r0[i];
-            fb[bf + driven[i]] = r1[i];
+    for (s0 = 0; s0 < n_steps && st == FS_OK; s0 += out_every) {
+        const long s1 = s0 + out_every;
+        int ok = fast;
+        if (fast) {
+            int ts = FS_OK;
+            memcpy(ck, state, sizeof(double) * (size_t)ns);
+            if (energy) memcpy(ck + ns, energy, sizeof(double) * (size_t)ne);
+            for (step = s0; step < s1; ++step) {
+                const double *r0 = f_drv + (size_t)step * n_driven, *r1 = r0 + n_driven;
+                for (i = 0; i < n_driven; ++i) {
+                    fa[bf + driven[i]] = r0[i];
+                    fb[bf + driven[i]] = r1[i];
+                }
+                if (fast_step(m, &P, h, fa, fb, state, energy) != FS_OK) ts = FS_OUT_OF_RANGE;
+            }
+            ok = ts == FS_OK && all_finite(state, ns) && (!energy || all_finite(energy, ne));
+            if (ok) {
+                /* the output: fast link forces, or record's verdict when they fail */
+                const long k = s1 / out_every;
+                if (fast_forces(m, &P, state, 0) == FS_OK && all_finite(P.f, n)) {
+                    memcpy(out_state + (size_t)k * ns, state, sizeof(double) * (size_t)ns);
+                    memcpy(out_flink + (size_t)k * n, P.f, sizeof(double) * (size_t)n);
+                    if (energy && out_energy)
+                        memcpy(out_energy + (size_t)k * ne, energy, sizeof(double) * (size_t)ne);
+                    *n_done = s1;
+                } else {
+                    record(m, state, energy, k, out_state, out_flink, out_energy, fail_link,
+                           &st);
+                    *n_done = st == FS_OK ? s1 : s1 - 1;
+                }
+                continue;
+            }
+            /* replay the interval with the checked step */
+            memcpy(state, ck, sizeof(double) * (size_t)ns);
+            if (energy) memcpy(energy, ck + ns, sizeof(double) * (size_t)ne);
         }
-        st = rk4(m, h, fa, fb, state, energy, work, fail_link);
-        if (st != FS_OK) break;
-        *n_done = step + 1;
-        if ((step + 1) % out_every == 0) {
-            record(m, state, energy, (step + 1) / out_every, out_state, out_flink, out_energy,
-                   fail_link, &st);
-            /* an output whose link forces fail is not valid: do not count its step */
-            if (st != FS_OK) *n_done = step;
+        for (step = s0; step < s1 && st == FS_OK; ++step) {
+            const double *r0 = f_drv + (size_t)step * n_driven, *r1 = r0 + n_driven;
+            for (i = 0; i < n_driven; ++i) {
+                /* node driven[i] is entry bf + driven[i]; a free base (-1) is entry 0 */
+                fa[bf + driven[i]] = r0[i];
+                fb[bf + driven[i]] = r1[i];
+            }
+            st = rk4(m, h, fa, fb, state, energy, work, fail_link);
+            if (st != FS_OK) break;
+            *n_done = step + 1;
+            if ((step + 1) % out_every == 0) {
+                record(m, state, energy, (step + 1) / out_every, out_state, out_flink, out_energy,
+                       fail_link, &st);
+                /* an output whose link forces fail is not valid: do not count its step */
+                if (st != FS_OK) *n_done = step;
+            }
         }
     }
+    if (fast) fast_free(&P);
     free(work);
     return st;
 }

@@ -50,6 +50,50 @@ def _switch_fn(name: str, ret: str, laws: list[type[Term]], value: object, defau
     return "\n".join(lines)
 
 
+def _batch_fn(laws: list[type[Term]]) -> str:
+    """``fs_batch_force``: one law's case inlined in a loop over its terms (no dispatch)."""
+    lines = [
+        "/* Forces of n memoryless terms of one type, the law's case inlined in one loop: term",
+        " * i has its parameters at p_all + FS_NPARAM * term[i] and acts on link link[i], at",
+        " * d[link[i]], w[link[i]]; it adds cons + diss to f[link[i]] and, with cons_sum != NULL,",
+        " * cons to cons_sum[link[i]] and diss to diss_sum[link[i]] (the energy split), in the",
+        " * same floating point operations as fs_term_force under FS_MODE_STATE.  A link takes",
+        " * at most one term of a call (the arrays do not alias).  Returns 0,",
+        " * or -1 for a type without such a loop (a memory law, an unknown code). */",
+        "static inline int fs_batch_force(int type, int n, const int *term, const int *link,",
+        "                                 const double *p_all, const double *restrict d_all,",
+        "                                 const double *restrict w_all, double *restrict f,",
+        "                                 double *restrict cons_sum, double *restrict diss_sum)",
+        "{",
+        "    int i;",
+        "    switch (type) {",
+    ]
+    head = ["const int j_ = link[i];",
+            "const double *p = p_all + (size_t)FS_NPARAM * term[i];",
+            "const double d = d_all[j_], w = w_all[j_], reg = 0.0;",
+            "const int mode = FS_MODE_STATE;",
+            "double c_, s_, r, *cons = &c_, *diss = &s_;",
+            "(void)d; (void)w; (void)mode; (void)reg; (void)r;"]
+    for c in laws:
+        if c.N_STATES:
+            continue
+        case = textwrap.indent(textwrap.dedent(c.C_CASE).strip("\n"), " " * 12).splitlines()
+        lines.append(f"    case {enum_name(c)}:  /* {c.type}: {', '.join(c.PARAMS)} */")
+        for split in (True, False):
+            lines.append("        " + ("if (cons_sum) " if split else "else ")
+                         + "for (i = 0; i < n; ++i) {")
+            lines += ["            " + h for h in head]
+            lines += case
+            lines.append("            f[j_] += c_ + s_;")
+            if split:
+                lines.append("            cons_sum[j_] += c_;")
+                lines.append("            diss_sum[j_] += s_;")
+            lines.append("        }")
+        lines.append("        return 0;")
+    lines += ["    default:", "        return -1;", "    }", "}"]
+    return "\n".join(lines)
+
+
 def header() -> str:
     """The text of ``fs_laws.h`` for the laws registered now."""
     laws = sorted(by_code().values(), key=lambda c: c.C_CODE)
@@ -120,6 +164,7 @@ def header() -> str:
         body.append("    }")
     body += ["    default:", "        *cons = NAN;", "        *diss = NAN;", "    }", "}"]
     out.append("\n".join(body))
+    out.append(_batch_fn(laws))
     power = [
         "/* Rate of the energy stored in a memory law's internal states [W], sum dU/dz_i dz_i,",
         " * at states z and rates dz; 0 for a memoryless law. */",
