@@ -1,23 +1,37 @@
 """Benchmark of the boom's time integration (a script, not a test): ``python benchmarks/bench_boom.py``.
 
-Prints, in one run, on a 10-joint nonlinear boom with table and surface joints:
+Default: ``simulate`` against the limit and against what a Python user would write, on a
+chain of N links, each linear + cubic + regularised Coulomb (microslip), fixed base, a sine
+on the tip and one on the middle node, t_end = 5 s at h = 5e-4 s, an output every 5 ms, for
+N = 3, 10, 100, 1000.  Printed from one run, each time the minimum over repeats (CPU time):
 
-* the compiled path's time (C core, one ctypes call), the reference path's time (numpy),
-* ``scipy.integrate.solve_ivp`` (LSODA) on a plainly written numpy right-hand side, with its
-  tolerances tightened until it reaches the fixed-step run's accuracy, both measured against a
-  fine reference (the compiled RK4 at a 64 times smaller step),
-* the ratios, and the compiled path's time for 10, 100 and 1000 joints with the fitted growth
-  exponent (least-squares slope of log time over log N).
+* ``simulate`` (compiled, default settings: energy balance on), the whole call,
+* its core alone (``compiled.run`` on a built model, energy on),
+* the limit: ``benchmarks/boom_limit.c``, the plainest fused-loop C of the same chain (one
+  loop over the links per RK4 stage, no checks, no dispatch, no energy), compiled by the
+  product's toolchain and called by ctypes,
+* a numba ``@njit`` RK4 of the same chain, when numba is installed (``pip install numba``,
+  or the ``bench`` extra),
+* their ratios, and whether the final states are bit-identical;
 
-Targets (issue 4): compiled >= 50 x faster than LSODA at equal accuracy; exponent <= 1.1.
-The load is piecewise linear between knots 1 ms apart, so that the fixed-step run (whose step
-divides 1 ms, the force linear across each step) and LSODA integrate the same problem.
+then the whole ``forcestate simulate`` command at N = 1000 (start-up and CSV writing
+included) against the limit as a program (integration and the same CSV at ``%.17g``), and the
+cold compile time of the core (a fresh cache) beside the warm timings.
+
+``--vs-lsoda``: the compiled and reference paths against ``solve_ivp`` (LSODA) at equal
+accuracy on a 10-joint boom with table and surface joints, and the growth exponent in N.
 """
 
 from __future__ import annotations
 
 import argparse
+import ctypes
+import os
+import subprocess
+import sys
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 from scipy.integrate import solve_ivp
@@ -26,8 +40,11 @@ from joints.laws.surface import Surface
 from joints.laws.table import Table
 from joints.laws.terms import Coulomb, Cubic, Deadband, Linear, QuadraticDamping
 from structure.boom import Boom, Link
-from structure.simulate.integrate import simulate
-from structure.simulate.loads import Sampled
+from structure.native import core_sources, toolchain
+from structure.simulate import compiled
+from structure.simulate.integrate import _plan, simulate
+from structure.simulate.loads import Sampled, Sine, combine
+from structure.simulate.pack import pack
 
 KNOT = 1e-3        # [s] load knots and output interval
 
@@ -132,12 +149,8 @@ def best_time(fn, repeat: int) -> tuple[float, float, object]:
     return cpu, wall, out
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--t-end", type=float, default=1.0, help="simulated time [s]")
-    ap.add_argument("--dt", type=float, default=2.5e-4, help="fixed step [s] (divides 1 ms)")
-    ap.add_argument("--repeat", type=int, default=5, help="best of this many compiled runs")
-    args = ap.parse_args()
+def lsoda_main(args: argparse.Namespace) -> None:
+    """The compiled and reference paths against LSODA at equal accuracy, and the growth in N."""
     t_end, h = args.t_end, args.dt
 
     boom = boom_of(10)
@@ -198,6 +211,316 @@ def main() -> None:
     slope_w = np.polyfit(np.log(sizes), np.log(walls), 1)[0]
     print(f"  fitted growth exponent (time ~ N^p): p = {slope:.3f} on CPU time, {slope_w:.3f} on "
           f"wall time (target <= 1.1)")
+
+
+# -- the limit ----------------------------------------------------------------------------
+LIMIT_C = Path(__file__).with_name("boom_limit.c")
+CHAIN = dict(k=2.0e4, c=2.0, k3=1.0e8, fc=3.0, v_slip=0.02)   # every link of the chain
+T_END, H, OUT = 5.0, 5e-4, 5e-3                                 # [s]
+_D = ctypes.POINTER(ctypes.c_double)
+
+
+def chain_of(n: int) -> Boom:
+    """n links, each linear + cubic + regularised Coulomb; masses 1, 1.5, 2 kg in turn."""
+    law = Surface((Linear(k=CHAIN["k"], c=CHAIN["c"]), Cubic(k3=CHAIN["k3"]),
+                   Coulomb(fc=CHAIN["fc"], v_slip=CHAIN["v_slip"])))
+    return Boom(tuple(1.0 + 0.5 * ((j * 7) % 3) for j in range(n)), tuple(Link(law) for _ in range(n)))
+
+
+def chain_load(n: int):
+    """20 N at 8 Hz on the tip, 5 N at 13 Hz on the middle node (both when n >= 2)."""
+    tip = Sine(node=n, amp=20.0, freq=8.0)
+    return combine([tip] + ([Sine(node=n // 2, amp=5.0, freq=13.0)] if n >= 2 and n // 2 != n
+                            else []))
+
+
+def limit_lib() -> ctypes.CDLL:
+    """``boom_limit.c`` built by the product's toolchain (cached like the core)."""
+    path = toolchain.build_library({LIMIT_C.name: LIMIT_C.read_bytes()}, LIMIT_C.name,
+                                   "bench_limit")
+    lib = ctypes.CDLL(str(path))
+    lib.limit_run.restype = None
+    lib.limit_run.argtypes = [ctypes.c_int, *[_D] * 6, ctypes.c_double, ctypes.c_long,
+                              ctypes.c_int, ctypes.POINTER(ctypes.c_int), _D, ctypes.c_long,
+                              _D, _D]
+    return lib
+
+
+def _p(a: np.ndarray) -> ctypes._Pointer:
+    return a.ctypes.data_as(_D)
+
+
+def limit_runner(lib: ctypes.CDLL, boom: Boom, plan) -> tuple:
+    """A call of the limit on the plan's forces; returns (call, output buffer)."""
+    n = boom.n_nodes
+    m = np.array(boom.masses)
+    par = [np.full(n, CHAIN[name]) for name in ("k", "c", "k3", "fc", "v_slip")]
+    drv = np.ascontiguousarray(plan.driven, dtype=np.intc)
+    fd = np.ascontiguousarray(plan.f_drv)
+    out = np.zeros((plan.n_steps // plan.out_every + 1, 2 * n))
+
+    def call() -> np.ndarray:
+        y = plan.state0.copy()
+        lib.limit_run(n, _p(m), *map(_p, par), plan.h, plan.n_steps, drv.size,
+                      drv.ctypes.data_as(ctypes.POINTER(ctypes.c_int)), _p(fd), plan.out_every,
+                      _p(y), _p(out))
+        return out
+
+    return call
+
+
+def numba_runner(boom: Boom, plan):
+    """A numba ``@njit`` RK4 of the chain, as a Python user would write it; None without numba."""
+    try:
+        import numba
+    except ImportError:
+        return None
+
+    @numba.njit
+    def rhs(y, fe, m, k, c, k3, fc, vs, dy):
+        n = m.size
+        f = np.empty(n)
+        for j in range(n):
+            d = y[j] - (y[j - 1] if j > 0 else 0.0)
+            w = y[n + j] - (y[n + j - 1] if j > 0 else 0.0)
+            r = min(1.0, max(-1.0, w / vs[j]))
+            f[j] = k[j] * d + c[j] * w + k3[j] * (d * d * d) + fc[j] * r
+        for i in range(n):
+            a = fe[i] - f[i]
+            if i + 1 < n:
+                a += f[i + 1]
+            dy[i] = y[n + i]
+            dy[n + i] = a / m[i]
+
+    @numba.njit
+    def run(y, m, k, c, k3, fc, vs, h, n_steps, drv, fdrv, out_every, out):
+        n = m.size
+        fe0, fe1, fem = np.zeros(n), np.zeros(n), np.zeros(n)
+        dy, acc, yt = np.empty(2 * n), np.empty(2 * n), np.empty(2 * n)
+        out[0] = y
+        for s in range(n_steps):
+            for i in range(drv.size):
+                fe0[drv[i]], fe1[drv[i]] = fdrv[s, i], fdrv[s + 1, i]
+                fem[drv[i]] = 0.5 * (fe0[drv[i]] + fe1[drv[i]])
+            rhs(y, fe0, m, k, c, k3, fc, vs, dy)
+            acc[:] = y + (h / 6.0) * dy
+            yt[:] = y + (0.5 * h) * dy
+            rhs(yt, fem, m, k, c, k3, fc, vs, dy)
+            acc += (h / 3.0) * dy
+            yt[:] = y + (0.5 * h) * dy
+            rhs(yt, fem, m, k, c, k3, fc, vs, dy)
+            acc += (h / 3.0) * dy
+            yt[:] = y + h * dy
+            rhs(yt, fe1, m, k, c, k3, fc, vs, dy)
+            acc += (h / 6.0) * dy
+            y[:] = acc
+            if (s + 1) % out_every == 0:
+                out[(s + 1) // out_every] = y
+        return out
+
+    n = boom.n_nodes
+    m = np.array(boom.masses)
+    par = [np.full(n, CHAIN[name]) for name in ("k", "c", "k3", "fc", "v_slip")]
+    drv = np.ascontiguousarray(plan.driven, dtype=np.int64)
+    fd = np.ascontiguousarray(plan.f_drv)
+    out = np.zeros((plan.n_steps // plan.out_every + 1, 2 * n))
+
+    def call() -> np.ndarray:
+        return run(plan.state0.copy(), m, *par, plan.h, plan.n_steps, drv, fd, plan.out_every, out)
+
+    call()  # compile outside the timings
+    return call
+
+
+def cold_compile_seconds() -> float:
+    """Wall time of building the core into a fresh cache [s]."""
+    old = os.environ.get("FORCESTATE_CACHE")
+    with tempfile.TemporaryDirectory() as tmp:
+        os.environ["FORCESTATE_CACHE"] = tmp
+        try:
+            t0 = time.perf_counter()
+            toolchain.build_library(core_sources(), "boom_core.c", "boom_core", None,
+                                    compiled.CFLAGS)
+            return time.perf_counter() - t0
+        finally:
+            if old is None:
+                del os.environ["FORCESTATE_CACHE"]
+            else:
+                os.environ["FORCESTATE_CACHE"] = old
+
+
+LIMIT_MAIN = r"""
+#include <stdio.h>
+#include <stdlib.h>
+#include <math.h>
+void limit_run(int n, const double *mass, const double *k, const double *c, const double *k3,
+               const double *fc, const double *vs, double h, long n_steps, int n_drv,
+               const int *drv, const double *f_drv, long out_every, double *y, double *out);
+/* the limit as a program: the chain and load of bench_boom.py, the response CSV written */
+int main(int argc, char **argv)
+{
+    const int n = atoi(argv[1]);
+    const double h = atof(argv[2]), t_end = atof(argv[3]), dt_out = atof(argv[4]);
+    const long every = lround(dt_out / h), n_out = lround(t_end / dt_out), n_steps = n_out * every;
+    const double pi = 3.14159265358979323846;
+    double *m = malloc(sizeof(double) * n), *p = malloc(sizeof(double) * 5 * n);
+    double *fd = malloc(sizeof(double) * 2 * (n_steps + 1)), *y = calloc(2 * n, sizeof(double));
+    double *out = malloc(sizeof(double) * 2 * n * (n_out + 1)), *f = malloc(sizeof(double) * n);
+    int drv[2] = {n - 1, n / 2 - 1}, nd = n >= 2 ? 2 : 1, i, j;
+    long s;
+    FILE *fh = fopen(argv[5], "w");
+    for (j = 0; j < n; ++j) {
+        m[j] = 1.0 + 0.5 * ((j * 7) % 3);
+        p[j] = K; p[n + j] = C; p[2 * n + j] = K3; p[3 * n + j] = FC; p[4 * n + j] = VS;
+    }
+    for (s = 0; s <= n_steps; ++s) {
+        fd[s * nd] = 20.0 * sin(2 * pi * 8.0 * (s * h));
+        if (nd == 2) fd[s * nd + 1] = 5.0 * sin(2 * pi * 13.0 * (s * h));
+    }
+    limit_run(n, m, p, p + n, p + 2 * n, p + 3 * n, p + 4 * n, h, n_steps, nd, drv, fd, every, y,
+              out);
+    fprintf(fh, "t");
+    for (i = 1; i <= n; ++i) fprintf(fh, ",x[%d]", i);
+    for (i = 1; i <= n; ++i) fprintf(fh, ",v[%d]", i);
+    for (i = 1; i <= n; ++i) fprintf(fh, ",link_force[%d]", i);
+    fprintf(fh, "\n");
+    for (s = 0; s <= n_out; ++s) {
+        const double *x = out + s * 2 * n, *v = x + n;
+        for (j = 0; j < n; ++j) {
+            const double d = x[j] - (j ? x[j - 1] : 0.0), w = v[j] - (j ? v[j - 1] : 0.0);
+            double r = w / VS;
+            r = r > 1.0 ? 1.0 : (r < -1.0 ? -1.0 : r);
+            f[j] = K * d + C * w + K3 * (d * d * d) + FC * r;
+        }
+        fprintf(fh, "%.17g", s * every * h);
+        for (j = 0; j < 2 * n; ++j) fprintf(fh, ",%.17g", x[j]);
+        for (j = 0; j < n; ++j) fprintf(fh, ",%.17g", f[j]);
+        fprintf(fh, "\n");
+    }
+    return fclose(fh) != 0;
+}
+"""
+
+
+def limit_program(folder: Path) -> Path:
+    """``boom_limit.c`` with a ``main`` that writes the response CSV, built by the toolchain."""
+    cc = toolchain.find_compiler()
+    if not cc:
+        raise toolchain.BuildError("no C compiler found")
+    main = folder / "limit_main.c"
+    main.write_text(LIMIT_MAIN)
+    exe = folder / "boom_limit"
+    defs = [f"-D{k.upper()}={v!r}" for k, v in (("k", CHAIN["k"]), ("c", CHAIN["c"]),
+                                                 ("k3", CHAIN["k3"]), ("fc", CHAIN["fc"]),
+                                                 ("vs", CHAIN["v_slip"]))]
+    cmd = [cc, *toolchain.CFLAGS, *defs, "-o", str(exe), str(main), str(LIMIT_C), *toolchain.LIBS]
+    subprocess.run(cmd, check=True, capture_output=True)
+    return exe
+
+
+def boom_toml(n: int) -> str:
+    """The chain as a boom file."""
+    c = CHAIN
+    term = (f'terms = [{{type = "linear", k = {c["k"]!r}, c = {c["c"]!r}}}, {{type = "cubic", '
+            f'k3 = {c["k3"]!r}}}, {{type = "coulomb", fc = {c["fc"]!r}, v_slip = {c["v_slip"]!r}}}]')
+    nodes = "".join(f"[[boom.node]]\nmass = {1.0 + 0.5 * ((j * 7) % 3)!r}\n{term}\n\n"
+                    for j in range(n))
+    return '[boom]\nbase = "fixed"\n\n' + nodes
+
+
+def cli_main(n: int, repeat: int) -> None:
+    """The whole command against the limit program, both writing the response CSV."""
+    with tempfile.TemporaryDirectory() as tmp:
+        d = Path(tmp)
+        (d / "boom.toml").write_text(boom_toml(n))
+        exe = limit_program(d)
+        exc = [f"--excitation=sine:node={n},amp=20,freq=8"]
+        if n >= 2:
+            exc.append(f"--excitation=sine:node={n // 2},amp=5,freq=13")
+        cmd = [sys.executable, "-m", "cases.cli", "simulate", str(d / "boom.toml"), *exc,
+               "--t-end", repr(T_END), "--dt", repr(H), "--output-interval", repr(OUT),
+               "-o", str(d / "product.csv")]
+        env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1])}
+        lim = [str(exe), str(n), repr(H), repr(T_END), repr(OUT), str(d / "limit.csv")]
+
+        def child_cpu(argv: list[str], **kw) -> tuple[float, float]:
+            r0 = os.times()
+            w0 = time.perf_counter()
+            subprocess.run(argv, check=True, capture_output=True, **kw)
+            r1 = os.times()
+            return (r1.children_user + r1.children_system - r0.children_user
+                    - r0.children_system), time.perf_counter() - w0
+
+        t_p = min(child_cpu(cmd, env=env) for _ in range(repeat))
+        t_l = min(child_cpu(lim) for _ in range(repeat))
+        a = np.loadtxt(d / "product.csv", delimiter=",", skiprows=1)
+        b = np.loadtxt(d / "limit.csv", delimiter=",", skiprows=1)
+        same = a.shape == b.shape and np.array_equal(a, b)
+        diff = float(np.max(np.abs(a - b))) if a.shape == b.shape else float("nan")
+        size = (d / "product.csv").stat().st_size / 1e6
+    print(f"whole command at N = {n} ({T_END:g} s, h = {H:g} s, outputs every {OUT * 1e3:g} ms, "
+          f"{size:.0f} MB CSV): CPU (wall)")
+    print(f"  forcestate simulate : {t_p[0]:8.3f} s ({t_p[1]:.3f})")
+    print(f"  limit program       : {t_l[0]:8.3f} s ({t_l[1]:.3f})")
+    print(f"  ratio               : {t_p[0] / t_l[0]:8.2f} x (wall {t_p[1] / t_l[1]:.2f} x); "
+          f"CSV files {'identical' if same else f'differ by up to {diff:.3g}'}")
+
+
+def limit_main(args: argparse.Namespace) -> None:
+    """simulate, its core, the limit and numba for each N; ratios from one run."""
+    lib = limit_lib()
+    sizes = [int(s) for s in args.sizes.split(",")]
+    print(f"chain: every link linear + cubic + regularised Coulomb, fixed base, t_end = {T_END:g} s, "
+          f"h = {H:g} s, outputs every {OUT * 1e3:g} ms; CPU times, min of {args.repeat}")
+    print(f"{'N':>6} {'simulate':>10} {'core':>10} {'limit':>10} {'numba':>10} "
+          f"{'sim/limit':>10} {'core/limit':>10} {'sim/numba':>10}  identical (sim=limit, =numba)")
+    for n in sizes:
+        boom, load = chain_of(n), chain_load(n)
+        kw = dict(dt=H, output_interval=OUT)
+        simulate(boom, load, 2 * OUT, **kw)   # load the core outside the timings
+        plan = _plan(boom, load, T_END, "orbit", None, None, H, OUT)
+        t_s, _, r = best_time(lambda b=boom, ld=load: simulate(b, ld, T_END, **kw), args.repeat)
+        assert r.success and r.method == "compiled", r.message
+        model = compiled.CModel(pack(boom))
+        t_c, _, _ = best_time(lambda: compiled.run(model, plan.h, plan.n_steps, plan.driven,
+                                                   plan.f_drv, plan.out_every, plan.state0),
+                              args.repeat)
+        lim = limit_runner(lib, boom, plan)
+        t_l, _, out_l = best_time(lim, args.repeat)
+        nb = numba_runner(boom, plan)
+        t_n, out_n = np.nan, None
+        if nb is not None:
+            t_n, _, out_n = best_time(nb, args.repeat)
+        final = np.concatenate([r.x[-1], r.v[-1]])
+        same_l = np.array_equal(final, out_l[-1])
+        same_n = "-" if out_n is None else str(np.array_equal(final, out_n[-1]))
+        print(f"{n:6d} {t_s * 1e3:8.2f}ms {t_c * 1e3:8.2f}ms {t_l * 1e3:8.2f}ms "
+              f"{t_n * 1e3:8.2f}ms {t_s / t_l:10.2f} {t_c / t_l:10.2f} {t_s / t_n:10.2f}  "
+              f"{same_l}, {same_n}")
+    if nb is None:
+        print("  numba is not installed: pip install numba (or the 'bench' extra) for its column")
+    print(f"cold compile of the core (fresh cache): {cold_compile_seconds():.2f} s wall; the "
+          "timings above use the warm cache")
+    if args.cli:
+        cli_main(max(sizes), args.repeat)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--vs-lsoda", action="store_true",
+                    help="the compiled path against LSODA at equal accuracy instead")
+    ap.add_argument("--sizes", default="3,10,100,1000", help="chain lengths N")
+    ap.add_argument("--no-cli", dest="cli", action="store_false",
+                    help="skip the whole-command timing at the largest N")
+    ap.add_argument("--t-end", type=float, default=1.0, help="--vs-lsoda: simulated time [s]")
+    ap.add_argument("--dt", type=float, default=2.5e-4,
+                    help="--vs-lsoda: fixed step [s] (divides 1 ms)")
+    ap.add_argument("--repeat", type=int, default=5, help="best of this many runs")
+    args = ap.parse_args()
+    if args.vs_lsoda:
+        lsoda_main(args)
+    else:
+        limit_main(args)
 
 
 if __name__ == "__main__":

@@ -449,10 +449,12 @@ static void record(const fs_model *m, const double *y, const double *e, long k, 
 typedef struct {
     int n_batch, n_tab, n_drv;
     int *btype, *bstart, *bcount;   /* batch b: its law, first entry, number of entries */
-    int *bterm, *blink;             /* entries: term index, link index */
+    int *blink;                     /* entries: link index */
     int *tlink;                     /* links with a table, in order */
     int *drv;                       /* driven nodes 0..N-1, increasing, once each */
-    double *d, *w, *f, *cs, *cd, *ft, *fm;  /* [N] link states, forces, splits; fm [n_dof] */
+    double *bpar;                   /* entries' parameters, FS_NPARAM each, in batch order */
+    double *d, *w, *f, *cs, *cd, *ft, *fm, *mg;  /* [N] link states, forces, splits, m_i g;
+                                                  * fm [n_dof] */
     double *acc, *ytmp, *eacc;      /* [ns], [ns], [ne] */
     void *ints, *dbls;
 } fast_plan;
@@ -478,10 +480,10 @@ static int fast_make(const fs_model *m, int n_driven, const int *driven, fast_pl
         if (!fs_law_known(type) || fs_law_nstate(type) > 0 || type < 0 || type > 64) return 0;
         present[type] = 1;
     }
-    /* ints: btype, bstart, bcount (<= nt each), bterm, blink (nt), tlink (n), drv (n), and
+    /* ints: btype, bstart, bcount (nt + 1 each), blink (nt), tlink (n), drv (n), and
      * scratch cnt (n) and tpos (nt) */
-    P->ints = malloc(sizeof(int) * (size_t)(5 * nt + 3 * n + nt + 3));
-    P->dbls = malloc(sizeof(double) * (size_t)(6 * n + nd + 2 * ns + ne + 1));
+    P->ints = malloc(sizeof(int) * (size_t)(5 * nt + 3 * n + 3));
+    P->dbls = malloc(sizeof(double) * (size_t)(FS_NPARAM * nt + 7 * n + nd + 2 * ns + ne + 1));
     if (!P->ints || !P->dbls) {
         fast_free(P);
         return -1;
@@ -489,12 +491,12 @@ static int fast_make(const fs_model *m, int n_driven, const int *driven, fast_pl
     P->btype = (int *)P->ints;
     P->bstart = P->btype + nt + 1;
     P->bcount = P->bstart + nt + 1;
-    P->bterm = P->bcount + nt + 1;
-    P->blink = P->bterm + nt;
+    P->blink = P->bcount + nt + 1;
     P->tlink = P->blink + nt;
     P->drv = P->tlink + n;
     cnt = P->drv + n;
     tpos = cnt + n;
+    P->bpar = (double *)P->dbls;
     for (j = 0; j < n; ++j) cnt[j] = 0;
     for (k = 0; k < nt; ++k) {
         tpos[k] = cnt[m->term_link[k]]++;
@@ -506,8 +508,9 @@ static int fast_make(const fs_model *m, int n_driven, const int *driven, fast_pl
             if (!present[type]) continue;
             for (k = 0; k < nt; ++k)
                 if (tpos[k] == pos && m->term_type[k] == type) {
-                    P->bterm[ne_] = k;
                     P->blink[ne_] = m->term_link[k];
+                    memcpy(P->bpar + (size_t)FS_NPARAM * ne_, m->term_param + (size_t)FS_NPARAM * k,
+                           sizeof(double) * FS_NPARAM);
                     ++ne_;
                 }
             if (ne_ > first) {
@@ -526,17 +529,19 @@ static int fast_make(const fs_model *m, int n_driven, const int *driven, fast_pl
         if (driven[k] >= 0) cnt[driven[k]] = 1;
     for (j = 0; j < n; ++j)
         if (cnt[j]) P->drv[P->n_drv++] = j;
-    P->d = (double *)P->dbls;
+    P->d = P->bpar + (size_t)FS_NPARAM * nt;
     P->w = P->d + n;
     P->f = P->w + n;
     P->cs = P->f + n;
     P->cd = P->cs + n;
     P->ft = P->cd + n;
-    P->fm = P->ft + n;
+    P->mg = P->ft + n;
+    P->fm = P->mg + n;
     P->acc = P->fm + nd;
     P->ytmp = P->acc + ns;
     P->eacc = P->ytmp + ns;
     for (j = 0; j < nd; ++j) P->fm[j] = 0.0;
+    for (j = 0; j < n; ++j) P->mg[j] = m->mass[j] * m->g_eff;
     return 1;
 }
 
@@ -547,27 +552,28 @@ static int fast_forces(const fs_model *m, fast_plan *P, const double *s, int spl
     const int n = m->n_nodes, bf = m->base_free ? 1 : 0, nd = n_dof(m);
     const double *x = s, *v = s + nd;
     double *restrict d = P->d, *restrict w = P->w, *restrict f = P->f;
+    double *restrict cs = P->cs, *restrict cd = P->cd;
     int j, b, st = FS_OK;
-    if (bf) {
-        for (j = 0; j < n; ++j) {
-            d[j] = x[j + 1] - x[j];
-            w[j] = v[j + 1] - v[j];
-        }
-    } else {
-        d[0] = x[0] - 0.0;
-        w[0] = v[0] - 0.0;
+    /* x_{j-1} of a fixed base is 0: d = x - 0.0, as link_state computes it */
+    d[0] = x[bf] - (bf ? x[0] : 0.0);
+    w[0] = v[bf] - (bf ? v[0] : 0.0);
+    if (split) {
         for (j = 1; j < n; ++j) {
-            d[j] = x[j] - x[j - 1];
-            w[j] = v[j] - v[j - 1];
+            d[j] = x[bf + j] - x[bf + j - 1];
+            w[j] = v[bf + j] - v[bf + j - 1];
         }
+        for (j = 0; j < n; ++j) f[j] = cs[j] = cd[j] = 0.0;
+    } else {
+        for (j = 1; j < n; ++j) {
+            d[j] = x[bf + j] - x[bf + j - 1];
+            w[j] = v[bf + j] - v[bf + j - 1];
+        }
+        for (j = 0; j < n; ++j) f[j] = 0.0;
     }
-    for (j = 0; j < n; ++j) f[j] = 0.0;
-    if (split)
-        for (j = 0; j < n; ++j) P->cs[j] = P->cd[j] = 0.0;
     for (b = 0; b < P->n_batch; ++b)
-        fs_batch_force(P->btype[b], P->bcount[b], P->bterm + P->bstart[b],
-                       P->blink + P->bstart[b], m->term_param, d, w, f, split ? P->cs : NULL,
-                       split ? P->cd : NULL);
+        fs_batch_force(P->btype[b], P->bcount[b], P->blink + P->bstart[b],
+                       P->bpar + (size_t)FS_NPARAM * P->bstart[b], d, w, f, split ? cs : NULL,
+                       split ? cd : NULL);
     for (b = 0; b < P->n_tab; ++b) {
         double fv = 0.0;
         const int jt = P->tlink[b];
@@ -586,9 +592,10 @@ static int fast_step(const fs_model *m, fast_plan *P, double h, const double *f0
 {
     const int n = m->n_nodes, bf = m->base_free ? 1 : 0, nd = n_dof(m), ne = fs_n_energy(m);
     const double h2 = 0.5 * h, h3 = h / 3.0, h6 = h / 6.0, g = m->g_eff;
-    const double *mass = m->mass, *f = P->f, *w = P->w;
-    double *acc = P->acc, *yt = P->ytmp, *ea = P->eacc;
-    double *fm = P->fm;
+    /* f, w, cs, cd change in fast_forces, acc and yt are read and written: no restrict */
+    const double *restrict mass = m->mass, *restrict mg = P->mg;
+    const double *f = P->f, *w = P->w, *cs = P->cs, *cd = P->cd;
+    double *acc = P->acc, *ea = P->eacc, *yt = P->ytmp, *fm = P->fm;
     int i, q, stage, st = FS_OK;
     if (bf) fm[0] = 0.5 * (f0[0] + f1[0]);
     for (i = 0; i < P->n_drv; ++i) {
@@ -599,69 +606,90 @@ static int fast_step(const fs_model *m, fast_plan *P, double h, const double *f0
     for (stage = 0; stage < 4; ++stage) {
         const double *ys = stage == 0 ? y : yt;
         const double *fe = stage == 0 ? f0 : (stage == 3 ? f1 : fm);
+        const double *vs = ys + nd;
         const double wacc = (stage == 0 || stage == 3) ? h6 : h3;
         const double wnext = stage < 2 ? h2 : h;
+        /* the last stage writes the step's result into y and e (rk4 keeps them in acc); an
+         * accumulator without a rate (gravity off, a link without a table) keeps e's value */
+        double *xo = stage == 3 ? y : acc, *vo = xo + nd, *eo = stage == 3 ? e : ea;
         const int ts = fast_forces(m, P, ys, e != NULL);
         if (ts != FS_OK) st = ts;
         if (e) {
             /* energy rates in rk4's order (deriv), fused into the accumulators */
-            double p_ext = bf ? fe[0] * ys[nd] : 0.0, p_grav = bf ? m->base_mass * ys[nd] : 0.0;
+            double p_ext = bf ? fe[0] * vs[0] : 0.0, p_grav = bf ? m->base_mass * vs[0] : 0.0;
             for (i = 0; i < P->n_drv; ++i) {
                 q = bf + P->drv[i];
-                p_ext += fe[q] * ys[nd + q];
+                p_ext += fe[q] * vs[q];
             }
+            eo[0] = ea[0] + wacc * p_ext;
             if (g != 0.0) {
-                for (i = 0; i < n; ++i) p_grav += mass[i] * ys[nd + bf + i];
-                ea[1] += wacc * (g * p_grav);
-            }
-            ea[0] += wacc * p_ext;
-            for (i = 0; i < n; ++i) {
-                ea[2 + i] += wacc * (P->cs[i] * w[i]);
-                ea[2 + n + i] += wacc * (P->cd[i] * w[i]);
+                for (i = 0; i < n; ++i) p_grav += mass[i] * vs[bf + i];
+                eo[1] = ea[1] + wacc * (g * p_grav);
             }
             for (i = 0; i < P->n_tab; ++i) {
                 const int jt = P->tlink[i];
-                ea[2 + 2 * n + jt] += wacc * (P->ft[jt] * w[jt]);
+                eo[2 + 2 * n + jt] = ea[2 + 2 * n + jt] + wacc * (P->ft[jt] * w[jt]);
             }
         }
         if (bf) {
             const double a = ((m->base_mass * g + fe[0]) + f[0]) / m->base_mass;
-            const double kx = ys[nd];
+            const double kx = vs[0];
             if (stage == 0) {
-                acc[0] = y[0] + wacc * kx;
-                acc[nd] = y[nd] + wacc * a;
+                xo[0] = y[0] + wacc * kx;
+                vo[0] = y[nd] + wacc * a;
             } else {
-                acc[0] += wacc * kx;
-                acc[nd] += wacc * a;
+                xo[0] = acc[0] + wacc * kx;
+                vo[0] = acc[nd] + wacc * a;
             }
             if (stage < 3) {
                 yt[0] = y[0] + wnext * kx;
                 yt[nd] = y[nd] + wnext * a;
             }
         }
-        /* node i is state entry q = bf + i: its rate k_x = v (read before it is written),
-         * k_v = a; stage 0 starts acc from y, the last stage writes y */
-        for (i = 0; i < n; ++i) {
-            double net = (fe[bf + i] + mass[i] * g) - f[i], a, kx;
-            q = bf + i;
-            if (i + 1 < n) net += f[i + 1];
-            a = net / mass[i];
-            kx = ys[nd + q];
-            if (stage == 0) {
-                acc[q] = y[q] + wacc * kx;
-                acc[nd + q] = y[nd + q] + wacc * a;
-            } else {
-                acc[q] += wacc * kx;
-                acc[nd + q] += wacc * a;
-            }
-            if (stage < 3) {
-                yt[q] = y[q] + wnext * kx;
-                yt[nd + q] = y[nd + q] + wnext * a;
-            }
+        /* node i is state entry q = bf + i: its rates k_x = v (read before it is written),
+         * k_v = a = ((f_ext + m g) - f_i + f_{i+1}) / m; stage 0 starts from y, the stages
+         * after it add to acc, the last one writes y; with energy, link i's stored and
+         * dissipated work in the same loop */
+#define FS_NODE_LOOP(BODY)                                                                    \
+        for (i = 0; i < n; ++i) {                                                             \
+            double net = (fe[bf + i] + mg[i]) - f[i], a;                                      \
+            q = bf + i;                                                                       \
+            if (i + 1 < n) net += f[i + 1];                                                   \
+            a = net / mass[i];                                                                \
+            BODY                                                                              \
         }
+#define FS_FIRST                                                                              \
+        acc[q] = y[q] + wacc * vs[q];                                                         \
+        acc[nd + q] = y[nd + q] + wacc * a;                                                   \
+        yt[q] = y[q] + wnext * vs[q];                                                         \
+        yt[nd + q] = y[nd + q] + wnext * a;
+#define FS_MIDDLE                                                                             \
+        acc[q] += wacc * vs[q];                                                               \
+        acc[nd + q] += wacc * a;                                                              \
+        yt[q] = y[q] + wnext * vs[q];                                                         \
+        yt[nd + q] = y[nd + q] + wnext * a;
+#define FS_LAST                                                                               \
+        xo[q] = acc[q] + wacc * vs[q];                                                        \
+        vo[q] = acc[nd + q] + wacc * a;
+#define FS_WORK                                                                               \
+        eo[2 + i] = ea[2 + i] + wacc * (cs[i] * w[i]);                                        \
+        eo[2 + n + i] = ea[2 + n + i] + wacc * (cd[i] * w[i]);
+        /* FS_FIRST and FS_MIDDLE read v (vs[q]) before they write it (yt[nd + q]) */
+        if (e) {
+            if (stage == 0) FS_NODE_LOOP(FS_FIRST FS_WORK)
+            else if (stage < 3) FS_NODE_LOOP(FS_MIDDLE FS_WORK)
+            else FS_NODE_LOOP(FS_LAST FS_WORK)
+        } else {
+            if (stage == 0) FS_NODE_LOOP(FS_FIRST)
+            else if (stage < 3) FS_NODE_LOOP(FS_MIDDLE)
+            else FS_NODE_LOOP(FS_LAST)
+        }
+#undef FS_NODE_LOOP
+#undef FS_FIRST
+#undef FS_MIDDLE
+#undef FS_LAST
+#undef FS_WORK
     }
-    memcpy(y, acc, sizeof(double) * (size_t)(2 * nd));
-    if (e) memcpy(e, ea, sizeof(double) * (size_t)ne);
     return st;
 }
 

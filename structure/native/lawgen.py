@@ -50,18 +50,24 @@ def _switch_fn(name: str, ret: str, laws: list[type[Term]], value: object, defau
     return "\n".join(lines)
 
 
+def _only_zero(code: str, part: str) -> bool:
+    """True when a law's case sets ``*part`` once, to the literal ``0.0``, as a statement."""
+    stmts = [ln.strip() for ln in code.splitlines() if f"*{part}" in ln]
+    return stmts == [f"*{part} = 0.0;"]
+
+
 def _batch_fn(laws: list[type[Term]]) -> str:
     """``fs_batch_force``: one law's case inlined in a loop over its terms (no dispatch)."""
     lines = [
         "/* Forces of n memoryless terms of one type, the law's case inlined in one loop: term",
-        " * i has its parameters at p_all + FS_NPARAM * term[i] and acts on link link[i], at",
+        " * i has its parameters at p_all + FS_NPARAM * i and acts on link link[i], at",
         " * d[link[i]], w[link[i]]; it adds cons + diss to f[link[i]] and, with cons_sum != NULL,",
         " * cons to cons_sum[link[i]] and diss to diss_sum[link[i]] (the energy split), in the",
         " * same floating point operations as fs_term_force under FS_MODE_STATE.  A link takes",
-        " * at most one term of a call (the arrays do not alias).  Returns 0,",
-        " * or -1 for a type without such a loop (a memory law, an unknown code). */",
-        "static inline int fs_batch_force(int type, int n, const int *term, const int *link,",
-        "                                 const double *p_all, const double *restrict d_all,",
+        " * at most one term of a call (the arrays do not alias).  Returns 0, or -1 for a type",
+        " * without such a loop (a memory law, an unknown code). */",
+        "static inline int fs_batch_force(int type, int n, const int *restrict link,",
+        "                                 const double *restrict p_all, const double *restrict d_all,",
         "                                 const double *restrict w_all, double *restrict f,",
         "                                 double *restrict cons_sum, double *restrict diss_sum)",
         "{",
@@ -69,7 +75,7 @@ def _batch_fn(laws: list[type[Term]]) -> str:
         "    switch (type) {",
     ]
     head = ["const int j_ = link[i];",
-            "const double *p = p_all + (size_t)FS_NPARAM * term[i];",
+            "const double *p = p_all + (size_t)FS_NPARAM * i;",
             "const double d = d_all[j_], w = w_all[j_], reg = 0.0;",
             "const int mode = FS_MODE_STATE;",
             "double c_, s_, r, *cons = &c_, *diss = &s_;",
@@ -78,15 +84,20 @@ def _batch_fn(laws: list[type[Term]]) -> str:
         if c.N_STATES:
             continue
         case = textwrap.indent(textwrap.dedent(c.C_CASE).strip("\n"), " " * 12).splitlines()
+        # a part the law sets to a literal 0.0 and nowhere else adds nothing: the sums start
+        # at +0.0 and never become -0.0, so leaving out "+ 0.0" changes no bit
+        zero = {part: _only_zero(c.C_CASE, part) for part in ("cons", "diss")}
+        total = ("c_" if zero["diss"] else "s_" if zero["cons"] else "c_ + s_")
         lines.append(f"    case {enum_name(c)}:  /* {c.type}: {', '.join(c.PARAMS)} */")
         for split in (True, False):
             lines.append("        " + ("if (cons_sum) " if split else "else ")
                          + "for (i = 0; i < n; ++i) {")
             lines += ["            " + h for h in head]
             lines += case
-            lines.append("            f[j_] += c_ + s_;")
-            if split:
+            lines.append(f"            f[j_] += {total};")
+            if split and not zero["cons"]:
                 lines.append("            cons_sum[j_] += c_;")
+            if split and not zero["diss"]:
                 lines.append("            diss_sum[j_] += s_;")
             lines.append("        }")
         lines.append("        return 0;")

@@ -20,12 +20,7 @@ from __future__ import annotations
 
 import ctypes
 import functools
-import hashlib
 import os
-import platform
-import shutil
-import subprocess
-import tempfile
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -33,7 +28,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from joints.errors import ForcestateError, InputError, NumericalError
+from joints.errors import InputError, NumericalError
 from structure.native import core_sources, toolchain
 from structure.simulate.pack import PackedBoom, PackedTable
 
@@ -50,20 +45,13 @@ STATUS = {0: "ok", 1: "a link state left a table's measured range (extrapolation
 FS_OK, FS_OUT_OF_RANGE, FS_NONFINITE, FS_BAD_MODEL, FS_NO_MEMORY = range(5)
 
 
-class BuildError(ForcestateError, RuntimeError):
-    """The C core could not be compiled or loaded (no compiler, a failed build)."""
+#: the core could not be compiled or loaded (no compiler, a failed build)
+BuildError = toolchain.BuildError
 
 
 # -- building -------------------------------------------------------------------------------
 cache_dir = toolchain.cache_dir
 find_compiler = toolchain.find_compiler
-
-
-def _compiler_version(cc: str) -> str:
-    version = toolchain.compiler_version(cc)
-    if not version:
-        raise BuildError(f"C compiler {cc!r} does not run (its --version failed)")
-    return version
 
 
 def library_path(cc: str | None = None) -> Path:
@@ -79,43 +67,7 @@ def library_path(cc: str | None = None) -> Path:
     BuildError
         No compiler, or the compilation failed (its message is included).
     """
-    cc = cc or find_compiler()
-    if not cc:
-        raise BuildError("no C compiler found (set CC, or install cc / gcc / clang)")
-    texts = core_sources()
-    h = hashlib.sha256()
-    for part in (*(name.encode() + b"\0" + data for name, data in sorted(texts.items())), cc.encode(),
-                 _compiler_version(cc).encode(), " ".join(CFLAGS + LIBS).encode(),
-                 platform.machine().encode()):
-        h.update(part)
-        h.update(b"\0")
-    folder = cache_dir()
-    target = folder / f"boom_core-{h.hexdigest()[:20]}.so"
-    if target.exists():
-        return target
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=".boom_core-", suffix=".so", dir=folder)
-        os.close(fd)
-    except OSError as exc:
-        raise BuildError(f"cache folder {folder} is not writable ({exc.strerror})") from None
-    src = tempfile.mkdtemp(prefix=".boom_core-src-", dir=folder)
-    for name, data in texts.items():
-        Path(src, name).write_bytes(data)
-    cmd = [cc, *CFLAGS, "-I", src, "-o", tmp, str(Path(src, "boom_core.c")), *LIBS]
-    try:
-        out = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
-        if out.returncode != 0:
-            raise BuildError(f"compiling the C core failed ({' '.join(cmd)}): "
-                             f"{out.stderr.strip()[:500]}")
-        os.replace(tmp, target)
-    except OSError as exc:
-        raise BuildError(f"C compiler {cc!r} does not run ({exc.strerror})") from None
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        shutil.rmtree(src, ignore_errors=True)
-    return target
+    return toolchain.build_library(core_sources(), "boom_core.c", "boom_core", cc, CFLAGS)
 
 
 class _Table(ctypes.Structure):
@@ -164,6 +116,12 @@ def _load(cc: str | None) -> ctypes.CDLL:
     return lib
 
 
+@functools.lru_cache(maxsize=8)
+def _default_compiler(cc_env: str | None, path: str | None) -> str | None:
+    # find_compiler searches the PATH; a simulation asks again on every call
+    return find_compiler()
+
+
 def load(cc: str | None = None) -> ctypes.CDLL:
     """The loaded core (built and cached on first use).
 
@@ -173,7 +131,7 @@ def load(cc: str | None = None) -> ctypes.CDLL:
         When no compiler works; callers that can fall back catch it.
     """
     try:
-        return _load(cc or find_compiler())
+        return _load(cc or _default_compiler(os.environ.get("CC"), os.environ.get("PATH")))
     except OSError as exc:  # a library that exists but does not load
         raise BuildError(f"cannot load the compiled core ({exc})") from None
 

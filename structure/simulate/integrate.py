@@ -688,7 +688,12 @@ def _response(plan: _Plan, out: compiled.RunOutput, method: str, state: str,
     en = None
     if with_energy and out.energy is not None:
         masses = np.concatenate([[b.base_mass], b.masses]) if bf else np.array(b.masses)
-        known = np.array([energy_mod.split(lk.law) is not None for lk in b.links])
+        # links often share one law: split each law once
+        split_of: dict[int, bool] = {}
+        for lk in b.links:
+            if id(lk.law) not in split_of:
+                split_of[id(lk.law)] = energy_mod.split(lk.law) is not None
+        known = np.array([split_of[id(lk.law)] for lk in b.links])
         en = energy_mod.from_accumulators(t, out.energy, energy_mod.kinetic(masses, s[:, nd:2 * nd]),
                                           known)
     ok = out.status == compiled.FS_OK
