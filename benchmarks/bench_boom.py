@@ -472,19 +472,26 @@ def limit_main(args: argparse.Namespace) -> None:
     sizes = [int(s) for s in args.sizes.split(",")]
     print(f"chain: every link linear + cubic + regularised Coulomb, fixed base, t_end = {T_END:g} s, "
           f"h = {H:g} s, outputs every {OUT * 1e3:g} ms; CPU times, min of {args.repeat}")
-    print(f"{'N':>6} {'simulate':>10} {'core':>10} {'limit':>10} {'numba':>10} "
-          f"{'sim/limit':>10} {'core/limit':>10} {'sim/numba':>10}  identical (sim=limit, =numba)")
+    print("core: compiled.run on a built model, with the energy balance (e) and without (0)")
+    print(f"{'N':>6} {'simulate':>10} {'core e':>10} {'core 0':>10} {'limit':>10} {'numba':>10} "
+          f"{'sim/limit':>10} {'e/limit':>8} {'0/limit':>8} {'sim/numba':>10} {'0/numba':>8}"
+          "  identical (sim=limit, =numba)")
     for n in sizes:
         boom, load = chain_of(n), chain_load(n)
         kw = dict(dt=H, output_interval=OUT)
         simulate(boom, load, 2 * OUT, **kw)   # load the core outside the timings
         plan = _plan(boom, load, T_END, "orbit", None, None, H, OUT)
-        t_s, _, r = best_time(lambda b=boom, ld=load: simulate(b, ld, T_END, **kw), args.repeat)
+        t_s, _, r = best_time(lambda b=boom, ld=load: simulate(b, ld, T_END, dt=H,
+                                                               output_interval=OUT), args.repeat)
         assert r.success and r.method == "compiled", r.message
         model = compiled.CModel(pack(boom))
-        t_c, _, _ = best_time(lambda: compiled.run(model, plan.h, plan.n_steps, plan.driven,
-                                                   plan.f_drv, plan.out_every, plan.state0),
-                              args.repeat)
+
+        def core(energy: bool, model=model, plan=plan):
+            return compiled.run(model, plan.h, plan.n_steps, plan.driven, plan.f_drv,
+                                plan.out_every, plan.state0, energy=energy)
+
+        t_c, _, _ = best_time(lambda: core(True), args.repeat)
+        t_0, _, _ = best_time(lambda: core(False), args.repeat)
         lim = limit_runner(lib, boom, plan)
         t_l, _, out_l = best_time(lim, args.repeat)
         nb = numba_runner(boom, plan)
@@ -494,9 +501,9 @@ def limit_main(args: argparse.Namespace) -> None:
         final = np.concatenate([r.x[-1], r.v[-1]])
         same_l = np.array_equal(final, out_l[-1])
         same_n = "-" if out_n is None else str(np.array_equal(final, out_n[-1]))
-        print(f"{n:6d} {t_s * 1e3:8.2f}ms {t_c * 1e3:8.2f}ms {t_l * 1e3:8.2f}ms "
-              f"{t_n * 1e3:8.2f}ms {t_s / t_l:10.2f} {t_c / t_l:10.2f} {t_s / t_n:10.2f}  "
-              f"{same_l}, {same_n}")
+        print(f"{n:6d} {t_s * 1e3:8.2f}ms {t_c * 1e3:8.2f}ms {t_0 * 1e3:8.2f}ms "
+              f"{t_l * 1e3:8.2f}ms {t_n * 1e3:8.2f}ms {t_s / t_l:10.2f} {t_c / t_l:8.2f} "
+              f"{t_0 / t_l:8.2f} {t_s / t_n:10.2f} {t_0 / t_n:8.2f}  {same_l}, {same_n}")
     if nb is None:
         print("  numba is not installed: pip install numba (or the 'bench' extra) for its column")
     print(f"cold compile of the core (fresh cache): {cold_compile_seconds():.2f} s wall; the "

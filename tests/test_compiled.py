@@ -329,23 +329,26 @@ def test_chunked_run_reports_failures_where_one_call_does(chunk):
     assert np.array_equal(one.state, cut.state)
 
 
-def _every_law_boom(base: str, g: float):
+def _every_law_boom(base: str, g: float, table: bool):
     from joints.laws.surface import Surface
     from joints.laws.terms import Linear, QuadraticStiffness, Stribeck
-    from structure.boom import Boom, Link
+    from structure.boom import Link
 
     b = nonsmooth_boom(base=base, g=g)
     extra = Link(Surface((Stribeck(fc=2.0, fs=3.0, vs=0.05, v_slip=0.01),
                           Linear(k=1.0e4, c=1.0), QuadraticStiffness(k2=1.0e6))))
-    return dataclasses.replace(b, masses=(*b.masses, 0.7), links=(*b.links, extra))
+    links = b.links if table else (*b.links[:2], b.links[3], b.links[0])
+    return dataclasses.replace(b, masses=(*b.masses, 0.7), links=(*links, extra))
 
 
-@pytest.mark.parametrize("base,g", [("fixed", 0.0), ("free", 9.81)])
+@pytest.mark.parametrize("base,g,table", [("fixed", 0.0, True), ("free", 9.81, True),
+                                          ("fixed", 9.81, False)])
 @pytest.mark.parametrize("out_every", [1, 7])
-def test_driver_is_bit_identical_to_the_checked_step(base, g, out_every, rng):
+def test_driver_is_bit_identical_to_the_checked_step(base, g, table, out_every, rng):
     # the driver's fused steps (batches of one law, checks at the outputs) against the
-    # checked step fs_step_energy (the core the FMU steps), every law without memory
-    boom = _every_law_boom(base, g)
+    # checked step fs_step_energy (the core the FMU steps), every law without memory; with
+    # a table link the sums start from zero, without one the first terms start them
+    boom = _every_law_boom(base, g, table)
     model = compiled.CModel(pack(boom))
     n_steps, nd = 140, model.packed.n_dof
     fd = rng.normal(0.0, 30.0, (n_steps + 1, 3))

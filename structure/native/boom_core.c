@@ -448,11 +448,13 @@ static void record(const fs_model *m, const double *y, const double *e, long k, 
  * same numbers bit for bit.  Boom with memory laws or Model Exchange modes use rk4. */
 typedef struct {
     int n_batch, n_tab, n_drv;
+    int n_first;                    /* batches 0 .. n_first-1 hold every link's first term */
     int *btype, *bstart, *bcount;   /* batch b: its law, first entry, number of entries */
+    int *bpoff;                     /* batch b's parameters at bpar + bpoff[b] */
     int *blink;                     /* entries: link index */
     int *tlink;                     /* links with a table, in order */
     int *drv;                       /* driven nodes 0..N-1, increasing, once each */
-    double *bpar;                   /* entries' parameters, FS_NPARAM each, in batch order */
+    double *bpar;                   /* entries' parameters, fs_law_nparam each, in batch order */
     double *d, *w, *f, *cs, *cd, *ft, *fm, *mg;  /* [N] link states, forces, splits, m_i g;
                                                   * fm [n_dof] */
     double *acc, *ytmp, *eacc;      /* [ns], [ns], [ne] */
@@ -471,7 +473,7 @@ static int fast_make(const fs_model *m, int n_driven, const int *driven, fast_pl
 {
     const int n = m->n_nodes, nt = m->n_terms, nd = n_dof(m), ns = fs_n_state(m);
     const int ne = fs_n_energy(m);
-    int k, j, pos, type, maxpos = 0, *cnt, *tpos, nb = 0, ne_ = 0;
+    int k, j, pos, type, maxpos = 0, *cnt, *tpos, nb = 0, ne_ = 0, cnt0 = 0, np_ = 0;
     unsigned char present[65] = {0};
     memset(P, 0, sizeof *P);
     if (m->term_mode || n_internal(m) > 0) return 0;
@@ -482,7 +484,7 @@ static int fast_make(const fs_model *m, int n_driven, const int *driven, fast_pl
     }
     /* ints: btype, bstart, bcount (nt + 1 each), blink (nt), tlink (n), drv (n), and
      * scratch cnt (n) and tpos (nt) */
-    P->ints = malloc(sizeof(int) * (size_t)(5 * nt + 3 * n + 3));
+    P->ints = malloc(sizeof(int) * (size_t)(6 * nt + 3 * n + 4));
     P->dbls = malloc(sizeof(double) * (size_t)(FS_NPARAM * nt + 7 * n + nd + 2 * ns + ne + 1));
     if (!P->ints || !P->dbls) {
         fast_free(P);
@@ -491,7 +493,8 @@ static int fast_make(const fs_model *m, int n_driven, const int *driven, fast_pl
     P->btype = (int *)P->ints;
     P->bstart = P->btype + nt + 1;
     P->bcount = P->bstart + nt + 1;
-    P->blink = P->bcount + nt + 1;
+    P->bpoff = P->bcount + nt + 1;
+    P->blink = P->bpoff + nt + 1;
     P->tlink = P->blink + nt;
     P->drv = P->tlink + n;
     cnt = P->drv + n;
@@ -501,26 +504,33 @@ static int fast_make(const fs_model *m, int n_driven, const int *driven, fast_pl
     for (k = 0; k < nt; ++k) {
         tpos[k] = cnt[m->term_link[k]]++;
         if (tpos[k] + 1 > maxpos) maxpos = tpos[k] + 1;
+        if (tpos[k] == 0) ++cnt0;
     }
     for (pos = 0; pos < maxpos; ++pos)
         for (type = 0; type <= 64; ++type) {
-            int first = ne_;
+            const int first = ne_, np = fs_law_nparam(type), off = np_;
             if (!present[type]) continue;
             for (k = 0; k < nt; ++k)
                 if (tpos[k] == pos && m->term_type[k] == type) {
                     P->blink[ne_] = m->term_link[k];
-                    memcpy(P->bpar + (size_t)FS_NPARAM * ne_, m->term_param + (size_t)FS_NPARAM * k,
-                           sizeof(double) * FS_NPARAM);
+                    memcpy(P->bpar + np_, m->term_param + (size_t)FS_NPARAM * k,
+                           sizeof(double) * (size_t)np);
+                    np_ += np;
                     ++ne_;
                 }
             if (ne_ > first) {
                 P->btype[nb] = type;
                 P->bstart[nb] = first;
                 P->bcount[nb] = ne_ - first;
+                P->bpoff[nb] = off;
                 ++nb;
             }
         }
     P->n_batch = nb;
+    /* when every link has a term, the batches of the first terms start the sums */
+    for (j = 0; j < n && cnt[j] > 0; ++j) continue;
+    if (j == n)
+        while (P->n_first < nb && P->bstart[P->n_first] < cnt0) ++P->n_first;
     if (m->link_table)
         for (j = 0; j < n; ++j)
             if (m->link_table[j] >= 0) P->tlink[P->n_tab++] = j;
@@ -557,22 +567,18 @@ static int fast_forces(const fs_model *m, fast_plan *P, const double *s, int spl
     /* x_{j-1} of a fixed base is 0: d = x - 0.0, as link_state computes it */
     d[0] = x[bf] - (bf ? x[0] : 0.0);
     w[0] = v[bf] - (bf ? v[0] : 0.0);
-    if (split) {
-        for (j = 1; j < n; ++j) {
-            d[j] = x[bf + j] - x[bf + j - 1];
-            w[j] = v[bf + j] - v[bf + j - 1];
-        }
-        for (j = 0; j < n; ++j) f[j] = cs[j] = cd[j] = 0.0;
-    } else {
-        for (j = 1; j < n; ++j) {
-            d[j] = x[bf + j] - x[bf + j - 1];
-            w[j] = v[bf + j] - v[bf + j - 1];
-        }
+    for (j = 1; j < n; ++j) {
+        d[j] = x[bf + j] - x[bf + j - 1];
+        w[j] = v[bf + j] - v[bf + j - 1];
+    }
+    if (!P->n_first) {   /* a link without terms: the sums start from zero here */
         for (j = 0; j < n; ++j) f[j] = 0.0;
+        if (split)
+            for (j = 0; j < n; ++j) cs[j] = cd[j] = 0.0;
     }
     for (b = 0; b < P->n_batch; ++b)
-        fs_batch_force(P->btype[b], P->bcount[b], P->blink + P->bstart[b],
-                       P->bpar + (size_t)FS_NPARAM * P->bstart[b], d, w, f, split ? cs : NULL,
+        fs_batch_force(P->btype[b], b < P->n_first, P->bcount[b], P->blink + P->bstart[b],
+                       P->bpar + P->bpoff[b], d, w, f, split ? cs : NULL,
                        split ? cd : NULL);
     for (b = 0; b < P->n_tab; ++b) {
         double fv = 0.0;

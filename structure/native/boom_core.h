@@ -147,7 +147,9 @@ int fs_step_energy(const fs_model *m, double h, const double *f_ext0, const doub
  *   n_done                 completed steps; outputs 0 .. floor(n_done / out_every) are
  *                          valid (-1: the initial state already failed, none valid)
  *   fail_link              the link (0..N-1) whose law failed, or -1
- * Returns an fs_status. */
+ * Returns an fs_status.  Without memory laws and modes the steps run fused (the terms in
+ * batches of one law, each law's code inlined in its loop; the checks at each output, a
+ * failed one replayed by the checked fs_step): the numbers are fs_step's, bit for bit. */
 int fs_run(const fs_model *m, double h, long n_steps, int n_driven, const int *driven,
            const double *f_drv, long out_every, double *state, double *energy,
            double *out_state, double *out_flink, double *out_energy, long *n_done,

@@ -60,13 +60,15 @@ def _batch_fn(laws: list[type[Term]]) -> str:
     """``fs_batch_force``: one law's case inlined in a loop over its terms (no dispatch)."""
     lines = [
         "/* Forces of n memoryless terms of one type, the law's case inlined in one loop: term",
-        " * i has its parameters at p_all + FS_NPARAM * i and acts on link link[i], at",
+        " * i has its parameters at p_all + fs_law_nparam(type) * i and acts on link link[i], at",
         " * d[link[i]], w[link[i]]; it adds cons + diss to f[link[i]] and, with cons_sum != NULL,",
         " * cons to cons_sum[link[i]] and diss to diss_sum[link[i]] (the energy split), in the",
         " * same floating point operations as fs_term_force under FS_MODE_STATE.  A link takes",
-        " * at most one term of a call (the arrays do not alias).  Returns 0, or -1 for a type",
+        " * at most one term of a call (the arrays do not alias).  With first != 0 the terms",
+        " * are their links' first: they set the sums (0.0 + part) instead of adding to them,",
+        " * as adding to sums set to zero would.  Returns 0, or -1 for a type",
         " * without such a loop (a memory law, an unknown code). */",
-        "static inline int fs_batch_force(int type, int n, const int *restrict link,",
+        "static inline int fs_batch_force(int type, int first, int n, const int *restrict link,",
         "                                 const double *restrict p_all, const double *restrict d_all,",
         "                                 const double *restrict w_all, double *restrict f,",
         "                                 double *restrict cons_sum, double *restrict diss_sum)",
@@ -75,7 +77,7 @@ def _batch_fn(laws: list[type[Term]]) -> str:
         "    switch (type) {",
     ]
     head = ["const int j_ = link[i];",
-            "const double *p = p_all + (size_t)FS_NPARAM * i;",
+            "const double *p = p_all + (size_t)NP_ * i;",
             "const double d = d_all[j_], w = w_all[j_], reg = 0.0;",
             "const int mode = FS_MODE_STATE;",
             "double c_, s_, r, *cons = &c_, *diss = &s_;",
@@ -89,17 +91,24 @@ def _batch_fn(laws: list[type[Term]]) -> str:
         zero = {part: _only_zero(c.C_CASE, part) for part in ("cons", "diss")}
         total = ("c_" if zero["diss"] else "s_" if zero["cons"] else "c_ + s_")
         lines.append(f"    case {enum_name(c)}:  /* {c.type}: {', '.join(c.PARAMS)} */")
-        for split in (True, False):
-            lines.append("        " + ("if (cons_sum) " if split else "else ")
-                         + "for (i = 0; i < n; ++i) {")
-            lines += ["            " + h for h in head]
-            lines += case
-            lines.append(f"            f[j_] += {total};")
-            if split and not zero["cons"]:
-                lines.append("            cons_sum[j_] += c_;")
-            if split and not zero["diss"]:
-                lines.append("            diss_sum[j_] += s_;")
-            lines.append("        }")
+        for first in (True, False):
+            for split in (True, False):
+                cond = ("first && cons_sum", "first", "cons_sum", "")[2 * (not first) + (not split)]
+                lines.append(f"        {'if' if (first and split) else 'else if' if cond else 'else'}"
+                             + (f" ({cond})" if cond else "") + " for (i = 0; i < n; ++i) {")
+                lines += ["            " + h.replace("NP_", str(len(c.PARAMS))) for h in head]
+                lines += case
+                # the first term of every link starts its sums (0.0 + part, as from zero)
+                op = "= 0.0 +" if first else "+="
+                lines.append(f"            f[j_] {op} " + (f"({total});" if first and "+" in total
+                                                          else f"{total};"))
+                for part, var, acc in (("cons", "c_", "cons_sum"), ("diss", "s_", "diss_sum")):
+                    if split and first:
+                        lines.append(f"            {acc}[j_] = " + ("0.0;" if zero[part] else
+                                                                   f"0.0 + {var};"))
+                    elif split and not zero[part]:
+                        lines.append(f"            {acc}[j_] += {var};")
+                lines.append("        }")
         lines.append("        return 0;")
     lines += ["    default:", "        return -1;", "    }", "}"]
     return "\n".join(lines)

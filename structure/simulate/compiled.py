@@ -13,7 +13,10 @@ Without a working compiler :func:`load` raises :class:`BuildError`; ``structure.
 then falls back to the reference path and says so on the result.
 
 A simulation is a few ctypes calls of ``fs_run``, each a run of steps lasting about 0.1 s
-(so that Ctrl-C is seen): the per-step cost is the C's alone.
+(so that Ctrl-C is seen; a short run is one call): the per-step cost is the C's alone.
+``fs_run`` steps booms without memory laws through its fused driver (terms batched by law,
+checks at the outputs, ``boom_core.c``), bit-identical to the checked step ``fs_step`` that an
+FMU takes; ``benchmarks/bench_boom.py`` measures it against a hand-written fused-loop C limit.
 """
 
 from __future__ import annotations
@@ -295,6 +298,9 @@ class RunOutput:
 #: Wall time one call of ``fs_run`` aims at [s]: a run is cut into calls this long, so that
 #: Ctrl-C (seen by Python between calls) stops it within about this time.
 CHUNK_SECONDS = 0.1
+#: evaluations (terms, tables, nodes, each stage) of the first call: ~10 ms at a few ns each,
+#: so that a short run is one call and a long one is sized from its first call's time
+FIRST_CHUNK_WORK = 4_000_000
 
 
 def run(model: CModel, h: float, n_steps: int, driven: ArrayLike, f_drv: ArrayLike,
@@ -362,7 +368,10 @@ def run(model: CModel, h: float, n_steps: int, driven: ArrayLike, f_drv: ArrayLi
             _dptr(state), _dptr(e) if e is not None else None, _dptr(o_s), _dptr(o_f),
             _dptr(o_e) if o_e is not None else None, ctypes.byref(n_done), ctypes.byref(fail)))
 
-    chunk = chunk_steps or max(out_every, 256)
+    # the first call's length from the work of a step (about 4 evaluations of every term,
+    # table and node, a memory law's states dearer), later ones from the measured rate
+    work = 4 * (model.packed.n_terms + model.packed.n_tables + n) + 40 * model.packed.n_internal
+    chunk = chunk_steps or max(out_every, min(n_steps, FIRST_CHUNK_WORK // max(work, 1)))
     done, code, total = 0, FS_OK, -1
     if n_steps == 0:
         code = call(0, 0, out_every, out_s, out_f, out_e)
