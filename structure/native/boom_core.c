@@ -432,6 +432,286 @@ static void record(const fs_model *m, const double *y, const double *e, long k, 
     if (e && out_energy) memcpy(out_energy + (size_t)k * ne, e, sizeof(double) * (size_t)ne);
 }
 
+/* ------------------------------------------------------------------ fast driver */
+
+/* The driver's steps run through a plan made once per call of fs_run: the terms grouped in
+ * batches of one type and one position within their link (the first term of every link,
+ * by type, then the second ..), so that each batch is one loop with its law inlined
+ * (fs_batch_force, generated from the law registry) and every link sums its terms in their
+ * order, as forces() does; the link states d, w and forces f as plain arrays; the RK4
+ * stages, the external force and the energy rates fused into one loop over the nodes.  The
+ * checks are hoisted out of the steps: a non-finite value, once in the state or the
+ * accumulators, stays there (y + anything is not finite), so the driver checks them at each
+ * output only, and a failed check (or a table's status) replays the interval from its start
+ * with the checked step (rk4 above), which stops where and as rk4 stops.  The fast step
+ * performs the same floating point operations as rk4 in the same order: the two give the
+ * same numbers bit for bit.  Boom with memory laws or Model Exchange modes use rk4. */
+typedef struct {
+    int n_batch, n_tab, n_drv;
+    int n_first;                    /* batches 0 .. n_first-1 hold every link's first term */
+    int *btype, *bstart, *bcount;   /* batch b: its law, first entry, number of entries */
+    int *bpoff;                     /* batch b's parameters at bpar + bpoff[b] */
+    int *blink;                     /* entries: link index */
+    int *tlink;                     /* links with a table, in order */
+    int *drv;                       /* driven nodes 0..N-1, increasing, once each */
+    double *bpar;                   /* entries' parameters, fs_law_nparam each, in batch order */
+    double *d, *w, *f, *cs, *cd, *ft, *fm, *mg;  /* [N] link states, forces, splits, m_i g;
+                                                  * fm [n_dof] */
+    double *acc, *ytmp, *eacc;      /* [ns], [ns], [ne] */
+    void *ints, *dbls;
+} fast_plan;
+
+static void fast_free(fast_plan *P)
+{
+    free(P->ints);
+    free(P->dbls);
+}
+
+/* 1 and a plan when the fast step applies (no memory law, no modes); 0 when rk4 must run;
+ * -1 when out of memory. */
+static int fast_make(const fs_model *m, int n_driven, const int *driven, fast_plan *P)
+{
+    const int n = m->n_nodes, nt = m->n_terms, nd = n_dof(m), ns = fs_n_state(m);
+    const int ne = fs_n_energy(m);
+    int k, j, pos, type, maxpos = 0, *cnt, *tpos, nb = 0, ne_ = 0, cnt0 = 0, np_ = 0;
+    unsigned char present[65] = {0};
+    memset(P, 0, sizeof *P);
+    if (m->term_mode || n_internal(m) > 0) return 0;
+    for (k = 0; k < nt; ++k) {
+        type = m->term_type[k];
+        if (!fs_law_known(type) || fs_law_nstate(type) > 0 || type < 0 || type > 64) return 0;
+        present[type] = 1;
+    }
+    /* ints: btype, bstart, bcount (nt + 1 each), blink (nt), tlink (n), drv (n), and
+     * scratch cnt (n) and tpos (nt) */
+    P->ints = malloc(sizeof(int) * (size_t)(6 * nt + 3 * n + 4));
+    P->dbls = malloc(sizeof(double) * (size_t)(FS_NPARAM * nt + 7 * n + nd + 2 * ns + ne + 1));
+    if (!P->ints || !P->dbls) {
+        fast_free(P);
+        return -1;
+    }
+    P->btype = (int *)P->ints;
+    P->bstart = P->btype + nt + 1;
+    P->bcount = P->bstart + nt + 1;
+    P->bpoff = P->bcount + nt + 1;
+    P->blink = P->bpoff + nt + 1;
+    P->tlink = P->blink + nt;
+    P->drv = P->tlink + n;
+    cnt = P->drv + n;
+    tpos = cnt + n;
+    P->bpar = (double *)P->dbls;
+    for (j = 0; j < n; ++j) cnt[j] = 0;
+    for (k = 0; k < nt; ++k) {
+        tpos[k] = cnt[m->term_link[k]]++;
+        if (tpos[k] + 1 > maxpos) maxpos = tpos[k] + 1;
+        if (tpos[k] == 0) ++cnt0;
+    }
+    for (pos = 0; pos < maxpos; ++pos)
+        for (type = 0; type <= 64; ++type) {
+            const int first = ne_, np = fs_law_nparam(type), off = np_;
+            if (!present[type]) continue;
+            for (k = 0; k < nt; ++k)
+                if (tpos[k] == pos && m->term_type[k] == type) {
+                    P->blink[ne_] = m->term_link[k];
+                    memcpy(P->bpar + np_, m->term_param + (size_t)FS_NPARAM * k,
+                           sizeof(double) * (size_t)np);
+                    np_ += np;
+                    ++ne_;
+                }
+            if (ne_ > first) {
+                P->btype[nb] = type;
+                P->bstart[nb] = first;
+                P->bcount[nb] = ne_ - first;
+                P->bpoff[nb] = off;
+                ++nb;
+            }
+        }
+    P->n_batch = nb;
+    /* when every link has a term, the batches of the first terms start the sums */
+    for (j = 0; j < n && cnt[j] > 0; ++j) continue;
+    if (j == n)
+        while (P->n_first < nb && P->bstart[P->n_first] < cnt0) ++P->n_first;
+    if (m->link_table)
+        for (j = 0; j < n; ++j)
+            if (m->link_table[j] >= 0) P->tlink[P->n_tab++] = j;
+    for (j = 0; j < n; ++j) cnt[j] = 0;
+    for (k = 0; k < n_driven; ++k)
+        if (driven[k] >= 0) cnt[driven[k]] = 1;
+    for (j = 0; j < n; ++j)
+        if (cnt[j]) P->drv[P->n_drv++] = j;
+    P->d = P->bpar + (size_t)FS_NPARAM * nt;
+    P->w = P->d + n;
+    P->f = P->w + n;
+    P->cs = P->f + n;
+    P->cd = P->cs + n;
+    P->ft = P->cd + n;
+    P->mg = P->ft + n;
+    P->fm = P->mg + n;
+    P->acc = P->fm + nd;
+    P->ytmp = P->acc + ns;
+    P->eacc = P->ytmp + ns;
+    for (j = 0; j < nd; ++j) P->fm[j] = 0.0;
+    for (j = 0; j < n; ++j) P->mg[j] = m->mass[j] * m->g_eff;
+    return 1;
+}
+
+/* Link states and forces at state s into P->d, P->w, P->f (with split: the conservative,
+ * dissipative and table parts into P->cs, P->cd, P->ft); the status of the tables. */
+static int fast_forces(const fs_model *m, fast_plan *P, const double *s, int split)
+{
+    const int n = m->n_nodes, bf = m->base_free ? 1 : 0, nd = n_dof(m);
+    const double *x = s, *v = s + nd;
+    double *restrict d = P->d, *restrict w = P->w, *restrict f = P->f;
+    double *restrict cs = P->cs, *restrict cd = P->cd;
+    int j, b, st = FS_OK;
+    /* x_{j-1} of a fixed base is 0: d = x - 0.0, as link_state computes it */
+    d[0] = x[bf] - (bf ? x[0] : 0.0);
+    w[0] = v[bf] - (bf ? v[0] : 0.0);
+    for (j = 1; j < n; ++j) {
+        d[j] = x[bf + j] - x[bf + j - 1];
+        w[j] = v[bf + j] - v[bf + j - 1];
+    }
+    if (!P->n_first) {   /* a link without terms: the sums start from zero here */
+        for (j = 0; j < n; ++j) f[j] = 0.0;
+        if (split)
+            for (j = 0; j < n; ++j) cs[j] = cd[j] = 0.0;
+    }
+    for (b = 0; b < P->n_batch; ++b)
+        fs_batch_force(P->btype[b], b < P->n_first, P->bcount[b], P->blink + P->bstart[b],
+                       P->bpar + P->bpoff[b], d, w, f, split ? cs : NULL,
+                       split ? cd : NULL);
+    for (b = 0; b < P->n_tab; ++b) {
+        double fv = 0.0;
+        const int jt = P->tlink[b];
+        const int ts = table_force(&m->tables[m->link_table[jt]], d[jt], w[jt], &fv);
+        if (ts != FS_OK) st = ts;
+        f[jt] += fv;
+        P->ft[jt] = 0.0 + fv;
+    }
+    return st;
+}
+
+/* One fast RK4 step of state y (and energy e, or NULL) in place; f0, f1 [n_dof] as rk4's.
+ * Returns the tables' status (a non-finite value is left for the caller to find). */
+static int fast_step(const fs_model *m, fast_plan *P, double h, const double *f0,
+                     const double *f1, double *y, double *e)
+{
+    const int n = m->n_nodes, bf = m->base_free ? 1 : 0, nd = n_dof(m), ne = fs_n_energy(m);
+    const double h2 = 0.5 * h, h3 = h / 3.0, h6 = h / 6.0, g = m->g_eff;
+    /* f, w, cs, cd change in fast_forces, acc and yt are read and written: no restrict */
+    const double *restrict mass = m->mass, *restrict mg = P->mg;
+    const double *f = P->f, *w = P->w, *cs = P->cs, *cd = P->cd;
+    double *acc = P->acc, *ea = P->eacc, *yt = P->ytmp, *fm = P->fm;
+    int i, q, stage, st = FS_OK;
+    if (bf) fm[0] = 0.5 * (f0[0] + f1[0]);
+    for (i = 0; i < P->n_drv; ++i) {
+        q = bf + P->drv[i];
+        fm[q] = 0.5 * (f0[q] + f1[q]);
+    }
+    if (e) memcpy(ea, e, sizeof(double) * (size_t)ne);
+    for (stage = 0; stage < 4; ++stage) {
+        const double *ys = stage == 0 ? y : yt;
+        const double *fe = stage == 0 ? f0 : (stage == 3 ? f1 : fm);
+        const double *vs = ys + nd;
+        const double wacc = (stage == 0 || stage == 3) ? h6 : h3;
+        const double wnext = stage < 2 ? h2 : h;
+        /* the last stage writes the step's result into y and e (rk4 keeps them in acc); an
+         * accumulator without a rate (gravity off, a link without a table) keeps e's value */
+        double *xo = stage == 3 ? y : acc, *vo = xo + nd, *eo = stage == 3 ? e : ea;
+        const int ts = fast_forces(m, P, ys, e != NULL);
+        if (ts != FS_OK) st = ts;
+        if (e) {
+            /* energy rates in rk4's order (deriv), fused into the accumulators */
+            double p_ext = bf ? fe[0] * vs[0] : 0.0, p_grav = bf ? m->base_mass * vs[0] : 0.0;
+            for (i = 0; i < P->n_drv; ++i) {
+                q = bf + P->drv[i];
+                p_ext += fe[q] * vs[q];
+            }
+            eo[0] = ea[0] + wacc * p_ext;
+            if (g != 0.0) {
+                for (i = 0; i < n; ++i) p_grav += mass[i] * vs[bf + i];
+                eo[1] = ea[1] + wacc * (g * p_grav);
+            }
+            for (i = 0; i < P->n_tab; ++i) {
+                const int jt = P->tlink[i];
+                eo[2 + 2 * n + jt] = ea[2 + 2 * n + jt] + wacc * (P->ft[jt] * w[jt]);
+            }
+        }
+        if (bf) {
+            const double a = ((m->base_mass * g + fe[0]) + f[0]) / m->base_mass;
+            const double kx = vs[0];
+            if (stage == 0) {
+                xo[0] = y[0] + wacc * kx;
+                vo[0] = y[nd] + wacc * a;
+            } else {
+                xo[0] = acc[0] + wacc * kx;
+                vo[0] = acc[nd] + wacc * a;
+            }
+            if (stage < 3) {
+                yt[0] = y[0] + wnext * kx;
+                yt[nd] = y[nd] + wnext * a;
+            }
+        }
+        /* node i is state entry q = bf + i: its rates k_x = v (read before it is written),
+         * k_v = a = ((f_ext + m g) - f_i + f_{i+1}) / m; stage 0 starts from y, the stages
+         * after it add to acc, the last one writes y; with energy, link i's stored and
+         * dissipated work in the same loop */
+#define FS_NODE_LOOP(BODY)                                                                    \
+        for (i = 0; i < n; ++i) {                                                             \
+            double net = (fe[bf + i] + mg[i]) - f[i], a;                                      \
+            q = bf + i;                                                                       \
+            if (i + 1 < n) net += f[i + 1];                                                   \
+            a = net / mass[i];                                                                \
+            BODY                                                                              \
+        }
+#define FS_FIRST                                                                              \
+        acc[q] = y[q] + wacc * vs[q];                                                         \
+        acc[nd + q] = y[nd + q] + wacc * a;                                                   \
+        yt[q] = y[q] + wnext * vs[q];                                                         \
+        yt[nd + q] = y[nd + q] + wnext * a;
+#define FS_MIDDLE                                                                             \
+        acc[q] += wacc * vs[q];                                                               \
+        acc[nd + q] += wacc * a;                                                              \
+        yt[q] = y[q] + wnext * vs[q];                                                         \
+        yt[nd + q] = y[nd + q] + wnext * a;
+#define FS_LAST                                                                               \
+        xo[q] = acc[q] + wacc * vs[q];                                                        \
+        vo[q] = acc[nd + q] + wacc * a;
+#define FS_WORK                                                                               \
+        eo[2 + i] = ea[2 + i] + wacc * (cs[i] * w[i]);                                        \
+        eo[2 + n + i] = ea[2 + n + i] + wacc * (cd[i] * w[i]);
+        /* FS_FIRST and FS_MIDDLE read v (vs[q]) before they write it (yt[nd + q]) */
+        if (e) {
+            if (stage == 0) FS_NODE_LOOP(FS_FIRST FS_WORK)
+            else if (stage < 3) FS_NODE_LOOP(FS_MIDDLE FS_WORK)
+            else FS_NODE_LOOP(FS_LAST FS_WORK)
+        } else {
+            if (stage == 0) FS_NODE_LOOP(FS_FIRST)
+            else if (stage < 3) FS_NODE_LOOP(FS_MIDDLE)
+            else FS_NODE_LOOP(FS_LAST)
+        }
+#undef FS_NODE_LOOP
+#undef FS_FIRST
+#undef FS_MIDDLE
+#undef FS_LAST
+#undef FS_WORK
+    }
+    return st;
+}
+
+/* 1 when a[0..n) are all finite (x - x is 0 for a finite x, NaN otherwise). */
+static int all_finite(const double *a, int n)
+{
+    double s0 = 0.0, s1 = 0.0;
+    int i;
+    for (i = 0; i + 1 < n; i += 2) {
+        s0 += a[i] - a[i];
+        s1 += a[i + 1] - a[i + 1];
+    }
+    if (i < n) s0 += a[i] - a[i];
+    return (s0 + s1) == 0.0;
+}
+
 int fs_run(const fs_model *m, double h, long n_steps, int n_driven, const int *driven,
            const double *f_drv, long out_every, double *state, double *energy,
            double *out_state, double *out_flink, double *out_energy, long *n_done,
@@ -439,9 +719,10 @@ int fs_run(const fs_model *m, double h, long n_steps, int n_driven, const int *d
 {
     const int ns = fs_n_state(m), n = m->n_nodes, nd = n_dof(m), ne = fs_n_energy(m);
     const int bf = m->base_free ? 1 : 0;
-    double *work, *fa, *fb;
-    long step;
-    int st = FS_OK, i;
+    double *work, *fa, *fb, *ck;
+    fast_plan P;
+    long step, s0;
+    int st = FS_OK, i, fast;
     *n_done = 0;
     *fail_link = -1;
     if (!isfinite(h) || !(h > 0.0) || n_steps < 0 || out_every < 1 || n_steps % out_every != 0
@@ -449,29 +730,73 @@ int fs_run(const fs_model *m, double h, long n_steps, int n_driven, const int *d
         return FS_BAD_MODEL;
     for (i = 0; i < n_driven; ++i)
         if (driven[i] < -bf || driven[i] >= n) return FS_BAD_MODEL;
-    work = (double *)calloc((size_t)(5 * ns + 2 * ne + 2 * nd), sizeof(double));
-    if (!work) return FS_NO_MEMORY;
+    fast = fast_make(m, n_driven, driven, &P);
+    if (fast < 0) return FS_NO_MEMORY;
+    work = (double *)calloc((size_t)(5 * ns + 2 * ne + 2 * nd + ns + ne), sizeof(double));
+    if (!work) {
+        if (fast) fast_free(&P);
+        return FS_NO_MEMORY;
+    }
     fa = work + 5 * ns + 2 * ne;   /* full external force vectors f_ext[n_dof] at the step ends */
     fb = fa + nd;
+    ck = fb + nd;                  /* the state and energy at the last output (a replay's start) */
     record(m, state, energy, 0, out_state, out_flink, out_energy, fail_link, &st);
     if (st != FS_OK) *n_done = -1;   /* not even the initial output is valid */
-    for (step = 0; step < n_steps && st == FS_OK; ++step) {
-        const double *r0 = f_drv + (size_t)step * n_driven, *r1 = r0 + n_driven;
-        for (i = 0; i < n_driven; ++i) {
-            /* node driven[i] is entry bf + driven[i]; a free base (-1) is entry 0 */
-            fa[bf + driven[i]] = r0[i];
-            fb[bf + driven[i]] = r1[i];
+    for (s0 = 0; s0 < n_steps && st == FS_OK; s0 += out_every) {
+        const long s1 = s0 + out_every;
+        int ok = fast;
+        if (fast) {
+            int ts = FS_OK;
+            memcpy(ck, state, sizeof(double) * (size_t)ns);
+            if (energy) memcpy(ck + ns, energy, sizeof(double) * (size_t)ne);
+            for (step = s0; step < s1; ++step) {
+                const double *r0 = f_drv + (size_t)step * n_driven, *r1 = r0 + n_driven;
+                for (i = 0; i < n_driven; ++i) {
+                    fa[bf + driven[i]] = r0[i];
+                    fb[bf + driven[i]] = r1[i];
+                }
+                if (fast_step(m, &P, h, fa, fb, state, energy) != FS_OK) ts = FS_OUT_OF_RANGE;
+            }
+            ok = ts == FS_OK && all_finite(state, ns) && (!energy || all_finite(energy, ne));
+            if (ok) {
+                /* the output: fast link forces, or record's verdict when they fail */
+                const long k = s1 / out_every;
+                if (fast_forces(m, &P, state, 0) == FS_OK && all_finite(P.f, n)) {
+                    memcpy(out_state + (size_t)k * ns, state, sizeof(double) * (size_t)ns);
+                    memcpy(out_flink + (size_t)k * n, P.f, sizeof(double) * (size_t)n);
+                    if (energy && out_energy)
+                        memcpy(out_energy + (size_t)k * ne, energy, sizeof(double) * (size_t)ne);
+                    *n_done = s1;
+                } else {
+                    record(m, state, energy, k, out_state, out_flink, out_energy, fail_link,
+                           &st);
+                    *n_done = st == FS_OK ? s1 : s1 - 1;
+                }
+                continue;
+            }
+            /* replay the interval with the checked step */
+            memcpy(state, ck, sizeof(double) * (size_t)ns);
+            if (energy) memcpy(energy, ck + ns, sizeof(double) * (size_t)ne);
         }
-        st = rk4(m, h, fa, fb, state, energy, work, fail_link);
-        if (st != FS_OK) break;
-        *n_done = step + 1;
-        if ((step + 1) % out_every == 0) {
-            record(m, state, energy, (step + 1) / out_every, out_state, out_flink, out_energy,
-                   fail_link, &st);
-            /* an output whose link forces fail is not valid: do not count its step */
-            if (st != FS_OK) *n_done = step;
+        for (step = s0; step < s1 && st == FS_OK; ++step) {
+            const double *r0 = f_drv + (size_t)step * n_driven, *r1 = r0 + n_driven;
+            for (i = 0; i < n_driven; ++i) {
+                /* node driven[i] is entry bf + driven[i]; a free base (-1) is entry 0 */
+                fa[bf + driven[i]] = r0[i];
+                fb[bf + driven[i]] = r1[i];
+            }
+            st = rk4(m, h, fa, fb, state, energy, work, fail_link);
+            if (st != FS_OK) break;
+            *n_done = step + 1;
+            if ((step + 1) % out_every == 0) {
+                record(m, state, energy, (step + 1) / out_every, out_state, out_flink, out_energy,
+                       fail_link, &st);
+                /* an output whose link forces fail is not valid: do not count its step */
+                if (st != FS_OK) *n_done = step;
+            }
         }
     }
+    if (fast) fast_free(&P);
     free(work);
     return st;
 }

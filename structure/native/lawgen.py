@@ -50,6 +50,70 @@ def _switch_fn(name: str, ret: str, laws: list[type[Term]], value: object, defau
     return "\n".join(lines)
 
 
+def _only_zero(code: str, part: str) -> bool:
+    """True when a law's case sets ``*part`` once, to the literal ``0.0``, as a statement."""
+    stmts = [ln.strip() for ln in code.splitlines() if f"*{part}" in ln]
+    return stmts == [f"*{part} = 0.0;"]
+
+
+def _batch_fn(laws: list[type[Term]]) -> str:
+    """``fs_batch_force``: one law's case inlined in a loop over its terms (no dispatch)."""
+    lines = [
+        "/* Forces of n memoryless terms of one type, the law's case inlined in one loop: term",
+        " * i has its parameters at p_all + fs_law_nparam(type) * i and acts on link link[i], at",
+        " * d[link[i]], w[link[i]]; it adds cons + diss to f[link[i]] and, with cons_sum != NULL,",
+        " * cons to cons_sum[link[i]] and diss to diss_sum[link[i]] (the energy split), in the",
+        " * same floating point operations as fs_term_force under FS_MODE_STATE.  A link takes",
+        " * at most one term of a call (the arrays do not alias).  With first != 0 the terms",
+        " * are their links' first: they set the sums (0.0 + part) instead of adding to them,",
+        " * as adding to sums set to zero would.  Returns 0, or -1 for a type",
+        " * without such a loop (a memory law, an unknown code). */",
+        "static inline int fs_batch_force(int type, int first, int n, const int *restrict link,",
+        "                                 const double *restrict p_all, const double *restrict d_all,",
+        "                                 const double *restrict w_all, double *restrict f,",
+        "                                 double *restrict cons_sum, double *restrict diss_sum)",
+        "{",
+        "    int i;",
+        "    switch (type) {",
+    ]
+    head = ["const int j_ = link[i];",
+            "const double *p = p_all + (size_t)NP_ * i;",
+            "const double d = d_all[j_], w = w_all[j_], reg = 0.0;",
+            "const int mode = FS_MODE_STATE;",
+            "double c_, s_, r, *cons = &c_, *diss = &s_;",
+            "(void)d; (void)w; (void)mode; (void)reg; (void)r;"]
+    for c in laws:
+        if c.N_STATES:
+            continue
+        case = textwrap.indent(textwrap.dedent(c.C_CASE).strip("\n"), " " * 12).splitlines()
+        # a part the law sets to a literal 0.0 and nowhere else adds nothing: the sums start
+        # at +0.0 and never become -0.0, so leaving out "+ 0.0" changes no bit
+        zero = {part: _only_zero(c.C_CASE, part) for part in ("cons", "diss")}
+        total = ("c_" if zero["diss"] else "s_" if zero["cons"] else "c_ + s_")
+        lines.append(f"    case {enum_name(c)}:  /* {c.type}: {', '.join(c.PARAMS)} */")
+        for first in (True, False):
+            for split in (True, False):
+                cond = ("first && cons_sum", "first", "cons_sum", "")[2 * (not first) + (not split)]
+                lines.append(f"        {'if' if (first and split) else 'else if' if cond else 'else'}"
+                             + (f" ({cond})" if cond else "") + " for (i = 0; i < n; ++i) {")
+                lines += ["            " + h.replace("NP_", str(len(c.PARAMS))) for h in head]
+                lines += case
+                # the first term of every link starts its sums (0.0 + part, as from zero)
+                op = "= 0.0 +" if first else "+="
+                lines.append(f"            f[j_] {op} " + (f"({total});" if first and "+" in total
+                                                          else f"{total};"))
+                for part, var, acc in (("cons", "c_", "cons_sum"), ("diss", "s_", "diss_sum")):
+                    if split and first:
+                        lines.append(f"            {acc}[j_] = " + ("0.0;" if zero[part] else
+                                                                   f"0.0 + {var};"))
+                    elif split and not zero[part]:
+                        lines.append(f"            {acc}[j_] += {var};")
+                lines.append("        }")
+        lines.append("        return 0;")
+    lines += ["    default:", "        return -1;", "    }", "}"]
+    return "\n".join(lines)
+
+
 def header() -> str:
     """The text of ``fs_laws.h`` for the laws registered now."""
     laws = sorted(by_code().values(), key=lambda c: c.C_CODE)
@@ -120,6 +184,7 @@ def header() -> str:
         body.append("    }")
     body += ["    default:", "        *cons = NAN;", "        *diss = NAN;", "    }", "}"]
     out.append("\n".join(body))
+    out.append(_batch_fn(laws))
     power = [
         "/* Rate of the energy stored in a memory law's internal states [W], sum dU/dz_i dz_i,",
         " * at states z and rates dz; 0 for a memoryless law. */",

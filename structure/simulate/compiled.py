@@ -13,19 +13,17 @@ Without a working compiler :func:`load` raises :class:`BuildError`; ``structure.
 then falls back to the reference path and says so on the result.
 
 A simulation is a few ctypes calls of ``fs_run``, each a run of steps lasting about 0.1 s
-(so that Ctrl-C is seen): the per-step cost is the C's alone.
+(so that Ctrl-C is seen; a short run is one call): the per-step cost is the C's alone.
+``fs_run`` steps booms without memory laws through its fused driver (terms batched by law,
+checks at the outputs, ``boom_core.c``), bit-identical to the checked step ``fs_step`` that an
+FMU takes; ``benchmarks/bench_boom.py`` measures it against a hand-written fused-loop C limit.
 """
 
 from __future__ import annotations
 
 import ctypes
 import functools
-import hashlib
 import os
-import platform
-import shutil
-import subprocess
-import tempfile
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -33,7 +31,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from joints.errors import ForcestateError, InputError, NumericalError
+from joints.errors import InputError, NumericalError
 from structure.native import core_sources, toolchain
 from structure.simulate.pack import PackedBoom, PackedTable
 
@@ -50,20 +48,13 @@ STATUS = {0: "ok", 1: "a link state left a table's measured range (extrapolation
 FS_OK, FS_OUT_OF_RANGE, FS_NONFINITE, FS_BAD_MODEL, FS_NO_MEMORY = range(5)
 
 
-class BuildError(ForcestateError, RuntimeError):
-    """The C core could not be compiled or loaded (no compiler, a failed build)."""
+#: the core could not be compiled or loaded (no compiler, a failed build)
+BuildError = toolchain.BuildError
 
 
 # -- building -------------------------------------------------------------------------------
 cache_dir = toolchain.cache_dir
 find_compiler = toolchain.find_compiler
-
-
-def _compiler_version(cc: str) -> str:
-    version = toolchain.compiler_version(cc)
-    if not version:
-        raise BuildError(f"C compiler {cc!r} does not run (its --version failed)")
-    return version
 
 
 def library_path(cc: str | None = None) -> Path:
@@ -79,43 +70,7 @@ def library_path(cc: str | None = None) -> Path:
     BuildError
         No compiler, or the compilation failed (its message is included).
     """
-    cc = cc or find_compiler()
-    if not cc:
-        raise BuildError("no C compiler found (set CC, or install cc / gcc / clang)")
-    texts = core_sources()
-    h = hashlib.sha256()
-    for part in (*(name.encode() + b"\0" + data for name, data in sorted(texts.items())), cc.encode(),
-                 _compiler_version(cc).encode(), " ".join(CFLAGS + LIBS).encode(),
-                 platform.machine().encode()):
-        h.update(part)
-        h.update(b"\0")
-    folder = cache_dir()
-    target = folder / f"boom_core-{h.hexdigest()[:20]}.so"
-    if target.exists():
-        return target
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=".boom_core-", suffix=".so", dir=folder)
-        os.close(fd)
-    except OSError as exc:
-        raise BuildError(f"cache folder {folder} is not writable ({exc.strerror})") from None
-    src = tempfile.mkdtemp(prefix=".boom_core-src-", dir=folder)
-    for name, data in texts.items():
-        Path(src, name).write_bytes(data)
-    cmd = [cc, *CFLAGS, "-I", src, "-o", tmp, str(Path(src, "boom_core.c")), *LIBS]
-    try:
-        out = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
-        if out.returncode != 0:
-            raise BuildError(f"compiling the C core failed ({' '.join(cmd)}): "
-                             f"{out.stderr.strip()[:500]}")
-        os.replace(tmp, target)
-    except OSError as exc:
-        raise BuildError(f"C compiler {cc!r} does not run ({exc.strerror})") from None
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        shutil.rmtree(src, ignore_errors=True)
-    return target
+    return toolchain.build_library(core_sources(), "boom_core.c", "boom_core", cc, CFLAGS)
 
 
 class _Table(ctypes.Structure):
@@ -164,6 +119,12 @@ def _load(cc: str | None) -> ctypes.CDLL:
     return lib
 
 
+@functools.lru_cache(maxsize=8)
+def _default_compiler(cc_env: str | None, path: str | None) -> str | None:
+    # find_compiler searches the PATH; a simulation asks again on every call
+    return find_compiler()
+
+
 def load(cc: str | None = None) -> ctypes.CDLL:
     """The loaded core (built and cached on first use).
 
@@ -173,7 +134,7 @@ def load(cc: str | None = None) -> ctypes.CDLL:
         When no compiler works; callers that can fall back catch it.
     """
     try:
-        return _load(cc or find_compiler())
+        return _load(cc or _default_compiler(os.environ.get("CC"), os.environ.get("PATH")))
     except OSError as exc:  # a library that exists but does not load
         raise BuildError(f"cannot load the compiled core ({exc})") from None
 
@@ -337,6 +298,9 @@ class RunOutput:
 #: Wall time one call of ``fs_run`` aims at [s]: a run is cut into calls this long, so that
 #: Ctrl-C (seen by Python between calls) stops it within about this time.
 CHUNK_SECONDS = 0.1
+#: evaluations (terms, tables, nodes, each stage) of the first call: ~10 ms at a few ns each,
+#: so that a short run is one call and a long one is sized from its first call's time
+FIRST_CHUNK_WORK = 4_000_000
 
 
 def run(model: CModel, h: float, n_steps: int, driven: ArrayLike, f_drv: ArrayLike,
@@ -404,7 +368,10 @@ def run(model: CModel, h: float, n_steps: int, driven: ArrayLike, f_drv: ArrayLi
             _dptr(state), _dptr(e) if e is not None else None, _dptr(o_s), _dptr(o_f),
             _dptr(o_e) if o_e is not None else None, ctypes.byref(n_done), ctypes.byref(fail)))
 
-    chunk = chunk_steps or max(out_every, 256)
+    # the first call's length from the work of a step (about 4 evaluations of every term,
+    # table and node, a memory law's states dearer), later ones from the measured rate
+    work = 4 * (model.packed.n_terms + model.packed.n_tables + n) + 40 * model.packed.n_internal
+    chunk = chunk_steps or max(out_every, min(n_steps, FIRST_CHUNK_WORK // max(work, 1)))
     done, code, total = 0, FS_OK, -1
     if n_steps == 0:
         code = call(0, 0, out_every, out_s, out_f, out_e)
