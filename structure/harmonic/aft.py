@@ -43,6 +43,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -84,6 +85,33 @@ class Basis:
     def n_coeff(self) -> int:
         """Coefficients per signal, ``2 H + 1``."""
         return 2 * self.n_harmonics + 1
+
+    @cached_property
+    def ED(self) -> Array:
+        """Samples of the phase derivative, ``E D`` (Nt, 2H+1)."""
+        out = self.E @ self.D
+        out.setflags(write=False)
+        return out
+
+    @cached_property
+    def PE(self) -> Array:
+        """``PE[n, k (2H+1) + l] = P[k, n] E[n, l]`` (Nt, (2H+1)^2).
+
+        The coefficient Jacobians of local slopes ``s`` of many signals at once:
+        ``(s @ PE).reshape(-1, 2H+1, 2H+1)`` is ``P diag(s_j) E`` for every row ``s_j``.
+        """
+        nc = self.n_coeff
+        out = (self.P.T[:, :, None] * self.E[:, None, :]).reshape(self.n_time, nc * nc)
+        out.setflags(write=False)
+        return out
+
+    @cached_property
+    def PED(self) -> Array:
+        """``P[k, n] (E D)[n, l]`` (Nt, (2H+1)^2), as :attr:`PE` for velocity slopes."""
+        nc = self.n_coeff
+        out = (self.P.T[:, :, None] * self.ED[:, None, :]).reshape(self.n_time, nc * nc)
+        out.setflags(write=False)
+        return out
 
 
 def default_samples(n_harmonics: int) -> int:
@@ -127,7 +155,8 @@ def basis(n_harmonics: int, n_time: int | None = None) -> Basis:
 def _slope(law: Any, name: str, x: Array, v: Array, axis: int) -> Array:
     fn = getattr(law, name, None)
     if fn is not None:
-        return np.broadcast_to(np.asarray(fn(x, v), float), x.shape)
+        out = np.asarray(fn(x, v), float)
+        return out if out.shape == x.shape else np.broadcast_to(out, x.shape)
     # a law that states no slope: central differences of its force
     if axis == 0:
         h = FD_REL * max(float(np.max(np.abs(x))), 1e-9)
@@ -187,7 +216,7 @@ def coefficient_jacobian(b: Basis, kx: Array, kv: Array, w: float) -> Array:
     ``dQf/dq = P Kx E + w P Kv E D`` with ``Kx``, ``Kv`` diagonal (local slopes, (Nt,)) or
     full (Nt, Nt) sensitivity matrices (module notes).
     """
-    ED = b.E @ b.D
+    ED = b.ED
     jx = b.P @ (kx[:, None] * b.E) if kx.ndim == 1 else b.P @ kx @ b.E
     jv = b.P @ (kv[:, None] * ED) if kv.ndim == 1 else b.P @ kv @ ED
     return jx + w * jv

@@ -9,15 +9,30 @@ range in the parameter or the peak in the response.  Each step:
 * **predictor** -- the unit tangent ``t`` solving ``[dR/dz; t_prev'] t = [0; 1]``;
   ``z_p = z + ds t``;
 * **corrector** -- Newton on ``R(z) = 0``, ``t . (z - z_p) = 0`` (Keller's pseudo-arclength
-  condition), which passes turning points where ``dR/dQ`` is singular;
+  condition), which passes turning points where ``dR/dQ`` is singular; a step whose
+  residual grows is halved (up to ``BACKTRACK`` times: across the kinks of a non-smooth
+  law's slopes a full Newton step can cycle), and the corrector may run past
+  ``CORRECTOR_MAXITER`` while it keeps contracting;
 * **adaptive step** -- ``ds`` grows by 1.5 after a corrector of at most 3 iterations, shrinks
   after a slow one, and is halved and the step retried when the corrector fails or the
   tangent turns by more than ``MAX_TURN`` rad; the curve ends with a message when ``ds``
   falls below ``ds_min``;
 * **turning points** -- where ``dlam/ds`` changes sign; the fold's parameter is the vertex of
   the parabola ``lam(s)`` through the three points around it;
-* **stability** -- Floquet multipliers (or Hill's method) at every point
-  (``structure.harmonic.stability``).
+* **stability** -- Floquet multipliers (or Hill's method, ``structure.harmonic.stability``)
+  for every point, computed at every point (the default for Hill's method, whose small
+  problems are cheap) or by this rule (the default for Floquet multipliers, k =
+  ``STABILITY_STRIDE``): computed at the ends, at every k-th point and at the four points
+  around each turning point; then, between two computed neighbours, at the midpoint
+  whenever their verdicts differ, a turning point lies between them, either spectral radius
+  (the largest non-rigid ``|mu|``) is within ``STABILITY_MARGIN`` of 1, or the two radii
+  differ by more than ``STABILITY_MARGIN``, until no pair asks for more; a point left
+  between two computed ones takes their common verdict (``Branch.assessed`` tells which
+  were computed).  A change of stability is a multiplier crossing the unit circle: the rule
+  computes every point next to one whose radius is within the margin of 1, and between
+  computed points the radius moved by less than the margin; what it could miss is a
+  multiplier that crosses the circle and comes back between two computed points whose
+  radii both stay farther than the margin from 1.
 
 The last point is corrected onto ``lam = lam_end`` exactly.
 """
@@ -40,9 +55,18 @@ Array = NDArray[np.float64]
 #: corrector: tolerance (residual relative to the force scale), iterations
 CORRECTOR_RTOL = 1e-9
 CORRECTOR_MAXITER = 12
+#: ... and at most this many while a damped corrector keeps contracting (the residual
+#: falling by a quarter or more per iteration: a Newton step halved across a kink of a
+#: non-smooth law's slopes converges linearly)
+CORRECTOR_MAXITER_DAMPED = 40
+#: halvings of a Newton step whose residual grows
+BACKTRACK = 4
 #: largest angle between consecutive tangents [rad]
 MAX_TURN = 0.5
 DEFAULT_POINTS = 100
+#: stability rule (module notes): every k-th point, and the margin of the spectral radius
+STABILITY_STRIDE = 8
+STABILITY_MARGIN = 0.05
 
 
 @dataclass(frozen=True, eq=False)
@@ -55,13 +79,16 @@ class Branch:
     frequency : ndarray (n,)  [Hz]
     force : ndarray (n,)  [N]   force amplitude of ``F sin(w t)``
     Q : ndarray (n, n_dof, 2H+1)  [m]   displacement coefficients (a free base first)
-    stable : ndarray (n,) bool   Floquet multipliers (or Hill's method)
-    exponents : ndarray (n, 2 n_dof) complex  [1/s]   Floquet exponents
+    stable : ndarray (n,) bool   Floquet multipliers (or Hill's method), at every point by
+        the rule of the module notes
+    exponents : ndarray (n, 2 n_dof) complex  [1/s]   Floquet exponents (NaN where not assessed)
     turning : tuple of dict   turning points: index (the point before it), frequency [Hz], force [N]
     iterations : ndarray (n,) int   corrector iterations
     success : bool   False when the curve ended before the range did
     message : str
     problem : Problem
+    assessed : ndarray (n,) bool or None   points whose stability was computed (the others
+        take the verdict of the assessed points around them); None: stability not assessed
     """
 
     parameter: str
@@ -75,6 +102,7 @@ class Branch:
     success: bool
     message: str
     problem: Problem = field(repr=False)
+    assessed: NDArray[np.bool_] | None = None
 
     @property
     def n_points(self) -> int:
@@ -102,6 +130,8 @@ class Branch:
                 "message": self.message, "harmonics": self.problem.basis.n_harmonics,
                 "time_samples": self.problem.basis.n_time, "state": self.problem.state,
                 "node": self.problem.node, "stable_points": int(np.sum(self.stable)),
+                "stability_assessed_points": (None if self.assessed is None
+                                              else int(np.sum(self.assessed))),
                 "turning_points": list(self.turning),
                 "peak": {"frequency": float(self.frequency[i]), "force": float(self.force[i]),
                          "node": d, "amplitude": float(amp[i, d - 1])}}
@@ -161,11 +191,12 @@ class _Tracer:
         z = zp.copy()
         if lam_fixed is not None:
             z[-1] = (lam_fixed - self.lam0) / self.ls
-        for it in range(CORRECTOR_MAXITER + 1):
-            try:
-                ev, Jz = self.eval(z)
-            except (NumericalError, FloatingPointError):
-                return None
+        try:
+            ev, Jz = self.eval(z)
+        except (NumericalError, FloatingPointError):
+            return None
+        r_prev = math.inf
+        for it in range(CORRECTOR_MAXITER_DAMPED + 1):
             r = float(np.max(np.abs(ev.R)))
             if lam_fixed is None:
                 g = float(t @ (z - zp))
@@ -178,16 +209,33 @@ class _Tracer:
                 rhs = -ev.R
             if done:
                 return z, ev, Jz, it
-            if it == CORRECTOR_MAXITER or not np.all(np.isfinite(A)):
+            # past CORRECTOR_MAXITER only while the (damped) iterates keep contracting
+            if it >= CORRECTOR_MAXITER and not r < 0.75 * r_prev:
                 return None
+            if it == CORRECTOR_MAXITER_DAMPED or not np.all(np.isfinite(A)):
+                return None
+            r_prev = r
             try:
                 dz = np.linalg.solve(A, rhs)
             except np.linalg.LinAlgError:
                 return None
-            if lam_fixed is None:
-                z = z + dz
-            else:
-                z[:-1] = z[:-1] + dz
+            if lam_fixed is not None:
+                dz = np.concatenate([dz, [0.0]])
+            # damped: halve the step while the residual grows (a Newton cycle across the
+            # kinks of a non-smooth law's slopes), at most BACKTRACK times
+            step = 1.0
+            for k in range(BACKTRACK + 1):
+                zt = z + step * dz
+                try:
+                    evt, Jzt = self.eval(zt)
+                except (NumericalError, FloatingPointError):
+                    evt = None
+                if evt is not None and (float(np.max(np.abs(evt.R))) < r or k == BACKTRACK):
+                    break
+                step *= 0.5
+            if evt is None:
+                return None
+            z, ev, Jz = zt, evt, Jzt
         return None
 
 
@@ -201,7 +249,8 @@ def _fold(s: Array, lam: Array) -> float:
 
 def trace(pb: Problem, param: str, lam_start: float, lam_end: float, fixed: float, *,
           points: int = DEFAULT_POINTS, max_points: int | None = None,
-          stability_method: str | None = "auto", q_scale: float | None = None) -> Branch:
+          stability_method: str | None = "auto", stability_stride: int | None = None,
+          q_scale: float | None = None) -> Branch:
     """Continue the forced response in one parameter (module notes).
 
     Parameters
@@ -215,6 +264,9 @@ def trace(pb: Problem, param: str, lam_start: float, lam_end: float, fixed: floa
     max_points : int, optional   hard limit (default ``20 points``)
     stability_method : str or None   "auto" (default), "floquet", "hill", or None (not
         assessed), as ``stability.stability``
+    stability_stride : int, optional   assess every k-th point (and more by the rule of the
+        module notes); default 1 for Hill's method, ``STABILITY_STRIDE`` for Floquet
+        multipliers; 1 assesses every point
     q_scale : float, optional  [m]   response scale of the arclength (default: module notes)
 
     Raises
@@ -229,6 +281,9 @@ def trace(pb: Problem, param: str, lam_start: float, lam_end: float, fixed: floa
         raise InputError(f"param must be 'frequency' or 'force', got {param!r}")
     if not (math.isfinite(lam_start) and math.isfinite(lam_end) and lam_start < lam_end):
         raise InputError(f"the range must be finite and increasing, got {lam_start!r}:{lam_end!r}")
+    if stability_stride is not None and (isinstance(stability_stride, bool) or not isinstance(
+            stability_stride, int) or stability_stride < 1):
+        raise InputError(f"stability_stride must be an integer >= 1, got {stability_stride!r}")
     if isinstance(points, bool) or not isinstance(points, int) or points < 2:
         raise InputError(f"points must be an integer >= 2, got {points!r}")
     max_points = max_points or 20 * points
@@ -309,11 +364,12 @@ def trace(pb: Problem, param: str, lam_start: float, lam_end: float, fixed: floa
     else:
         success = False
         message = f"stopped after {max_points} points before the end of the range"
-    return _branch(pb, tr, param, pts, np.array(arc), success, message, stability_method)
+    return _branch(pb, tr, param, pts, np.array(arc), success, message, stability_method,
+                   stability_stride)
 
 
 def _branch(pb: Problem, tr: _Tracer, param: str, pts: list[_Point], arc: Array, success: bool,
-            message: str, stability_method: str | None) -> Branch:
+            message: str, stability_method: str | None, stability_stride: int | None) -> Branch:
     n = len(pts)
     Q = np.zeros((n, pb.n_dof, pb.basis.n_coeff))
     w = np.zeros(n)
@@ -333,12 +389,60 @@ def _branch(pb: Problem, tr: _Tracer, param: str, pts: list[_Point], arc: Array,
     nd = 2 * pb.n_dof
     ex = np.full((n, nd), np.nan + 0j)
     stable = np.ones(n, bool)
+    assessed = np.zeros(n, bool)
     if stability_method is not None:
-        for i in range(n):
-            stable[i], s = stability.stability(pb, Q[i], w[i], F[i], stability_method)
-            ex[i, :s.size] = s
+        stride = stability_stride
+        if stride is None:
+            stride = 1 if stability.resolve(pb, stability_method) == "hill" else STABILITY_STRIDE
+        rho = np.full(n, np.nan)
+
+        def assess(i: int) -> None:
+            stable[i], sx = stability.stability(pb, Q[i], w[i], F[i], stability_method)
+            ex[i, :sx.size] = sx
+            rho[i] = stability.spectral_radius(pb, sx, w[i])
+            assessed[i] = True
+
+        _assess_by_rule(n, stride, [tp["index"] for tp in turning], assess, stable, rho,
+                        assessed)
     return Branch(param, w / (2 * math.pi), F, Q, stable, ex, tuple(turning),
-                  np.array([p.it for p in pts]), success, message, pb)
+                  np.array([p.it for p in pts]), success, message, pb,
+                  assessed if stability_method is not None else None)
+
+
+def _assess_by_rule(n: int, stride: int, turns: list[int], assess: Any, stable: NDArray[np.bool_],
+                    rho: Array, assessed: NDArray[np.bool_]) -> None:
+    """Stability at every point of a curve by the rule of the module notes.
+
+    ``assess(i)`` fills ``stable[i]``, ``rho[i]`` and ``assessed[i]``; the points left between
+    two assessed ones take their common verdict.
+    """
+    first = set(range(0, n, stride)) | {n - 1}
+    for i in turns:
+        first |= {k for k in (i - 1, i, i + 1, i + 2) if 0 <= k < n}
+    for i in sorted(first):
+        assess(i)
+    tp = np.zeros(n + 1, int)
+    tp[np.array(turns, int) + 1] = 1       # a turning point between index i and i + 1
+    cum = np.cumsum(tp)
+    while True:
+        idx = np.flatnonzero(assessed)
+        more = []
+        for a, b in zip(idx[:-1], idx[1:], strict=True):
+            if b - a < 2:
+                continue
+            close = min(abs(rho[a] - 1.0), abs(rho[b] - 1.0)) < STABILITY_MARGIN
+            fast = abs(rho[a] - rho[b]) > STABILITY_MARGIN
+            if stable[a] != stable[b] or cum[b] != cum[a] or close or fast:
+                more.append((a + b) // 2)
+        if not more:
+            break
+        for i in more:
+            assess(i)
+    idx = np.flatnonzero(assessed)
+    for a, b in zip(idx[:-1], idx[1:], strict=True):
+        stable[a + 1:b] = stable[a]
+
+
 
 
 def frequency_response(pb: Problem, force: float, f_start: float, f_end: float,

@@ -33,11 +33,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from joints.errors import InputError, NumericalError
+from joints.errors import InputError, NumericalError, OutOfRangeError
 from joints.laws.surface import Surface
 from structure.boom import Boom, Link
 from structure.harmonic.aft import Basis, basis, coefficient_jacobian, evaluate
@@ -134,10 +136,51 @@ class Problem:
         """Degrees of freedom of the nodes 1..N."""
         return slice(int(self.free), self.n_dof)
 
+    @cached_property
+    def groups(self) -> tuple[tuple[Any, NDArray[np.intp]], ...]:
+        """Links that share one law (equal surfaces, or the same law object), evaluated together.
+
+        A law with internal states (the ``periodic_force`` hook) is a group of its own.
+        """
+        out: list[tuple[Any, list[int]]] = []
+        for j, lk in enumerate(self.boom.links):
+            law = lk.law
+            for g_law, idx in out:
+                if getattr(law, "periodic_force", None) is None and _same_law(law, g_law):
+                    idx.append(j)
+                    break
+            else:
+                out.append((law, [j]))
+        return tuple((g, np.array(idx, dtype=np.intp)) for g, idx in out)
+
+    @cached_property
+    def group_names(self) -> tuple[str, ...]:
+        """The links of each of :attr:`groups`, as named in errors."""
+        return tuple(("link " if idx.size == 1 else "links ") + ", ".join(str(j + 1) for j in idx)
+                     for _, idx in self.groups)
+
+    @cached_property
+    def mass_d2(self) -> Array:
+        """``M (x) D^2`` (n_unknowns, n_unknowns): the inertia's Jacobian over ``w^2``."""
+        out = np.kron(np.diag(self.m), self.basis.D @ self.basis.D)
+        out.setflags(write=False)
+        return out
+
     def link_motion(self, Q: Array) -> Array:
         """Relative displacement coefficients of every link (N, 2H+1) [m]."""
         inner = np.where(self.inner[:, None] >= 0, Q[np.maximum(self.inner, 0)], 0.0)
         return Q[self.outer] - inner
+
+
+def _same_law(a: Any, b: Any) -> bool:
+    if a is b:
+        return True
+    if isinstance(a, Surface) and isinstance(b, Surface):
+        try:
+            return bool(a == b)
+        except (TypeError, ValueError):
+            return False
+    return False
 
 
 def problem(boom: Boom, state: str = "orbit", node: int | None = None, harmonics: int = 5,
@@ -227,8 +270,92 @@ def _add_link(Jm: Array, blk: Array, i: int, o: int, nc: int) -> None:
         Jm[si, so] -= blk
 
 
+def _add_links(pb: Problem, Jm: Array, blocks: Array) -> None:
+    """Add every link's block (N, nc, nc) into ``Jm`` (n_unknowns, n_unknowns) by incidence.
+
+    A chain: the outer degrees of freedom are distinct, and so are the inner ones, so each
+    of the four fancy-indexed additions touches every block at most once.
+    """
+    nc, nd = pb.basis.n_coeff, pb.n_dof
+    J4 = Jm.reshape(nd, nc, nd, nc)
+    o, i = pb.outer, pb.inner
+    has = i >= 0
+    J4[o, :, o, :] += blocks
+    if np.any(has):
+        oh, ih, bh = o[has], i[has], blocks[has]
+        J4[ih, :, ih, :] += bh
+        J4[oh, :, ih, :] -= bh
+        J4[ih, :, oh, :] -= bh
+
+
+def link_samples(pb: Problem, Q: Array, w: float) -> tuple[Array, Array, Array]:
+    """The links' relative motion over the period.
+
+    Returns
+    -------
+    dl : ndarray (N, 2H+1)  [m]   relative displacement coefficients
+    xs : ndarray (N, Nt)  [m]   relative displacement samples
+    vs : ndarray (N, Nt)  [m/s]   relative velocity samples
+    """
+    b = pb.basis
+    dl = pb.link_motion(Q)
+    return dl, dl @ b.E.T, w * (dl @ b.ED.T)
+
+
+def link_laws(pb: Problem, xs: Array, vs: Array, period: float
+              ) -> tuple[Array, Array | list[Array], Array | list[Array]]:
+    """Every link's force and slopes over the period (``aft.evaluate``), links of one law at once.
+
+    Parameters
+    ----------
+    pb : Problem
+    xs, vs : ndarray (N, Nt)  [m], [m/s]   the links' relative motion (:func:`link_samples`)
+    period : float  [s]
+
+    Returns
+    -------
+    f : ndarray (N, Nt)  [N]
+    kx, kv : ndarray (N, Nt) of local slopes [N/m], [N s/m]; or, when some law has
+        internal states, lists of N arrays, (Nt,) local slopes or (Nt, Nt) sensitivities
+    """
+    n, nt = xs.shape
+    f = np.empty((n, nt))
+    kx = np.empty((n, nt))
+    kv = np.empty((n, nt))
+    full: dict[int, tuple[Array, Array]] = {}
+    for (law, idx), name in zip(pb.groups, pb.group_names, strict=True):
+        if idx.size == 1:
+            j = int(idx[0])
+            fj, kxj, kvj = evaluate(law, xs[j], vs[j], period, what=name)
+            f[j] = fj
+            if kxj.ndim == 1 and kvj.ndim == 1:
+                kx[j], kv[j] = kxj, kvj
+            else:
+                full[j] = (kxj, kvj)
+            continue
+        try:
+            fg, kxg, kvg = evaluate(law, xs[idx].ravel(), vs[idx].ravel(), period, what=name)
+        except (NumericalError, OutOfRangeError):
+            # name the very link: evaluate them one by one (this raises)
+            for j in idx:
+                evaluate(law, xs[j], vs[j], period, what=f"link {int(j) + 1}")
+            raise
+        f[idx] = fg.reshape(idx.size, nt)
+        kx[idx] = kxg.reshape(idx.size, nt) if kxg.shape == fg.shape else kxg
+        kv[idx] = kvg.reshape(idx.size, nt) if kvg.shape == fg.shape else kvg
+    if not full:
+        return f, kx, kv
+    kxl = [full[j][0] if j in full else kx[j] for j in range(n)]
+    kvl = [full[j][1] if j in full else kv[j] for j in range(n)]
+    return f, kxl, kvl
+
+
 def evaluate_point(pb: Problem, Q: Array, w: float, F: float, hill: bool = False) -> Evaluation:
     """Residual, Jacobian and parameter derivatives of the harmonic balance.
+
+    The links' coefficient Jacobians ``P Kx E + w P Kv E D`` of local slopes are formed for
+    all links at once (``aft.Basis.PE``), and added into the block-tridiagonal ``dR/dQ`` of
+    the chain by incidence.
 
     Parameters
     ----------
@@ -240,41 +367,48 @@ def evaluate_point(pb: Problem, Q: Array, w: float, F: float, hill: bool = False
     """
     b = pb.basis
     nc, nd = b.n_coeff, pb.n_dof
-    D, D2 = b.D, b.D @ b.D
+    D2 = b.D @ b.D
     period = 2.0 * math.pi / w
-    dl = pb.link_motion(Q)                       # (N, nc)
-    xs = dl @ b.E.T                              # (N, Nt)
-    vcoef = dl @ D.T
-    vs = w * (vcoef @ b.E.T)
+    dl, xs, vs = link_samples(pb, Q, w)
+    f, kxs, kvs = link_laws(pb, xs, vs, period)
+    fc = f @ b.P.T                               # (N, nc)
     R = w * w * pb.m[:, None] * (Q @ D2.T)
     R[:, 0] -= pb.static
     R[pb.drive, 2] -= F
+    o, i = pb.outer, pb.inner
+    has = i >= 0
+    R[o] += fc
+    R[i[has]] -= fc[has]
     nu = nd * nc
-    J = np.asarray(np.kron(np.diag(pb.m), w * w * D2), dtype=float)
-    dw = (2.0 * w * pb.m[:, None] * (Q @ D2.T)).ravel()
+    J = (w * w) * pb.mass_d2
+    dw = 2.0 * w * pb.m[:, None] * (Q @ D2.T)
+    vel = vs / w                                 # dv/dw of the samples
     Kx = np.zeros((nu, nu)) if hill else None
     Kv = np.zeros((nu, nu)) if hill else None
-    fmax = 0.0
-    for j, lk in enumerate(pb.boom.links):
-        f, kx, kv = evaluate(lk.law, xs[j], vs[j], period, what=f"link {j + 1}")
-        fc = b.P @ f
-        fmax = max(fmax, float(np.max(np.abs(f))))
-        o, i = int(pb.outer[j]), int(pb.inner[j])
-        R[o] += fc
-        if i >= 0:
-            R[i] -= fc
-        _add_link(J, coefficient_jacobian(b, kx, kv, w), i, o, nc)
-        # d(force coefficients)/dw through the velocity samples v = w E D d
-        vel = vcoef[j] @ b.E.T
-        dfw = b.P @ (kv * vel) if kv.ndim == 1 else b.P @ (kv @ vel)
-        dw[o * nc:(o + 1) * nc] += dfw
-        if i >= 0:
-            dw[i * nc:(i + 1) * nc] -= dfw
-        if Kx is not None and Kv is not None:  # hill
-            jx = b.P @ (kx[:, None] * b.E) if kx.ndim == 1 else b.P @ kx @ b.E
-            jv = b.P @ (kv[:, None] * b.E) if kv.ndim == 1 else b.P @ kv @ b.E
-            _add_link(Kx, jx, i, o, nc)
-            _add_link(Kv, jv, i, o, nc)
+    if isinstance(kxs, np.ndarray) and isinstance(kvs, np.ndarray):
+        kx, kv = kxs, kvs                        # (N, Nt) local slopes
+        blocks = (kx @ b.PE + w * (kv @ b.PED)).reshape(-1, nc, nc)
+        dfw = (kv * vel) @ b.P.T
+        if Kx is not None and Kv is not None:
+            _add_links(pb, Kx, (kx @ b.PE).reshape(-1, nc, nc))
+            _add_links(pb, Kv, (kv @ b.PE).reshape(-1, nc, nc))
+    else:
+        kxl, kvl = list(kxs), list(kvs)
+        blocks = np.array([coefficient_jacobian(b, kxl[j], kvl[j], w) for j in range(len(kxl))])
+        dfw = np.array([b.P @ (kvl[j] * vel[j]) if kvl[j].ndim == 1 else b.P @ (kvl[j] @ vel[j])
+                        for j in range(len(kvl))])
+        if Kx is not None and Kv is not None:
+            for j in range(len(kxl)):
+                kx_, kv_ = kxl[j], kvl[j]
+                jx = b.P @ (kx_[:, None] * b.E) if kx_.ndim == 1 else b.P @ kx_ @ b.E
+                jv = b.P @ (kv_[:, None] * b.E) if kv_.ndim == 1 else b.P @ kv_ @ b.E
+                _add_link(Kx, jx, int(i[j]), int(o[j]), nc)
+                _add_link(Kv, jv, int(i[j]), int(o[j]), nc)
+    _add_links(pb, J, blocks)
+    dw[o] += dfw
+    dw[i[has]] -= dfw[has]
+    dw = dw.ravel()
+    fmax = float(np.max(np.abs(f))) if f.size else 0.0
     dF = np.zeros(nu)
     dF[pb.drive * nc + 2] = -1.0
     R = R.ravel()
@@ -298,16 +432,9 @@ def incidence(pb: Problem) -> Array:
 
 def link_slopes(pb: Problem, Q: Array, w: float) -> tuple[list[Array], list[Array]]:
     """The links' slopes over the period: per link (Nt,) local slopes or (Nt, Nt) matrices."""
-    b = pb.basis
-    dl = pb.link_motion(Q)
-    xs = dl @ b.E.T
-    vs = w * ((dl @ b.D.T) @ b.E.T)
-    kxs, kvs = [], []
-    for j, lk in enumerate(pb.boom.links):
-        _, kx, kv = evaluate(lk.law, xs[j], vs[j], 2.0 * math.pi / w, what=f"link {j + 1}")
-        kxs.append(kx)
-        kvs.append(kv)
-    return kxs, kvs
+    _, xs, vs = link_samples(pb, Q, w)
+    _, kxs, kvs = link_laws(pb, xs, vs, 2.0 * math.pi / w)
+    return list(kxs), list(kvs)
 
 
 def initial_guess(pb: Problem, w: float, F: float) -> Array:

@@ -54,52 +54,95 @@ def _omega_max(pb: Problem) -> float:
     return float(np.sqrt(max(np.max(np.abs(lam)), 1e-300)))
 
 
+class _Chain:
+    """``A(t) X`` for ``A = [[0, I], [-M^-1 K, -M^-1 C]]``, ``K = Bm' diag(kx) Bm``, batched.
+
+    A batch of ``n`` matrices ``X`` is held as (2d, n, 2d) so that the incidence products
+    are two matrix products over the whole batch: ``M^-1 K X_top = (Bm' / m) (kx * (Bm X_top))``.
+    """
+
+    def __init__(self, pb: Problem) -> None:
+        self.Bm = incidence(pb)                              # (N, d)
+        self.BtM = self.Bm.T / pb.m[:, None]                 # (d, N)
+        self.d = pb.n_dof
+
+    def apply(self, kx: Array, kv: Array, X: Array) -> Array:
+        """``A X`` for slopes ``kx``, ``kv`` (N, n) and ``X`` (2d, n, 2d)."""
+        d = self.d
+        n, c = X.shape[1], X.shape[2]
+        top = X[:d].reshape(d, n * c)
+        bot = X[d:].reshape(d, n * c)
+        fk = (self.Bm @ top).reshape(-1, n, c) * kx[:, :, None]
+        fc = (self.Bm @ bot).reshape(-1, n, c) * kv[:, :, None]
+        acc = -(self.BtM @ (fk + fc).reshape(-1, n * c))
+        return np.concatenate([X[d:], acc.reshape(d, n, c)], axis=0)
+
+    def propagators(self, ka: tuple[Array, Array], km: tuple[Array, Array],
+                    kb: tuple[Array, Array], h: float) -> Array:
+        """One classical RK4 step of ``Phi' = A(t) Phi`` from ``Phi = I``, for every step at once.
+
+        ``ka``, ``km``, ``kb``: the slopes ``(kx, kv)`` (N, n) at the start, middle and end of
+        each of ``n`` steps.  The step maps ``Phi`` to ``S Phi`` (RK4 is linear in ``Phi``),
+        so that integrating step after step is the product of the ``S``, returned (n, 2d, 2d).
+        """
+        n, d2 = ka[0].shape[1], 2 * self.d
+        eye = np.broadcast_to(np.eye(d2)[:, None, :], (d2, n, d2))
+        k1 = self.apply(*ka, eye)
+        k2 = self.apply(*km, eye + (0.5 * h) * k1)
+        k3 = self.apply(*km, eye + (0.5 * h) * k2)
+        k4 = self.apply(*kb, eye + h * k3)
+        S = eye + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        return np.ascontiguousarray(S.transpose(1, 0, 2))
+
+
+def _ordered_product(S: Array) -> Array:
+    """``S[n-1] @ .. @ S[1] @ S[0]`` by pairwise (tree) products."""
+    while S.shape[0] > 1:
+        if S.shape[0] % 2:
+            S = np.concatenate([S, np.eye(S.shape[-1])[None]])
+        S = S[1::2] @ S[0::2]
+    return S[0]
+
+
 def floquet_multipliers(pb: Problem, Q: Array, w: float) -> NDArray[np.complex128] | None:
-    """The ``2 n_dof`` Floquet multipliers (module notes); None for laws with memory."""
+    """The ``2 n_dof`` Floquet multipliers (module notes); None for laws with memory.
+
+    The RK4 steps are independent linear maps ``Phi -> S_n Phi``: all ``S_n`` are formed at
+    once (batched products) and multiplied in order, the same arithmetic as stepping.
+    """
     kxs, kvs = link_slopes(pb, Q, w)
     if any(k.ndim != 1 for k in (*kxs, *kvs)):
         return None
+    nt = pb.basis.n_time
     kx, kv = np.array(kxs), np.array(kvs)            # (N, Nt)
-    Bm = incidence(pb)
-    nd, nt = pb.n_dof, pb.basis.n_time
-    K = np.einsum("jn,ja,jb->nab", kx, Bm, Bm)
-    C = np.einsum("jn,ja,jb->nab", kv, Bm, Bm)
-    A = np.zeros((nt + 1, 2 * nd, 2 * nd))
-    A[:nt, :nd, nd:] = np.eye(nd)
-    A[:nt, nd:, :nd] = -K / pb.m[None, :, None]
-    A[:nt, nd:, nd:] = -C / pb.m[None, :, None]
-    A[nt] = A[0]
+    kx = np.concatenate([kx, kx[:, :1]], axis=1)     # the sample after the last = the first
+    kv = np.concatenate([kv, kv[:, :1]], axis=1)
+    ch = _Chain(pb)
     T = 2.0 * math.pi / w
     dt = T / nt
     # the fastest rate of the perturbation: the stiffness and the damping along the orbit
-    rate = max(_omega_max(pb), float(np.max(np.abs(A[:, nd:, nd:]).sum(axis=2))),
-               float(np.sqrt(np.max(np.abs(A[:, nd:, :nd]).sum(axis=2)))))
-    Phi = np.eye(2 * nd)
+    # (row sums of |M^-1 K| and |M^-1 C|: |Bm'| diag(|k|) |Bm| / m)
+    aB = np.abs(ch.Bm)
+    rows_k = (np.abs(ch.BtM) @ (np.abs(kx) * aB.sum(axis=1)[:, None]))
+    rows_c = (np.abs(ch.BtM) @ (np.abs(kv) * aB.sum(axis=1)[:, None]))
+    rate = max(_omega_max(pb), float(np.max(rows_c)), float(np.sqrt(np.max(rows_k))))
     if nt % 2 == 0 and rate * 2 * dt <= OMEGA_H:
         # steps of two sample intervals, the sample between them as the midpoint
-        h = 2 * dt
-        for n in range(0, nt, 2):
-            a, am, b = A[n], A[n + 1], A[n + 2]
-            k1 = a @ Phi
-            k2 = am @ (Phi + 0.5 * h * k1)
-            k3 = am @ (Phi + 0.5 * h * k2)
-            k4 = b @ (Phi + h * k3)
-            Phi = Phi + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-        return np.linalg.eigvals(Phi)
+        S = ch.propagators((kx[:, 0:nt:2], kv[:, 0:nt:2]), (kx[:, 1:nt:2], kv[:, 1:nt:2]),
+                           (kx[:, 2:nt + 1:2], kv[:, 2:nt + 1:2]), 2 * dt)
+        return np.linalg.eigvals(_ordered_product(S))
+    # slopes linear between the samples, m RK4 steps per sample interval
     m = max(1, math.ceil(rate * dt / OMEGA_H))
     h = dt / m
-    for n in range(nt):
-        A0, A1 = A[n], A[n + 1]
-        for i in range(m):
-            a = A0 + (A1 - A0) * (i / m)
-            am = A0 + (A1 - A0) * ((i + 0.5) / m)
-            b = A0 + (A1 - A0) * ((i + 1) / m)
-            k1 = a @ Phi
-            k2 = am @ (Phi + 0.5 * h * k1)
-            k3 = am @ (Phi + 0.5 * h * k2)
-            k4 = b @ (Phi + h * k3)
-            Phi = Phi + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-    return np.linalg.eigvals(Phi)
+
+    def at(k: Array, c: Array) -> Array:
+        k0, dk = k[:, :nt, None], (k[:, 1:] - k[:, :nt])[:, :, None]
+        return (k0 + dk * c[None, None, :]).reshape(k.shape[0], -1)
+
+    start, mid, end = (np.arange(m) / m, (np.arange(m) + 0.5) / m, (np.arange(m) + 1.0) / m)
+    S = ch.propagators((at(kx, start), at(kv, start)), (at(kx, mid), at(kv, mid)),
+                       (at(kx, end), at(kv, end)), h)
+    return np.linalg.eigvals(_ordered_product(S))
 
 
 def hill_exponents(pb: Problem, ev: Evaluation, w: float) -> NDArray[np.complex128]:
@@ -145,6 +188,26 @@ def stable_exponents(pb: Problem, s: NDArray[np.complex128], w: float) -> bool:
     return bool(np.all(s.real < UNSTABLE_TOL * w))
 
 
+def resolve(pb: Problem, method: str) -> str:
+    """The method ``"auto"`` stands for on this problem: "hill" or "floquet" (:func:`stability`)."""
+    if method == "auto":
+        return "hill" if 2 * pb.n_unknowns <= HILL_MAX else "floquet"
+    return method
+
+
+def spectral_radius(pb: Problem, s: NDArray[np.complex128], w: float) -> float:
+    """Largest ``|mu| = exp(Re s T)`` of the exponents ``s`` [1/s], a free base's two rigid-body
+    ones left out (NaN exponents, of a law whose stability is unknown, ignored)."""
+    s = np.asarray(s)
+    s = s[np.isfinite(s)]
+    if pb.free:
+        s = s[np.argsort(np.abs(s))[2:]]
+    if s.size == 0:
+        return float("nan")
+    with np.errstate(over="ignore"):
+        return float(np.max(np.exp(s.real * 2.0 * math.pi / w)))
+
+
 def stability(pb: Problem, Q: Array, w: float, F: float, method: str = "auto"
               ) -> tuple[bool, NDArray[np.complex128]]:
     """(stable, Floquet exponents [1/s]) of a solution by ``"floquet"``, ``"hill"`` or ``"auto"``.
@@ -155,8 +218,7 @@ def stability(pb: Problem, Q: Array, w: float, F: float, method: str = "auto"
     """
     from structure.harmonic.solve import evaluate_point
 
-    if method == "auto":
-        method = "hill" if 2 * pb.n_unknowns <= HILL_MAX else "floquet"
+    method = resolve(pb, method)
     if method == "floquet":
         mu = floquet_multipliers(pb, Q, w)
         if mu is not None:
