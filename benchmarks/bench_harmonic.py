@@ -16,7 +16,9 @@ mode, it times in one run:
 
 and prints both methods' largest error against the reference, relative to the peak, at the
 stable points of the curve away from its turning points (an unstable point has no steady
-state to compare; a fixed-frequency Newton next to a fold is ill-posed), and the ratio of
+state to compare; a fixed-frequency Newton next to a fold is ill-posed) -- for the stepped
+sine only outside the band where the response is multi-valued (there it follows whichever
+branch it came along, not necessarily the curve's) -- and the ratio of
 their times (the target: at least 20 x), in wall-clock and in CPU time of this process
 (the one to read on a shared machine).  One core: the BLAS threads are pinned to one
 before numpy is imported.  ``--quick`` runs a shorter sweep.
@@ -61,10 +63,11 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--force", type=float, default=2.0)
+    ap.add_argument("--harmonics", type=int, default=5)
     args = ap.parse_args()
     boom = boom10()
     node = boom.n_nodes
-    pb = solve.problem(boom, "orbit", node, 5)
+    pb = solve.problem(boom, "orbit", node, args.harmonics)
     from structure.harmonic.nlmodes import tangent_mode
 
     f1 = tangent_mode(pb, 1)[0]
@@ -75,7 +78,7 @@ def main() -> None:
     t0, c0 = time.perf_counter(), time.process_time()
     br = cont.frequency_response(pb, args.force, *band, points=200)
     t_hb, c_hb = time.perf_counter() - t0, time.process_time() - c0
-    print(f"harmonic balance: H = 5, Nt = {pb.basis.n_time}, {br.n_points} points "
+    print(f"harmonic balance: H = {args.harmonics}, Nt = {pb.basis.n_time}, {br.n_points} points "
           f"({int(np.sum(br.stable))} stable, stability computed at "
           f"{int(np.sum(br.assessed))}), {t_hb:.3f} s wall, {c_hb:.3f} s CPU ({br.message})")
     t0, c0 = time.perf_counter(), time.process_time()
@@ -105,6 +108,10 @@ def main() -> None:
            if br.stable[i] and (turns.size == 0 or np.min(np.abs(turns - i)) >= 3)]
     err_hb = err_ti = 0.0
     n_ti_cmp = 0
+    # between the turning points' frequencies (and 2 % beyond) the curve is multi-valued:
+    # a stepped sine there sits on whichever branch it came along
+    tf = [tp["frequency"] for tp in br.turning]
+    f_multi = (0.98 * min(tf), 1.02 * max(tf)) if tf else (math.inf, -math.inf)
     amp = br.amplitude()[:, node - 1]
     peak = float(np.max(amp))
     ti_amp = np.array([p.amplitude()[node - 1] for p in sweep])
@@ -118,11 +125,13 @@ def main() -> None:
         a_ref = float(amplitude_of(ref_pb.basis, ref.Q[node]))   # dof 0 is the free base
         err_hb = max(err_hb, abs(float(amp[i]) - a_ref) / peak)
         j = int(np.argmin(np.abs(ti_f - f)))
-        if abs(ti_f[j] - f) < 1e-12:
+        # the sweep's branch is the reference's only where the response is single-valued
+        if abs(ti_f[j] - f) < 1e-12 and not (f_multi[0] <= f <= f_multi[1]):
             err_ti = max(err_ti, abs(float(ti_amp[j]) - a_ref) / peak)
             n_ti_cmp += 1
     print(f"against the reference (H = 15, Nt = 1024) at {len(idx)} stable points (every 10th, "
-          f"away from the turning points; stepped sine at {n_ti_cmp} of them), of the peak "
+          f"away from the turning points; stepped sine at the {n_ti_cmp} of them outside the "
+          f"multi-valued band {f_multi[0]:.4g}..{f_multi[1]:.4g} Hz), of the peak "
           f"{peak:.4g} m: harmonic balance {err_hb:.2e}, stepped sine {err_ti:.2e}")
     print(f"ratio: stepped sine / harmonic balance = {t_ti_full / t_hb:.1f} x wall, "
           f"{c_ti_full / c_hb:.1f} x CPU (targets: HB < 10 s, ratio >= 20, both errors <= 1e-3)")

@@ -67,3 +67,28 @@ def test_summary_numbers_follow_from_the_boom(study):
     for state in ("earth", "orbit"):
         r = s["response"][state]
         assert r["success"] and r["energy"]["closure"] < 1e-6
+
+
+def test_forced_response_in_both_states_is_checked_by_time_integration(study):
+    h = json.loads((study / "summary.json").read_text())["harmonic_balance"]
+    assert {"frf_earth_orbit.png", "backbone_earth_orbit.png"} <= set(
+        json.loads((study / "summary.json").read_text())["figures"])
+    assert len(h["forces"]) >= 2
+    for state in ("earth", "orbit"):
+        st = h["states"][state]
+        peaks = []
+        for c in st["curves"]:
+            assert c["success"] and c["checks"]
+            peaks.append(c["peak"]["amplitude"])
+            for k in c["checks"]:
+                # the steady state repeats and agrees with harmonic balance (3 harmonics in
+                # the quick setting: the truncation, not the integration, sets this)
+                assert k["converged"] and k["difference_of_peak"] < 5e-3
+        # more force, more motion
+        assert peaks == sorted(peaks)
+        bb = st["backbone"]
+        assert bb["success"]
+        # the backbone starts at the tangent mode
+        assert bb["frequency"][0] == pytest.approx(st["tangent_f1"], rel=5e-3)
+    # in 1 g the cubic joint is stiffened by its load: the first mode sits higher than in orbit
+    assert h["states"]["earth"]["tangent_f1"] > h["states"]["orbit"]["tangent_f1"]

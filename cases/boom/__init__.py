@@ -14,7 +14,10 @@ into a five-node boom on a spacecraft.  The study then
    a ground test needs before it sees the orbit frequencies);
 4. integrates the full nonlinear boom from both states under the same disturbance (a
    half-sine impulse on the tip) and compares the responses and their spectra with the
-   modal predictions.
+   modal predictions;
+5. traces forced response curves of the tip at several force levels and the first mode's
+   backbone by harmonic balance in both states, with their stability, checked by
+   steady-state time integration (``cases.boom.harmonic``).
 
 **Base: free** (a rigid spacecraft of ``BASE_MASS``).  In orbit the spacecraft is free,
 which is what is to be predicted.  In the 1 g test it is taken as held by a soft fixture
@@ -33,6 +36,10 @@ from typing import Any
 import numpy as np
 from matplotlib.figure import Figure
 
+from cases.boom.harmonic import figures as hb_figures
+from cases.boom.harmonic import forced_response
+from cases.boom.harmonic import report as hb_report
+from cases.boom.harmonic import to_summary as hb_summary
 from cases.study import Progress, say
 from joints.identify.pipeline import identify
 from joints.io.files import write_json, write_text
@@ -346,6 +353,8 @@ def run(out: Path, quick: bool = False, progress: Progress = None) -> dict[str, 
         if r.energy is not None:
             resp[state]["energy"] = r.energy.summary()
 
+    hb = forced_response(boom, quick, progress)
+
     say(progress, "figures")
     dpi = 50 if quick else 130  # the quick setting checks the figures, not their looks
     figs = _figure_joint_maps(facts, out, dpi)
@@ -353,6 +362,7 @@ def run(out: Path, quick: bool = False, progress: Progress = None) -> dict[str, 
     figs += _figure_link_states(eo, out, dpi)
     figs.append(_figure_offload(sweep, out, dpi))
     figs += _figure_response(runs, eo, out, dpi)
+    figs += hb_figures(hb, out, dpi)
 
     summary: dict[str, Any] = {
         "study": "boom", "quick": quick,
@@ -372,6 +382,7 @@ def run(out: Path, quick: bool = False, progress: Progress = None) -> dict[str, 
                                                  "orbit": _flexible_freqs(eo_tab.orbit)}}},
         "offload_sweep": sweep,
         "response": resp,
+        "harmonic_balance": hb_summary(hb),
         "figures": figs,
         "elapsed": time.perf_counter() - t_start,
     }
@@ -460,4 +471,5 @@ def _report(s: dict[str, Any], facts: dict[str, Any], eo: EarthOrbit, eo_sec: Ea
     L += ["", "![response](response_earth_orbit.png)", "",
           "The response is nonlinear (friction, contact), so its spectral peaks sit near, not on, "
           "the tangent frequencies: they are the small-amplitude limit.", ""]
+    L += hb_report(s["harmonic_balance"])
     return "\n".join(L) + "\n"

@@ -60,8 +60,10 @@ def frf_outputs(boom: Boom, opts: Mapping[str, Any]) -> dict[str, float]:
     pb = solve.problem(boom, opts.get("state", "orbit"), opts.get("node"),
                        int(opts.get("harmonics", 5)))
     kw = {"points": int(opts["points"])} if "points" in opts else {}
+    # the outputs are the curve's peak (at a turning point, where stability changes): the
+    # stability of the points is not needed
     br = cont.frequency_response(pb, float(opts["force"]), float(opts["band"][0]),
-                                 float(opts["band"][1]), **kw)
+                                 float(opts["band"][1]), stability_method=None, **kw)
     if not br.success:
         raise NumericalError(f"frf: {br.message}")
     f = np.asarray(br.frequency, float)
