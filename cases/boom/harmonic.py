@@ -196,6 +196,17 @@ def report(h: dict[str, Any]) -> list[str]:
             L.append(f"| {LABELS[s]} | {c['force']:g} | {c['peak']['frequency']:.4g} | "
                      f"{1e3 * c['peak']['amplitude']:.4g} | {tps} | {c['stable_points']} / "
                      f"{c['points']} | {len(c['checks'])} | {w:.2g} |")
+    L += [""]
+    for s in STATES:
+        cs = h["states"][s]["curves"]
+        bb = h["states"][s]["backbone"]
+        L.append(f"- {LABELS[s]}: from {cs[0]['force']:g} to {cs[-1]['force']:g} N the peak moves "
+                 f"from {cs[0]['peak']['frequency']:.4g} to {cs[-1]['peak']['frequency']:.4g} Hz "
+                 f"and its amplitude grows {cs[-1]['peak']['amplitude'] / cs[0]['peak']['amplitude']:.3g}"
+                 f" times for {cs[-1]['force'] / cs[0]['force']:.3g} times the force; along the "
+                 f"backbone the mode goes from {bb['frequency'][0]:.4g} Hz, damping "
+                 f"{100 * bb['damping_ratio'][0]:.3g} %, to {bb['frequency'][-1]:.4g} Hz, "
+                 f"{100 * bb['damping_ratio'][-1]:.3g} %, at {1e3 * bb['amplitude'][-1]:.3g} mm.")
     L += ["", "![frf](frf_earth_orbit.png)", ""]
     L += ["Mode 1 over amplitude (first harmonic at the reference node):", "",
           "| state | tangent f1 [Hz] | amplitude [mm] | frequency [Hz] | damping ratio |",
