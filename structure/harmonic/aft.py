@@ -165,8 +165,8 @@ def _slope(law: Any, name: str, x: Array, v: Array, axis: int) -> Array:
     return (np.asarray(law.force(x, v + h)) - np.asarray(law.force(x, v - h))) / (2 * h)
 
 
-def evaluate(law: Any, x: Array, v: Array, period: float, what: str = "law"
-             ) -> tuple[Array, Array, Array]:
+def evaluate(law: Any, x: Array, v: Array, period: float, what: str = "law",
+             checked: bool = False) -> tuple[Array, Array, Array]:
     """A law's force and slopes over the samples of one period.
 
     Parameters
@@ -177,6 +177,8 @@ def evaluate(law: Any, x: Array, v: Array, period: float, what: str = "law"
     v : ndarray (Nt,)  [m/s]   relative velocity samples
     period : float  [s]
     what : str   names the link in errors
+    checked : bool   the caller checks that the motion and the results are finite (the
+        checks of many links at once)
 
     Returns
     -------
@@ -191,7 +193,7 @@ def evaluate(law: Any, x: Array, v: Array, period: float, what: str = "law"
     OutOfRangeError
         A table with extrapolation "error" and a motion outside its measured range.
     """
-    if not (np.all(np.isfinite(x)) and np.all(np.isfinite(v))):
+    if not checked and not (np.all(np.isfinite(x)) and np.all(np.isfinite(v))):
         raise NumericalError(f"{what}: the motion is not finite (the solution diverged)")
     hook = getattr(law, "periodic_force", None)
     try:
@@ -204,7 +206,8 @@ def evaluate(law: Any, x: Array, v: Array, period: float, what: str = "law"
             kv = _slope(law, "dfdv", x, v, 1)
     except OutOfRangeError as exc:
         raise OutOfRangeError(f"{what}: {exc}") from None
-    if not (np.all(np.isfinite(f)) and np.all(np.isfinite(kx)) and np.all(np.isfinite(kv))):
+    if not checked and not (np.all(np.isfinite(f)) and np.all(np.isfinite(kx))
+                            and np.all(np.isfinite(kv))):
         raise NumericalError(f"{what}: the law gave a non-finite force or slope over the "
                              f"period (|x| up to {float(np.max(np.abs(x))):.3g} m)")
     return f, kx, kv

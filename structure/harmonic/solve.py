@@ -319,6 +319,9 @@ def link_laws(pb: Problem, xs: Array, vs: Array, period: float
         internal states, lists of N arrays, (Nt,) local slopes or (Nt, Nt) sensitivities
     """
     n, nt = xs.shape
+    if not (np.isfinite(xs).all() and np.isfinite(vs).all()):
+        j = int(np.flatnonzero(~(np.isfinite(xs) & np.isfinite(vs)).all(axis=1))[0])
+        raise NumericalError(f"link {j + 1}: the motion is not finite (the solution diverged)")
     f = np.empty((n, nt))
     kx = np.empty((n, nt))
     kv = np.empty((n, nt))
@@ -326,15 +329,17 @@ def link_laws(pb: Problem, xs: Array, vs: Array, period: float
     for (law, idx), name in zip(pb.groups, pb.group_names, strict=True):
         if idx.size == 1:
             j = int(idx[0])
-            fj, kxj, kvj = evaluate(law, xs[j], vs[j], period, what=name)
+            fj, kxj, kvj = evaluate(law, xs[j], vs[j], period, what=name, checked=True)
             f[j] = fj
             if kxj.ndim == 1 and kvj.ndim == 1:
                 kx[j], kv[j] = kxj, kvj
             else:
                 full[j] = (kxj, kvj)
+                kx[j] = kv[j] = 0.0
             continue
         try:
-            fg, kxg, kvg = evaluate(law, xs[idx].ravel(), vs[idx].ravel(), period, what=name)
+            fg, kxg, kvg = evaluate(law, xs[idx].ravel(), vs[idx].ravel(), period, what=name,
+                                    checked=True)
         except (NumericalError, OutOfRangeError):
             # name the very link: evaluate them one by one (this raises)
             for j in idx:
@@ -343,6 +348,13 @@ def link_laws(pb: Problem, xs: Array, vs: Array, period: float
         f[idx] = fg.reshape(idx.size, nt)
         kx[idx] = kxg.reshape(idx.size, nt) if kxg.shape == fg.shape else kxg
         kv[idx] = kvg.reshape(idx.size, nt) if kvg.shape == fg.shape else kvg
+    bad = ~(np.isfinite(f) & np.isfinite(kx) & np.isfinite(kv)).all(axis=1)
+    bad |= np.array([j in full and not (np.isfinite(full[j][0]).all()
+                                        and np.isfinite(full[j][1]).all()) for j in range(n)])
+    if bad.any():
+        j = int(np.flatnonzero(bad)[0])
+        raise NumericalError(f"link {j + 1}: the law gave a non-finite force or slope over the "
+                             f"period (|x| up to {float(np.max(np.abs(xs[j]))):.3g} m)")
     if not full:
         return f, kx, kv
     kxl = [full[j][0] if j in full else kx[j] for j in range(n)]
