@@ -13,7 +13,18 @@ from structure.boom import Boom, Link
 from structure.harmonic import continuation as cont
 from structure.harmonic import nlmodes, solve, validate
 
-DT = 5e-5   # [s] RK4 step of the checks (converged to HB_STEP_CONVERGED, asserted below)
+DT = 5e-5   # [s] RK4 step of the friction checks (converged to HB_STEP_CONVERGED, asserted below)
+# The deadband's contact is a kink in the force: the compiled core's fixed-step RK4 crosses it
+# inside a step, where its error is O(h^2), so its discrete map is itself non-smooth at that
+# scale.  Measured near the contact onset (10.38 Hz): at a 4.8e-5 s step the motion settles
+# into a period-3 cycle whose period-to-period change stays at 3.3e-6 of the range (8.8e-5 at
+# 5e-5 s), which never meets a 1e-7 repeat tolerance; halving the step removes it there, but
+# such residual cycles appear at other points and steps (15.79 Hz: about 1e-5 of the range at
+# 1.25e-5 s, 2e-15 at 6.25e-6 s).  The deadband checks therefore run at a finer step,
+# converged to HB_STEP_CONVERGED (asserted below), and take a period as repeating at 1e-5 of
+# the range (still 100 x below the 1e-3 agreement asked).
+DT_DEADBAND = 6.25e-6
+TOL = {"deadband": 1e-5}
 
 
 def friction_boom(v_slip: float = 0.02) -> Boom:
@@ -36,25 +47,28 @@ CASES = {
     "friction": (friction_boom(), 3.0, (8.0, 20.0), 13, 512),
     "ideal friction, regularised v_slip = 0.02 m/s": (solve.regularize(ideal_friction_boom(), 0.02),
                                                       3.0, (8.0, 20.0), 13, 512),
-    "deadband": (deadband_boom(), 4.0, (8.0, 22.0), 7, 256),
+    "deadband": (deadband_boom(), 4.0, (8.0, 22.0), 13, 512),
 }
+STEP = {"deadband": DT_DEADBAND}
 
 
-def _check_curve(boom, force, band, H, nt):
+def _check_curve(boom, force, band, H, nt, dt=DT, tol=1e-7):
     pb = solve.problem(boom, "orbit", 2, H, nt)
     br = cont.frequency_response(pb, force, *band, points=60)
     assert br.success
     amp = br.amplitude()
     peak = float(np.max(amp))
-    # 20 points spread over the stable part (an unstable one leaves for another branch)
-    stable = np.flatnonzero(br.stable)
+    # 20 points spread over the stable part (an unstable one leaves for another branch), 3 or
+    # more points from a turning point (a multiplier near 1 there: critical slowing down)
+    turns = np.array([tp["index"] for tp in br.turning] or [-100])
+    stable = np.array([i for i in np.flatnonzero(br.stable) if np.min(np.abs(turns - i)) >= 3])
     picks = stable[np.unique(np.linspace(0, stable.size - 1, 20).round().astype(int))]
     assert picks.size == 20
     worst = 0.0
     for i in picks:
         f = float(br.frequency[i])
         x0, v0 = validate.start_from(br.Q[i], 2 * math.pi * f)
-        p = validate.steady_state(boom, "orbit", 2, force, f, x0=x0, v0=v0, dt=DT, tol=1e-7)
+        p = validate.steady_state(boom, "orbit", 2, force, f, x0=x0, v0=v0, dt=dt, tol=tol)
         assert p.converged
         worst = max(worst, float(np.max(np.abs(p.amplitude() - amp[i]))) / peak)
     return br, worst
@@ -63,28 +77,31 @@ def _check_curve(boom, force, band, H, nt):
 @pytest.mark.slow
 @pytest.mark.parametrize("name", [
     "friction", "ideal friction, regularised v_slip = 0.02 m/s",
-    pytest.param("deadband", marks=pytest.mark.xfail(
-        reason="measured: one stable point near the contact onset (10.38 Hz) does not settle to "
-               "the period-repeat tolerance within max_periods; not yet resolved", strict=False)),
+    "deadband",
 ])
 def test_hb_matches_time_integration_at_20_points(name):
     boom, force, band, H, nt = CASES[name]
-    _, worst = _check_curve(boom, force, band, H, nt)
+    _, worst = _check_curve(boom, force, band, H, nt, STEP.get(name, DT), TOL.get(name, 1e-7))
     assert worst < HB_NONSMOOTH_PEAK
 
 
 @pytest.mark.slow
 def test_time_step_of_the_checks_is_converged():
-    # friction only: the deadband boom at this step was measured 3.0e-4 of the peak off its
-    # halved step (not yet converged to 1e-4; its checks above are an expected failure)
-    for boom, force, band, H, nt in (CASES["friction"],):
+    # friction at DT; the deadband at DT_DEADBAND (at DT it was measured 3.0e-4 of the peak
+    # off its halved step)
+    for name in ("friction", "deadband"):
+        boom, force, band, H, nt = CASES[name]
+        dt, tol = STEP.get(name, DT), TOL.get(name, 1e-8)
         pb = solve.problem(boom, "orbit", 2, H, nt)
         br = cont.frequency_response(pb, force, *band, points=30)
-        i = int(np.argmax(br.amplitude()[:, 1]))
+        # the largest stable motion 3 or more points from a turning point (as the checks)
+        turns = np.array([tp["index"] for tp in br.turning] or [-100])
+        ok = [i for i in np.flatnonzero(br.stable) if np.min(np.abs(turns - i)) >= 3]
+        i = max(ok, key=lambda k: br.amplitude()[k, 1])
         f = float(br.frequency[i])
         x0, v0 = validate.start_from(br.Q[i], 2 * math.pi * f)
-        a = validate.steady_state(boom, "orbit", 2, force, f, x0=x0, v0=v0, dt=DT, tol=1e-8)
-        b = validate.steady_state(boom, "orbit", 2, force, f, x0=x0, v0=v0, dt=DT / 2, tol=1e-8)
+        a = validate.steady_state(boom, "orbit", 2, force, f, x0=x0, v0=v0, dt=dt, tol=tol)
+        b = validate.steady_state(boom, "orbit", 2, force, f, x0=x0, v0=v0, dt=dt / 2, tol=tol)
         peak = float(np.max(b.amplitude()))
         assert np.max(np.abs(a.amplitude() - b.amplitude())) / peak < HB_STEP_CONVERGED
 

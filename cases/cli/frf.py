@@ -21,7 +21,10 @@ The boom is driven by F sin(2 pi f t) on --node and its periodic response sought
 harmonic balance (H harmonics and a constant term, the laws evaluated over --samples time
 samples per period: alternating frequency-time), followed by pseudo-arclength continuation
 in frequency over --band (or in force amplitude over --force-range at --frequency), with
-adaptive steps through turning points and the stability of every point by Hill's method.
+adaptive steps through turning points and the stability of every point: Hill's method at
+every point of a small problem, Floquet multipliers by a stated rule otherwise (computed at
+every 8th point and wherever the verdict could change, the points between taking the verdict
+of their computed neighbours; structure.harmonic.continuation).
 --state orbit (default): no gravity; earth: about the 1 g equilibrium with gravity acting.
 An ideal Coulomb step (v_slip = 0) needs a stated regularisation: --v-slip V gives it a
 ramp of width V [m/s] (a time integration compared with the curve must use the same).
