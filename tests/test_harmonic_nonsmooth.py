@@ -47,7 +47,9 @@ CASES = {
     "friction": (friction_boom(), 3.0, (8.0, 20.0), 13, 512),
     "ideal friction, regularised v_slip = 0.02 m/s": (solve.regularize(ideal_friction_boom(), 0.02),
                                                       3.0, (8.0, 20.0), 13, 512),
-    "deadband": (deadband_boom(), 4.0, (8.0, 22.0), 13, 512),
+    # near the resonance peak the contact is hit hard: 13 harmonics were measured 2.2e-3 of
+    # the peak off 25 (at 18.91 Hz, 25 harmonics 6.1e-4 off the time integration there)
+    "deadband": (deadband_boom(), 4.0, (8.0, 22.0), 25, 1024),
 }
 STEP = {"deadband": DT_DEADBAND}
 
