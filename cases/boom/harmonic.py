@@ -141,7 +141,7 @@ def figures(res: dict[str, Any], out: Path, dpi: int) -> list[str]:
     for s in STATES:
         cmap = matplotlib.colormaps[SHADES[s]]
         for k, br in enumerate(res["curves"][s]):
-            shade = cmap(0.45 + 0.5 * k / max(len(forces) - 1, 1))
+            shade = matplotlib.colors.to_hex(cmap(0.45 + 0.5 * k / max(len(forces) - 1, 1)))
             plots.plot_response(br, tip, ax, color=shade, label=f"{LABELS[s]}, {forces[k]:g} N")
             ck = res["checks"][s][k]
             plots.plot_checks([c["frequency"] for c in ck], [c["time_amplitude"] for c in ck], ax,

@@ -402,7 +402,7 @@ def _branch(pb: Problem, tr: _Tracer, param: str, pts: list[_Point], arc: Array,
             rho[i] = stability.spectral_radius(pb, sx, w[i])
             assessed[i] = True
 
-        _assess_by_rule(n, stride, [tp["index"] for tp in turning], assess, stable, rho,
+        _assess_by_rule(n, stride, [int(tp["index"]) for tp in turning], assess, stable, rho,
                         assessed)
     return Branch(param, w / (2 * math.pi), F, Q, stable, ex, tuple(turning),
                   np.array([p.it for p in pts]), success, message, pb,

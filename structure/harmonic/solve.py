@@ -162,7 +162,7 @@ class Problem:
     @cached_property
     def mass_d2(self) -> Array:
         """``M (x) D^2`` (n_unknowns, n_unknowns): the inertia's Jacobian over ``w^2``."""
-        out = np.kron(np.diag(self.m), self.basis.D @ self.basis.D)
+        out: Array = np.asarray(np.kron(np.diag(self.m), self.basis.D @ self.basis.D), dtype=float)
         out.setflags(write=False)
         return out
 

@@ -30,6 +30,7 @@ of the whole chain: the two nearest 1 (nearest 0) are left out.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 import scipy.linalg
@@ -104,8 +105,10 @@ def _ordered_product(S: Array) -> Array:
     return S[0]
 
 
-def floquet_multipliers(pb: Problem, Q: Array, w: float) -> NDArray[np.complex128] | None:
+def floquet_multipliers(pb: Problem, Q: Array, w: float) -> NDArray[np.inexact[Any]] | None:
     """The ``2 n_dof`` Floquet multipliers (module notes); None for laws with memory.
+
+    A real array when every multiplier is real (``numpy.linalg.eigvals``), else complex.
 
     The RK4 steps are independent linear maps ``Phi -> S_n Phi``: all ``S_n`` are formed at
     once (batched products) and multiplied in order, the same arithmetic as stepping.
@@ -172,7 +175,7 @@ def hill_exponents(pb: Problem, ev: Evaluation, w: float) -> NDArray[np.complex1
     return lam[keep]
 
 
-def stable_multipliers(pb: Problem, mu: NDArray[np.complex128]) -> bool:
+def stable_multipliers(pb: Problem, mu: NDArray[np.inexact[Any]]) -> bool:
     """True when every multiplier (a free base's two rigid-body ones left out) has ``|mu| < 1``."""
     mu = np.asarray(mu)
     if pb.free:

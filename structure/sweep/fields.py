@@ -25,9 +25,9 @@ import re
 from typing import Any
 
 from joints.errors import InputError
+from joints.laws.base import term_labels
 from joints.laws.surface import Surface
 from structure.boom import Boom
-from structure.uncertainty.params import term_labels
 
 _NODE = re.compile(r"^node\[(\d+)\]\.mass$")
 _LINK = re.compile(r"^link\[(\d+)\]\.([a-z_]+(?:#\d+)?)\.([a-z0-9_]+)$")
@@ -82,7 +82,7 @@ def get_field(boom: Boom, name: str) -> float:
     if kind == "node":
         return float(boom.masses[at])
     j, ti, par = at
-    return float(getattr(boom.links[j].law.terms[ti], par))  # type: ignore[union-attr]
+    return float(getattr(boom.links[j].law.terms[ti], par))
 
 
 def set_field(boom: Boom, name: str, value: float) -> Boom:
