@@ -43,6 +43,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -84,6 +85,33 @@ class Basis:
     def n_coeff(self) -> int:
         """Coefficients per signal, ``2 H + 1``."""
         return 2 * self.n_harmonics + 1
+
+    @cached_property
+    def ED(self) -> Array:
+        """Samples of the phase derivative, ``E D`` (Nt, 2H+1)."""
+        out = self.E @ self.D
+        out.setflags(write=False)
+        return out
+
+    @cached_property
+    def PE(self) -> Array:
+        """``PE[n, k (2H+1) + l] = P[k, n] E[n, l]`` (Nt, (2H+1)^2).
+
+        The coefficient Jacobians of local slopes ``s`` of many signals at once:
+        ``(s @ PE).reshape(-1, 2H+1, 2H+1)`` is ``P diag(s_j) E`` for every row ``s_j``.
+        """
+        nc = self.n_coeff
+        out = (self.P.T[:, :, None] * self.E[:, None, :]).reshape(self.n_time, nc * nc)
+        out.setflags(write=False)
+        return out
+
+    @cached_property
+    def PED(self) -> Array:
+        """``P[k, n] (E D)[n, l]`` (Nt, (2H+1)^2), as :attr:`PE` for velocity slopes."""
+        nc = self.n_coeff
+        out = (self.P.T[:, :, None] * self.ED[:, None, :]).reshape(self.n_time, nc * nc)
+        out.setflags(write=False)
+        return out
 
 
 def default_samples(n_harmonics: int) -> int:
@@ -127,7 +155,8 @@ def basis(n_harmonics: int, n_time: int | None = None) -> Basis:
 def _slope(law: Any, name: str, x: Array, v: Array, axis: int) -> Array:
     fn = getattr(law, name, None)
     if fn is not None:
-        return np.broadcast_to(np.asarray(fn(x, v), float), x.shape)
+        out = np.asarray(fn(x, v), float)
+        return out if out.shape == x.shape else np.broadcast_to(out, x.shape)
     # a law that states no slope: central differences of its force
     if axis == 0:
         h = FD_REL * max(float(np.max(np.abs(x))), 1e-9)
@@ -136,8 +165,8 @@ def _slope(law: Any, name: str, x: Array, v: Array, axis: int) -> Array:
     return (np.asarray(law.force(x, v + h)) - np.asarray(law.force(x, v - h))) / (2 * h)
 
 
-def evaluate(law: Any, x: Array, v: Array, period: float, what: str = "law"
-             ) -> tuple[Array, Array, Array]:
+def evaluate(law: Any, x: Array, v: Array, period: float, what: str = "law",
+             checked: bool = False) -> tuple[Array, Array, Array]:
     """A law's force and slopes over the samples of one period.
 
     Parameters
@@ -148,6 +177,8 @@ def evaluate(law: Any, x: Array, v: Array, period: float, what: str = "law"
     v : ndarray (Nt,)  [m/s]   relative velocity samples
     period : float  [s]
     what : str   names the link in errors
+    checked : bool   the caller checks that the motion and the results are finite (the
+        checks of many links at once)
 
     Returns
     -------
@@ -162,7 +193,7 @@ def evaluate(law: Any, x: Array, v: Array, period: float, what: str = "law"
     OutOfRangeError
         A table with extrapolation "error" and a motion outside its measured range.
     """
-    if not (np.all(np.isfinite(x)) and np.all(np.isfinite(v))):
+    if not checked and not (np.all(np.isfinite(x)) and np.all(np.isfinite(v))):
         raise NumericalError(f"{what}: the motion is not finite (the solution diverged)")
     hook = getattr(law, "periodic_force", None)
     try:
@@ -175,7 +206,8 @@ def evaluate(law: Any, x: Array, v: Array, period: float, what: str = "law"
             kv = _slope(law, "dfdv", x, v, 1)
     except OutOfRangeError as exc:
         raise OutOfRangeError(f"{what}: {exc}") from None
-    if not (np.all(np.isfinite(f)) and np.all(np.isfinite(kx)) and np.all(np.isfinite(kv))):
+    if not checked and not (np.all(np.isfinite(f)) and np.all(np.isfinite(kx))
+                            and np.all(np.isfinite(kv))):
         raise NumericalError(f"{what}: the law gave a non-finite force or slope over the "
                              f"period (|x| up to {float(np.max(np.abs(x))):.3g} m)")
     return f, kx, kv
@@ -187,7 +219,7 @@ def coefficient_jacobian(b: Basis, kx: Array, kv: Array, w: float) -> Array:
     ``dQf/dq = P Kx E + w P Kv E D`` with ``Kx``, ``Kv`` diagonal (local slopes, (Nt,)) or
     full (Nt, Nt) sensitivity matrices (module notes).
     """
-    ED = b.E @ b.D
+    ED = b.ED
     jx = b.P @ (kx[:, None] * b.E) if kx.ndim == 1 else b.P @ kx @ b.E
     jv = b.P @ (kv[:, None] * ED) if kv.ndim == 1 else b.P @ kv @ ED
     return jx + w * jv
