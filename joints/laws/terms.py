@@ -43,7 +43,8 @@ from joints.laws.base import (
 
 Array = NDArray[np.float64]
 __all__ = ["TERM_TYPES", "Term", "by_code", "law_class", "term_from_dict", "Linear", "Cubic",
-           "Coulomb", "Stribeck", "Deadband", "QuadraticDamping", "Constant", "QuadraticStiffness"]
+           "Coulomb", "Stribeck", "Deadband", "QuadraticDamping", "SaturatingDamping", "Constant",
+           "QuadraticStiffness"]
 
 
 def _slip_shape(v: Array, v_slip: float) -> Array:
@@ -550,6 +551,79 @@ class QuadraticDamping(Term):
     def evidence(self, x: Array, v: Array) -> str:
         vm = float(np.max(np.abs(v)))
         return f"slope in v growing with |v|: {self.c2 * vm ** 2:.3g} N at |v| = {vm:.3g} m/s"
+
+
+@dataclass(frozen=True)
+class SaturatingDamping(Term):
+    """Saturating damper: ``f = cs vs tanh(v / vs)``.
+
+    Viscous with the rate ``cs`` at low speed, its force levels off at ``cs vs`` beyond the
+    speed ``vs``: a damper with a blow-off (relief) valve, a viscous element whose drive
+    saturates.  Beside a linear damper ``c`` the joint's rate goes from ``c + cs`` at rest to
+    ``c`` at speeds well above ``vs``; ``cs`` of either sign (``cs < 0``: damping that grows
+    with the speed and levels off, as in the Silverbox circuit).  Smooth (a rounded microslip
+    friction of level ``cs vs``).  ``vs = 0`` carries no force.
+
+    Parameters
+    ----------
+    cs : float  [N s/m]   rate at rest (either sign)
+    vs : float  [m/s]     saturation speed, >= 0
+    """
+
+    type: ClassVar[str] = "saturating_damping"
+    PARAMS: ClassVar[tuple[str, ...]] = ("cs", "vs")
+    LINEAR: ClassVar[tuple[str, ...]] = ("cs",)
+    UNITS: ClassVar[dict[str, str]] = {"cs": "N s/m", "vs": "m/s"}
+    NONNEGATIVE: ClassVar[tuple[str, ...]] = ("vs",)
+    C_CODE: ClassVar[int] = 13
+    C_CASE: ClassVar[str] = """
+        *cons = 0.0;
+        *diss = p[1] > 0.0 ? p[0] * p[1] * tanh(w / p[1]) : 0.0;"""
+    EFFECT: ClassVar[EffectInfo | None] = EffectInfo(
+        "saturating damping (a damping rate that changes with the speed and levels off)",
+        "a slope in v near v = 0 that differs from the slope at high |v|, smoothly: odd in v, "
+        "flat in x")
+    cs: float = 0.0
+    vs: float = 0.0
+
+    def force(self, x: ArrayLike, v: ArrayLike) -> Array:
+        x, v = np.broadcast_arrays(_arr(x), _arr(v))
+        if self.vs <= 0.0:
+            return np.zeros(v.shape)
+        return self.cs * self.vs * np.tanh(v / self.vs)
+
+    def dfdx(self, x: ArrayLike, v: ArrayLike) -> Array:
+        return np.zeros(np.broadcast(_arr(x), _arr(v)).shape)
+
+    def dfdv(self, x: ArrayLike, v: ArrayLike) -> Array:
+        x, v = np.broadcast_arrays(_arr(x), _arr(v))
+        if self.vs <= 0.0:
+            return np.zeros(v.shape)
+        return self.cs / np.cosh(np.minimum(np.abs(v / self.vs), 350.0)) ** 2
+
+    def basis(self, x: ArrayLike, v: ArrayLike) -> Array:
+        x, v = np.broadcast_arrays(_arr(x), _arr(v))
+        if self.vs <= 0.0:
+            return np.zeros((*v.shape, 1))
+        return (self.vs * np.tanh(v / self.vs))[..., None]
+
+    def split(self) -> tuple[Term | None, Term | None]:
+        return None, self
+
+    def step_bounds(self, d0: float, w0: float, d_ref: float, w_ref: float) -> tuple[float, float]:
+        return 0.0, (abs(self.cs) if self.vs > 0.0 else 0.0)
+
+    def nominals(self) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        return (), ((self.vs,) if self.vs > 0 else ())
+
+    def evidence(self, x: Array, v: Array) -> str:
+        return (f"damping rate {self.cs:+.3g} N s/m at rest, levelling off at "
+                f"{self.cs * self.vs:+.3g} N beyond {self.vs:.3g} m/s")
+
+    @classmethod
+    def search_grid(cls, x: Array, v: Array, t: Array) -> Array:
+        vmax = float(np.max(np.abs(v)))
+        return vmax * np.geomspace(1e-2, 1.0, 24)
 
 
 @dataclass(frozen=True)
