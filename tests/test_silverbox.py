@@ -49,7 +49,23 @@ def test_case_silverbox_quick(tmp_path, capsys):
     assert ref["levels_fitted_mV"] == [150]
     assert ref["refined"]["objective"][1] <= ref["refined"]["objective"][0]
     assert ref["nrmse_after"]["150"] < ref["nrmse_before"]["150"] < 0.02
-    assert "nrmse_refined.png" in s["figures"]
+    # with the saturating dampers the model fitted on 150 mV holds the 5 mV level's dynamics
+    # (the error other than its mean) far better than the discovered terms alone
+    sat = s["refined"][1]
+    assert sat["label"] == "with saturating damping" and sat["levels_fitted_mV"] == [150]
+    assert sat["terms"][-2:] == ["saturating_damping", "saturating_damping"]
+    assert sat["nrmse_after"]["150"] < ref["nrmse_after"]["150"]
+    assert sat["ac_after"]["5"] < 0.5 * ref["ac_after"]["5"]
+    for r in s["refined"]:
+        for L, v in r["nrmse_after"].items():
+            assert abs(v ** 2 - r["dc_after"][L] ** 2 - r["ac_after"][L] ** 2) < 1e-9
+    # the evidence: refined alone, the 150 mV level asks for more damping than the 5 mV one
+    # (many standard errors apart), and the model's equivalent damping follows
+    d5, d150 = s["damping_by_level"]
+    assert (d5["level_mV"], d150["level_mV"]) == (5, 150)
+    assert d150["c"] - d5["c"] > 10 * np.hypot(d5["c_std"], d150["c_std"])
+    assert d150["c_eq_model"] - d5["c_eq_model"] > 0.5 * (d150["c"] - d5["c"])
+    assert "nrmse_refined.png" in s["figures"] and "damping_levels.png" in s["figures"]
     for f in s["figures"]:
         assert (out / f).stat().st_size > 1000
     assert (out / "report.md").read_text().count("![") == len(s["figures"])
@@ -69,3 +85,31 @@ def test_silverbox_acceptance(tmp_path):
         assert row["nrms_before"] >= 0.1, row
     assert s["held_out_within_target"]
     assert max(row["nrms_before"] for row in held) > 1.0
+
+
+def test_saturating_damper_is_recovered_by_the_force_state_fit():
+    # exact data of a linear joint with a saturating damper of negative rate at rest (the
+    # Silverbox's shape: damping c + cs at rest, c at speed): the fit finds cs and vs
+    from joints.identify.fit import fit_surface
+
+    rng = np.random.default_rng(2)
+    x = rng.uniform(-0.2, 0.2, 4000)
+    v = rng.uniform(-150.0, 150.0, 4000)
+    k, c, cs, vs = 1.0, 2.3e-4, -1.5e-5, 20.0
+    f = k * x + c * v + cs * vs * np.tanh(v / vs)
+    fit = fit_surface(x, v, f, ["linear", "saturating_damping"])
+    got = {p: val for t in fit.surface.terms for p, val in t.params.items()}
+    assert abs(got["cs"] / cs - 1) < 0.02 and abs(got["vs"] / vs - 1) < 0.05, got
+    assert abs(got["c"] / c - 1) < 1e-3 and abs(got["k"] / k - 1) < 1e-9, got
+
+
+def test_equivalent_damping_limits():
+    # first harmonic of the velocity terms: a linear damper is its own rate; a saturating
+    # damper is its rate cs well below vs and the Coulomb value 4 cs vs / (pi V) far above
+    from joints.laws.surface import Surface
+    from joints.laws.terms import Linear, SaturatingDamping
+
+    law = Surface((Linear(k=1.0, c=2e-4), SaturatingDamping(cs=-1e-5, vs=10.0)))
+    assert abs(sb.equivalent_damping(law, 1e-3) - (2e-4 - 1e-5)) < 1e-12
+    far = sb.equivalent_damping(law, 1e5)
+    assert abs(far - (2e-4 - 4 * 1e-5 * 10.0 / (np.pi * 1e5))) < 1e-3 * 1e-5 * 1e-4

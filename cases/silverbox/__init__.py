@@ -59,6 +59,11 @@ REFINE_TARGET = 0.01
 #: levels the refined models are identified on: one, and several
 REFINE_ONE = (150,)
 REFINE_SEVERAL = (5, 50, 150)
+#: terms the refined models add to the discovered ones: the damping rate that each level
+#: asks for on its own rises with the level and levels off (``damping_by_level``), which
+#: no power of v holds; two saturating dampers (each a rate cs at rest levelling off
+#: beyond vs) give it that shape
+REFINE_EXTRA = ("saturating_damping", "saturating_damping")
 #: RK4 steps per sample of the refinement and the scores (0.15 rad per step at 2441 Hz
 #: needs ~1; 4 leave the integration error far below the noise)
 REFINE_SUBSTEPS = 4
@@ -79,6 +84,10 @@ class Level:
     u_noise, y_noise : float  [V]   standard error of the averaged period (from the scatter
         between periods, averaged over the period)
     source : str   where the data came from
+    y_dc_std, y_dc_range : float  [V]   standard deviation and range of the output's mean
+        over each of the averaged periods (how far the output's zero wanders within the
+        record; NaN where unknown)
+    u_dc_range : float  [V]   the same range of the input's mean
     """
 
     level: int
@@ -87,6 +96,9 @@ class Level:
     u_noise: float
     y_noise: float
     source: str
+    y_dc_std: float = math.nan
+    y_dc_range: float = math.nan
+    u_dc_range: float = math.nan
 
 
 def _raw_dir() -> Path | None:
@@ -108,8 +120,10 @@ def _average(u: Array, y: Array, level: int, source: str) -> Level:
     U = u.reshape(N_PERIODS, N_PERIOD)[DROP:]
     Y = y.reshape(N_PERIODS, N_PERIOD)[DROP:]
     k = U.shape[0]
+    dc = Y.mean(1)
     return Level(level, U.mean(0), Y.mean(0), float(U.std(0, ddof=1).mean() / math.sqrt(k)),
-                 float(Y.std(0, ddof=1).mean() / math.sqrt(k)), source)
+                 float(Y.std(0, ddof=1).mean() / math.sqrt(k)), source,
+                 float(dc.std(ddof=1)), float(np.ptp(dc)), float(np.ptp(U.mean(1))))
 
 
 def load_levels(data: str | os.PathLike[str] | None = None) -> dict[int, Level]:
@@ -140,8 +154,10 @@ def load_levels(data: str | os.PathLike[str] | None = None) -> dict[int, Level]:
                          f"the SNJP_*.mat files (or restore {BUNDLE})")
     with np.load(BUNDLE, allow_pickle=False) as z:
         for L in LEVELS:
+            dc = (float(z[f"y{L}_dc_std"]), float(z[f"y{L}_dc_range"]),
+                  float(z[f"u{L}_dc_range"])) if f"y{L}_dc_std" in z.files else (math.nan,) * 3
             out[L] = Level(L, z[f"u{L}"], z[f"y{L}"], float(z[f"u{L}_noise"]),
-                           float(z[f"y{L}_noise"]), f"{BUNDLE.name} (period averages)")
+                           float(z[f"y{L}_noise"]), f"{BUNDLE.name} (period averages)", *dc)
     return out
 
 
@@ -150,7 +166,8 @@ def make_bundle(levels: dict[int, Level], path: str | os.PathLike[str] = BUNDLE)
     arrays: dict[str, Any] = {}
     for L, lv in levels.items():
         arrays.update({f"u{L}": lv.u, f"y{L}": lv.y, f"u{L}_noise": lv.u_noise,
-                       f"y{L}_noise": lv.y_noise})
+                       f"y{L}_noise": lv.y_noise, f"y{L}_dc_std": lv.y_dc_std,
+                       f"y{L}_dc_range": lv.y_dc_range, f"u{L}_dc_range": lv.u_dc_range})
     with atomic_open(path, "wb") as fh:
         np.savez_compressed(fh, **arrays)
 
@@ -267,8 +284,17 @@ def run(out: Path, quick: bool = False, progress: Progress = None) -> dict[str, 
     # 4. force-state fit, then simulation-error refinement, at one level and at several;
     #    every level predicted in its periodic steady state
     say(progress, "refining on the simulation error (one level, several levels)")
-    refined = refine_levels(levels, [t.type for t in _terms(d.boom.links[0].law)], quick)
-    figs.append(_refine_figure(refined, out, dpi))
+    found = [t.type for t in _terms(d.boom.links[0].law)]
+    refined = refine_levels(levels, found, quick)
+    figs.append(_refine_figure(refined, levels, out, dpi))
+    say(progress, "the damping each level asks for on its own")
+    damping = damping_by_level(levels, found, quick)
+    law_sd = refined[1]["_law"]
+    figs.append(_damping_figure(damping, law_sd, out, dpi))
+    for row in damping:
+        row["c_eq_model"] = equivalent_damping(law_sd, row["v_amplitude"])
+    for r in refined:
+        del r["_law"]
     summary: dict[str, Any] = {
         "study": "silverbox", "quick": quick, "source": levels[LINEAR_LEVEL].source,
         "upsample": r, "f_max": F_MAX, "periods_averaged": N_PERIODS - DROP,
@@ -287,84 +313,211 @@ def run(out: Path, quick: bool = False, progress: Progress = None) -> dict[str, 
         "target": TARGET,
         "held_out_within_target": all(row["within_target"] for row in held_out),
         "worst_held_out_nrms": max((row["nrms_after"] for row in held_out), default=None),
-        "refined": refined, "refine_target": REFINE_TARGET,
+        "refined": refined, "refine_target": REFINE_TARGET, "damping_by_level": damping,
+        "output_mean": [{"level_mV": L, "rms_y": float(np.sqrt(np.mean(lv.y ** 2))),
+                         "mean_y": float(lv.y.mean()), "noise_y": lv.y_noise,
+                         "dc_std": lv.y_dc_std, "dc_range": lv.y_dc_range,
+                         "u_dc_range": lv.u_dc_range}
+                        for L, lv in levels.items()],
         "figures": figs, "seconds": time.perf_counter() - t_start,
     }
+    summary = _finite(summary)
     write_json(out / "summary.json", summary)
     write_text(out / "report.md", _report(summary))
     return summary
 
 
-def _levels_nrmse(law: Any, mass: float, recs: dict[int, Record]) -> dict[int, float]:
+def _finite(obj: Any) -> Any:
+    """``obj`` with every non-finite float (an undetermined std) as None (JSON has no NaN)."""
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: _finite(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_finite(v) for v in obj]
+    return obj
+
+
+def _levels_scores(law: Any, mass: float, recs: dict[int, Record]) -> dict[int, dict[str, float]]:
+    """Every level's periodic steady state scored; the error split into its mean and the rest.
+
+    ``nrmse**2 == dc**2 + ac**2`` with ``dc = |mean(e)| / rms(y)`` (the error of the output's
+    zero) and ``ac = std(e) / rms(y)``.
+    """
     from structure.refine.score import score
 
     period = N_PERIOD / FS
-    return {L: score(rig_boom(law, mass), rec, periodic=period,
-                     substeps=REFINE_SUBSTEPS).channel("x").nrmse for L, rec in recs.items()}
+    out = {}
+    for L, rec in recs.items():
+        s = score(rig_boom(law, mass), rec, periodic=period, substeps=REFINE_SUBSTEPS)
+        e = s.x_sim[:, 0] - s.x_meas[:, 0]
+        rm = float(np.sqrt(np.mean(s.x_meas[:, 0] ** 2)))
+        out[L] = {"nrmse": s.channel("x").nrmse, "dc": abs(float(e.mean())) / rm,
+                  "ac": float(e.std()) / rm, "success": s.success}
+    return out
+
+
+def _fit_recs(recs: dict[int, Record], use: tuple[int, ...]) -> list[Record]:
+    return [recs[L].replace(meta={**recs[L].meta, "derived": {"v": "spectral", "a": "spectral"}})
+            for L in use]
+
+
+def _fit_refine(recs: dict[int, Record], use: tuple[int, ...], terms: list[str],
+                max_nfev: int) -> tuple[SurfaceFit, Any]:
+    """Force-state fit of ``terms`` on the levels ``use`` (mass estimated), then refinement."""
+    from structure.refine.fit import refine
+
+    fit_recs = _fit_recs(recs, use)
+    cat = {c: np.concatenate([getattr(r, c) for r in fit_recs]) for c in ("x", "v", "a", "force")}
+    fs = fit_surface(cat["x"], cat["v"], cat["force"], terms, a=cat["a"])
+    ref = refine(fs.surface, _mass(fs).value, fit_recs, estimate_mass=True, interp="periodic",
+                 substeps=REFINE_SUBSTEPS, max_nfev=max_nfev)
+    return fs, ref
+
+
+def damping_by_level(levels: dict[int, Level], terms: list[str], quick: bool = False
+                     ) -> list[dict[str, Any]]:
+    """The linear damping rate each level asks for on its own.
+
+    The law ``terms`` (linear damping only) is fitted and refined on each level alone; its
+    ``c`` is then the damping that level's simulated output needs.  A rate that changes
+    with the level is a damping the law lacks; it is compared with the equivalent damping
+    (the describing function at each level's velocity amplitude ``sqrt(2) rms(v)``) of a
+    law that has it.
+    """
+    recs = {L: level_record(lv, 1) for L, lv in levels.items()}
+    out = []
+    for L in ((5, 150) if quick else LEVELS):
+        _, ref = _fit_refine(recs, (L,), terms, 10 if quick else 30)
+        lin = [t for t in _terms(ref.law) if t.type == "linear"]
+        if not lin:
+            raise ForcestateError("silverbox: the damping evidence needs a linear term")
+        v = recs[L].require("v")
+        out.append({"level_mV": L, "c": lin[0].params["c"],
+                    "c_std": float(lin[0].std.get("c", math.nan)), "k": lin[0].params["k"],
+                    "v_amplitude": float(math.sqrt(2.0) * np.sqrt(np.mean((v - v.mean()) ** 2)))})
+    return out
+
+
+def equivalent_damping(law: Surface, v_amp: float, n: int = 2048) -> float:
+    """First-harmonic damping [N s/m] of a law's velocity terms at the velocity amplitude ``v_amp``.
+
+    ``c_eq = (1 / (pi V)) int_0^2pi f_v(V sin th) sin th dth`` with ``f_v`` the force of the
+    terms that depend on the velocity only (at ``x = 0``).
+    """
+    th = (np.arange(n) + 0.5) * (2.0 * np.pi / n)
+    vv = v_amp * np.sin(th)
+    f = np.zeros(n)
+    for t in law.terms:
+        if t.type in ("linear", "quadratic_damping", "saturating_damping", "coulomb"):
+            f += t.force(np.zeros(n), vv) if t.type != "linear" else t.params["c"] * vv
+    return float(np.sum(f * np.sin(th)) * (2.0 / n) / v_amp)
 
 
 def refine_levels(levels: dict[int, Level], terms: list[str], quick: bool = False
                   ) -> list[dict[str, Any]]:
     """Force-state fit then refinement at one level and at several; NRMSE at every level.
 
-    The force-state fit is ``F = m a + f(x, v)`` (mass estimated) with ``terms`` on the
-    fitted levels' samples; the refinement (``structure.refine.fit.refine``) adjusts the
-    terms and the mass on the simulated output of those levels (the records' v is the
-    spectral derivative of y: only y is measured, so only y is fitted); every level is then
-    simulated into its periodic steady state with its own measured input and its last period
-    compared with the measured one (``structure.refine.score``), NRMSE = rms(error) /
-    rms(y).
-    """
-    from structure.refine.fit import refine
+    The force-state fit is ``F = m a + f(x, v)`` (mass estimated) on the fitted levels'
+    samples; the refinement (``structure.refine.fit.refine``) adjusts the terms and the mass
+    on the simulated output of those levels (the records' v is the spectral derivative of
+    y: only y is measured, so only y is fitted); every level is then simulated into its
+    periodic steady state with its own measured input and its last period compared with the
+    measured one (``structure.refine.score``), NRMSE = rms(error) / rms(y), split into the
+    error of the mean (``dc``) and the rest (``ac``).
 
+    Models: the discovered ``terms`` on :data:`REFINE_ONE`, the same with
+    :data:`REFINE_EXTRA` (the damping that changes with the speed) on :data:`REFINE_ONE`
+    and, unless ``quick``, on :data:`REFINE_SEVERAL`.
+    """
     recs = {L: level_record(lv, 1) for L, lv in levels.items()}
     if quick:
         recs = {L: recs[L] for L in (5, 150)}
+    models = [("discovered terms", REFINE_ONE, list(terms)),
+              ("with saturating damping", REFINE_ONE, list(terms) + list(REFINE_EXTRA))]
+    if not quick:
+        models.append(("with saturating damping", REFINE_SEVERAL, list(terms) + list(REFINE_EXTRA)))
     out = []
-    for use in ((REFINE_ONE,) if quick else (REFINE_ONE, REFINE_SEVERAL)):
-        fit_recs = [recs[L].replace(meta={**recs[L].meta, "derived": {"v": "spectral",
-                                                                       "a": "spectral"}})
-                    for L in use]
-        cat = {c: np.concatenate([getattr(r, c) for r in fit_recs]) for c in ("x", "v", "a",
-                                                                             "force")}
-        fs = fit_surface(cat["x"], cat["v"], cat["force"], terms, a=cat["a"])
-        ref = refine(fs.surface, _mass(fs).value, fit_recs, estimate_mass=True, interp="periodic",
-                     substeps=REFINE_SUBSTEPS, max_nfev=10 if quick else 50)
-        before = _levels_nrmse(fs.surface, _mass(fs).value, recs)
-        after = _levels_nrmse(ref.law, ref.mass, recs)
-        out.append({"levels_fitted_mV": list(use), "terms": terms,
+    for label, use, tt in models:
+        fs, ref = _fit_refine(recs, use, tt, 10 if quick else 50)
+        before = _levels_scores(fs.surface, _mass(fs).value, recs)
+        after = _levels_scores(ref.law, ref.mass, recs)
+        out.append({"label": label, "levels_fitted_mV": list(use), "terms": tt,
                     "force_state": {"terms": [t.to_dict() for t in fs.surface.terms],
                                     "mass": _mass(fs).value},
                     "refined": {"terms": [t.to_dict() for t in _terms(ref.law)],
                                 "mass": ref.mass, "mass_std": ref.mass_std,
                                 "objective": [ref.objective_start, ref.objective_end]},
-                    "nrmse_before": {str(L): v for L, v in before.items()},
-                    "nrmse_after": {str(L): v for L, v in after.items()},
-                    "worst_other_after": max((v for L, v in after.items() if L not in use),
-                                             default=None)})
+                    "nrmse_before": {str(L): v["nrmse"] for L, v in before.items()},
+                    "nrmse_after": {str(L): v["nrmse"] for L, v in after.items()},
+                    "dc_after": {str(L): v["dc"] for L, v in after.items()},
+                    "ac_after": {str(L): v["ac"] for L, v in after.items()},
+                    "worst_other_after": max((v["nrmse"] for L, v in after.items()
+                                              if L not in use), default=None),
+                    "_law": ref.law})
     return out
 
 
-def _refine_figure(refined: list[dict[str, Any]], out: Path, dpi: int) -> str:
+def _refine_figure(refined: list[dict[str, Any]], levels: dict[int, Level], out: Path,
+                   dpi: int) -> str:
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(7.5, 3.8))
-    levels = list(refined[0]["nrmse_before"])
-    xs = np.arange(len(levels))
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(12.0, 4.2), width_ratios=(1.6, 1.0))
+    names = list(refined[0]["nrmse_before"])
+    xs = np.arange(len(names))
     w = 0.8 / (2 * len(refined))
     for i, r in enumerate(refined):
-        lab = "+".join(str(L) for L in r["levels_fitted_mV"]) + " mV"
-        ax.bar(xs + (2 * i) * w - 0.4 + w / 2, [100 * r["nrmse_before"][L] for L in levels], w,
-               label=f"{lab}: force-state fit", alpha=0.5)
-        ax.bar(xs + (2 * i + 1) * w - 0.4 + w / 2, [100 * r["nrmse_after"][L] for L in levels],
-               w, label=f"{lab}: refined")
+        lab = "+".join(str(L) for L in r["levels_fitted_mV"]) + f" mV, {r['label']}"
+        ax.bar(xs + (2 * i) * w - 0.4 + w / 2, [100 * r["nrmse_before"][L] for L in names], w,
+               label=f"{lab}: force-state fit", alpha=0.45, color=f"C{i}")
+        ax.bar(xs + (2 * i + 1) * w - 0.4 + w / 2, [100 * r["nrmse_after"][L] for L in names],
+               w, label=f"{lab}: refined", color=f"C{i}")
     ax.axhline(100 * REFINE_TARGET, color="k", lw=0.8, ls="--", label="1 %")
-    ax.set_xticks(xs, [f"{L} mV" for L in levels])
+    ax.set_xticks(xs, [f"{L} mV" for L in names])
     ax.set_ylabel("NRMSE of y, periodic steady state [%]")
     ax.set_title("Silverbox: every level predicted by models identified on some")
-    ax.legend(fontsize=7)
+    ax.legend(fontsize=6.5)
+    best = refined[1]
+    lv = [levels[int(L)] for L in names]
+    rms = np.array([float(np.sqrt(np.mean(v.y ** 2))) for v in lv])
+    bx.bar(xs - 0.2, [100 * best["dc_after"][L] for L in names], 0.4, label="error of the mean (dc)",
+           color="C3")
+    bx.bar(xs + 0.2, [100 * best["ac_after"][L] for L in names], 0.4, label="the rest (ac)",
+           color="C0")
+    bx.plot(xs, 100 * np.array([v.y_noise for v in lv]) / rms, "k_", ms=18, mew=2,
+            label="noise of the averaged period")
+    bx.plot(xs, 100 * np.array([v.y_dc_range for v in lv]) / rms, "v", color="C3", mfc="none",
+            label="range of the output's mean over the periods")
+    bx.axhline(100 * REFINE_TARGET, color="k", lw=0.8, ls="--")
+    bx.set_xticks(xs, [f"{L} mV" for L in names])
+    bx.set_ylabel("share of rms(y) [%]")
+    bx.set_title("+".join(str(L) for L in best["levels_fitted_mV"]) + " mV model with saturating "
+                 "damping: its error split", fontsize=9)
+    bx.legend(fontsize=6.5)
     save_png(fig, out / "nrmse_refined.png", dpi=dpi)
     return "nrmse_refined.png"
+
+
+def _damping_figure(damp: list[dict[str, Any]], law: Surface, out: Path, dpi: int) -> str:
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.5, 3.8))
+    V = np.array([d["v_amplitude"] for d in damp])
+    ax.errorbar(V, [1e4 * d["c"] for d in damp], yerr=[1e4 * d["c_std"] for d in damp], fmt="o",
+                label="linear damping refined on each level alone")
+    for d in damp:
+        ax.annotate(f"{d['level_mV']} mV", (d["v_amplitude"], 1e4 * d["c"]), fontsize=7,
+                    xytext=(4, -10), textcoords="offset points")
+    vv = np.geomspace(0.5 * V.min(), 1.5 * V.max(), 80)
+    ax.plot(vv, [1e4 * equivalent_damping(law, v) for v in vv], "-",
+            label="equivalent damping of the model with saturating damping")
+    ax.set_xscale("log")
+    ax.set_xlabel("velocity amplitude sqrt(2) rms(dy/dt) [V/s]")
+    ax.set_ylabel("damping [1e-4 V s/V]")
+    ax.set_title("Silverbox: the damping rises with the speed and levels off")
+    ax.legend(fontsize=7)
+    save_png(fig, out / "damping_levels.png", dpi=dpi)
+    return "damping_levels.png"
 
 
 def _figures(d: Discovery, rows: list[dict[str, Any]], out: Path, dpi: int,
@@ -408,6 +561,11 @@ def _figures(d: Discovery, rows: list[dict[str, Any]], out: Path, dpi: int,
         save_png(fig, out / name, dpi=dpi)
         names.append(name)
     return names
+
+
+def _fmt(v: float | None, spec: str, per: float = 1.0) -> str:
+    """``v / per`` formatted, or "n/a" for a value the data did not give."""
+    return "n/a" if v is None else format(v / per, spec)
 
 
 def _report(s: dict[str, Any]) -> str:
@@ -456,19 +614,60 @@ def _report(s: dict[str, Any]) -> str:
               "Each model: the force-state fit F = m a + f(x, v) on the named levels (mass "
               "estimated), then the simulation-error refinement of its terms and mass on those "
               "levels; every level simulated into its periodic steady state with its own "
-              "measured input, the last period compared (NRMSE = rms(error) / rms(y)).", "",
-              "| fitted on | stage | " + " | ".join(f"{L} mV" for L in
-                                                    s["refined"][0]["nrmse_before"]) + " |",
-              "|---|---|" + "---|" * len(s["refined"][0]["nrmse_before"])]
+              "measured input, the last period compared (NRMSE = rms(error) / rms(y), where "
+              "rms(y) includes the output's mean).", ""]
+    dl = s["damping_by_level"]
+    if dl:
+        lines += ["### What the discovered model lacks: a damping that changes with the speed", "",
+                  "The discovered law (linear damping only), refined on each level alone, asks "
+                  "for a damping rate that rises with the level and levels off; the model with "
+                  "two saturating dampers (`saturating_damping`, f = cs vs tanh(v / vs), on top "
+                  "of the linear one) has that shape (its equivalent damping at each level's "
+                  "velocity amplitude):", "",
+                  "| level | velocity amplitude [V/s] | c refined on the level alone | std | "
+                  "equivalent c of the model |", "|---|---|---|---|---|"]
+        for d in dl:
+            lines.append(f"| {d['level_mV']} mV | {d['v_amplitude']:.3g} | {d['c']:.5g} | "
+                         f"{_fmt(d['c_std'], '.2g')} | {d['c_eq_model']:.5g} |")
+        lines.append("")
+    names = list(s["refined"][0]["nrmse_before"])
+    lines += ["| fitted on | terms | stage | " + " | ".join(f"{L} mV" for L in names) + " |",
+              "|---|---|---|" + "---|" * len(names)]
     for r in s["refined"]:
         lab = " + ".join(str(L) for L in r["levels_fitted_mV"]) + " mV"
         for stage, key in (("force-state fit", "nrmse_before"), ("refined", "nrmse_after")):
-            lines.append(f"| {lab} | {stage} | " + " | ".join(
+            lines.append(f"| {lab} | {r['label']} | {stage} | " + " | ".join(
                 f"{v:.2%}" for v in r[key].values()) + " |")
     lines += ["", f"Target {s['refine_target']:.0%} at every level not fitted; the worst "
               "level not fitted after refinement: " + ", ".join(
-                  f"{' + '.join(map(str, r['levels_fitted_mV']))} mV model "
+                  f"{' + '.join(map(str, r['levels_fitted_mV']))} mV ({r['label']}) "
                   f"{r['worst_other_after']:.2%}" for r in s["refined"]
                   if r["worst_other_after"] is not None) + ".", ""]
+    best = s["refined"][1]
+    om = {str(o["level_mV"]): o for o in s["output_mean"]}
+    lines += ["### What is left", "",
+              f"The refined model with saturating damping fitted on "
+              f"{' + '.join(map(str, best['levels_fitted_mV']))} mV: its error split into the "
+              "error of the output's mean (dc) and the rest (ac), NRMSE^2 = dc^2 + ac^2, beside "
+              "the noise of the averaged period and the range over which the output's own mean "
+              "wanders from period to period within the record (all as shares of rms(y)):", "",
+              "| level | NRMSE | dc | ac | noise | range of the mean of y within the record | "
+              "of u |", "|---|---|---|---|---|---|---|"]
+    for L in names:
+        o = om.get(L)
+        if o is None:
+            continue
+        lines.append(f"| {L} mV | {best['nrmse_after'][L]:.2%} | {best['dc_after'][L]:.2%} | "
+                     f"{best['ac_after'][L]:.2%} | {o['noise_y'] / o['rms_y']:.2%} | "
+                     f"{_fmt(o['dc_range'], '.2%', o['rms_y'])} | "
+                     f"{_fmt(o['u_dc_range'], '.2%', o['rms_y'])} |")
+    lines += ["", "The dc column is the model's error of the output's mean.  The constant force "
+              "and the quadratic spring of the law already hold a constant offset of the "
+              "output's zero (a shifted cubic spring is a polynomial with all four powers), so "
+              "what remains is an offset that differs from record to record.  Within each record "
+              "the mean of y wanders from period to period over the range shown, farther than "
+              "the input's mean does (last column, same units): the output's zero drifts by "
+              "itself, and a model of the circuit cannot say where it sits in a record "
+              "taken at another time.", ""]
     lines += [f"![{f}]({f})" for f in s["figures"]]
     return "\n".join(lines) + "\n"
