@@ -71,7 +71,7 @@ def test_case_silverbox_quick(tmp_path, capsys):
     assert (out / "report.md").read_text().count("![") == len(s["figures"])
 
 
-@pytest.mark.slow   # the whole study, ~10 s
+@pytest.mark.slow   # the whole study: several minutes (eight refinements)
 def test_silverbox_acceptance(tmp_path):
     # issue 6: from the linear model at 5 mV the workflow names the cubic stiffness, and the
     # simulated output at every level not used for fitting is within 5 % NRMS; the linear
@@ -85,6 +85,19 @@ def test_silverbox_acceptance(tmp_path):
         assert row["nrms_before"] >= 0.1, row
     assert s["held_out_within_target"]
     assert max(row["nrms_before"] for row in held) > 1.0
+    # issue 10: refined with the saturating dampers on 150 mV alone, the model predicts
+    # 20, 50 and 100 mV within 1 % and every level's error other than its mean within 1 %;
+    # what 5 mV is left with is the error of the output's mean
+    sat = s["refined"][1]
+    assert sat["levels_fitted_mV"] == [150] and sat["label"] == "with saturating damping"
+    for L in ("20", "50", "100"):
+        assert sat["nrmse_after"][L] <= sb.REFINE_TARGET, (L, sat["nrmse_after"])
+    for L, v in sat["ac_after"].items():
+        assert v <= sb.REFINE_TARGET, (L, sat["ac_after"])
+    assert sat["dc_after"]["5"] > 2 * sat["ac_after"]["5"]
+    # and better than the discovered terms alone at every level not fitted
+    old = s["refined"][0]
+    assert all(sat["nrmse_after"][L] < old["nrmse_after"][L] for L in ("5", "20", "50", "100"))
 
 
 def test_saturating_damper_is_recovered_by_the_force_state_fit():

@@ -494,6 +494,7 @@ def _refine_figure(refined: list[dict[str, Any]], levels: dict[int, Level], out:
     bx.set_title("+".join(str(L) for L in best["levels_fitted_mV"]) + " mV model with saturating "
                  "damping: its error split", fontsize=9)
     bx.legend(fontsize=6.5)
+    fig.tight_layout()
     save_png(fig, out / "nrmse_refined.png", dpi=dpi)
     return "nrmse_refined.png"
 
@@ -516,6 +517,7 @@ def _damping_figure(damp: list[dict[str, Any]], law: Surface, out: Path, dpi: in
     ax.set_ylabel("damping [1e-4 V s/V]")
     ax.set_title("Silverbox: the damping rises with the speed and levels off")
     ax.legend(fontsize=7)
+    fig.tight_layout()
     save_png(fig, out / "damping_levels.png", dpi=dpi)
     return "damping_levels.png"
 

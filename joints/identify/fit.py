@@ -640,7 +640,16 @@ def _final(design: _Design, theta: Array, x: Array, v: Array, y: Array, a: Array
         # the larger standard error of the two, with the correlations of the block estimate
         sd = np.sqrt(np.maximum(np.diag(cov_iid), np.diag(cov_blocks)))
         db = np.sqrt(np.clip(np.diag(cov_blocks), 1e-300, None))
-        corr = cov_blocks / np.outer(db, db)
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+            corr = cov_blocks / np.outer(db, db)
+        bad = ~np.isfinite(corr)
+        if bad.any():
+            # near-collinear terms leave the block estimate numerically indefinite: where its
+            # correlations are not finite, those of the iid estimate stand in
+            di = np.sqrt(np.clip(np.diag(cov_iid), 1e-300, None))
+            with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+                c_iid = cov_iid / np.outer(di, di)
+            corr = np.where(bad, np.nan_to_num(c_iid, nan=0.0, posinf=1.0, neginf=-1.0), corr)
         cov = corr * np.outer(sd, sd)
         method = "blocks"
     rms = math.sqrt(rss / nw)
