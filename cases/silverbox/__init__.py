@@ -293,8 +293,8 @@ def run(out: Path, quick: bool = False, progress: Progress = None) -> dict[str, 
     figs.append(_damping_figure(damping, law_sd, out, dpi))
     for row in damping:
         row["c_eq_model"] = equivalent_damping(law_sd, row["v_amplitude"])
-    for r in refined:
-        del r["_law"]
+    for row in refined:
+        del row["_law"]
     summary: dict[str, Any] = {
         "study": "silverbox", "quick": quick, "source": levels[LINEAR_LEVEL].source,
         "upsample": r, "f_max": F_MAX, "periods_averaged": N_PERIODS - DROP,
@@ -433,8 +433,9 @@ def refine_levels(levels: dict[int, Level], terms: list[str], quick: bool = Fals
     recs = {L: level_record(lv, 1) for L, lv in levels.items()}
     if quick:
         recs = {L: recs[L] for L in (5, 150)}
-    models = [("discovered terms", REFINE_ONE, list(terms)),
-              ("with saturating damping", REFINE_ONE, list(terms) + list(REFINE_EXTRA))]
+    models: list[tuple[str, tuple[int, ...], list[str]]] = [
+        ("discovered terms", REFINE_ONE, list(terms)),
+        ("with saturating damping", REFINE_ONE, list(terms) + list(REFINE_EXTRA))]
     if not quick:
         models.append(("with saturating damping", REFINE_SEVERAL, list(terms) + list(REFINE_EXTRA)))
     out = []
