@@ -26,8 +26,9 @@ from pathlib import Path
 from cases.uncertainty.coverage import SeedResult, assess, run_seed, truth
 
 
-def _one(seed: int, quick: bool, mc_draws: int, cutoff: float) -> dict:
-    return asdict(run_seed(seed, quick=quick, mc_draws=mc_draws, cutoff=cutoff))
+def _one(seed: int, quick: bool, mc_draws: int, cutoff: float, deconvolve: bool) -> dict:
+    return asdict(run_seed(seed, quick=quick, mc_draws=mc_draws, cutoff=cutoff,
+                           deconvolve=deconvolve))
 
 
 def _load(path: Path) -> list[SeedResult]:
@@ -51,6 +52,8 @@ def main() -> None:
     ap.add_argument("--full", action="store_true", help="the study's full records (4 s), not 1 s")
     ap.add_argument("--cutoff", type=float, default=1000.0,
                     help="anti-alias filter of the instruments [Hz] (the study's: 1000)")
+    ap.add_argument("--keep-filter", action="store_true",
+                    help="do not remove the declared anti-alias filter before the fits")
     ap.add_argument("--assess", action="store_true", help="only assess the file")
     args = ap.parse_args()
     if not args.assess:
@@ -59,7 +62,8 @@ def main() -> None:
         t0 = time.perf_counter()
         with ProcessPoolExecutor(args.workers) as ex, open(args.out, "a") as fh:
             futs = [ex.submit(_one, s, not args.full,
-                              args.mc_draws if s % args.mc_every == 0 else 0, args.cutoff)
+                              args.mc_draws if s % args.mc_every == 0 else 0, args.cutoff,
+                              not args.keep_filter)
                     for s in todo]
             for i, f in enumerate(as_completed(futs), start=1):
                 fh.write(json.dumps(f.result()) + "\n")

@@ -18,14 +18,17 @@ DRIVES = {
     "stepped": SteppedSine(6.0, (20.0, 30.0, 40.0, 60.0, 80.0, 120.0, 160.0, 200.0),
                            DURATION / 8),
 }
-#: delays within 2 us of the rig's (measured: at most 1.03, 0.50, 1.22 us over seeds 1-3)
+#: delays within 2 us of the rig's (measured with method="auto", seeds 1-3: at most 1.03
+#: (multisine), 0.82 (sweep), 1.22 us (stepped) at 5 kHz; 0.89, 0.59, 1.44 us at 2 kHz)
 DELAY_ABS = 2e-6
 
 
-def _errors(seed, drive):
+def _errors(seed, drive, fs=FS):
     inst = paper_instruments(seed=seed)
-    run = calibration_run(inst, FS, DURATION, seed, proof_mass=1.0, excitation=DRIVES[drive])
-    cal = calibrate(run.record, 1.0, method="time")
+    run = calibration_run(inst, fs, DURATION, seed, proof_mass=1.0, excitation=DRIVES[drive])
+    cal = calibrate(run.record, 1.0)
+    # none of these drives is stationary broadband: "auto" must take the time-domain fit
+    assert cal.quality["method"] == "time", cal.quality.get("drive")
     td = inst.total_delays
     err = {c: cal.delay[c] - (td[c] - td["x"]) for c in ("v", "a", "force")}
     z = {c: err[c] / cal.delay_std[c] for c in err}
@@ -33,12 +36,42 @@ def _errors(seed, drive):
     return cal, err, z, gain, inst
 
 
+@pytest.mark.parametrize("fs", [2000.0, FS])
 @pytest.mark.parametrize("drive", sorted(DRIVES))
-def test_delays_from_multisine_sweep_and_stepped_sine(drive):
-    cal, err, z, gain, _ = _errors(1, drive)
+def test_delays_from_multisine_sweep_and_stepped_sine(drive, fs):
+    cal, err, z, gain, _ = _errors(1, drive, fs)
     assert max(abs(e) for e in err.values()) < DELAY_ABS, err
     assert max(abs(g) for g in gain.values()) < 1e-3, gain
     assert 0.5 < cal.quality["chi2_red"] < 2.0
+
+
+def test_auto_keeps_the_spectral_fit_for_a_random_drive():
+    from joints.measure.calibration import WELCH_MAX_CENTROID_DRIFT, WELCH_MIN_BINS
+
+    inst = paper_instruments(seed=1)
+    run = calibration_run(inst, FS, DURATION, 1, proof_mass=1.0)  # band-limited random
+    cal = calibrate(run.record, 1.0)
+    drive = cal.quality["drive"]
+    assert cal.quality["method"] == "welch", drive
+    assert drive["centroid_drift"] < WELCH_MAX_CENTROID_DRIFT and drive["bins"] > WELCH_MIN_BINS
+    td = inst.total_delays
+    assert max(abs(cal.delay[c] - (td[c] - td["x"])) for c in ("v", "a", "force")) < DELAY_ABS
+
+
+def test_drive_character_tells_sweeps_and_tones_from_random():
+    from joints.measure.calibration import (
+        WELCH_MAX_CENTROID_DRIFT,
+        WELCH_MIN_BINS,
+        drive_character,
+    )
+
+    inst = paper_instruments(seed=2)
+    chars = {d: drive_character(calibration_run(inst, 2000.0, DURATION, 2, proof_mass=1.0,
+                                                excitation=DRIVES[d]).record)
+             for d in DRIVES}
+    assert chars["sweep"]["centroid_drift"] > WELCH_MAX_CENTROID_DRIFT, chars
+    assert chars["stepped"]["centroid_drift"] > WELCH_MAX_CENTROID_DRIFT, chars
+    assert chars["multisine"]["bins"] < WELCH_MIN_BINS, chars
 
 
 def test_single_sine_is_refused_with_the_reason():
@@ -69,6 +102,7 @@ def test_corrected_record_meets_the_identify_bounds():
 
 @pytest.mark.slow
 def test_delay_uncertainties_cover_the_scatter_over_seeds():
+    # 10 seeds x 3 drives x 3 channels at 5 kHz with method="auto"
     zs = []
     for drive in sorted(DRIVES):
         for seed in range(1, 11):

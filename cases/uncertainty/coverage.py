@@ -34,6 +34,7 @@ from joints.identify.pipeline import identify
 from joints.io.jointfile import ParameterCovariance
 from joints.laws.surface import Surface
 from joints.laws.terms import Linear
+from joints.measure.calibration import nominal_calibration
 from joints.measure.instruments import paper_instruments
 from joints.rig import Rig, run_rig
 from joints.rig.drives import RampedSine
@@ -60,7 +61,8 @@ def build_boom(laws: dict[str, Surface]) -> Boom:
     return Boom(NODE_MASSES, tuple(links), base="free", base_mass=BASE_MASS, g=G)
 
 
-def identify_seed(seed: int, quick: bool = True, cutoff: float = 1000.0
+def identify_seed(seed: int, quick: bool = True, cutoff: float = 1000.0,
+                  deconvolve: bool = True
                   ) -> tuple[dict[str, Surface], dict[str, ParameterCovariance], dict[str, Surface]]:
     """The three joints identified from rig records of one seed: laws, covariances, truths.
 
@@ -68,7 +70,10 @@ def identify_seed(seed: int, quick: bool = True, cutoff: float = 1000.0
     their seeds moved by ``seed`` (seed 0 is not the study's own seeds); ``cutoff`` [Hz] is
     the instruments' anti-alias filter (the study's 1 kHz at 2 kHz sampling biases a
     stiffening joint's linear stiffness by about +0.37 %, measured without noise; 3 kHz by
-    +0.04 %).
+    +0.04 %).  With ``deconvolve`` the filter is declared, as a lab knows its instruments'
+    filters, and removed from the channels before the fit
+    (:func:`joints.measure.calibration.nominal_calibration`; the channels are synchronous
+    and exact here, so nothing else is corrected).
     """
     duration = 1.0 if quick else 4.0
     ramp = 1.0 if quick else 2.0
@@ -80,8 +85,12 @@ def identify_seed(seed: int, quick: bool = True, cutoff: float = 1000.0
                                  cutoff=cutoff)
         run = run_rig(rig, RampedSine(amplitude=spec["drive"], frequency=20.0, ramp_period=ramp),
                       inst, fs=RIG_FS, duration=duration, seed=200_000 + 10 * seed + i)
+        cal = None
+        if deconvolve:
+            chans = [c for c in ("force", "x", "v", "a") if getattr(run.record, c) is not None]
+            cal = nominal_calibration(chans, antialias=inst.x.filter)
         ident = identify(run.record, mass=RIG_MASS, terms=spec["terms"], grid=grid,
-                         fit_cells=False)
+                         fit_cells=False, calibration=cal, refine_delay=False)
         assert ident.joint.surface is not None and ident.joint.covariance is not None
         laws[name] = ident.joint.surface
         covs[name] = ident.joint.covariance
@@ -104,9 +113,9 @@ class SeedResult:
 
 
 def run_seed(seed: int, quick: bool = True, mc_draws: int = 0,
-             cutoff: float = 1000.0) -> SeedResult:
+             cutoff: float = 1000.0, deconvolve: bool = True) -> SeedResult:
     """Identify, propagate, and return the intervals of :data:`OUTPUTS` for one seed."""
-    laws, covs, _ = identify_seed(seed, quick, cutoff)
+    laws, covs, _ = identify_seed(seed, quick, cutoff, deconvolve)
     boom = build_boom(laws)
     params = boom_parameters(boom, _link_covariances(covs))
     fn = functools.partial(earth_orbit_outputs, n_modes=2)

@@ -82,7 +82,9 @@ from numpy.typing import ArrayLike, NDArray
 from joints.errors import InputError, NumericalError
 from joints.io.files import write_json
 from joints.io.record import CHANNELS, Record
+from joints.measure.antialias import filter_from_dict, filter_to_dict
 from joints.measure.channels import uniform_dt
+from joints.measure.instruments import BesselFilter
 
 Array = NDArray[np.float64]
 FORMAT = "forcestate/calibration"
@@ -99,6 +101,15 @@ JACKKNIFE_GROUPS = 10
 #: ``calibrate(method="auto")`` leaves the spectral fit for the time-domain one above this
 #: reduced chi-square (about 1.5 on broadband random records; 18 on a three-tone multisine)
 WELCH_CHI2_MAX = 4.0
+#: ``"auto"`` uses the spectral fit only for a stationary drive: the power-weighted scatter of
+#: the Welch segments' centroid frequencies, over the spread of the averaged spectrum, at most
+#: this (measured: 0.06-0.16 for random drives of 4-20 s, 0.92-1.0 for sweeps and stepped
+#: sines, whose segments each see a different part of the band)
+WELCH_MAX_CENTROID_DRIFT = 0.4
+#: ... and a broadband one: the averaged spectrum's participation ratio (effective number of
+#: excited bins) at least this (measured: 93-380 for random drives of 4-20 s, 2-8 for
+#: multisines of three tones, whose few bins leave the phase slope to leakage)
+WELCH_MIN_BINS = 50.0
 
 
 # ----------------------------------------------------------------------------- shifting
@@ -187,6 +198,9 @@ class Calibration:
         bins used, their frequency span, rms of the normalised residual), ``n_bins``,
         ``n_averages``
     source : str             the calibration record
+    antialias : BesselFilter or None   the anti-alias filter of every channel, declared by
+        the user; :func:`apply_calibration` removes it (:mod:`joints.measure.antialias`),
+        which a nonlinear law needs (a common filter does not commute with it)
     """
 
     delay: Mapping[str, float]
@@ -202,8 +216,12 @@ class Calibration:
     band: tuple[float, float] = (0.0, 0.0)
     quality: Mapping[str, Any] = field(default_factory=dict, compare=False)
     source: str = "<memory>"
+    antialias: BesselFilter | None = None
 
     def __post_init__(self) -> None:
+        if self.antialias is not None and not isinstance(self.antialias, BesselFilter):
+            raise InputError(f"calibration: antialias must be a BesselFilter or None, got "
+                             f"{self.antialias!r}")
         chans = set(self.delay)
         for name in ("gain", "delay_std", "gain_std"):
             if set(getattr(self, name)) != chans:
@@ -242,7 +260,8 @@ class Calibration:
                 "support": {"k": self.support_k, "k_std": self.support_k_std,
                             "c": self.support_c, "c_std": self.support_c_std},
                 "band": list(self.band), "quality": _jsonable(self.quality),
-                "source": self.source}
+                "source": self.source,
+                "antialias": None if self.antialias is None else filter_to_dict(self.antialias)}
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any], source: str = "<dict>") -> Calibration:
@@ -263,13 +282,15 @@ class Calibration:
                              f"(missing {exc})") from None
         sup = d.get("support", {}) or {}
         band = d.get("band", [0.0, 0.0])
+        aa = d.get("antialias")
+        antialias = None if aa is None else filter_from_dict(aa, source)
         try:
             return cls(**cols, reference=d.get("reference", "x"),
                        proof_mass=float(d.get("proof_mass", float("nan"))),
                        support_k=float(sup.get("k", 0.0)), support_k_std=float(sup.get("k_std", 0.0)),
                        support_c=float(sup.get("c", 0.0)), support_c_std=float(sup.get("c_std", 0.0)),
                        band=(float(band[0]), float(band[1])), quality=dict(d.get("quality", {})),
-                       source=str(d.get("source", source)))
+                       source=str(d.get("source", source)), antialias=antialias)
         except InputError as exc:
             raise InputError(f"{source}: {exc}") from None
         except (TypeError, ValueError, IndexError) as exc:
@@ -286,6 +307,30 @@ def _jsonable(obj: Any) -> Any:
     if isinstance(obj, np.integer):
         return int(obj)
     return obj
+
+
+def nominal_calibration(channels: tuple[str, ...] | list[str] = CHANNELS, *,
+                        antialias: BesselFilter | None = None,
+                        source: str = "<declared>") -> Calibration:
+    """A calibration of channels known to be synchronous and exact (delays 0, gains 1), that
+    only removes a declared anti-alias filter ``antialias`` from every channel.
+
+    Parameters
+    ----------
+    channels : sequence of str   among force, x, v, a
+    antialias : BesselFilter or None
+    source : str
+    """
+    chans = [c for c in CHANNELS if c in channels]
+    bad = [c for c in channels if c not in CHANNELS]
+    if bad or not chans:
+        raise InputError(f"nominal_calibration: channels must be among {', '.join(CHANNELS)}, "
+                         f"got {list(channels)!r}")
+    ref = next(c for c in REFERENCE_ORDER if c in chans)
+    zero = {c: 0.0 for c in chans}
+    return Calibration(delay=zero, gain={c: 1.0 for c in chans}, delay_std=zero,
+                       gain_std=zero, reference=ref, source=source, antialias=antialias,
+                       quality={"method": "declared"})
 
 
 def save_calibration(cal: Calibration, path: str | os.PathLike[str]) -> None:
@@ -610,17 +655,21 @@ def calibrate(cal_record: Record, proof_mass: float, *, reference: str | None = 
               reference_gain: float = 1.0, reference_gain_std: float = 0.0,
               band: tuple[float, float] | None = None, nperseg: int | None = None,
               min_coherence: float = 0.8, support: bool = True,
-              method: str = "auto") -> Calibration:
+              method: str = "auto", antialias: BesselFilter | None = None) -> Calibration:
     """Relative delays and gains of the channels of a proof-mass calibration record.
 
     Two estimators: ``"welch"``, the coherence-weighted spectral fit of this module (for a
     broadband random drive), and ``"time"``, the time-domain joint fit of
     :mod:`joints.measure.calibration_fit` (any drive of more than one frequency: multisine,
-    sweep, stepped sines, random).  ``"auto"`` tries the spectral fit and falls back to the
-    time-domain one when it fails or its reduced chi-square exceeds :data:`WELCH_CHI2_MAX`
-    (a drive of a few tones leaves it few coherent bins, and leakage then biases it);
-    ``quality["method"]`` says which was used and ``quality["warnings"]`` what the user must
-    be told.
+    sweep, stepped sines, random).  ``"auto"`` decides from the drive itself
+    (:func:`drive_character`): the spectral fit needs a stationary drive (every Welch segment
+    sees the same spectrum; a sweep or stepped sines put each frequency in one or two
+    segments, so the coherences, the weights and the jackknife are computed from far fewer
+    averages than they assume) and a broadband one (a few tones leave few coherent bins, and
+    leakage then biases the phase slope).  Otherwise, or when the spectral fit fails or its
+    reduced chi-square exceeds :data:`WELCH_CHI2_MAX`, the time-domain fit is used;
+    ``quality["method"]`` says which was used, ``quality["drive"]`` what was measured, and
+    ``quality["warnings"]`` what the user must be told.
 
     Parameters
     ----------
@@ -640,6 +689,10 @@ def calibrate(cal_record: Record, proof_mass: float, *, reference: str | None = 
     min_coherence : float   squared coherence a bin needs to enter a comparison
     support : bool   estimate a support stiffness and damping of the proof mass (else 0)
     method : str   ``"auto"``, ``"welch"`` or ``"time"``
+    antialias : BesselFilter or None   the anti-alias filter of every channel (the same on
+        each, as the paper's), declared: kept in the calibration, which then removes it when
+        applied.  A filter common to every channel leaves the relative delays and gains
+        unchanged, so they are estimated as without it.
 
     Returns
     -------
@@ -652,9 +705,31 @@ def calibrate(cal_record: Record, proof_mass: float, *, reference: str | None = 
     """
     if method not in ("auto", "welch", "time"):
         raise InputError(f"method must be 'auto', 'welch' or 'time', got {method!r}")
+    if antialias is not None:
+        if not isinstance(antialias, BesselFilter):
+            raise InputError(f"antialias must be a BesselFilter or None, got {antialias!r}")
+        cal = calibrate(cal_record, proof_mass, reference=reference,
+                        reference_gain=reference_gain, reference_gain_std=reference_gain_std,
+                        band=band, nperseg=nperseg, min_coherence=min_coherence,
+                        support=support, method=method)
+        return dataclasses.replace(cal, antialias=antialias)
     if method == "time":
         return _calibrate_time(cal_record, proof_mass, reference, reference_gain,
                                reference_gain_std, band, support, [])
+    drive = None
+    if method == "auto" and isinstance(cal_record, Record):
+        drive = drive_character(cal_record, nperseg=nperseg, band=band)
+        if drive is not None and not (drive["centroid_drift"] <= WELCH_MAX_CENTROID_DRIFT
+                                      and drive["bins"] >= WELCH_MIN_BINS):
+            why = ("not stationary (Welch segments' centroid frequencies scatter by "
+                   f"{drive['centroid_drift']:.2f} of the spectrum's spread)"
+                   if drive["centroid_drift"] > WELCH_MAX_CENTROID_DRIFT else
+                   f"not broadband ({drive['bins']:.3g} effective frequency bins)")
+            cal = _calibrate_time(cal_record, proof_mass, reference, reference_gain,
+                                  reference_gain_std, band, support, [])
+            return dataclasses.replace(cal, quality={
+                **cal.quality, "drive": drive,
+                "method_reason": f"the drive is {why}: time-domain fit"})
     try:
         cal = _calibrate_welch(cal_record, proof_mass, reference=reference,
                                reference_gain=reference_gain,
@@ -676,8 +751,77 @@ def calibrate(cal_record: Record, proof_mass: float, *, reference: str | None = 
     if chi2 > WELCH_CHI2_MAX:
         warns.append(f"calibration record {cal.source}: reduced chi-square {chi2:.3g} of the "
                      "spectral fit (far above 1): its gains and delays are not to be trusted")
+    extra = {"drive": drive} if drive is not None else {}
     return dataclasses.replace(cal, quality={**cal.quality, "method": "welch",
-                                             "warnings": warns})
+                                             "warnings": warns, **extra})
+
+
+def drive_character(cal_record: Record, *, nperseg: int | None = None,
+                    band: tuple[float, float] | None = None) -> dict[str, float] | None:
+    """How stationary and how broadband a calibration record's drive is.
+
+    The drive is the force channel (else the acceleration, velocity or displacement), cut
+    in the Welch segments of the spectral fit (Hann, 50 % overlap, linear detrend).  With
+    ``P_s(f)`` the power of segment ``s`` and ``P(f)`` their mean, over the band:
+
+    - ``centroid_drift``: the power-weighted standard deviation over the segments of their
+      centroid frequencies, over the spread (standard deviation) of ``P``: near 0 for a
+      stationary drive (random, multisine), near 1 for a sweep or stepped sines;
+    - ``bins``: the participation ratio ``(sum P)^2 / sum P^2``, the effective number of
+      excited bins: hundreds for a broadband drive, a few per tone for a multisine.
+
+    Parameters
+    ----------
+    cal_record : Record
+    nperseg : int or None   Welch segment length (default: that of :func:`calibrate`)
+    band : (float, float) or None  [Hz]   (default: from the third bin to 0.2 fs)
+
+    Returns
+    -------
+    dict with ``centroid_drift``, ``bins``, ``segments``; None when the record is too short
+    for four segments or the drive has no power in the band
+    """
+    from scipy.signal import detrend
+
+    name = next((c for c in ("force", "a", "v", "x") if getattr(cal_record, c) is not None),
+                None)
+    if name is None:
+        return None
+    y = np.asarray(getattr(cal_record, name), dtype=float)
+    dt = uniform_dt(cal_record.t, cal_record.source)
+    fs, n = 1.0 / dt, y.size
+    seg = _default_nperseg(fs, n) if nperseg is None else int(nperseg)
+    step = max(seg // 2, 1)
+    nseg = (n - seg) // step + 1 if n >= seg else 0
+    if nseg < 4:
+        return None
+    lo, hi = (3 * fs / seg, 0.2 * fs) if band is None else (float(band[0]), float(band[1]))
+    win = np.hanning(seg + 2)[1:-1]
+    f = np.fft.rfftfreq(seg, dt)
+    sel = (f >= lo) & (f <= hi) & (f > 0)
+    idx = (np.arange(nseg) * step)[:, None] + np.arange(seg)
+    p = np.abs(np.fft.rfft(detrend(y[idx], axis=1) * win, axis=1)[:, sel]) ** 2
+    f = f[sel]
+    pm = p.mean(axis=0)
+    tot = float(pm.sum())
+    if not tot > 0:
+        return None
+    mu = float(np.sum(f * pm) / tot)
+    spread = math.sqrt(float(np.sum((f - mu) ** 2 * pm) / tot))
+    ps = p.sum(axis=1)
+    cent = (p @ f) / np.maximum(ps, 1e-300)
+    w = ps / ps.sum()
+    drift = math.sqrt(float(np.sum(w * (cent - mu) ** 2))) / spread if spread > 0 else 0.0
+    return {"centroid_drift": drift, "bins": tot ** 2 / float(np.sum(pm ** 2)),
+            "segments": float(nseg)}
+
+
+def _default_nperseg(fs: float, n: int) -> int:
+    """Welch segment length: about 2 s of record, at least 8 segments (down to 64 samples)."""
+    nperseg = 1 << int(round(math.log2(2.0 * fs)))
+    while nperseg > 64 and (n - nperseg) // (nperseg // 2) + 1 < 8:
+        nperseg //= 2
+    return nperseg
 
 
 def _calibrate_time(cal_record: Record, proof_mass: float, reference: str | None,
@@ -743,9 +887,7 @@ def _calibrate_welch(cal_record: Record, proof_mass: float, *, reference: str | 
     fs = 1.0 / dt
     n = cal_record.n
     if nperseg is None:
-        nperseg = 1 << int(round(math.log2(2.0 * fs)))
-        while nperseg > 64 and (n - nperseg) // (nperseg // 2) + 1 < 8:
-            nperseg //= 2
+        nperseg = _default_nperseg(fs, n)
     if isinstance(nperseg, bool) or not isinstance(nperseg, int) or not 16 <= nperseg <= n:
         raise InputError(f"nperseg must be an integer in 16..{n} (the record length), got "
                          f"{nperseg!r}")
@@ -843,9 +985,12 @@ def _calibrate_welch(cal_record: Record, proof_mass: float, *, reference: str | 
 def apply_calibration(record: Record, cal: Calibration, *, trim: bool = True) -> Record:
     """The record with every channel advanced by its delay and divided by its gain.
 
-    ``corrected_c(t) = m_c(t + tau_c) / g_c`` (:func:`shift`).  The samples at both ends that
-    a shift could not compute from data (the largest :func:`shift_margin` over the channels)
-    are trimmed when ``trim`` (the default); ``meta["calibration"]`` records what was done.
+    ``corrected_c(t) = m_c(t + tau_c) / g_c`` (:func:`shift`), after removing the declared
+    anti-alias filter ``cal.antialias`` when there is one
+    (:func:`joints.measure.antialias.deconvolve`).  The samples at both ends that the
+    corrections could not compute from data (the largest :func:`shift_margin` over the
+    channels, plus the deconvolution's) are trimmed when ``trim`` (the default);
+    ``meta["calibration"]`` records what was done.
 
     Parameters
     ----------
@@ -866,12 +1011,21 @@ def apply_calibration(record: Record, cal: Calibration, *, trim: bool = True) ->
         raise InputError(f"{record.source}: the calibration ({cal.source}) has no delay and "
                          f"gain for channel(s) {missing}")
     dt = uniform_dt(record.t, record.source)
-    changes = {c: shift(getattr(record, c), -cal.delay[c], dt) / cal.gain[c] for c in present}
+    raw = {c: np.asarray(getattr(record, c), dtype=float) for c in present}
     margin = max(shift_margin(cal.delay[c], dt) for c in present)
+    if cal.antialias is not None:
+        from joints.measure import antialias as aa
+
+        raw = {c: aa.deconvolve(y, dt, cal.antialias) for c, y in raw.items()}
+        margin += aa.margin(cal.antialias, dt)
+    changes = {c: (shift(raw[c], -cal.delay[c], dt) if cal.delay[c] != 0.0 else raw[c])
+               / cal.gain[c] for c in present}
     note = {"source": cal.source, "reference": cal.reference,
             "delay": {c: cal.delay[c] for c in present},
             "gain": {c: cal.gain[c] for c in present},
             "trimmed_samples": [margin, margin] if trim else [0, 0]}
+    if cal.antialias is not None:
+        note["antialias_removed"] = filter_to_dict(cal.antialias)
     out = record.replace(**changes, meta={**record.meta, "calibration": note})
     if trim:
         if 2 * margin >= out.n:
