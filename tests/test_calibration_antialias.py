@@ -74,10 +74,8 @@ def test_calibration_file_keeps_the_declared_filter(tmp_path):
         Calibration.from_dict(d, source="cal.json")
 
 
-def _cubic_k_error(deconvolve_filter: bool, cutoff: float) -> float:
+def _cubic_run(cutoff: float):
     from cases.boom import JOINTS, RIG_FS, RIG_MASS
-
-    from joints.identify.pipeline import identify
     from joints.measure.instruments import paper_instruments
     from joints.rig import Rig, run_rig
     from joints.rig.drives import RampedSine
@@ -86,8 +84,16 @@ def _cubic_k_error(deconvolve_filter: bool, cutoff: float) -> float:
     rig = Rig(mass=RIG_MASS).attach(*spec["elements"])
     inst = paper_instruments(5, max_delay=0.0, gain_error=0.0, cutoff=cutoff, noise_rel=0.0,
                              accel_drift=None)
-    run = run_rig(rig, RampedSine(amplitude=spec["drive"], frequency=20.0, ramp_period=1.0),
-                  inst, fs=RIG_FS, duration=1.0, seed=3)
+    return run_rig(rig, RampedSine(amplitude=spec["drive"], frequency=20.0, ramp_period=1.0),
+                   inst, fs=RIG_FS, duration=1.0, seed=3), inst
+
+
+def _cubic_k_error(deconvolve_filter: bool, cutoff: float) -> float:
+    from cases.boom import JOINTS, RIG_MASS
+    from joints.identify.pipeline import identify
+
+    spec = JOINTS["cubic"]
+    run, inst = _cubic_run(cutoff)
     chans = [c for c in ("force", "x", "v", "a") if getattr(run.record, c) is not None]
     cal = nominal_calibration(chans, antialias=inst.x.filter) if deconvolve_filter else None
     ident = identify(run.record, mass=RIG_MASS, terms=spec["terms"], grid=12,
@@ -111,3 +117,23 @@ def test_nominal_calibration_checks_its_channels():
     cal = nominal_calibration(("x", "force"))
     assert cal.reference == "x" and cal.antialias is None
     assert dataclasses.replace(cal, antialias=BesselFilter(500.0)).antialias.cutoff == 500.0
+
+
+def test_identify_cli_removes_a_declared_filter(tmp_path, capsys):
+    from cases.cli import main
+    from joints.io.jointfile import load_joint
+    from joints.io.recordio import save_record
+
+    run, _ = _cubic_run(1000.0)
+    save_record(run.record, tmp_path / "r.npz")
+    code = main(["identify", str(tmp_path / "r.npz"), "--mass", "2", "--terms", "linear,cubic",
+                 "--antialias", "bessel:4:1000", "-o", str(tmp_path / "j.json")])
+    assert code == 0
+    k = load_joint(tmp_path / "j.json").surface.terms[0].k
+    assert k == pytest.approx(run.truth.surface.terms[0].k, rel=3e-4)
+    capsys.readouterr()
+    code = main(["identify", str(tmp_path / "r.npz"), "--mass", "2", "--antialias",
+                 "bessel:4", "-o", str(tmp_path / "j2.json")])
+    err = capsys.readouterr().err
+    assert code == 2 and "--antialias" in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "j2.json").exists()

@@ -181,6 +181,14 @@ def _run(args: argparse.Namespace) -> int:
     fs = number("--fs", args.fs, positive=True, unit="Hz")
     columns = parse_columns(args.columns)
     band = _band(args.band)
+    antialias = None
+    if args.antialias is not None:
+        from joints.measure.antialias import parse_filter
+
+        try:
+            antialias = parse_filter(args.antialias)
+        except InputError as exc:
+            raise InputError(f"--antialias: {exc}") from None
     if args.calibration is not None and cal_mass is None:
         raise InputError("--calibration needs --cal-mass (the proof mass in kg)")
     if args.cal_mass is not None and args.calibration is None:
@@ -215,14 +223,22 @@ def _run(args: argparse.Namespace) -> int:
     if args.calibration is not None:
         from joints.measure.calibration import calibrate
 
-        calibration = calibrate(load_record(args.calibration, fs=fs, columns=columns), cal_mass)
+        calibration = calibrate(load_record(args.calibration, fs=fs, columns=columns), cal_mass,
+                                antialias=antialias)
+    elif antialias is not None:
+        from joints.measure.calibration import nominal_calibration
+
+        calibration = nominal_calibration([c for c in ("force", "x", "v", "a")
+                                           if getattr(record, c) is not None],
+                                          antialias=antialias)
     progress = None
     if not args.json and sys.stderr.isatty():
         def progress(msg: str) -> None:
             print(f"  .. {msg}", file=sys.stderr, flush=True)
     ident = identify(record, mass=mass, calibration=calibration, terms=terms, grid=grid,
                      min_count=args.min_count, drift=not args.no_drift,
-                     derivatives=args.derivatives, band=band, progress=progress)
+                     derivatives=args.derivatives, band=band, progress=progress,
+                     refine_delay=args.calibration is not None)
     for w in ident.warnings:
         print(f"warning: {w}", file=sys.stderr)
     ref = None
@@ -323,6 +339,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--calibration", metavar="CAL",
                    help="calibration record of a proof mass (delays and gains of the channels)")
     p.add_argument("--cal-mass", metavar="M0", help="proof mass of the calibration record [kg]")
+    p.add_argument("--antialias", metavar="bessel:ORDER:CUTOFF[:NORM]",
+                   help="the anti-alias filter of every channel (cutoff in Hz; norm mag, phase "
+                        "or delay, default mag), removed from the channels before the fit: a "
+                        "filter common to every channel biases a nonlinear law")
     p.add_argument("--terms", default="linear",
                    help="comma-separated term types, or 'auto' (default: linear)")
     p.add_argument("--grid", default="20", help="map cells: N or NXxNV (default 20, the paper's)")

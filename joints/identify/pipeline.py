@@ -212,7 +212,8 @@ def measured_noise(raw: Record, prepared: Record) -> tuple[float, float]:
     A measured channel's from the white floor of its raw spectrum
     (:func:`joints.measure.differentiators.channel_band`); a velocity derived from ``x``
     carries the noise of ``x`` times the differentiator's noise gain; an integrated channel
-    is taken as noise-free (integration smooths).
+    is taken as noise-free (integration smooths).  Channels deconvolved from a declared
+    anti-alias filter carry its :func:`joints.measure.antialias.noise_gain`.
     """
     from joints.measure.channels import uniform_dt
     from joints.measure.differentiators import channel_band
@@ -233,6 +234,13 @@ def measured_noise(raw: Record, prepared: Record) -> tuple[float, float]:
         sv = sx * float(gain) if gain is not None else 0.0
     if raw.x is None:
         sx = 0.0
+    removed = prepared.meta.get("calibration", {}).get("antialias_removed")
+    if removed is not None:
+        # the channels were deconvolved from a declared anti-alias filter: their noise too
+        from joints.measure.antialias import filter_from_dict, noise_gain
+
+        gain = noise_gain(filter_from_dict(removed, raw.source), dt)
+        sx, sv = sx * gain, (sv * gain if raw.v is not None else sv)
     return sx, sv
 
 

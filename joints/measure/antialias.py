@@ -136,6 +136,20 @@ def correction_response(filt: BesselFilter, dt: float, f: ArrayLike) -> NDArray[
     return np.asarray(filt.response(fa) * fir * np.exp(2j * np.pi * fa * tau0))
 
 
+def noise_gain(filt: BesselFilter, dt: float) -> float:
+    """Standard deviation of white noise after :func:`deconvolve`, over that before [-].
+
+    The noise a channel adds after its filter is white; the deconvolution raises it where
+    ``|H| < 1`` (1.13 for a 4-pole Bessel filter at the Nyquist frequency, measured), and a
+    fit that models the noise (the kinks' smoothing) must know it.
+    """
+    taps = _taps(filt, dt)
+    spec = np.fft.rfft(taps, 1 << max(12, int(math.ceil(math.log2(8 * taps.size)))))
+    w = np.ones(spec.size)
+    w[0] = w[-1] = 0.5  # the one-sided grid's end points count half
+    return float(math.sqrt(np.sum(w * np.abs(spec) ** 2) / np.sum(w)))
+
+
 def margin(filt: BesselFilter, dt: float) -> int:
     """Samples at each end of a :func:`deconvolve` result not computed from data alone."""
     from joints.measure.calibration import shift_margin
