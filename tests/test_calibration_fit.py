@@ -54,8 +54,12 @@ def test_auto_keeps_the_spectral_fit_for_a_random_drive():
     drive = cal.quality["drive"]
     assert cal.quality["method"] == "welch", drive
     assert drive["centroid_drift"] < WELCH_MAX_CENTROID_DRIFT and drive["bins"] > WELCH_MIN_BINS
+    # the default random drive (5 N rms over 2-200 Hz) is weaker per frequency than the
+    # multisine: 4 s give delays to about 5 us (measured: errors 0.2-6.3 us, standard errors
+    # 2.2-6.8 us over seeds 1-3), so the check is on the uncertainty
     td = inst.total_delays
-    assert max(abs(cal.delay[c] - (td[c] - td["x"])) for c in ("v", "a", "force")) < DELAY_ABS
+    for c in ("v", "a", "force"):
+        assert abs(cal.delay[c] - (td[c] - td["x"])) < 3 * cal.delay_std[c], c
 
 
 def test_drive_character_tells_sweeps_and_tones_from_random():
@@ -72,6 +76,21 @@ def test_drive_character_tells_sweeps_and_tones_from_random():
     assert chars["sweep"]["centroid_drift"] > WELCH_MAX_CENTROID_DRIFT, chars
     assert chars["stepped"]["centroid_drift"] > WELCH_MAX_CENTROID_DRIFT, chars
     assert chars["multisine"]["bins"] < WELCH_MIN_BINS, chars
+
+
+def test_a_low_frequency_drive_reports_its_weak_delays():
+    # at 2-7 Hz a 1 us delay turns the phase by 4.4e-5 rad or less: the delays come out
+    # several us off (measured 0.6-4.7 us over seeds 1-3) and the standard errors must say so
+    inst = paper_instruments(seed=1)
+    drive = Multisine((3.0, 3.0, 3.0), (2.0, 4.0, 7.0), (0.0, 1.0, 2.0))
+    run = calibration_run(inst, FS, DURATION, 1, proof_mass=1.0, excitation=drive)
+    cal = calibrate(run.record, 1.0)
+    assert cal.quality["method"] == "time"
+    td = inst.total_delays
+    for c in ("v", "a", "force"):
+        err = cal.delay[c] - (td[c] - td["x"])
+        assert cal.delay_std[c] > 2e-6, cal.delay_std  # not the 0.5-1 us of a 23-150 Hz drive
+        assert abs(err) < 4 * cal.delay_std[c], (c, err, cal.delay_std[c])
 
 
 def test_single_sine_is_refused_with_the_reason():

@@ -76,6 +76,8 @@ def test_rig_identified_boom_joints_cover_the_1g_modes():
     res = assess([run_seed(s, quick=True) for s in range(30)], truth())
     for k in ("earth.mode[1].frequency", "earth.mode[2].frequency"):
         row = res["outputs"][k]
-        # 30 seeds: 0.9 +- 0.055; the orbit modes are biased by the rig chain (not asserted)
+        # 30 seeds: 0.9 +- 0.055.  The orbit modes are not asserted: they rest on the bumper
+        # joint's linear k, whose estimates scatter 2.5-3x their reported standard error
+        # (k, gap and contact stiffness trade along one valley; measured over 10 seeds)
         assert 0.75 <= row["delta"]["coverage"] <= 1.0, (k, row)
         assert 1 / 1.5 < row["delta"]["width_over_spread"] < 1.5, (k, row)

@@ -47,8 +47,12 @@ exceeds :data:`MAX_DELAY_STD_PERIODS` of the top period is refused too.  A reduc
 above :data:`CHI2_WARN` is reported in ``warnings``.
 
 Measured (see tests/test_calibration_fit.py): rig chains (``paper_instruments``, delays to
-0.5 ms, Bessel 1 kHz filters, 0.5 % noise), 4 s at 5 kHz of a proof mass under a multisine,
-a sweep and stepped sines: delays within 2 us.
+0.5 ms, Bessel 1 kHz filters, 0.5 % noise), 4 s at 2 and 5 kHz of a proof mass under a
+multisine (23-150 Hz), a sweep (10-200 Hz) and stepped sines (20-200 Hz): delays within
+1.5 us over seeds 1-3.  Drives confined to 2-7 Hz (multisine, sweep) or stepped sines of
+5-20 Hz: errors up to 6.5 us with reported standard errors of 1-8 us (z within +-1.6 but
+one -2.9 over 36 delays): a delay turns the phase by ``w tau``, 4.4e-5 rad for 1 us at
+7 Hz, which 0.5 % noise over 4 s cannot resolve better; the reported uncertainty says so.
 """
 
 from __future__ import annotations
