@@ -73,7 +73,12 @@ def identify_seed(seed: int, quick: bool = True, cutoff: float = 1000.0,
     +0.04 %).  With ``deconvolve`` the filter is declared, as a lab knows its instruments'
     filters, and removed from the channels before the fit
     (:func:`joints.measure.calibration.nominal_calibration`; the channels are synchronous
-    and exact here, so nothing else is corrected).
+    and exact here, so nothing else is corrected).  Measured on the same 40 seeds, removing
+    the filter takes the bias of the 1 g modes from -0.39 / -0.31 to -0.26 / -0.19 seed
+    standard deviations and of the first orbit mode from +0.81 to -0.36, but widens the
+    scatter of the orbit modes (interval width over scatter 0.88 / 0.75 -> 0.55 / 0.51):
+    the bumper joint's linear stiffness, on which they rest, scatters more once the noise
+    near the Nyquist frequency is raised by the deconvolution.
     """
     duration = 1.0 if quick else 4.0
     ramp = 1.0 if quick else 2.0

@@ -12,6 +12,12 @@ at 20 Hz, no noise, filters of 1 kHz on every channel at 2 kHz sampling: ``k`` +
 (filters at 3 kHz: +0.03 %; deconvolved by this module: -0.004 %).  The same filter on
 one channel only (not common) biases ``k`` by 0.7-4 %.
 
+Cost.  Noise added after the filter is raised where ``|H| < 1`` (:func:`noise_gain`: 1.13
+in standard deviation for a filter at the Nyquist frequency).  A law whose estimate rests
+on content near Nyquist pays for it: the boom study's bumper joint (impacts), identified
+with 0.5 % noise, scatters more in ``k`` and ``gap`` with the filter removed than with it
+kept (measured over 8 seeds: z-score rms of ``k`` 3.65 against 2.21).
+
 How.  With the filter's response ``H(f)`` and its DC group delay ``tau_0``, the channel is
 ``Y = H S``; ``S = exp(j w tau_0) Y / E`` with ``E = H exp(j w tau_0)``, the excess over a
 pure delay (``|E| = |H|``, phase nearly 0 for a Bessel filter).  ``1 / E`` is applied by a
