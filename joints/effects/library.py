@@ -63,6 +63,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import minimize_scalar
 
 from joints.errors import InputError
+from joints.identify.heldout import BlockGram, block_spans, column_scale
 from joints.laws.surface import Surface
 from joints.laws.table import Table
 from joints.laws.terms import TERM_TYPES, Term
@@ -259,11 +260,10 @@ class _Problem:
     y: Array                   # force left to explain by the refitted columns [N]
     X0: Array                  # (n, p0) columns of the existing linear parameters
     names0: tuple[str, ...]    # their names: "term{i}.{param}" or an extra column's name
-    blocks: NDArray[np.intp]   # contiguous block of every sample, 0..folds-1
     folds: int
-    spans: tuple[slice, ...] = ()   # the blocks as slices (time is increasing)
-    gram0: tuple[Array, Array, Array, Array, Array] | None = None  # blocks' X0'X0, X0'y, y'y;
-    #                                                                   scale; scaled X0
+    spans: tuple[slice, ...]   # the contiguous held-out blocks (time is increasing)
+    gram0: BlockGram           # block sums of the existing columns (scaled to unit rms)
+    X0s: Array                 # the existing columns scaled as in gram0
 
 
 def _problem(x: ArrayLike, v: ArrayLike, force: ArrayLike, model: Surface | Table | None,
@@ -298,18 +298,10 @@ def _problem(x: ArrayLike, v: ArrayLike, force: ArrayLike, model: Surface | Tabl
         cols.append(_arr1(col, f"column {name!r}", n))
         names.append(str(name))
     X0 = np.column_stack(cols) if cols else np.zeros((n, 0))
-    span = ta[-1] - ta[0]
-    blocks = np.minimum(((ta - ta[0]) / span * folds).astype(np.intp), folds - 1)
-    starts = np.searchsorted(blocks, np.arange(folds + 1))
-    spans = tuple(slice(int(starts[b]), int(starts[b + 1])) for b in range(folds))
-    s0 = np.sqrt(np.mean(X0 * X0, axis=0)) if X0.shape[1] else np.zeros(0)
-    s0 = np.where(s0 > 0, s0, 1.0)
-    X0s = X0 / s0
-    G00 = np.stack([X0s[sl].T @ X0s[sl] for sl in spans])
-    g0 = np.stack([X0s[sl].T @ ya[sl] for sl in spans])
-    yy = np.array([ya[sl] @ ya[sl] for sl in spans])
-    return _Problem(xa, va, ta, ya, X0, tuple(names), blocks, int(folds), spans,
-                    (G00, g0, yy, s0, X0s))
+    spans = block_spans(ta, folds)
+    s0 = column_scale(X0)
+    gram0 = BlockGram.of(X0, ya, spans, s0)
+    return _Problem(xa, va, ta, ya, X0, tuple(names), int(folds), spans, gram0, X0 / s0)
 
 
 def _candidate_columns(eff: Effect, nl: float | None, p: _Problem) -> Array:
@@ -356,61 +348,19 @@ class _CV:
     coef: Array             # fit on all data (scaled back)
 
 
-def _solve(G: Array, g: Array) -> Array:
-    if G.shape[0] == 0:
-        return np.zeros(0)
-    return np.asarray(np.linalg.lstsq(G, g, rcond=1e-11)[0], dtype=float)
-
-
 def _cv(X: Array, y: Array, p: _Problem) -> _CV:
-    """Held-out residual of ``y ~ X b``, each block predicted from a fit to the others."""
-    scale = np.sqrt(np.mean(X * X, axis=0)) if X.shape[1] else np.zeros(0)
-    scale = np.where(scale > 0, scale, 1.0)
-    Xs = X / scale
-    K = p.folds
-    G = np.zeros((K, Xs.shape[1], Xs.shape[1]))
-    g = np.zeros((K, Xs.shape[1]))
-    for b, rows in enumerate(p.spans):
-        Xb = Xs[rows]
-        G[b] = Xb.T @ Xb
-        g[b] = Xb.T @ y[rows]
-    Gt, gt = G.sum(0), g.sum(0)
-    resid = np.empty_like(y)
-    for b, rows in enumerate(p.spans):
-        coef = _solve(Gt - G[b], gt - g[b])
-        resid[rows] = y[rows] - Xs[rows] @ coef
-    coef_all = _solve(Gt, gt) / scale
-    return _CV(float(resid @ resid), resid, coef_all)
+    """Held-out residual of ``y ~ X b``, each block predicted from a fit to the others
+    (:class:`joints.identify.heldout.BlockGram`)."""
+    gram = BlockGram.of(X, y, p.spans)
+    resid = gram.residual(X, y)
+    return _CV(float(resid @ resid), resid, gram.coef())
 
 
 def _cv_sse(C: Array, p: _Problem) -> float:
-    """Held-out sum of squares of ``y ~ [X0, C] b`` from block Gram matrices (fast search).
-
-    ``S_b = y_b'y_b - 2 b'g_b + b'G_b b`` with ``b`` fitted on the other blocks; the existing
-    columns' blocks are formed once per problem, only the candidate's cross terms here.
-    """
-    assert p.gram0 is not None
-    G00, g0, yy, _, X0s = p.gram0
-    sc = np.sqrt(np.mean(C * C, axis=0))
-    sc = np.where(sc > 0, sc, 1.0)
-    Cs = C / sc
-    K, p0, pc = p.folds, G00.shape[1], Cs.shape[1]
-    G = np.zeros((K, p0 + pc, p0 + pc))
-    g = np.zeros((K, p0 + pc))
-    for b, sl in enumerate(p.spans):
-        Cb = Cs[sl]
-        G[b, :p0, :p0] = G00[b]
-        G[b, :p0, p0:] = X0s[sl].T @ Cb
-        G[b, p0:, :p0] = G[b, :p0, p0:].T
-        G[b, p0:, p0:] = Cb.T @ Cb
-        g[b, :p0] = g0[b]
-        g[b, p0:] = Cb.T @ p.y[sl]
-    Gt, gt = G.sum(0), g.sum(0)
-    sse = 0.0
-    for b in range(K):
-        coef = _solve(Gt - G[b], gt - g[b])
-        sse += max(0.0, float(yy[b] - 2.0 * coef @ g[b] + coef @ G[b] @ coef))
-    return sse
+    """Held-out sum of squares of ``y ~ [X0, C] b`` from block Gram matrices (fast search):
+    the existing columns' blocks are formed once per problem, only the candidate's cross
+    terms here."""
+    return p.gram0.extended(p.X0s, C, p.y).sse()
 
 
 def _tau_int(r: Array) -> float:

@@ -4,7 +4,13 @@ on held-out time blocks.
 Candidates (:data:`CANDIDATES`) are added one at a time to a base model (``linear``).  Each
 model is scored by cross-validation over contiguous time blocks -- fit on all blocks but one,
 predict the one left out -- because neighbouring samples of a record are correlated and a
-random split would let a model fit the noise it is then tested on.  The score of a model with
+random split would let a model fit the noise it is then tested on.  The folds are computed
+from the blocks' Gram matrices (:mod:`joints.identify.heldout`, the scorer the effect library
+uses too), never by refitting on the samples.  A model's nonlinear parameters (a Coulomb
+microslip, a deadband gap, a Stribeck velocity) are fitted once to all the samples scored
+(:func:`joints.identify.fit.fit_surface`, the added term searched from the data's scale, the
+others started from their values in the accepted model) and held through the folds, where
+the linear parameters are refitted.  The score of a model with
 ``p`` parameters and held-out residual sum of squares ``RSS`` over ``n`` samples is
 
     BIC = n ln(RSS / n) + p ln(n),
@@ -36,8 +42,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from joints.errors import InputError, NumericalError
-from joints.identify.fit import fit_surface, resolve_terms
-from joints.laws.base import TERM_TYPES
+from joints.identify.fit import COND_LIMIT, fit_surface, resolve_terms
+from joints.identify.heldout import BlockGram, solve
+from joints.laws.base import TERM_TYPES, Term, term_labels
 
 Array = NDArray[np.float64]
 
@@ -118,18 +125,6 @@ class Selection:
                              "note": c.note} for c in self.ranking]}
 
 
-def _move(terms: tuple[str, ...], cand: str) -> tuple[str, ...] | None:
-    """The model a candidate makes of ``terms``: added, or in place of the law it refines
-    (None when that law is not in the model)."""
-    refines = TERM_TYPES[cand].REFINES
-    if refines is None:
-        return terms + (cand,)
-    if refines not in terms:
-        return None
-    i = terms.index(refines)
-    return terms[:i] + (cand,) + terms[i + 1:]
-
-
 def _added(old: tuple[str, ...], new: tuple[str, ...]) -> str:
     """The candidate that made ``new`` of ``old``."""
     extra = list(new)
@@ -149,29 +144,149 @@ def _finite(x: float) -> float | None:
     return float(x) if math.isfinite(x) else None
 
 
-def _score(terms: tuple[str, ...], x: Array, v: Array, f: Array, a: Array | None,
-           folds: Sequence[slice], step: int) -> Candidate:
-    n = x.size
-    sq = 0.0
-    n_params = 0
-    for k, test in enumerate(folds):
-        train = np.ones(n, bool)
-        train[test] = False
-        try:
-            fit = fit_surface(x[train], v[train], f[train], terms,
-                              a=None if a is None else a[train])
-        except (NumericalError, InputError) as exc:
-            return Candidate(terms, math.inf, math.inf, 0, step, f"fold {k + 1}: {exc}")
-        bad = [p for p in (t.problem() for t in fit.surface.terms) if p]
-        if bad:
-            return Candidate(terms, math.inf, math.inf, 0, step, f"fold {k + 1}: {bad[0]}")
-        n_params = len(fit.names)
-        pred = fit.predict(x[test], v[test], None if a is None else a[test])
-        r = f[test] - pred
-        sq += float(r @ r)
+@dataclass(frozen=True, eq=False)
+class _Data:
+    """The (strided) samples a selection scores models on, and their held-out blocks."""
+
+    x: Array
+    v: Array
+    f: Array
+    a: Array | None
+    spans: tuple[slice, ...]
+
+
+def _columns(terms: Sequence[Term], d: _Data) -> tuple[Array, list[str], list[int | None]]:
+    """The linear columns of ``terms`` (and the mass), their labels, and the term of each."""
+    cols: list[Array] = []
+    owner: list[int | None] = []
+    for i, t in enumerate(terms):
+        B = t.basis(d.x, d.v)
+        cols.append(B)
+        owner += [i] * B.shape[1]
+    if d.a is not None:
+        cols.append(d.a[:, None])
+        owner.append(None)
+    labels = [f"{lb}.{p}" for lb, t in zip(term_labels(terms), terms, strict=True)
+              for p in t.LINEAR] + (["mass"] if d.a is not None else [])
+    return np.concatenate(cols, axis=1), labels, owner
+
+
+def _fit_nonlinear(terms: list[Term], i: int, d: _Data) -> list[Term] | str:
+    """The model's nonlinear parameters fitted once to every sample scored.
+
+    The term just added (``terms[i]``) is searched from the data's scale as
+    :func:`joints.identify.fit.fit_surface` searches a type; the others start from their
+    values in the accepted model, and all are polished together.  Their values are then held
+    through the folds, where only the linear parameters are refitted (from block sums).
+    Returns the terms, or why the fit failed.
+    """
+    if not any(t.nonlinear_params for t in terms):
+        return terms
+    spec: list[Term | type[Term]] = [type(t) if j == i else t for j, t in enumerate(terms)]
+    try:
+        fit = fit_surface(d.x, d.v, d.f, spec, a=d.a)
+    except (NumericalError, InputError) as exc:
+        return str(exc)
+    return [t.replace(**{p: getattr(ft, p) for p in t.nonlinear_params})
+            for t, ft in zip(terms, fit.surface.terms, strict=True)]
+
+
+def _score(terms: Sequence[Term], d: _Data, step: int, new: int | None = None) -> Candidate:
+    """Held-out score of a model whose nonlinear parameters are set, from block sums.
+
+    Each block is predicted by the linear parameters fitted to the others
+    (:class:`joints.identify.heldout.BlockGram`); as in :func:`joints.identify.fit.fit_surface`,
+    a parameter that must be >= 0 and comes out negative in a fold is held at 0 there, and a
+    fold whose fit does not describe its mechanism (``Term.problem``) fails the model, and so
+    does a fold that holds every parameter of the term just added (``new``) at 0: there the
+    model is the one without it.
+    """
+    types = tuple(t.type for t in terms)
+    A, labels, owner = _columns(terms, d)
+    gram = BlockGram.of(A, d.f, d.spans)
+    Gt = gram.G.sum(0)
+    zero = [labels[j] for j in np.flatnonzero(np.diag(Gt) <= 0)]
+    if zero:
+        return Candidate(types, math.inf, math.inf, 0, step,
+                         f"column(s) {zero} are zero over the data")
+    dg = np.sqrt(np.diag(Gt))
+    ev = np.linalg.eigvalsh(Gt / np.outer(dg, dg))
+    cond = math.sqrt(ev[-1] / ev[0]) if ev[0] > 0 else math.inf
+    if not cond < COND_LIMIT:
+        return Candidate(types, math.inf, math.inf, 0, step,
+                         f"the columns are nearly collinear (condition number {cond:.3g})")
+    nonneg = np.array([o is not None and p in terms[o].NONNEGATIVE
+                       for o, p in zip(owner, (lb.partition(".")[2] for lb in labels),
+                                       strict=True)])
+    K, P = len(d.spans), A.shape[1]
+    coefs = np.zeros((K, P))
+    active_last = np.ones(P, bool)
+    for b in range(K):
+        active = np.ones(P, bool)
+        while True:
+            sub = gram.subset(active)
+            Gb, gb = sub.G.sum(0) - sub.G[b], sub.g.sum(0) - sub.g[b]
+            c = np.zeros(P)
+            c[active] = solve(Gb, gb)
+            neg = np.flatnonzero(nonneg & active & (c < 0))
+            if neg.size == 0:
+                break
+            active[neg[0]] = False
+            if not active.any():
+                return Candidate(types, math.inf, math.inf, 0, step,
+                                 f"fold {b + 1}: every parameter was held at 0")
+        if new is not None and not any(active[j] for j, o in enumerate(owner) if o == new):
+            return Candidate(types, math.inf, math.inf, 0, step,
+                             f"fold {b + 1}: every parameter of the added {terms[new].type} "
+                             "came out negative and was held at 0 (the data show no such "
+                             "effect)")
+        coefs[b] = c
+        active_last = active
+        values = c / gram.scale
+        for i, t in enumerate(terms):
+            lin = {p: float(values[j]) for j, (o, p) in enumerate(
+                zip(owner, (lb.partition(".")[2] for lb in labels), strict=True)) if o == i}
+            try:
+                bad = t.replace(**lin).problem()
+            except InputError as exc:
+                bad = str(exc)
+            if bad:
+                return Candidate(types, math.inf, math.inf, 0, step, f"fold {b + 1}: {bad}")
+    sq = gram.sse(coefs)
+    if gram.cancels(sq):   # a fit to rounding: the sums cancel, so take the samples
+        r = gram.residual(A, d.f, coefs)
+        sq = float(r @ r)
+    n = d.x.size
+    # parameters fitted: the linear ones left free, the nonlinear ones of terms that kept any
+    kept = {owner[j] for j in np.flatnonzero(active_last)}
+    n_params = int(active_last.sum()) + sum(len(t.nonlinear_params) for i, t in
+                                            enumerate(terms) if i in kept)
     rms = math.sqrt(sq / n)
     bic = n * math.log(max(sq, 1e-300) / n) + n_params * math.log(n)
-    return Candidate(terms, rms, bic, n_params, step)
+    return Candidate(types, rms, bic, n_params, step)
+
+
+def _start(base: Sequence[str], d: _Data) -> list[Term]:
+    """The base model's terms; nonlinear parameters fitted to every sample scored."""
+    terms, _ = resolve_terms(list(base))
+    if any(t.nonlinear_params for t in terms):
+        fit = fit_surface(d.x, d.v, d.f, list(base), a=d.a)
+        terms = list(fit.surface.terms)
+    return terms
+
+
+def _move_terms(terms: list[Term], cand: str) -> tuple[list[Term], int] | None:
+    """The model ``cand`` makes of ``terms`` and the index of its new term: added, or in
+    place of the law it refines."""
+    cls = TERM_TYPES[cand]
+    refines = cls.REFINES
+    if refines is None:
+        return terms + [cls()], len(terms)
+    types = [t.type for t in terms]
+    if refines not in types:
+        return None
+    i = types.index(refines)
+    return terms[:i] + [cls()] + terms[i + 1:], i
 
 
 def select_terms(x: ArrayLike, v: ArrayLike, f: ArrayLike, *, a: ArrayLike | None = None,
@@ -211,9 +326,15 @@ def select_terms(x: ArrayLike, v: ArrayLike, f: ArrayLike, *, a: ArrayLike | Non
     as_ = None if aa is None else aa[::stride]
     n = xs.size
     bounds = np.linspace(0, n, n_folds + 1).astype(int)
-    folds = [slice(b0, b1) for b0, b1 in zip(bounds[:-1], bounds[1:], strict=True)]
+    folds = tuple(slice(int(b0), int(b1)) for b0, b1 in zip(bounds[:-1], bounds[1:], strict=True))
+    d = _Data(xs, vs, fs, as_, folds)
 
-    current = _score(tuple(base), xs, vs, fs, as_, folds, 0)
+    try:
+        cur_terms = _start(base, d)
+    except (NumericalError, InputError) as exc:
+        raise NumericalError(f"select_terms: the base model {' + '.join(base)} cannot be "
+                             f"fitted ({exc})") from None
+    current = _score(cur_terms, d, 0)
     if not math.isfinite(current.rms):
         raise NumericalError(f"select_terms: the base model {current.label} cannot be fitted "
                              f"({current.note})")
@@ -231,9 +352,20 @@ def select_terms(x: ArrayLike, v: ArrayLike, f: ArrayLike, *, a: ArrayLike | Non
             stop = f"{current.label} already fits to rounding error"
             break
         step += 1
-        scored = [_score(_move(current.terms, c), xs, vs, fs, as_, folds, step)
-                  for c in dict.fromkeys(remaining)  # a repeated type is one model per step
-                  if _move(current.terms, c) is not None]
+        scored = []
+        models = {}
+        for c in dict.fromkeys(remaining):   # a repeated type is one model per step
+            moved = _move_terms(cur_terms, c)
+            if moved is None:
+                continue
+            terms = _fit_nonlinear(*moved, d)
+            if isinstance(terms, str):
+                scored.append(Candidate(tuple(t.type for t in moved[0]), math.inf, math.inf, 0,
+                                        step, terms))
+                continue
+            cand = _score(terms, d, step, moved[1])
+            models[id(cand)] = terms
+            scored.append(cand)
         if not scored:
             stop = "no candidate applies to the model"
             break
@@ -248,6 +380,7 @@ def select_terms(x: ArrayLike, v: ArrayLike, f: ArrayLike, *, a: ArrayLike | Non
             lines.append(f"{_verb(current.terms, best.terms)}: {best.rms:.4g} N ({-100 * gain:+.1f} %, "
                          f"BIC {best.bic - current.bic:+.4g})")
             current = best
+            cur_terms = models[id(best)]
             path.append(best)
             remaining.remove(added)
             continue

@@ -71,7 +71,7 @@ import dataclasses
 import json
 import math
 import os
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -840,6 +840,38 @@ def _calibrate_welch(cal_record: Record, proof_mass: float, *, reference: str | 
 # ----------------------------------------------------------------------------- correction
 
 
+def _corrected(y: Array, cal: Calibration, c: str, dt: float) -> Array:
+    """Channel ``c`` advanced by its delay and divided by its gain (one new array)."""
+    out = shift(y, -cal.delay[c], dt)
+    out /= cal.gain[c]
+    return out
+
+
+def calibrated_channels(record: Record, cal: Calibration, channels: Sequence[str]) -> dict[
+        str, Array]:
+    """The channels ``channels`` of ``apply_calibration(record, cal)`` (the same numbers and
+    the same trimmed ends), without correcting the other channels.
+
+    Parameters
+    ----------
+    record : Record
+    cal : Calibration   must cover every channel the record has
+    channels : sequence of str   from ``force``, ``x``, ``v``, ``a`` (present in the record)
+    """
+    present = [c for c in CHANNELS if getattr(record, c) is not None]
+    missing = [c for c in present if c not in cal.delay]
+    if missing:
+        raise InputError(f"{record.source}: the calibration ({cal.source}) has no delay and "
+                         f"gain for channel(s) {missing}")
+    dt = uniform_dt(record.t, record.source)
+    margin = max(shift_margin(cal.delay[c], dt) for c in present)
+    if 2 * margin >= record.n:
+        raise InputError(f"{record.source}: {record.n} samples are too few to shift by the "
+                         f"calibration's delays ({margin} samples lost at each end)")
+    return {c: _corrected(record.require(c), cal, c, dt)[margin:record.n - margin]
+            for c in channels}
+
+
 def apply_calibration(record: Record, cal: Calibration, *, trim: bool = True) -> Record:
     """The record with every channel advanced by its delay and divided by its gain.
 
@@ -866,7 +898,7 @@ def apply_calibration(record: Record, cal: Calibration, *, trim: bool = True) ->
         raise InputError(f"{record.source}: the calibration ({cal.source}) has no delay and "
                          f"gain for channel(s) {missing}")
     dt = uniform_dt(record.t, record.source)
-    changes = {c: shift(getattr(record, c), -cal.delay[c], dt) / cal.gain[c] for c in present}
+    changes = {c: _corrected(getattr(record, c), cal, c, dt) for c in present}
     margin = max(shift_margin(cal.delay[c], dt) for c in present)
     note = {"source": cal.source, "reference": cal.reference,
             "delay": {c: cal.delay[c] for c in present},

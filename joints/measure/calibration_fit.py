@@ -184,10 +184,13 @@ def _operators(dt: float, f_hi: float) -> _Operators:
 def _spread(y: Array, dt: float, band: tuple[float, float]) -> tuple[float, float]:
     """Relative frequency spread ``sqrt(1 - <w>^2/<w^2>)`` of ``y``'s power in ``band``, and
     the power-weighted mean frequency [Hz]."""
+    from scipy import fft as sfft
+
     n = y.size
     win = np.hanning(n)
-    p = np.abs(np.fft.rfft((y - y.mean()) * win)) ** 2
-    f = np.fft.rfftfreq(n, dt)
+    nfft = sfft.next_fast_len(n, real=True)   # zero padding: a finer grid of one spectrum
+    p = np.abs(sfft.rfft((y - y.mean()) * win, nfft)) ** 2
+    f = np.fft.rfftfreq(nfft, dt)
     sel = (f >= band[0]) & (f <= band[1]) & (f > 0)
     p, f = p[sel], f[sel]
     if p.sum() <= 0:

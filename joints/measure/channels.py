@@ -308,26 +308,59 @@ def _periodic(arr: Array, dt: float, power: int) -> Array:
     return np.fft.irfft(spec * factor.reshape(shape), n, axis=0)
 
 
-def _even_spectrum_apply(arr: Array, dt: float, weight_fn) -> Array:
-    """Apply a real frequency weight to the even extension of ``arr`` (no jump at the ends).
+def _fast_even_pad(arr: Array) -> Array:
+    """``arr`` extended at its end by its own mirror image to a fast transform length.
 
-    The half-sample-symmetric extension ``[y, y[::-1]]`` is what a DCT-II expands; its
-    frequencies are ``k / (2 n dt)``, ``k = 0..n-1`` [Hz].
+    A DCT of a length with a large prime factor (9,999,930 = 2 3^2 5 333331 ...) is an
+    order of magnitude slower than one of a nearby smooth length
+    (``scipy.fft.next_fast_len``).  The mirror image continues the half-sample-symmetric
+    extension the DCT already implies at the end, so the padded record has no new jump; a
+    filter sees a reflection point a few samples further out (within the end region that is
+    less accurate anyway).
     """
     from scipy import fft as sfft
 
     n = arr.shape[0]
-    c = sfft.dct(arr, type=2, axis=0)
-    f = np.arange(n) * (1.0 / (2 * n * dt))
-    c *= weight_fn(f).reshape((-1,) + (1,) * (arr.ndim - 1))
-    return sfft.idct(c, type=2, axis=0)
+    m = sfft.next_fast_len(n, real=True)
+    if m == n:
+        return arr
+    return np.concatenate([arr, arr[n - 1:n - 1 - (m - n):-1] if m - n < n else arr[::-1]],
+                          axis=0)[:m]
+
+
+def _even_spectrum_apply(arr: Array, dt: float, weight_fn, single: bool = False,
+                         pad: bool = True) -> Array:
+    """Apply a real frequency weight to the even extension of ``arr`` (no jump at the ends).
+
+    The half-sample-symmetric extension ``[y, y[::-1]]`` is what a DCT-II expands; its
+    frequencies are ``k / (2 m dt)``, ``k = 0..m-1`` [Hz], with ``m`` the fast length the
+    record is mirror-padded to (:func:`_fast_even_pad`).  The transform runs in place; with
+    ``single`` in float32 (the result then carries a relative rounding of ~1e-7 of the
+    signal's rms; half the memory and time).  Without ``pad`` the transform runs at the
+    record's own length (exact, but slow for a length with a large prime factor).
+    """
+    from scipy import fft as sfft
+
+    n = arr.shape[0]
+    ext = arr.astype(np.float32) if single else arr
+    ext = _fast_even_pad(ext) if pad else ext
+    m = ext.shape[0]
+    c = sfft.dct(ext, type=2, axis=0, overwrite_x=ext is not arr)
+    shape = (-1,) + (1,) * (arr.ndim - 1)
+    for k0 in range(0, m, DETREND_CHUNK):   # the weights a chunk at a time
+        k1 = min(m, k0 + DETREND_CHUNK)
+        c[k0:k1] *= weight_fn(np.arange(k0, k1) * (1.0 / (2 * m * dt))).reshape(shape)
+    out = sfft.idct(c, type=2, axis=0, overwrite_x=True)
+    return out[:n] if m > n else out
 
 
 def _even_integral(arr: Array, dt: float) -> Array:
     """Exact integral of the even extension of ``arr`` with its mean dropped.
 
     ``y = sum c_k cos(w_k t)`` (DCT-II, ``w_k = pi k / (n dt)``, samples at ``t = (i + 1/2) dt``)
-    integrates term by term to ``sum c_k sin(w_k t) / w_k``: a DST-II synthesis.
+    integrates term by term to ``sum c_k sin(w_k t) / w_k``: a DST-II synthesis.  At the
+    record's own length: a mirror padding to a fast length would put a second reflection
+    point at the end, about which the integral is not symmetric.
     """
     from scipy import fft as sfft
 
@@ -336,7 +369,8 @@ def _even_integral(arr: Array, dt: float) -> Array:
     om = np.arange(1, n) * (np.pi / (n * dt))
     out = np.zeros_like(c)
     out[:-1] = c[1:] / om.reshape((-1,) + (1,) * (arr.ndim - 1))
-    return sfft.idst(out, type=2, axis=0)
+    del c
+    return sfft.idst(out, type=2, axis=0, overwrite_x=True)
 
 
 def _raised_cosine(f: Array, f0: float, f1: float) -> Array:
@@ -347,14 +381,40 @@ def _raised_cosine(f: Array, f0: float, f1: float) -> Array:
     return w
 
 
+#: samples per chunk of the polynomial detrend (its Legendre columns never exist whole)
+DETREND_CHUNK = 1 << 18
+
+
 def _poly_detrend(arr: Array, dt: float, degree: int) -> tuple[Array, Array]:
-    """Remove the least-squares polynomial of ``degree`` in time; return (rest, trend)."""
+    """Remove the least-squares polynomial of ``degree`` in time; return (rest, trend).
+
+    Scaled time ``s`` in [-1, 1] and a Legendre basis keep the normal equations well
+    conditioned; they are summed over chunks of ``DETREND_CHUNK`` samples, so the memory
+    beyond the two results stays a chunk's.
+    """
     n = arr.shape[0]
-    s = np.linspace(-1.0, 1.0, n)  # scaled time and a Legendre basis: well conditioned
-    basis = np.polynomial.legendre.legvander(s, degree)
     flat = arr.reshape(n, -1)
-    coef = np.linalg.solve(basis.T @ basis, basis.T @ flat)
-    trend = (basis @ coef).reshape(arr.shape)
+    step = 2.0 / (n - 1) if n > 1 else 0.0
+
+    def basis(i0: int, i1: int) -> Array:
+        s = np.arange(i0, i1) * step - 1.0   # the values of np.linspace(-1, 1, n)
+        if i1 == n and n > 1:
+            s[-1] = 1.0
+        return np.polynomial.legendre.legvander(s, degree)
+
+    G = np.zeros((degree + 1, degree + 1))
+    b = np.zeros((degree + 1, flat.shape[1]))
+    for i0 in range(0, n, DETREND_CHUNK):
+        i1 = min(n, i0 + DETREND_CHUNK)
+        B = basis(i0, i1)
+        G += B.T @ B
+        b += B.T @ flat[i0:i1]
+    coef = np.linalg.solve(G, b)
+    trend = np.empty_like(flat)
+    for i0 in range(0, n, DETREND_CHUNK):
+        i1 = min(n, i0 + DETREND_CHUNK)
+        trend[i0:i1] = basis(i0, i1) @ coef
+    trend = trend.reshape(arr.shape)
     return arr - trend, trend
 
 
@@ -412,8 +472,10 @@ def integrate(y: ArrayLike, dt: float, order: int = 1, *, f_low: float | None = 
     for _ in range(order):
         raw = _even_integral(out, dt)
         rest, _ = _poly_detrend(raw, dt, degree)
+        # at the record's length: the integral's high-pass is too wide for a padded end
         out = _even_spectrum_apply(rest * taper_col, dt,
-                                   lambda f: _raised_cosine(f, f_low / 2, f_low)) / untaper
+                                   lambda f: _raised_cosine(f, f_low / 2, f_low),
+                                   pad=False) / untaper
     return out
 
 
@@ -427,7 +489,8 @@ def _end_taper(n: int, m: int) -> Array:
     return taper
 
 
-def lowpass(y: ArrayLike, dt: float, f_cut: float, *, taper: bool = False) -> Array:
+def lowpass(y: ArrayLike, dt: float, f_cut: float, *, taper: bool = False,
+            single: bool = False) -> Array:
     """Zero-phase low-pass along axis 0.
 
     A least-squares line is removed and kept; the rest is filtered on its even extension (no
@@ -442,6 +505,9 @@ def lowpass(y: ArrayLike, dt: float, f_cut: float, *, taper: bool = False) -> Ar
     dt : float  [s]
     f_cut : float  [Hz]
     taper : bool
+    single : bool   transform in float32: the filtered part is then exact to ~1e-7 of its
+        rms (the line and the result stay float64); for a drift or a reference whose noise
+        is far above that
     """
     dt = _check_dt(dt)
     arr = _as_series(y, "y")
@@ -449,10 +515,16 @@ def lowpass(y: ArrayLike, dt: float, f_cut: float, *, taper: bool = False) -> Ar
         raise InputError(f"f_cut must be a positive frequency [Hz], got {f_cut!r}")
     rest, line = _poly_detrend(arr, dt, 1)
     shape = (-1,) + (1,) * (arr.ndim - 1)
-    win = _end_taper(arr.shape[0], int(round(2.0 / (f_cut * dt))) if taper else 0)
-    low = _even_spectrum_apply(rest * win.reshape(shape), dt,
-                               lambda f: 1.0 - _raised_cosine(f, f_cut, 2 * f_cut))
-    return line + low / np.maximum(win, 0.05).reshape(shape)
+    if taper:
+        win = _end_taper(arr.shape[0], int(round(2.0 / (f_cut * dt))))
+        rest *= win.reshape(shape)
+    low = _even_spectrum_apply(rest, dt, lambda f: 1.0 - _raised_cosine(f, f_cut, 2 * f_cut),
+                               single)
+    del rest
+    if taper:
+        low /= np.maximum(win, 0.05).reshape(shape)
+    line += low
+    return line
 
 
 def dominant_frequency(y: ArrayLike, dt: float) -> float:
@@ -465,8 +537,14 @@ def dominant_frequency(y: ArrayLike, dt: float) -> float:
     arr = _as_series(y, "y")
     n = arr.shape[0]
     rest, _ = _poly_detrend(arr, dt, 1)
+    from scipy import fft as sfft
+
     win = np.hanning(n).reshape((-1,) + (1,) * (arr.ndim - 1))
-    p = np.abs(np.fft.rfft(rest * win, axis=0)) ** 2
+    rest *= win
+    del win
+    nfft = sfft.next_fast_len(n, real=True)   # zero padding: a finer grid, same peak
+    p = np.abs(sfft.rfft(rest, nfft, axis=0)) ** 2
+    del rest
     p = p.reshape(p.shape[0], -1).sum(axis=1)
     if p.size < 5:
         raise InputError(f"y is too short ({n} samples) to find a dominant frequency")
@@ -479,7 +557,7 @@ def dominant_frequency(y: ArrayLike, dt: float) -> float:
         a, b, c = np.log(p[k - 1]), np.log(p[k]), np.log(p[k + 1])
         denom = a - 2 * b + c
         shift = 0.5 * (a - c) / denom if denom < 0 else 0.0
-    return float((k + shift) / (n * dt))
+    return float((k + shift) / (nfft * dt))
 
 
 def uniform_dt(t: ArrayLike, source: str = "record") -> float:
@@ -695,7 +773,8 @@ def estimate_drift(a: ArrayLike, dt: float, *, x: ArrayLike | None = None,
     if arr.shape[0] > 2 * (m + 2 * w):
         resid[:m] = resid[m:m + 2 * w].mean(axis=0)
         resid[-m:] = resid[-m - 2 * w:-m].mean(axis=0)
-    return lowpass(resid, dt, f_cut)
+    # the drift is slow and small beside the acceleration: float32 transforms suffice
+    return lowpass(resid, dt, f_cut, single=True)
 
 
 def remove_drift(record: R, *, f_cut: float | None = None) -> R:

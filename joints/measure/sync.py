@@ -45,7 +45,7 @@ import numpy as np
 
 from joints.errors import InputError
 from joints.io.record import Record
-from joints.measure.calibration import Calibration, apply_calibration
+from joints.measure.calibration import Calibration, calibrated_channels
 from joints.measure.channels import differentiate, dominant_frequency, lowpass, uniform_dt
 
 BAND_MULT = 4.0   # derivative band: this many times the drive frequency (x clean there)
@@ -81,9 +81,11 @@ class XDelayRefinement:
 
 def _derivatives(x: np.ndarray, dt: float, f_max: float) -> np.ndarray:
     """Columns x', x'' (zero-phase, band ``f_max``) and 1."""
-    xd = differentiate(x, dt, 1, f_max=f_max)
-    xdd = differentiate(x, dt, 2, f_max=f_max)
-    return np.column_stack([xd, xdd, np.ones_like(xd)])
+    out = np.empty((x.size, 3))
+    out[:, 0] = differentiate(x, dt, 1, f_max=f_max)
+    out[:, 1] = differentiate(x, dt, 2, f_max=f_max)
+    out[:, 2] = 1.0
+    return out
 
 
 def _lag(G: np.ndarray, h: np.ndarray) -> tuple[float, float]:
@@ -126,10 +128,12 @@ def refine_x_delay(record: Record, cal: Calibration, *, band_mult: float = BAND_
         return cal, XDelayRefinement(False, message="x and v are not both measured")
     if cal.reference != "x" or "v" not in cal.delay:
         return cal, XDelayRefinement(False, message="the calibration is not relative to x")
-    rc = apply_calibration(record, cal)
-    dt = uniform_dt(rc.t, rc.source)
-    fd = dominant_frequency(rc.require("x"), dt)
-    n = rc.n
+    # only x and v are needed: the other channels are not corrected here
+    xv = calibrated_channels(record, cal, ("x", "v"))
+    dt = uniform_dt(record.t, record.source)
+    x_c, v_c = xv.pop("x"), xv.pop("v")
+    fd = dominant_frequency(x_c, dt)
+    n = x_c.size
     if not (fd > 0 and math.isfinite(fd)) or n * dt * fd < blocks * MIN_CYCLES:
         return cal, XDelayRefinement(False, message=f"too few drive cycles ({n * dt * fd:.3g}) "
                                      f"for {blocks} blocks of {MIN_CYCLES}")
@@ -137,8 +141,13 @@ def refine_x_delay(record: Record, cal: Calibration, *, band_mult: float = BAND_
     edge = max(8, int(round(2.0 / (fd * dt))))   # two drive periods: the stencils' end windows
     # both sides through the same zero-phase low-pass, so that content of v beyond the band
     # (impacts, friction steps) does not meet a derivative of x that lacks it
-    xs, vs = lowpass(rc.require("x"), dt, f_max), lowpass(rc.require("v"), dt, f_max)
+    # float32 transforms: their rounding (~1e-7 of the rms) is far below the channels' noise
+    xs = lowpass(x_c, dt, f_max, single=True)
+    del x_c
+    vs = lowpass(v_c, dt, f_max, single=True)
+    del v_c
     A = _derivatives(xs, dt, min(2.0 * f_max, 0.1 / dt))[edge:n - edge]
+    del xs
     v = vs[edge:n - edge]
     # block jackknife: the lag with one contiguous block left out (blocks of a ramped drive
     # hold unequal information, which a plain scatter of block estimates would misjudge)
