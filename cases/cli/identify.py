@@ -220,7 +220,9 @@ def _run(args: argparse.Namespace) -> int:
     if not args.json and sys.stderr.isatty():
         def progress(msg: str) -> None:
             print(f"  .. {msg}", file=sys.stderr, flush=True)
-    ident = identify(record, mass=mass, calibration=calibration, terms=terms, grid=grid,
+    handed = [record]   # handed over: identify frees the raw record once it is prepared
+    del record
+    ident = identify(handed.pop(), mass=mass, calibration=calibration, terms=terms, grid=grid,
                      min_count=args.min_count, drift=not args.no_drift,
                      derivatives=args.derivatives, band=band, progress=progress)
     for w in ident.warnings:

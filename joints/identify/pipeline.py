@@ -214,25 +214,42 @@ def measured_noise(raw: Record, prepared: Record) -> tuple[float, float]:
     carries the noise of ``x`` times the differentiator's noise gain; an integrated channel
     is taken as noise-free (integration smooths).
     """
+    return _noise_from_floors(_raw_floors(raw), prepared)
+
+
+#: the noise floors are read from at most this many leading samples (white noise: a
+#: million samples give its level to a fraction of a percent, at a bounded cost)
+FLOOR_SAMPLES = 1 << 20
+
+
+def _raw_floors(raw: Record) -> tuple[float | None, float | None]:
+    """White noise standard deviations of the raw ``x`` and ``v`` (None: not measured), from
+    the first ``FLOOR_SAMPLES`` samples."""
     from joints.measure.channels import uniform_dt
     from joints.measure.differentiators import channel_band
 
     dt = uniform_dt(raw.t, raw.source)
 
-    def floor(y: Array | None) -> float:
-        if y is None or y.size < 64:
+    def floor(y: Array | None) -> float | None:
+        if y is None:
+            return None
+        if y.size < 64:
             return 0.0
-        return channel_band(y, dt)[2]
+        return channel_band(y[:FLOOR_SAMPLES], dt)[2]
 
-    sx = floor(raw.x)
-    if raw.v is not None:
-        sv = floor(raw.v)
+    return floor(raw.x), floor(raw.v)
+
+
+def _noise_from_floors(floors: tuple[float | None, float | None],
+                       prepared: Record) -> tuple[float, float]:
+    fx, fv = floors
+    sx = fx if fx is not None else 0.0
+    if fv is not None:
+        sv = fv
     else:
         note = prepared.meta.get("derivatives", {})
-        gain = note.get("noise_gain", {}).get("d1") if raw.x is not None else None
+        gain = note.get("noise_gain", {}).get("d1") if fx is not None else None
         sv = sx * float(gain) if gain is not None else 0.0
-    if raw.x is None:
-        sx = 0.0
     return sx, sv
 
 
@@ -287,8 +304,13 @@ def identify(record: Record, mass: float | None = None, calibration: Any = None,
                     min_count=min_count)  # fail on a bad grid before any work
     say("preparing channels")
     warnings: list[str] = []
+    source = record.source
+    # the raw record is not needed after this: its noise floors are read first, so that a
+    # caller that hands the record over (``identify(load_record(...))``) frees it here
+    floors = _raw_floors(record) if smooth_kinks else (None, None)
     rec, steps = prepare(record, calibration, drift, refine_delay=refine_delay,
                          derivatives=derivatives, band=band, warnings=warnings)
+    del record
     x, v, a, F = rec.x, rec.v, rec.a, rec.force
     assert x is not None and v is not None and a is not None
 
@@ -304,7 +326,7 @@ def identify(record: Record, mass: float | None = None, calibration: Any = None,
 
     noise = None
     if smooth_kinks and any(t.type in ("deadband", "coulomb") for t in resolve_terms(terms)[0]):
-        noise = measured_noise(record, rec)
+        noise = _noise_from_floors(floors, rec)
         steps.append(f"kinks: deadband corners and friction steps fitted as smoothed by the "
                      f"noise of x ({noise[0] * 1e6:.3g} um) and v ({noise[1] * 1e3:.3g} mm/s)")
     say("fitting the surface to the samples")
@@ -313,7 +335,7 @@ def identify(record: Record, mass: float | None = None, calibration: Any = None,
         assert fit.mass is not None
         if not fit.mass.value > 0:
             raise NumericalError(
-                f"{record.source}: the estimated mass {fit.mass.value:.4g} kg is not "
+                f"{source}: the estimated mass {fit.mass.value:.4g} kg is not "
                 "positive; the record does not determine the mass (give --mass, or drive "
                 "nearer resonance)")
         m_used, estimated = fit.mass.value, True
@@ -338,7 +360,7 @@ def identify(record: Record, mass: float | None = None, calibration: Any = None,
     residual = residual_map(fsmap, x, v, f_net, fit.surface)
     table = fsmap.to_table(fill=fill, extrapolation=extrapolation)
     meta: dict[str, Any] = {
-        "source": str(record.source), "samples": int(rec.n), "grid": list(fsmap.shape),
+        "source": str(source), "samples": int(rec.n), "grid": list(fsmap.shape),
         "min_count": fsmap.min_count, "mass_used": m_used, "mass_estimated": estimated,
         "fit": {"rms": fit.rms, "r2": fit.r2, "cond": fit.cond, "std_method": fit.std_method,
                 "message": fit.message},
