@@ -176,6 +176,16 @@ CHAN_INT_DRIFT_X_REL = 1e-2
 # 2.75 Hz low-pass and the warm-up's curvature); bounds about 2x.
 CHAN_DRIFT_EDGE_REL = 3e-3
 CHAN_DRIFT_INSIDE_REL = 1.2e-3
+# Low-pass at a length with a large prime factor, mirror-padded to a fast length, against the
+# transform at the record's own length (ramped 5 Hz sine, 1 % noise, f_cut 1.25 and 20 Hz):
+# the two end extensions differ beyond the kept mirror of 2 / f_cut, which the kernel's tail
+# still reaches: measured 1.7e-4 of the amplitude within 2 / f_cut of the ends and 3.4e-5
+# beyond; bounds about 3x.  float32 transforms add ~1e-7.
+CHAN_LOWPASS_PAD_EDGE_REL = 5e-4
+CHAN_LOWPASS_PAD_INSIDE_REL = 1e-4
+# Held-out sums of squares from block Gram sums against refitting each fold on its samples:
+# the same normal equations, rounded differently (sums of 1e4 samples, condition < 1e4).
+HELDOUT_REFIT_REL = 1e-9
 
 # --- FMU export and co-simulation (issue 5) --------------------------------------------------
 # Co-Simulation runs fs_step of the shared core at the same step and input as structure.simulate.integrate:

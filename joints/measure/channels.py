@@ -308,7 +308,7 @@ def _periodic(arr: Array, dt: float, power: int) -> Array:
     return np.fft.irfft(spec * factor.reshape(shape), n, axis=0)
 
 
-def _fast_even_pad(arr: Array) -> Array:
+def _fast_even_pad(arr: Array, reach: int = 0) -> Array:
     """``arr`` extended at its end by its own mirror image to a fast transform length.
 
     A DCT of a length with a large prime factor (9,999,930 = 2 3^2 5 333331 ...) is an
@@ -316,20 +316,22 @@ def _fast_even_pad(arr: Array) -> Array:
     (``scipy.fft.next_fast_len``).  The mirror image continues the half-sample-symmetric
     extension the DCT already implies at the end, so the padded record has no new jump; a
     filter sees a reflection point a few samples further out (within the end region that is
-    less accurate anyway).
+    less accurate anyway); at least ``reach`` samples (a filter kernel's reach, at most
+    ``n - 1``) of that mirror image are kept, so that the second reflection point is out of
+    the kernel's reach from the data.
     """
     from scipy import fft as sfft
 
     n = arr.shape[0]
-    m = sfft.next_fast_len(n, real=True)
-    if m == n:
-        return arr
+    if sfft.next_fast_len(n, real=True) == n:
+        return arr   # a fast length already: the exact transform
+    m = sfft.next_fast_len(n + min(max(reach, 0), n - 1), real=True)
     return np.concatenate([arr, arr[n - 1:n - 1 - (m - n):-1] if m - n < n else arr[::-1]],
                           axis=0)[:m]
 
 
 def _even_spectrum_apply(arr: Array, dt: float, weight_fn, single: bool = False,
-                         pad: bool = True) -> Array:
+                         pad: bool = True, reach: int = 0) -> Array:
     """Apply a real frequency weight to the even extension of ``arr`` (no jump at the ends).
 
     The half-sample-symmetric extension ``[y, y[::-1]]`` is what a DCT-II expands; its
@@ -343,7 +345,7 @@ def _even_spectrum_apply(arr: Array, dt: float, weight_fn, single: bool = False,
 
     n = arr.shape[0]
     ext = arr.astype(np.float32) if single else arr
-    ext = _fast_even_pad(ext) if pad else ext
+    ext = _fast_even_pad(ext, reach) if pad else ext
     m = ext.shape[0]
     c = sfft.dct(ext, type=2, axis=0, overwrite_x=ext is not arr)
     shape = (-1,) + (1,) * (arr.ndim - 1)
@@ -518,8 +520,9 @@ def lowpass(y: ArrayLike, dt: float, f_cut: float, *, taper: bool = False,
     if taper:
         win = _end_taper(arr.shape[0], int(round(2.0 / (f_cut * dt))))
         rest *= win.reshape(shape)
+    # the kernel of the weight reaches about 2 / f_cut: the padding keeps that much mirror
     low = _even_spectrum_apply(rest, dt, lambda f: 1.0 - _raised_cosine(f, f_cut, 2 * f_cut),
-                               single)
+                               single, reach=int(round(2.0 / (f_cut * dt))))
     del rest
     if taper:
         low /= np.maximum(win, 0.05).reshape(shape)
