@@ -222,8 +222,8 @@ def _child(rec: str, cal: str, out: str) -> None:
                              "peak": peak, "terms": terms}))
 
 
-def _run_child(rec: Path, cal: Path) -> dict[str, Any]:
-    env = {**os.environ, "PYTHONPATH": str(ROOT), "OMP_NUM_THREADS": "1",
+def _run_child(rec: Path, cal: Path, tree: Path = ROOT) -> dict[str, Any]:
+    env = {**os.environ, "PYTHONPATH": str(tree), "OMP_NUM_THREADS": "1",
            "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
     with tempfile.TemporaryDirectory() as d:
         p = subprocess.run([sys.executable, __file__, "_child", str(rec), str(cal),
@@ -235,13 +235,13 @@ def _run_child(rec: Path, cal: Path) -> dict[str, Any]:
     return json.loads(lines[-1][2:])
 
 
-def pipeline(sizes: list[int], repeat: int, cache: Path) -> None:
+def pipeline(sizes: list[int], repeat: int, cache: Path, tree: Path = ROOT) -> None:
     cache.mkdir(parents=True, exist_ok=True)
     cal = cached(cache / "cal.npz", calibration_record)
     rows = []
     for n in sizes:
         rec = cached(cache / f"rig_{n}.npz", lambda n=n: rig_record(n))
-        runs = [_run_child(rec, cal) for _ in range(repeat)]
+        runs = [_run_child(rec, cal, tree) for _ in range(repeat)]
         tot = min(r["total"] for r in runs)
         tot_cpu = min(r["total_cpu"] for r in runs)
         stages = {k: min(r["times"].get(k, 0.0) for r in runs) for k in runs[0]["times"]}
@@ -396,10 +396,15 @@ def main() -> None:
     ap.add_argument("--n", type=int, default=10_000_000, help="kernels: record length")
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--cache", default=str(Path(tempfile.gettempdir()) / "forcestate-bench"))
+    ap.add_argument("--tree", default=str(ROOT),
+                    help="pipeline: the checkout whose code is measured (default: this one), "
+                         "for a before/after comparison")
     args = ap.parse_args()
     cache = Path(args.cache)
     if args.part == "pipeline":
-        pipeline([int(float(s)) for s in args.sizes.split(",")], args.repeat, cache)
+        pipeline([int(float(s)) for s in args.sizes.split(",")], args.repeat, cache,
+                 Path(args.tree))
+        print(f"(code measured: {args.tree})")
     elif args.part == "auto":
         auto(args.repeat, cache)
     else:
