@@ -308,7 +308,7 @@ def _periodic(arr: Array, dt: float, power: int) -> Array:
     return np.fft.irfft(spec * factor.reshape(shape), n, axis=0)
 
 
-def _fast_even_pad(arr: Array, reach: int = 0) -> Array:
+def _fast_even_pad(arr: NDArray[Any], reach: int = 0) -> NDArray[Any]:
     """``arr`` extended at its end by its own mirror image to a fast transform length.
 
     A DCT of a length with a large prime factor (9,999,930 = 2 3^2 5 333331 ...) is an
@@ -344,7 +344,7 @@ def _even_spectrum_apply(arr: Array, dt: float, weight_fn, single: bool = False,
     from scipy import fft as sfft
 
     n = arr.shape[0]
-    ext = arr.astype(np.float32) if single else arr
+    ext: NDArray[Any] = arr.astype(np.float32) if single else arr
     ext = _fast_even_pad(ext, reach) if pad else ext
     m = ext.shape[0]
     c = sfft.dct(ext, type=2, axis=0, overwrite_x=ext is not arr)
@@ -402,21 +402,21 @@ def _poly_detrend(arr: Array, dt: float, degree: int) -> tuple[Array, Array]:
         s = np.arange(i0, i1) * step - 1.0   # the values of np.linspace(-1, 1, n)
         if i1 == n and n > 1:
             s[-1] = 1.0
-        return np.polynomial.legendre.legvander(s, degree)
+        return np.asarray(np.polynomial.legendre.legvander(s, degree), dtype=float)
 
     G = np.zeros((degree + 1, degree + 1))
     b = np.zeros((degree + 1, flat.shape[1]))
     for i0 in range(0, n, DETREND_CHUNK):
         i1 = min(n, i0 + DETREND_CHUNK)
-        B = basis(i0, i1)
+        B: Array = basis(i0, i1)
         G += B.T @ B
         b += B.T @ flat[i0:i1]
     coef = np.linalg.solve(G, b)
-    trend = np.empty_like(flat)
+    flat_trend: Array = np.empty_like(flat)
     for i0 in range(0, n, DETREND_CHUNK):
         i1 = min(n, i0 + DETREND_CHUNK)
-        trend[i0:i1] = basis(i0, i1) @ coef
-    trend = trend.reshape(arr.shape)
+        flat_trend[i0:i1] = basis(i0, i1) @ coef
+    trend = flat_trend.reshape(arr.shape)
     return arr - trend, trend
 
 
