@@ -47,7 +47,7 @@ from typing import Any
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-if str(ROOT) not in sys.path:
+if str(ROOT) not in sys.path and sys.argv[1:2] != ["_child"]:  # a child imports its --tree
     sys.path.insert(0, str(ROOT))
 
 from joints.io.record import Record  # noqa: E402
