@@ -56,6 +56,28 @@ Array = NDArray[np.float64]
 Progress = Callable[[str], None] | None
 
 
+@dataclass(frozen=True)
+class Step:
+    """One thing the pipeline did: a stable key for programs and a sentence for people.
+
+    Parameters
+    ----------
+    kind : str   one of ``"calibration"``, ``"sync"`` (the delay of x refined on the record),
+        ``"drift"``, ``"derivatives"`` (the differentiator chosen), ``"derived"`` (channels
+        derived), ``"selection"`` (terms chosen), ``"kinks"``, ``"mass"`` (estimated with the
+        joint), ``"fit"``, ``"map_fit"`` (the fit to the cell means failed), ``"memory"``
+        (the memory diagnostic's verdict), ``"memory_choice"`` (memory laws scored with
+        ``terms="auto"``), ``"memory_fit"`` (a memory law fitted along the path)
+    text : str   what was done, in words (the joint file's ``meta.steps`` holds these)
+    """
+
+    kind: str
+    text: str
+
+    def __str__(self) -> str:
+        return self.text
+
+
 @dataclass(frozen=True, eq=False)
 class Identification:
     """Everything :func:`identify` found.
@@ -72,8 +94,12 @@ class Identification:
     f_net : ndarray (n,)  [N]  net force ``F - M a`` of ``record``
     mass : float  [kg]         the test mass used for the net force
     mass_estimated : bool      True when ``mass`` came out of the fit
-    steps : tuple of str       what the pipeline did, in order
+    steps : tuple of Step      what the pipeline did, in order
     warnings : tuple of str    what the user must be told (the CLI prints them on stderr)
+    memory : MemoryDiagnostic or None   is the map single-valued, what memory it shows
+        (:mod:`joints.identify.memory`; None when it could not be run)
+    memory_choice : MemoryChoice or None   with ``terms="auto"`` on a map that is not
+        single-valued: the memory laws scored on held-out blocks
     """
 
     joint: Joint
@@ -86,8 +112,10 @@ class Identification:
     f_net: Array
     mass: float
     mass_estimated: bool
-    steps: tuple[str, ...] = field(default=())
+    steps: tuple[Step, ...] = field(default=())
     warnings: tuple[str, ...] = field(default=())
+    memory: Any = None
+    memory_choice: Any = None
 
     def replace(self, **changes: Any) -> Identification:
         """A copy with fields changed (``dataclasses.replace``)."""
@@ -106,7 +134,11 @@ class Identification:
                             "rms": self.map_fit.rms, "r2": self.map_fit.r2}
         if self.selection is not None:
             d["selection"] = self.selection.to_dict()
-        d["steps"] = list(self.steps)
+        if self.memory is not None:
+            d["memory"] = self.memory.to_dict()
+            if self.memory_choice is not None:
+                d["memory"]["choice"] = self.memory_choice.to_dict()
+        d["steps"] = [s.text for s in self.steps]
         d["warnings"] = list(self.warnings)
         return d
 
@@ -140,7 +172,7 @@ def _positive_mass(mass: Any, name: str) -> float:
 def prepare(record: Record, calibration: Any = None, drift: bool = True, *,
             refine_delay: bool = True, derivatives: str = "auto",
             band: tuple[float, float] | None = None,
-            warnings: list[str] | None = None) -> tuple[Record, list[str]]:
+            warnings: list[str] | None = None) -> tuple[Record, list[Step]]:
     """Steps 1-3 of the pipeline: calibration, accelerometer drift, missing channels.
 
     Parameters
@@ -158,9 +190,9 @@ def prepare(record: Record, calibration: Any = None, drift: bool = True, *,
 
     Returns
     -------
-    (Record, list of str)   the record ready to map, and the steps taken
+    (Record, list of Step)   the record ready to map, and the steps taken
     """
-    steps: list[str] = []
+    steps: list[Step] = []
     if record.n < 2:
         raise InputError(f"{record.source}: a record needs at least 2 samples, got {record.n}")
     if calibration is not None:
@@ -175,17 +207,17 @@ def prepare(record: Record, calibration: Any = None, drift: bool = True, *,
         q = getattr(calibration, "quality", {}) or {}
         how = (f", {q['method']} fit, reduced chi-square {q['chi2_red']:.3g}"
                if "method" in q and "chi2_red" in q else "")
-        steps.append(f"calibration applied (delays and gains{how}; {n0 - record.n} end "
-                     "samples trimmed)")
+        steps.append(Step("calibration", f"calibration applied (delays and gains{how}; "
+                          f"{n0 - record.n} end samples trimmed)"))
         if warnings is not None:
             warnings.extend(q.get("warnings", []))
         if refine_delay and sync.applied:
-            steps.append(sync.message)
+            steps.append(Step("sync", sync.message))
     if drift and record.a is not None and record.x is not None:
         from joints.measure.channels import remove_drift
 
         record = remove_drift(record)
-        steps.append("accelerometer drift removed against d2x/dt2")
+        steps.append(Step("drift", "accelerometer drift removed against d2x/dt2"))
     missing = [c for c in ("x", "v", "a") if getattr(record, c) is None]
     if missing:
         from joints.measure.channels import complete
@@ -195,14 +227,14 @@ def prepare(record: Record, calibration: Any = None, drift: bool = True, *,
         if note is not None:
             err = ", ".join(f"{k} {v:.2g}" for k, v in note["error"].items())
             trim = record.meta.get("trimmed_samples", [0, 0])[0]
-            steps.append(f"derivatives: {note['method']} ({note['reason']}), band "
-                         f"{note['f_band']:.4g} Hz"
-                         + (" (given)" if band is not None else " (estimated)")
-                         + f", worst amplitude error over it {err}"
-                         + (f", {trim} end samples trimmed" if trim else ""))
+            steps.append(Step("derivatives", f"derivatives: {note['method']} ({note['reason']}), "
+                              f"band {note['f_band']:.4g} Hz"
+                              + (" (given)" if band is not None else " (estimated)")
+                              + f", worst amplitude error over it {err}"
+                              + (f", {trim} end samples trimmed" if trim else "")))
             if warnings is not None:
                 warnings.extend(note["warnings"])
-        steps.append(f"derived channel(s) {', '.join(missing)}")
+        steps.append(Step("derived", f"derived channel(s) {', '.join(missing)}"))
     return record, steps
 
 
@@ -293,7 +325,11 @@ def identify(record: Record, mass: float | None = None, calibration: Any = None,
     if mass is not None:
         mass = _positive_mass(mass, "mass")
     auto = isinstance(terms, str) and terms.strip() == "auto"
+    memory_law = None
     if not auto:
+        from joints.identify.memory import given_memory_law
+
+        memory_law, terms = given_memory_law(terms)
         resolve_terms(terms)  # fail on an unknown term before any work
     from joints.measure.differentiators import METHODS
 
@@ -307,7 +343,7 @@ def identify(record: Record, mass: float | None = None, calibration: Any = None,
     source = record.source
     # the raw record is not needed after this: its noise floors are read first, so that a
     # caller that hands the record over (``identify(load_record(...))``) frees it here
-    floors = _raw_floors(record) if smooth_kinks else (None, None)
+    floors = _raw_floors(record)
     rec, steps = prepare(record, calibration, drift, refine_delay=refine_delay,
                          derivatives=derivatives, band=band, warnings=warnings)
     del record
@@ -322,13 +358,14 @@ def identify(record: Record, mass: float | None = None, calibration: Any = None,
         else:
             selection = select_terms(x, v, net_force(F, a, mass))
         terms = list(selection.terms)
-        steps.append(f"terms chosen: {selection.explanation}")
+        steps.append(Step("selection", f"terms chosen: {selection.explanation}"))
 
     noise = None
     if smooth_kinks and any(t.type in ("deadband", "coulomb") for t in resolve_terms(terms)[0]):
         noise = _noise_from_floors(floors, rec)
-        steps.append(f"kinks: deadband corners and friction steps fitted as smoothed by the "
-                     f"noise of x ({noise[0] * 1e6:.3g} um) and v ({noise[1] * 1e3:.3g} mm/s)")
+        steps.append(Step("kinks", "kinks: deadband corners and friction steps fitted as smoothed "
+                          f"by the noise of x ({noise[0] * 1e6:.3g} um) and v "
+                          f"({noise[1] * 1e3:.3g} mm/s)"))
     say("fitting the surface to the samples")
     if mass is None:
         fit = fit_surface(x, v, F, terms, a=a, noise=noise)
@@ -339,15 +376,16 @@ def identify(record: Record, mass: float | None = None, calibration: Any = None,
                 "positive; the record does not determine the mass (give --mass, or drive "
                 "nearer resonance)")
         m_used, estimated = fit.mass.value, True
-        steps.append(f"mass estimated with the joint: {fit.mass.value:.6g} "
-                     f"+- {fit.mass.std:.2g} kg")
+        steps.append(Step("mass", f"mass estimated with the joint: {fit.mass.value:.6g} "
+                          f"+- {fit.mass.std:.2g} kg"))
     else:
         fit = None
         m_used, estimated = mass, False
     f_net = net_force(F, a, m_used)
     if fit is None:
         fit = fit_surface(x, v, f_net, terms, noise=noise)
-    steps.append(f"surface fitted to {fit.n} samples: rms {fit.rms:.4g} N, R^2 {fit.r2:.6f}")
+    steps.append(Step("fit", f"surface fitted to {fit.n} samples: rms {fit.rms:.4g} N, "
+                             f"R^2 {fit.r2:.6f}"))
 
     say("mapping the net force")
     fsmap = force_state_map(x, v, f_net, grid, min_count=min_count, mass=m_used)
@@ -356,15 +394,54 @@ def identify(record: Record, mass: float | None = None, calibration: Any = None,
         try:
             map_fit = fit_map(fsmap, [t.type for t in fit.surface.terms])
         except (NumericalError, InputError) as exc:
-            steps.append(f"fit to the cell means failed: {exc}")
-    residual = residual_map(fsmap, x, v, f_net, fit.surface)
+            steps.append(Step("map_fit", f"fit to the cell means failed: {exc}"))
+    from joints.identify import memory as mem
+
+    diag, choice = None, None
+    try:
+        sx, sv = _noise_from_floors(floors, rec)
+        diag = mem.memory_diagnostic(rec.t, x, v, f_net, noise=(None, sx or None, sv or None),
+                                     baseline=fit.surface.force(x, v))
+    except (NumericalError, InputError) as exc:
+        steps.append(Step("memory", f"memory diagnostic not run: {exc}"))
+    if diag is not None:
+        steps.append(Step("memory", diag.lines()[0]))
+        if not diag.single_valued:
+            warnings.append(diag.warning)
+    law_fit = None
+    if memory_law is not None:
+        say(f"fitting linear + {memory_law} along the measured path")
+        law_fit = mem.fit_memory(rec.t, x, v, F if mass is None else f_net, memory_law, a=a,
+                                 mass=mass)
+    elif auto and diag is not None and not diag.single_valued:
+        say("scoring memory laws on held-out time blocks")
+        assert selection is not None
+        base_rms = next((c.rms for c in selection.ranking if c.terms == selection.terms),
+                        float("inf"))
+        choice = mem.compare_memory(rec.t, x, v, F if mass is None else f_net, base_rms, a=a,
+                                    mass=mass)
+        steps.append(Step("memory_choice", choice.explanation))
+        law_fit = choice.fit
+    if law_fit is not None:
+        fit, map_fit = mem.as_surface_fit(law_fit, F if mass is None else f_net), None
+        if law_fit.mass is not None:
+            m_used, estimated = law_fit.mass, True
+        f_net = net_force(F, a, m_used)
+        steps.append(Step("memory_fit", "memory law fitted along the path: "
+                          + mem.describe_fit(law_fit)))
+        fsmap = force_state_map(x, v, f_net, grid, min_count=min_count, mass=m_used)
+        residual = force_state_map(x, v, f_net - mem.memory_force(fit.surface, rec.t, x, v),
+                                   fsmap.shape, min_count=fsmap.min_count,
+                                   x_range=fsmap.x_range, v_range=fsmap.v_range, mass=m_used)
+    else:
+        residual = residual_map(fsmap, x, v, f_net, fit.surface)
     table = fsmap.to_table(fill=fill, extrapolation=extrapolation)
     meta: dict[str, Any] = {
         "source": str(source), "samples": int(rec.n), "grid": list(fsmap.shape),
         "min_count": fsmap.min_count, "mass_used": m_used, "mass_estimated": estimated,
         "fit": {"rms": fit.rms, "r2": fit.r2, "cond": fit.cond, "std_method": fit.std_method,
                 "message": fit.message},
-        "steps": steps,
+        "steps": [s.text for s in steps],
     }
     if "derivatives" in rec.meta:
         meta["derivatives"] = rec.meta["derivatives"]
@@ -372,8 +449,10 @@ def identify(record: Record, mass: float | None = None, calibration: Any = None,
         meta["warnings"] = list(warnings)
     if selection is not None:
         meta["selection"] = selection.explanation
+    if diag is not None:
+        meta["memory"] = diag.to_dict()
     joint = Joint(surface=fit.surface, table=table,
                   test_mass=fit.mass if estimated else None, meta=meta,
                   covariance=fit_covariance(fit))
     return Identification(joint, fit, fsmap, map_fit, residual, selection, rec, f_net, m_used,
-                          estimated, tuple(steps), tuple(warnings))
+                          estimated, tuple(steps), tuple(warnings), diag, choice)
