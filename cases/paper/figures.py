@@ -20,7 +20,7 @@ def damper_figure(dashpot: AirDashpot, points: Sequence[dict[str, float]],
     ``maxwell``: the one Maxwell law identified from the points
     (:func:`cases.paper.dashpot.fit_maxwell`), drawn over the whole band.
     """
-    fig = Figure(figsize=(8.0, 3.6), layout="constrained")
+    fig = Figure(figsize=(9.0, 3.8), layout="constrained")
     ax_k, ax_c = fig.subplots(1, 2)
     f = np.linspace(0.5, 60.0, 300)
     k, c = np.array([dashpot.equivalent(fi) for fi in f]).T
@@ -29,8 +29,7 @@ def damper_figure(dashpot: AirDashpot, points: Sequence[dict[str, float]],
     if maxwell is not None:
         law = maxwell["term"]   # its own describing function (linear: any amplitude)
         km, cm = np.array([law.secant(1.0, 2.0 * np.pi * fi)[:2] for fi in f]).T
-        lab = (f"one Maxwell law from the fits (k {maxwell['k']:.4g} N/m, "
-               f"c {maxwell['c']:.3g} N s/m)")
+        lab = f"one Maxwell law: k {maxwell['k']:.4g} N/m, c {maxwell['c']:.3g} N s/m"
         ax_k.plot(f, km, "--", color="C2", label=lab)
         ax_c.plot(f, cm, "--", color="C2", label=lab)
     fp = [p["f"] for p in points]
@@ -45,7 +44,7 @@ def damper_figure(dashpot: AirDashpot, points: Sequence[dict[str, float]],
     ax_c.set_ylim(0.0, 1.15 * dashpot.c)
     for ax, where in ((ax_k, "upper left"), (ax_c, "lower left")):
         ax.grid(True, linewidth=0.3, alpha=0.6)
-        ax.legend(fontsize=8, loc=where)
+        ax.legend(fontsize=7, loc=where)
     fig.suptitle("Air dashpot: stiffness rises, damping falls with frequency (cf. Table 2)",
                  fontsize=10)
     return fig
