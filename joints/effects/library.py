@@ -94,6 +94,7 @@ class Effect:
     name: str
     signature: str
     addable: bool = True
+    default: bool = True
 
     @property
     def params(self) -> tuple[str, ...]:
@@ -106,7 +107,7 @@ class Effect:
 #: the candidate effects: every registered law with an effect entry (``joints.laws``), and
 #: the memory effects that can be named but not yet added
 LIBRARY: tuple[Effect, ...] = (
-    *(Effect(cls.type, cls.EFFECT.name, cls.EFFECT.signature)
+    *(Effect(cls.type, cls.EFFECT.name, cls.EFFECT.signature, default=cls.EFFECT.default)
       for cls in TERM_TYPES.values() if cls.EFFECT is not None and not cls.N_STATES),
     Effect("maxwell", "memory effect (air-spring compressibility, Maxwell element)",
            "no single surface: a loop in the force-displacement projection and a stiffness "
@@ -594,8 +595,8 @@ def rank_effects(x: ArrayLike, v: ArrayLike, force: ArrayLike,
     t : array (n,), optional  [s]   sample times (blocks, memory effects); default indices
     columns : dict name -> array (n,), optional   extra regressors refitted with the model
         (``{"mass": a}`` [m/s^2] estimates the test mass with the joint)
-    effects : sequence of str or Effect, optional   candidates (default: the library, less
-        the term types the model already has)
+    effects : sequence of str or Effect, optional   candidates (default: the library's
+        default candidates, less the term types the model already has)
     folds : int   contiguous held-out blocks (default 5)
     min_gain : float   smallest share of held-out residual variance that counts (default 0.02)
     smooth : bool   low-pass the states above their motion band first (:func:`smooth_states`;
@@ -612,7 +613,7 @@ def rank_effects(x: ArrayLike, v: ArrayLike, force: ArrayLike,
     p = _problem(x, v, force, model, t, columns, folds)
     have = set(model.types()) if isinstance(model, Surface) else set()
     if effects is None:
-        cands = [e for e in LIBRARY if e.type not in have]
+        cands = [e for e in LIBRARY if e.type not in have and e.default]
     else:
         cands = [e if isinstance(e, Effect) else effect(e) for e in effects]
     base = _cv(p.X0, p.y, p)

@@ -33,10 +33,15 @@ Examples
 >>> import numpy as np
 >>> t = np.arange(0.0, 4.0, 5e-4)
 >>> x = 1e-3 * np.sin(np.pi * t / 4) * np.sin(2 * np.pi * 5 * t)
->>> f = 9000.0 * x + 1.5e4 * play(x, 2.5e-4)          # a linear spring beside a Jenkins element
->>> d = memory_diagnostic(t, x, np.gradient(x, t), f + np.random.default_rng(1).normal(0, 0.02, t.size))
+>>> f = 9000.0 * x + 1.5e4 * play(x, 1e-4)   # a linear spring beside a Jenkins element
+>>> noise = np.random.default_rng(1).normal(0, 0.02, t.size)
+>>> d = memory_diagnostic(t, x, np.gradient(x, t), f + noise)
 >>> d.single_valued, d.kind
 (False, 'hysteresis')
+
+Where the loops are fixed by the state (a steady sine of one amplitude; a yield width that is a
+large share of the amplitude, as 2.5e-4 here), the map can be close to single-valued or the
+kind undetermined: the diagnostic says so rather than guess.
 """
 
 from __future__ import annotations

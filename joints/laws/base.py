@@ -65,10 +65,13 @@ class EffectInfo:
     ----------
     name : str        what a person calls it ("Coulomb friction")
     signature : str   what it looks like in a residual force-state map
+    default : bool    among the candidates when none are named (False: ranked only when
+        asked for, for a law that can stand in for a more physical one)
     """
 
     name: str
     signature: str
+    default: bool = True
 
 
 @dataclass(frozen=True)

@@ -582,7 +582,10 @@ class SaturatingDamping(Term):
     EFFECT: ClassVar[EffectInfo | None] = EffectInfo(
         "saturating damping (a damping rate that changes with the speed and levels off)",
         "a slope in v near v = 0 that differs from the slope at high |v|, smoothly: odd in v, "
-        "flat in x")
+        "flat in x",
+        # a saturating damper with a small vs is a rounded Coulomb step: ranked only when
+        # named, so that friction is named friction
+        default=False)
     cs: float = 0.0
     vs: float = 0.0
 
