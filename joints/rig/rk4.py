@@ -11,8 +11,11 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
+from typing import TypeVar
 
 from joints.laws.terms import Constant, Coulomb, Cubic, Deadband, Linear, QuadraticDamping, Term
+
+T = TypeVar("T")
 
 
 def scalar_force(terms: Sequence[Term]) -> tuple[Callable[[float, float], float],
@@ -154,6 +157,44 @@ def _sub(fat: Force, m: float, ka: Sequence[float], rt: Sequence[float], z: list
             for zi, a, b, c, e in zip(z, k1, k2, k3, k4, strict=True)]
 
 
+def illinois(g: Callable[[float], tuple[float, T]], a: float, b: float, ga: float, gb: float,
+             tol: float, width: float, maxiter: int, at_b: T) -> tuple[float, T]:
+    """Root of ``g`` in ``(a, b)`` by Illinois regula falsi (the event locator of the rig).
+
+    Parameters
+    ----------
+    g : callable   ``c -> (value, payload)``: the function whose sign changes over the bracket,
+        and what was computed to get it (a state), returned with the root
+    a, b : float   the bracket; ga, gb : float   ``g`` at its ends (opposite signs)
+    tol : float   stop when ``|g(c)| <= tol``; width : float   or when ``b - a <= width``
+    maxiter : int   at most this many evaluations
+    at_b : payload returned when no evaluation is made (``maxiter`` 0)
+
+    Returns
+    -------
+    (c, payload at c)
+    """
+    side, c, payload = 0, b, at_b
+    for _ in range(maxiter):
+        c = (a * gb - b * ga) / (gb - ga)
+        if not a < c < b:
+            c = 0.5 * (a + b)
+        gc, payload = g(c)
+        if abs(gc) <= tol or b - a <= width:
+            break
+        if (gc > 0.0) == (gb > 0.0):
+            b, gb = c, gc
+            if side == -1:
+                ga *= 0.5
+            side = -1
+        else:
+            a, ga = c, gc
+            if side == 1:
+                gb *= 0.5
+            side = 1
+    return c, payload
+
+
 def _event_step(fat: Force, m: float, ka: Sequence[float], rt: Sequence[float],
                 z: list[float], h: float, f0: float, fm: float, f1: float,
                 xk: tuple[float, ...], vk: tuple[float, ...]) -> list[float]:
@@ -175,28 +216,15 @@ def _event_step(fat: Force, m: float, ka: Sequence[float], rt: Sequence[float],
             for k in ks:
                 if (d[i] > k) == (zn[i] > k):
                     continue
-                # locate z[i] == k on the smooth extension: Illinois regula falsi
-                a, b, ga, gb = ta, 1.0, z[i] - k, zn[i] - k
-                tol = 1e-10 * abs(gb - ga)
-                side, c, zc = 0, b, zn
-                for _ in range(60):
-                    c = (a * gb - b * ga) / (gb - ga)
-                    if not a < c < b:
-                        c = 0.5 * (a + b)
+                # locate z[i] == k on the smooth extension
+                ga, gb = z[i] - k, zn[i] - k
+
+                def g(c: float, i: int = i, k: float = k, z: list[float] = z,
+                      d: tuple[float, float] = d, ta: float = ta) -> tuple[float, list[float]]:
                     zc = _sub(fat, m, ka, rt, z, d, ta, c, h, f0, fm, f1)
-                    gc = zc[i] - k
-                    if abs(gc) <= tol or b - a <= 1e-14:
-                        break
-                    if (gc > 0.0) == (gb > 0.0):
-                        b, gb = c, gc
-                        if side == -1:
-                            ga *= 0.5
-                        side = -1
-                    else:
-                        a, ga = c, gc
-                        if side == 1:
-                            gb *= 0.5
-                        side = 1
+                    return zc[i] - k, zc
+
+                c, zc = illinois(g, ta, 1.0, ga, gb, 1e-10 * abs(gb - ga), 1e-14, 60, zn)
                 if first is None or c < first[0]:
                     first = (c, zc, i, k, zn[i] - z[i])
         if first is None:

@@ -25,12 +25,13 @@ memory laws to a few thousand samples per second of record.
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from joints.laws.base import Term
-from joints.rig.rk4 import _quad
+from joints.rig.rk4 import _quad, illinois
 
 Array = NDArray[np.float64]
 
@@ -135,29 +136,15 @@ def _grid_step(m: float, fnl: Callable[[float, float], float], ka: Sequence[floa
         best: tuple[float, int, tuple[float, float, list[float], Array]] | None = None
         for i in np.flatnonzero(hit):
             sgn = 1.0 if zn[i] > 0 else -1.0
-            a, b = ta, 1.0
             ga, gb = sgn * z[i] - lim[i], sgn * zn[i] - lim[i]
-            st = (xn, vn, sn, zn)
-            tol = 1e-12 * (abs(lim[i]) + abs(gb - ga))
-            side, c = 0, b
-            for _ in range(80):
-                c = (a * gb - b * ga) / (gb - ga)
-                if not a < c < b:
-                    c = 0.5 * (a + b)
+
+            def g(c: float, i: int = int(i), sgn: float = sgn, lock: Any = lock, x: Any = x,
+                  v: Any = v, s: Any = s, z: Any = z, ta: float = ta) -> tuple[float, Any]:
                 st = _substep(m, fnl, ka, rt, laws, lock, x, v, s, z, ta, c, h, f0, fm, f1)
-                gc = sgn * st[3][i] - lim[i]
-                if abs(gc) <= tol or b - a <= 1e-15:
-                    break
-                if (gc > 0.0) == (gb > 0.0):
-                    b, gb = c, gc
-                    if side == -1:
-                        ga *= 0.5
-                    side = -1
-                else:
-                    a, ga = c, gc
-                    if side == 1:
-                        gb *= 0.5
-                    side = 1
+                return sgn * st[3][i] - lim[i], st
+
+            c, st = illinois(g, ta, 1.0, ga, gb, 1e-12 * (abs(lim[i]) + abs(gb - ga)), 1e-15,
+                             80, (xn, vn, sn, zn))
             if best is None or c < best[0]:
                 best = (c, int(i), st)
         assert best is not None
