@@ -67,6 +67,8 @@ NODE_KEYS = {"mass", "joint", "law", "terms", "k", "c"}
 GRAVITY_KEYS = {"g", "offload"}
 #: The largest boom file read [bytes]
 BOOM_MAX_BYTES = 16 << 20
+#: the text of the boom file load_boom parsed last and whether it has [gravity]
+_LAST_PARSED: tuple[str, bool] | None = None
 
 
 def gravity_note(path: str | os.PathLike[str]) -> str:
@@ -74,10 +76,13 @@ def gravity_note(path: str | os.PathLike[str]) -> str:
     from joints.io.files import read_text_file
 
     try:
-        d = tomllib.loads(read_text_file(path, "boom file", max_bytes=BOOM_MAX_BYTES))
+        text = read_text_file(path, "boom file", max_bytes=BOOM_MAX_BYTES)
+        # the file load_boom has just parsed is not parsed again
+        given = (_LAST_PARSED[1] if _LAST_PARSED is not None and _LAST_PARSED[0] == text
+                 else "gravity" in tomllib.loads(text))
     except (InputError, tomllib.TOMLDecodeError, RecursionError):
         return ""
-    if "gravity" in d:
+    if given:
         return ""
     return (f"note: {path} has no [gravity]: g = 0 (orbit only); add [gravity] g = 9.81 "
             f"for the 1 g state")
@@ -226,6 +231,8 @@ def load_boom(path: str | os.PathLike[str]) -> Boom:
         raise InputError(f"{p}: not valid TOML ({exc})") from None
     except RecursionError:
         raise InputError(f"{p}: TOML nested too deep") from None
+    global _LAST_PARSED
+    _LAST_PARSED = (text, "gravity" in d)
     return boom_from_dict(d, str(p), p.parent)
 
 
