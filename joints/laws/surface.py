@@ -101,6 +101,22 @@ class Surface:
         return out
 
     @property
+    def has_memory(self) -> bool:
+        """True when some term has internal states (its force depends on the history)."""
+        return any(t.N_STATES for t in self.terms)
+
+    def periodic_force(self, x: ArrayLike, v: ArrayLike, period: float
+                       ) -> tuple[Array, Array, Array]:
+        """Force [N] over one period of a periodic motion and its (Nt, Nt) sensitivities.
+
+        ``x`` [m], ``v`` [m/s]: equally spaced samples of one period ``period`` [s]; see
+        :func:`joints.laws.periodic.periodic_force` (the states carried round until they repeat).
+        """
+        from joints.laws.periodic import periodic_force
+
+        return periodic_force(self.terms, np.asarray(x, float), np.asarray(v, float), period)
+
+    @property
     def is_odd(self) -> bool:
         """True when ``f(-x, -v) == -f(x, v)`` for every term."""
         return all(t.ODD for t in self.terms)

@@ -165,6 +165,17 @@ def _slope(law: Any, name: str, x: Array, v: Array, axis: int) -> Array:
     return (np.asarray(law.force(x, v + h)) - np.asarray(law.force(x, v - h))) / (2 * h)
 
 
+def periodic_hook(law: Any) -> Any:
+    """The law's ``periodic_force`` when its force depends on its history, else None.
+
+    A surface has the method whether or not it holds a law with internal states; only
+    then (``has_memory``) is it used.
+    """
+    if not getattr(law, "has_memory", True):
+        return None
+    return getattr(law, "periodic_force", None)
+
+
 def evaluate(law: Any, x: Array, v: Array, period: float, what: str = "law",
              checked: bool = False) -> tuple[Array, Array, Array]:
     """A law's force and slopes over the samples of one period.
@@ -195,7 +206,7 @@ def evaluate(law: Any, x: Array, v: Array, period: float, what: str = "law",
     """
     if not checked and not (np.all(np.isfinite(x)) and np.all(np.isfinite(v))):
         raise NumericalError(f"{what}: the motion is not finite (the solution diverged)")
-    hook = getattr(law, "periodic_force", None)
+    hook = periodic_hook(law)
     try:
         if hook is not None:
             f, kx, kv = hook(x, v, period)

@@ -54,6 +54,9 @@ from structure.harmonic.solve import Evaluation, Problem, evaluate_point, initia
 Array = NDArray[np.float64]
 #: corrector: tolerance (residual relative to the force scale), iterations
 CORRECTOR_RTOL = 1e-9
+#: a turn above MAX_TURN is accepted as a corner of the curve within this many halvings of
+#: the least step
+CORNER_STEPS = 2
 CORRECTOR_MAXITER = 12
 #: ... and at most this many while a damped corrector keeps contracting (the residual
 #: falling by a quarter or more per iteration: a Newton step halved across a kink of a
@@ -319,7 +322,10 @@ def trace(pb: Problem, param: str, lam_start: float, lam_end: float, fixed: floa
             zn, evn, Jzn, it = res
             tn = tr.tangent(Jzn, cur.t)
             turn = math.acos(min(1.0, abs(float(tn @ cur.t))))
-            if turn > MAX_TURN and ds > ds_min:
+            # a turn that stays large as the step shrinks is a corner of the curve (the
+            # slip onset of a Jenkins slider, whose loop area grows linearly from it):
+            # accepted once the step is within CORNER_STEPS halvings of its limit
+            if turn > MAX_TURN and ds > ds_min * 2.0**CORNER_STEPS:
                 res = None
         if res is None:
             ds *= 0.5

@@ -42,7 +42,7 @@ from numpy.typing import NDArray
 from joints.errors import InputError, NumericalError, OutOfRangeError
 from joints.laws.surface import Surface
 from structure.boom import Boom, Link
-from structure.harmonic.aft import Basis, basis, coefficient_jacobian, evaluate
+from structure.harmonic.aft import Basis, basis, coefficient_jacobian, evaluate, periodic_hook
 from structure.linear import linearize
 from structure.statics import reference_state
 
@@ -146,7 +146,7 @@ class Problem:
         for j, lk in enumerate(self.boom.links):
             law = lk.law
             for g_law, idx in out:
-                if getattr(law, "periodic_force", None) is None and _same_law(law, g_law):
+                if periodic_hook(law) is None and _same_law(law, g_law):
                     idx.append(j)
                     break
             else:
@@ -230,7 +230,14 @@ def problem(boom: Boom, state: str = "orbit", node: int | None = None, harmonics
     if free and sim.g_eff != 0.0:
         static[0] = m[0] * sim.g_eff - float(np.sum(m)) * sim.g_eff  # the fixture's support
     x_static = np.concatenate([[0.0], eq.x]) if free else np.asarray(eq.x, float)
-    lin = linearize(sim, eq)
+    if any(periodic_hook(lk.law) is not None for lk in sim.links):
+        # laws with memory have no tangent: their small-amplitude describing function
+        # (as structure.modes), the start of backbones and of the continuation's guesses
+        from structure.modes import MEMORY_TANGENT_AMPLITUDE
+
+        lin = linearize(sim, eq, "secant", MEMORY_TANGENT_AMPLITUDE, 1.0)
+    else:
+        lin = linearize(sim, eq)
     return Problem(sim, state, b, int(node), free, m, inner, outer, static, x_static,
                    int(node) if free else int(node) - 1, lin.K, lin.C)
 
