@@ -1,6 +1,7 @@
 """Harmonic balance of booms with memory laws: periodic forces, backbones, response curves."""
 
 import math
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -13,9 +14,10 @@ from joints.laws.terms import Cubic, Linear
 from joints.linearize.linearization import secant
 from structure.boom import Boom, Link
 from structure.harmonic import continuation, nlmodes, solve, validate
-from tests.closeness import HB_BACKBONE_SECANT_REL, HB_NONSMOOTH_PEAK
+from tests.closeness import HB_BACKBONE_SECANT_REL, HB_NONSMOOTH_PEAK, HB_TIME_REL
 
 TAU = 2 * np.pi * np.arange(64) / 64
+BOUC_WEN = BoucWen(alpha=5e3, beta=50.0, gamma=0.6, delta=0.2, nu=1.0)
 
 
 def _motion(a: float, mean: float) -> np.ndarray:
@@ -27,6 +29,8 @@ def _motion(a: float, mean: float) -> np.ndarray:
     (Jenkins(k=5e3, fs=2.0), 1e-4, 5e-4),          # preloaded past slip, then stuck
     (Iwan(fs=2.0, kt=5e3, chi=-0.5, beta=0.5), 3e-4, 0.0),
     (Maxwell(k=5e3, c=20.0), 1e-3, 2e-4),
+    (BOUC_WEN, 1e-3, 1e-4),
+    (BOUC_WEN, 1e-2, 0.0),
 ])
 def test_periodic_sensitivities_match_finite_differences(term, a, mean):
     x = _motion(a, mean)
@@ -40,8 +44,11 @@ def test_periodic_sensitivities_match_finite_differences(term, a, mean):
         e[m] = h
         fd[:, m] = (periodic_force(law, x + e, v, 0.05)[0]
                     - periodic_force(law, x - e, v, 0.05)[0]) / (2 * h)
-    # central differences of a piecewise-linear map at h = 1e-10 m: rounding, ~1e-9 of the scale
-    assert np.max(np.abs(fd - kx)) <= 1e-6 * np.max(np.abs(kx))
+    # central differences of a piecewise-linear map at h = 1e-10 m: rounding, ~1e-9 of the
+    # scale; Bouc-Wen's sensitivities are themselves central differences of each interval's
+    # RK4 map (relative step 1e-7) and of its Newton-converged orbit: measured 1e-5
+    tol = 1e-4 if isinstance(term, BoucWen) else 1e-6
+    assert np.max(np.abs(fd - kx)) <= tol * np.max(np.abs(kx))
     assert not kv.any()
     # and the force is periodic: the states repeat over the period
     assert np.all(np.isfinite(f))
@@ -55,21 +62,28 @@ def test_periodic_jenkins_is_the_play_operator_loop():
     assert f[1] == pytest.approx(5.0 + 1e4 * (x[1] - x[0]), rel=1e-12)
 
 
-def test_bouc_wen_is_refused_with_the_reason():
-    with pytest.raises(MemoryLawError, match="bouc_wen.*simulate"):
-        periodic_force((BoucWen(alpha=1e4, beta=1e3, gamma=0.5, delta=0.5, nu=1.0),),
-                       TAU * 0, TAU * 0, 0.1)
+def test_a_law_of_several_smooth_states_is_refused_with_the_reason():
+    with pytest.raises(MemoryLawError, match="two_states.*simulate"):
+        # a law of two states that is not a slider array (none such is registered)
+        periodic_force((SimpleNamespace(type="two_states", N_STATES=2),), TAU * 0, TAU * 0, 0.1)
 
 
-@pytest.mark.parametrize("term", [Jenkins(k=5e3, fs=2.0), Iwan(fs=2.0, kt=5e3, chi=-0.5, beta=0.5)])
-def test_hysteretic_backbone_matches_describing_function_secant(term):
+@pytest.mark.parametrize("term, a0, a1, drop", [
+    (Jenkins(k=5e3, fs=2.0), 1e-5, 1e-2, 1.2),
+    (Iwan(fs=2.0, kt=5e3, chi=-0.5, beta=0.5), 1e-5, 1e-2, 1.2),
+    # the describing function's cycles of a Bouc-Wen loop creep below ~1 mm (its states
+    # contract by a share ~ beta gamma A per cycle): compared from 1 mm up
+    # (its describing function integrates cycles in Python: ~15 s per amplitude)
+    pytest.param(BOUC_WEN, 1e-3, 3e-2, 1.05, marks=pytest.mark.slow),
+])
+def test_hysteretic_backbone_matches_describing_function_secant(term, a0, a1, drop):
     law = Surface((Linear(k=1.0e4, c=0.0), term))
     boom = Boom((1.0,), (Link(law),))
     pb = solve.problem(boom, "orbit", 1, 1, 256)
-    bb = nlmodes.backbone(pb, 1, np.geomspace(1e-5, 1e-2, 6))
+    bb = nlmodes.backbone(pb, 1, np.geomspace(a0, a1, 4 if term is BOUC_WEN else 6))
     assert bb.success
-    # stuck at small amplitude (the springs in parallel), sliding at large
-    assert bb.frequency[0] > 1.2 * bb.frequency[-1]
+    # stiff at small amplitude (the springs in parallel), softened by slip at large
+    assert bb.frequency[0] > drop * bb.frequency[-1]
     for A, f, z in zip(bb.amplitude, bb.frequency, bb.damping_ratio, strict=True):
         s = secant(law, 0.0, A, f)
         assert f == pytest.approx(math.sqrt(s.k / 1.0) / (2 * math.pi), rel=HB_BACKBONE_SECANT_REL)
@@ -91,6 +105,20 @@ def test_maxwell_response_is_the_exact_linear_one():
     assert np.max(np.abs(br.h1()[:, 0] / exact - 1)) < 1e-8
 
 
+def _check_against_time_integration(boom: Boom, br, force: float, tol: float) -> None:
+    amp = br.amplitude()[:, 0]
+    checked = 0
+    for i in np.linspace(0, br.n_points - 1, 6).astype(int):
+        ss = validate.steady_state(boom, "orbit", 1, force, float(br.frequency[i]), samples=256)
+        if not ss.converged:
+            continue
+        checked += 1
+        a_ts = 0.5 * (ss.x[:, -1].max() - ss.x[:, -1].min())
+        assert abs(amp[i] - a_ts) <= tol * amp.max()
+    assert checked >= 5
+
+
+@pytest.mark.slow
 def test_jenkins_response_curve_matches_time_integration():
     law = Surface((Linear(k=1.0e4, c=10.0), Jenkins(k=5e3, fs=2.0)))
     boom = Boom((1.0,), (Link(law),))
@@ -98,14 +126,17 @@ def test_jenkins_response_curve_matches_time_integration():
     br = continuation.frequency_response(pb, 1.0, 12.0, 22.0)
     # the curve passes the corner at the slip onset (its loop area grows linearly from it)
     assert br.success, br.message
-    amp = br.amplitude()[:, 0]
-    assert amp.max() > 1.1 * 2.0 / 5e3           # beyond the slip onset fs / k
-    checked = 0
-    for i in np.linspace(0, br.n_points - 1, 6).astype(int):
-        ss = validate.steady_state(boom, "orbit", 1, 1.0, float(br.frequency[i]), samples=256)
-        if not ss.converged:
-            continue
-        checked += 1
-        a_ts = 0.5 * (ss.x[:, -1].max() - ss.x[:, -1].min())
-        assert abs(amp[i] - a_ts) <= HB_NONSMOOTH_PEAK * amp.max()
-    assert checked >= 5
+    assert br.amplitude()[:, 0].max() > 1.1 * 2.0 / 5e3     # beyond the slip onset fs / k
+    _check_against_time_integration(boom, br, 1.0, HB_NONSMOOTH_PEAK)
+
+
+@pytest.mark.slow
+def test_bouc_wen_response_curve_matches_time_integration():
+    law = Surface((Linear(k=1.0e4, c=2.0), BOUC_WEN))
+    boom = Boom((1.0,), (Link(law),))
+    pb = solve.problem(boom, "orbit", 1, 5, 128)
+    br = continuation.frequency_response(pb, 20.0, 8.0, 25.0)
+    assert br.success, br.message
+    # a smooth law: the harmonics converge fast (H = 5 to 9 changes 1e-6 of the peak);
+    # measured 4.4e-5 of the peak against the steady state (its internal state carried on)
+    _check_against_time_integration(boom, br, 20.0, HB_TIME_REL)

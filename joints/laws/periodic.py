@@ -21,8 +21,12 @@ same surface add their force and, on the diagonal, their local slopes.
 * ``maxwell``: linear, ``dz/dt = k v - z / tau``, exactly periodic per harmonic:
   ``z_h = k (i h w tau) / (1 + i h w tau) x_h`` on the trigonometric interpolant of the samples
   (the motion harmonic balance holds); ``dfdx`` is that circulant map.
-* other laws with states (``bouc_wen``) are refused with
-  :class:`~joints.laws.base.MemoryLawError`: simulate them, or use the describing function.
+* a law of one smooth state (``bouc_wen``): its ``state_rate`` by RK4 (``SUBSTEPS`` per
+  sample interval) on the path linear between samples, the periodic start found by Newton on
+  the period map; sensitivities from each interval's map, differentiated by central
+  differences (relative step 1e-7).  Laws of several states that are not slider arrays are
+  refused with :class:`~joints.laws.base.MemoryLawError` (simulate them, or use the
+  describing function).
 
 Examples
 --------
@@ -47,6 +51,10 @@ from joints.laws.memory import Iwan, Jenkins, Maxwell
 Array = NDArray[np.float64]
 #: periods the slider states are carried round at most before they must repeat
 MAX_PERIODS = 4
+#: RK4 steps per sample interval of a law of one smooth state
+SUBSTEPS = 4
+#: Newton iterations of the periodic states of such a law
+NEWTON_MAXITER = 40
 
 
 def periodic_force(terms: Sequence[Term], x: Array, v: Array, period: float
@@ -96,11 +104,114 @@ def periodic_force(terms: Sequence[Term], x: Array, v: Array, period: float
             fj, kj = _maxwell(t.k, t.c, x, period)
             f += fj
             kx += kj
+        elif t.N_STATES == 1:
+            fj, kj, vj = _one_state(t, x, v, period)
+            f += fj
+            kx += kj
+            kv[diag, diag] += vj
         else:
             raise MemoryLawError(
-                f"{t.type} term: harmonic balance evaluates jenkins, iwan and maxwell over a "
-                "period; simulate this law, or use its describing function")
+                f"{t.type} term: harmonic balance evaluates jenkins, iwan, maxwell and laws "
+                "of one smooth state over a period; simulate this law, or use its describing "
+                "function")
     return f, kx, kv
+
+
+def _one_state(t: Term, x: Array, v: Array, period: float) -> tuple[Array, Array, Array]:
+    """A law of one smooth internal state (``bouc_wen``) on the path linear between samples.
+
+    Each interval's map ``z_{n+1} = Phi(z_n, x_n, x_{n+1})`` is RK4 in time (``SUBSTEPS``
+    steps, the velocity that of the segment), evaluated for all intervals at once; the
+    periodic states by Newton on ``Phi(z_n) - z_{n+1}`` over the cycle (multiple shooting),
+    with the maps' partial derivatives by central differences; the orbit's sensitivities from
+    ``dz_0/dx = (dP/dx) / (1 - dP/dz_0)``, ``P`` the period map.  A period map that does not
+    contract (``dP/dz_0`` within ``1e-9`` of 1: no dissipation over the period) leaves the
+    start at the state the mean displacement leaves when applied slowly from rest, as for a
+    slider that never slips.
+    """
+    nt = x.size
+    dt = period / nt
+    a, b = x, np.roll(x, -1)
+    hs = dt / SUBSTEPS
+    alpha = abs(float(t.dfdx(0.0, 0.0)))
+    span = max(float(np.ptp(x)), float(np.max(np.abs(x))), 1e-300)
+    hx = 1e-7 * span
+    hz = 1e-7 * max(alpha * span, 1e-300)
+
+    def phi(z: Array, xa: Array, xb: Array) -> Array:
+        vel = (xb - xa) / dt
+        zz = z[..., None]
+        for k in range(SUBSTEPS):
+            x0 = xa + vel * (k * hs)
+            k1 = t.state_rate(x0, vel, zz)
+            k2 = t.state_rate(x0 + vel * (hs / 2), vel, zz + (hs / 2) * k1)
+            k3 = t.state_rate(x0 + vel * (hs / 2), vel, zz + (hs / 2) * k2)
+            k4 = t.state_rate(x0 + vel * hs, vel, zz + hs * k3)
+            zz = zz + (hs / 6) * (k1 + 2 * k2 + 2 * k3 + k4)
+        return zz[..., 0]
+
+    def gains(zc: Array) -> tuple[Array, Array, Array, Array]:
+        out = phi(np.concatenate([zc, zc + hz, zc - hz, zc, zc, zc, zc]),
+                  np.concatenate([a, a, a, a + hx, a - hx, a, a]),
+                  np.concatenate([b, b, b, b, b, b + hx, b - hx])).reshape(7, nt)
+        return (out[0], (out[1] - out[2]) / (2 * hz), (out[3] - out[4]) / (2 * hx),
+                (out[5] - out[6]) / (2 * hx))
+
+    mean = float(np.mean(x))
+
+    def periodic_states(rest: float) -> tuple[Array, bool, tuple[Array, Array, Array, Array]]:
+        # multiple shooting: the states at every sample at once, Newton on
+        # r_n = Phi(z_n) - z_{n+1} (cyclic), from the elastic guess about the rest state
+        zc = rest + alpha * (x - mean)
+        scale = max(alpha * float(np.ptp(x)), abs(rest), 1e-300)
+        contracts = True
+        g = gains(zc)
+        for _ in range(NEWTON_MAXITER):
+            r = g[0] - np.roll(zc, -1)
+            if float(np.max(np.abs(r))) <= 1e-12 * scale:
+                break
+            # pz_n d_n - d_{n+1} = -r_n:  d_n = c_n d_0 + e_n, and d_nt = d_0
+            c, e = 1.0, 0.0
+            cs, es = np.empty(nt), np.empty(nt)
+            for n in range(nt):
+                cs[n], es[n] = c, e
+                c, e = float(g[1][n]) * c, float(g[1][n]) * e + float(r[n])
+            contracts = c < 1.0 - 1e-9
+            step = cs * (e / (1.0 - c) if contracts else 0.0) + es
+            zc = zc + step
+            g = gains(zc)
+            if float(np.max(np.abs(step))) <= 1e-13 * scale:
+                break
+        return zc, contracts, g
+
+    # a first guess of the rest state; where the cycle does not fix it, the convention
+    zmax = float(getattr(t, "z_max", np.inf))
+    zc, contracts, (nxt, pz, pa, pb) = periodic_states(
+        float(np.clip(alpha * mean, -0.999 * zmax, 0.999 * zmax)))
+    if not contracts:
+        zc, contracts, (nxt, pz, pa, pb) = periodic_states(
+            float(np.asarray(t.static_state(mean)).ravel()[0]))
+    zs = np.append(zc, zc[0])
+    # sensitivities with the start fixed: s_{n+1} = pz s_n + pa e_n + pb e_{n+1}
+    s0 = np.zeros((nt + 1, nt))
+    cum = np.ones(nt + 1)
+    for n in range(nt):
+        s0[n + 1] = pz[n] * s0[n]
+        s0[n + 1, n] += pa[n]
+        s0[n + 1, (n + 1) % nt] += pb[n]
+        cum[n + 1] = cum[n] * pz[n]
+    sens = s0[:nt]
+    if contracts:
+        sens = sens + cum[:nt, None] * (s0[nt] / (1.0 - cum[nt]))[None, :]
+    z = zs[:nt, None]
+    hv = 1e-7 * max(float(np.max(np.abs(v))), 1e-12)
+    f = t.force_state(x, v, z)
+    fz = (t.force_state(x, v, z + hz) - t.force_state(x, v, z - hz)) / (2 * hz)
+    fx = (t.force_state(x + hx, v, z) - t.force_state(x - hx, v, z)) / (2 * hx)
+    fv = (t.force_state(x, v + hv, z) - t.force_state(x, v - hv, z)) / (2 * hv)
+    kx = fz[:, None] * sens
+    kx[np.arange(nt), np.arange(nt)] += fx
+    return f, kx, fv
 
 
 def _sliders(k: Array, fs: Array, x: Array) -> tuple[Array, Array]:

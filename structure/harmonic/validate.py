@@ -53,7 +53,9 @@ class Periodic:
     change : float   last period-to-period change, relative to the range of the motion
     dt : float  [s]   the RK4 step
     free : bool   a free base is column 0 of ``x``
-    end : (ndarray, ndarray)  [m], [m/s]   the state at the end (start of the next run)
+    end : (ndarray, ndarray, ndarray or None)  [m], [m/s], [their units]   the state at the
+        end (start of the next run): displacements, velocities, internal states of the laws
+        with memory
     """
 
     frequency: float
@@ -64,7 +66,7 @@ class Periodic:
     change: float
     dt: float
     free: bool
-    end: tuple[Array, Array]
+    end: tuple[Array, Array, Array | None]
 
     def coefficients(self) -> Array:
         """Fourier coefficients (n_dof, 2H+1) of the period, ``H = SAMPLES / 2 - 1``."""
@@ -97,6 +99,7 @@ def _momentum_fix(boom: Boom, v: Array, force: float, w: float) -> Array:
 
 def steady_state(boom: Boom, state: str, node: int, force: float, frequency: float, *,
                  x0: ArrayLike | None = None, v0: ArrayLike | None = None,
+                 z0: ArrayLike | None = None,
                  dt: float | None = None, tol: float = 1e-7, max_periods: int = 3000,
                  samples: int = SAMPLES, method: str = "compiled") -> Periodic:
     """Integrate until the period repeats (module notes).
@@ -110,6 +113,8 @@ def steady_state(boom: Boom, state: str, node: int, force: float, frequency: flo
     frequency : float  [Hz]
     x0, v0 : array, optional  [m], [m/s]   start (default: the static state of ``simulate``,
         at rest); with a free base, N + 1 values, base first
+    z0 : array, optional   internal states of the laws with memory at the start (default as
+        ``simulate``); they are carried on from one run of periods to the next
     dt : float, optional  [s]   RK4 step (default ``suggest_dt``, lowered to divide the
         output interval)
     tol : float   period-to-period change, relative to the range of the motion
@@ -148,11 +153,13 @@ def steady_state(boom: Boom, state: str, node: int, force: float, frequency: flo
     if xs is None:
         xs = np.zeros(boom.n_nodes + int(free))
     vs = _momentum_fix(boom, vs, force, w)
+    zs = None if z0 is None else np.asarray(z0, float)
     periods, change, prev = 0, math.inf, None
     x_per = np.zeros((samples, boom.n_nodes + int(free)))
     while periods < max_periods:
+        # the internal states of laws with memory carry on from chunk to chunk
         r = simulate(boom, load, CHUNK * T, state=state, x0=xs, v0=vs, dt=h, output_interval=oi,
-                     method=method, energy=False)
+                     method=method, energy=False, z0=zs)
         if not r.success:
             raise NumericalError(f"steady state at {frequency:g} Hz: {r.message}")
         x = np.column_stack([r.base()[0], r.x]) if free else r.x
@@ -168,12 +175,13 @@ def steady_state(boom: Boom, state: str, node: int, force: float, frequency: flo
         prev = None
         x_per = last
         xs, vs = x[-1].copy(), v[-1].copy()
+        zs = None if r.z is None else r.z[-1].copy()
         if change <= tol:
             break
         # the previous period of the next chunk is this chunk's last
         prev = last
     return Periodic(float(frequency), float(force), x_per.copy(), change <= tol, periods, change,
-                    h, free, (xs, vs))
+                    h, free, (xs, vs, zs))
 
 
 def start_from(pb_Q: Array, w: float, n_time: int = 1) -> tuple[Array, Array]:
@@ -204,9 +212,10 @@ def stepped_sine(boom: Boom, state: str, node: int, force: float,
     **kwargs : passed to :func:`steady_state` (``dt``, ``tol``, ``max_periods``, ..)
     """
     out: list[Periodic] = []
-    x0 = v0 = None
+    x0 = v0 = z0 = None
     for f in frequencies:
-        p = steady_state(boom, state, node, force, float(f), x0=x0, v0=v0, **kwargs)  # type: ignore[arg-type]
+        p = steady_state(boom, state, node, force, float(f), x0=x0, v0=v0, z0=z0,
+                         **kwargs)  # type: ignore[arg-type]
         out.append(p)
-        x0, v0 = p.end
+        x0, v0, z0 = p.end
     return out

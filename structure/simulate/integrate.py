@@ -280,7 +280,8 @@ class _Plan:
 
 
 def _plan(boom: Boom, load: Load | None, t_end: float, state: str, x0: ArrayLike | None,
-          v0: ArrayLike | None, dt: float | None, output_interval: float | None) -> _Plan:
+          v0: ArrayLike | None, dt: float | None, output_interval: float | None,
+          z0: ArrayLike | None = None) -> _Plan:
     if not isinstance(boom, Boom):
         raise InputError(f"boom must be a structure.boom.Boom, got {type(boom).__name__}")
     if state not in STATES:
@@ -382,7 +383,14 @@ def _plan(boom: Boom, load: Load | None, t_end: float, state: str, x0: ArrayLike
         else:
             driven.append(-1)
             f_drv = np.column_stack([f_drv, np.full(t_grid.size, support)])
-    z0 = _internal_start(sim, xs, state)
+    if z0 is None:
+        z0 = _internal_start(sim, xs, state)
+    else:
+        n_z = len(_internal_start(sim, xs, state))
+        z0 = np.asarray(z0, float).ravel()
+        if z0.size != n_z or not np.all(np.isfinite(z0)):
+            raise InputError(f"z0 must hold the boom's {n_z} internal states (finite), got "
+                             f"{z0.size} values")
     return _Plan(sim, float(h), int(n_steps), int(k), np.array(driven, dtype=np.intc),
                  np.ascontiguousarray(f_drv), np.concatenate([xs, vs, z0]), tuple(notes))
 
@@ -791,7 +799,8 @@ def simulate(boom: Boom, load: Load | None, t_end: float, *, state: str = "orbit
              x0: ArrayLike | None = None, v0: ArrayLike | None = None, dt: float | None = None,
              output_interval: float | None = None, method: str = "compiled",
              energy: bool = True, rtol: float | None = None, max_halvings: int = 10,
-             progress: Callable[[int, int], None] | None = None) -> Response:
+             progress: Callable[[int, int], None] | None = None,
+             z0: ArrayLike | None = None) -> Response:
     """Integrate the nonlinear boom under a load from an initial state.
 
     Parameters
@@ -816,6 +825,9 @@ def simulate(boom: Boom, load: Load | None, t_end: float, *, state: str = "orbit
     max_halvings : int   limit of those halvings
     progress : callable, optional   ``progress(steps_done, n_steps)`` after each call of the
         compiled driver (a progress bar); not called on the reference path
+    z0 : array, optional  [their units]   initial internal states of the laws with memory, in
+        the order of ``Response.z`` (to continue a run: its last row); default at rest, or
+        after the initial displacements were applied slowly from rest
 
     Returns
     -------
@@ -825,7 +837,7 @@ def simulate(boom: Boom, load: Load | None, t_end: float, *, state: str = "orbit
     """
     if method not in METHODS:
         raise InputError(f"method must be 'compiled' or 'reference', got {method!r}")
-    plan = _plan(boom, load, t_end, state, x0, v0, dt, output_interval)
+    plan = _plan(boom, load, t_end, state, x0, v0, dt, output_interval, z0)
     if rtol is None:
         return _run(plan, method, state, energy, load, progress)
     if not (isinstance(rtol, (int, float)) and math.isfinite(rtol) and rtol > 0):
@@ -836,7 +848,7 @@ def simulate(boom: Boom, load: Load | None, t_end: float, *, state: str = "orbit
         if not coarse.success:
             return coarse
         finer_plan = _plan(boom, load, t_end, state, x0, v0, plan.h / 2,
-                           plan.out_every * plan.h)
+                           plan.out_every * plan.h, z0)
         fine = _run(finer_plan, method, state, energy, load)
         if not fine.success:
             return fine
