@@ -375,6 +375,10 @@ MEMORY_PREDICT_NRMSE = 0.02
 # Synthetic force along a known path with 0.5 % noise: the path fit recovers k and fs / c to
 # ~noise / sqrt(n) ~ 1e-3; 1 % leaves a wide margin.
 MEMORY_SYNTH_REL = 0.01
+# The shape parameters of Iwan (chi, beta) and Bouc-Wen (gamma, delta, nu) on the same
+# synthetic records: set by how the loops bend, seen through 0.5 % noise of x on the loops'
+# rounded ends (measured 1-4 % off); 6 %.
+MEMORY_SYNTH_SHAPE_REL = 0.06
 # Refinement on a record simulated by the same core with the same steps (one segment, so every
 # memory state starts from rest as in the record): the minimum is the truth; the optimiser's
 # tolerances leave ~1e-6, 1e-3 leaves a margin.

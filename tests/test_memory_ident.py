@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from joints.errors import InputError
-from tests.closeness import JENKINS_PATH_AGREE, MEMORY_SYNTH_REL
+from tests.closeness import JENKINS_PATH_AGREE, MEMORY_SYNTH_REL, MEMORY_SYNTH_SHAPE_REL
 
 FS = 2000.0
 MASS = 2.0
@@ -46,6 +46,10 @@ def _record(kind, seed=0, noise=0.005, **kw):
         f = f + 1.5e4 * play(x, 4.0 / 1.5e4)
     elif kind == "maxwell":
         f = f + 4000.0 * maxwell_state(t, x, 0.01)
+    elif kind in ("iwan", "bouc_wen"):
+        from joints.identify.memory import path_force
+
+        f = f + path_force(_law(kind), t, x)
     elif kind == "memoryless":
         f = f + 3.0 * np.clip(v / 0.02, -1, 1) + 2e8 * x**3
     F = MASS * a + f
@@ -76,12 +80,22 @@ def _integrate_law(law, t, x_fun, v_fun, sub=4):
     return np.array(out)
 
 
-@pytest.mark.parametrize("name", ["jenkins", "maxwell"])
+IWAN = {"fs": 4.0, "kt": 1.5e4, "chi": -0.5, "beta": 0.1}
+BOUC_WEN = {"alpha": 1.5e4, "beta": 1.0, "gamma": 2e3, "delta": 1e3, "nu": 1.0}
+
+
+def _law(name):
+    from joints.laws.memory import BoucWen, Iwan, Jenkins, Maxwell
+
+    return {"jenkins": lambda: Jenkins(k=1.5e4, fs=4.0), "maxwell": lambda: Maxwell(k=4000.0, c=40.0),
+            "iwan": lambda: Iwan(**IWAN), "bouc_wen": lambda: BoucWen(**BOUC_WEN)}[name]()
+
+
+@pytest.mark.parametrize("name", ["jenkins", "maxwell", "iwan", "bouc_wen"])
 def test_path_force_is_the_law_integrated_along_the_path(name):
     from joints.identify.memory import path_force
-    from joints.laws.memory import Jenkins, Maxwell
 
-    law = Jenkins(k=1.5e4, fs=4.0) if name == "jenkins" else Maxwell(k=4000.0, c=40.0)
+    law = _law(name)
     w = 2 * np.pi * 5.0
     t = np.arange(0.0, 0.25, 1.0 / FS)
 
@@ -94,13 +108,32 @@ def test_path_force_is_the_law_integrated_along_the_path(name):
 
     if name == "maxwell":   # a linear law: a short stretch and 2 sub-steps are plenty
         t = t[: t.size // 2]
-    ref = _integrate_law(law, t, xf, vf, sub=4 if name == "jenkins" else 2)
+    ref = _integrate_law(law, t, xf, vf, sub=2 if name == "maxwell" else 4)
     got = path_force(law, t, xf(t))
-    scale = 4.0 if name == "jenkins" else float(np.max(np.abs(ref)))
-    # the path between samples is taken linear (exact for Jenkins wherever x is monotone
-    # between samples; Maxwell: the state of x linear in time, O(h^2) from the true path)
-    tol = JENKINS_PATH_AGREE if name == "jenkins" else 2e-3
+    scale = float(np.max(np.abs(ref)))
+    # the path between samples is taken linear (exact for Jenkins and each Iwan element
+    # wherever x is monotone between samples; Maxwell: the state of x linear in time, O(h^2)
+    # from the true path; Bouc-Wen: one RK4 step in x per sample, the reference in time)
+    tol = 2e-3 if name == "maxwell" else JENKINS_PATH_AGREE
     assert np.max(np.abs(got - ref)) < tol * scale
+
+
+def test_plays_are_the_plain_play_recursion():
+    """The prefix scan of clamps is the play recursion itself (to rounding), for many widths
+    at once, on a noisy path with many small reversals."""
+    from joints.identify.memory import plays
+
+    rng = np.random.default_rng(0)
+    t = np.arange(0.0, 1.0, 1.0 / FS)
+    x = 1e-3 * np.sin(2 * np.pi * 5 * t) * np.sin(np.pi * t) + 1e-5 * rng.standard_normal(t.size)
+    widths = np.array([0.0, 1e-6, 3e-5, 2e-4, 9e-4, 5e-3])
+    got = plays(x, widths)
+    for j, d in enumerate(widths):
+        p, ref = 0.0, [0.0]
+        for step in np.diff(x):
+            p = min(max(p + step, -d), d)
+            ref.append(p)
+        assert np.max(np.abs(got[:, j] - np.array(ref))) < 1e-15
 
 
 # -- the diagnostic -----------------------------------------------------------------------------
@@ -177,12 +210,57 @@ def test_compare_memory_picks_the_law(law):
     assert ch.scores[law] < 0.5 * base
 
 
+@pytest.mark.parametrize("law", ["iwan", "bouc_wen"])
+def test_fit_memory_recovers_iwan_and_bouc_wen(law):
+    """Iwan and Bouc-Wen beside a linear spring, along a path whose loops reach macroslip /
+    saturation at the envelope's peaks and stay in microslip at its troughs: the law's
+    parameters within MEMORY_SYNTH_SHAPE_REL (chi and beta of Iwan, gamma and delta of
+    Bouc-Wen are shape parameters, known to a few per cent from 0.5 % noise), the slopes
+    kt / alpha and the force scale fs within MEMORY_SYNTH_REL x 2, and standard errors given."""
+    from joints.identify.fsmap import net_force
+    from joints.identify.memory import fit_memory
+
+    rec = _record(law, 3)
+    mf = fit_memory(rec.t, rec.x, rec.v, net_force(rec.force, rec.a, MASS), law, mass=MASS)
+    lin, term = mf.surface.terms
+    assert term.type == law
+    assert lin.k == pytest.approx(9000.0, rel=MEMORY_SYNTH_REL)
+    truth = IWAN if law == "iwan" else BOUC_WEN
+    scale = ("fs", "kt") if law == "iwan" else ("alpha",)
+    for p, val in truth.items():
+        tol = 2 * MEMORY_SYNTH_REL if p in scale else MEMORY_SYNTH_SHAPE_REL
+        assert getattr(term, p) == pytest.approx(val, rel=tol), (p, term)
+    free = [p for p in term.PARAMS if not (law == "bouc_wen" and p == "beta")]
+    assert all(term.std[p] > 0 for p in free), term.std
+    assert law != "bouc_wen" or term.std["beta"] == 0.0     # the normalisation, not fitted
+
+
+def test_compare_memory_simpler_law_wins_unless_the_richer_is_clearly_better():
+    """With every hysteresis law a candidate, a Jenkins record keeps jenkins (an Iwan or
+    Bouc-Wen law may match it, not beat it by RICHER_MARGIN) and an Iwan record gets iwan."""
+    from joints.identify.fsmap import net_force
+    from joints.identify.memory import compare_memory
+
+    for law in ("jenkins", "iwan"):
+        rec = _record(law, 4, duration=3.0)
+        f = net_force(rec.force, rec.a, MASS)
+        lin = np.column_stack([rec.x, rec.v])
+        coef, *_ = np.linalg.lstsq(lin, f, rcond=None)
+        base = float(np.sqrt(np.mean((f - lin @ coef) ** 2)))
+        ch = compare_memory(rec.t, rec.x, rec.v, f, base, mass=MASS, kind="hysteresis")
+        assert set(ch.scores) == {"memoryless", "jenkins", "maxwell", "iwan", "bouc_wen"}
+        assert ch.winner == law, ch.explanation
+
+
 def test_given_memory_law_and_its_errors():
     from joints.identify.memory import given_memory_law
 
     assert given_memory_law(["linear", "jenkins"]) == ("jenkins", ["linear"])
     assert given_memory_law(["linear", "coulomb"]) == (None, ["linear", "coulomb"])
-    for bad in (["linear", "iwan"], ["linear", "jenkins", "maxwell"], ["coulomb", "maxwell"]):
+    assert given_memory_law(["linear", "iwan"]) == ("iwan", ["linear"])
+    assert given_memory_law(["linear", "bouc_wen"]) == ("bouc_wen", ["linear"])
+    for bad in (["linear", "iwan", "bouc_wen"], ["linear", "jenkins", "maxwell"],
+                ["coulomb", "maxwell"]):
         with pytest.raises(InputError, match="memory law"):
             given_memory_law(bad)
 
@@ -227,7 +305,7 @@ def test_cli_identify_prints_and_reports_memory(tmp_path, capsys):
     assert [t.type for t in joint.surface.terms] == ["linear", "maxwell"]
     assert math.isclose(joint.surface.terms[1].c, 40.0, rel_tol=MEMORY_SYNTH_REL)
     code = main(["identify", str(tmp_path / "rec.npz"), "--mass", "2", "--terms",
-                 "linear,iwan", "-o", str(tmp_path / "j2.json")])
+                 "linear,jenkins,iwan", "-o", str(tmp_path / "j2.json")])
     err = capsys.readouterr().err
     assert code == 2 and "memory law" in err and not (tmp_path / "j2.json").exists()
 

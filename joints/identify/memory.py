@@ -56,7 +56,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from joints.errors import InputError, NumericalError
 from joints.laws.base import Term
-from joints.laws.memory import Jenkins, Maxwell
+from joints.laws.memory import IWAN_ELEMENTS, IWAN_PHI_MIN, BoucWen, Iwan, Jenkins, Maxwell
 from joints.laws.surface import Surface
 from joints.laws.terms import Linear
 
@@ -83,28 +83,50 @@ LAW_KIND = {"jenkins": "hysteresis", "iwan": "hysteresis", "bouc_wen": "hysteres
 
 
 # -- history states from the measured displacement ---------------------------------------------
+def plays(x: ArrayLike, widths: ArrayLike) -> Array:
+    """Play operators of half-widths ``widths`` [m] (K,) on ``x`` [m] (n,), from rest at
+    ``x[0]``: shape (n, K), column ``j`` equal to ``play(x, widths[j])``.
+
+    The play ``p = x - c`` follows the centre ``c[n] = clip(c[n-1], x[n] - d, x[n] + d)``, a
+    chain of clamps.  Clamps compose to clamps (``clip(clip(c, l1, h1), l2, h2) = clip(c,
+    clip(l1, l2, h2), clip(h1, l2, h2))``, an associative rule), so every prefix of the chain
+    is formed by a parallel prefix scan in ``log2(n)`` array steps: exact (only min and max of
+    the samples' ``x -+ d``) and vectorised over samples and widths.  A width <= 0 gives 0.
+    """
+    xs = np.asarray(x, float)
+    d = np.atleast_1d(np.asarray(widths, float))
+    out = np.zeros((xs.size, d.size))
+    if xs.size < 2:
+        return out
+    dd = np.where(d > 0, d, 0.0)
+    lo = xs[1:, None] - dd
+    hi = xs[1:, None] + dd
+    s = 1
+    m = lo.shape[0]
+    while s < m:
+        l2, h2 = lo[s:], hi[s:]
+        nl = np.minimum(np.maximum(lo[:-s], l2), h2)
+        nh = np.minimum(np.maximum(hi[:-s], l2), h2)
+        lo[s:], hi[s:] = nl, nh
+        s *= 2
+    c = np.minimum(np.maximum(xs[0], lo), hi)
+    out[1:] = np.clip(xs[1:, None] - c, -dd, dd)
+    out[:, d <= 0] = 0.0
+    return out
+
+
 def play(x: ArrayLike, d: float) -> Array:
     """Play (backlash) operator of half-width ``d`` [m] on ``x`` [m], from rest at ``x[0]``.
 
     ``p[n+1] = clip(p[n] + x[n+1] - x[n], -d, d)``: the spring elongation of a Jenkins element
     of yield displacement ``d = fs / k`` (its force is ``k p``), exact for any path through the
-    samples that is monotone between them.  Built from x, not v (as the Maxwell state of
-    :mod:`joints.effects.library`): it carries x's own noise.
+    samples that is monotone between them (computed by :func:`plays`).  Built from x, not v
+    (as the Maxwell state of :mod:`joints.effects.library`): it carries x's own noise.
     """
     xs = np.asarray(x, float)
     if not d > 0:
         return np.zeros_like(xs)
-    dx = np.diff(xs).tolist()
-    out = [0.0] * xs.size
-    p = 0.0
-    for i, step in enumerate(dx, start=1):
-        p += step
-        if p > d:
-            p = d
-        elif p < -d:
-            p = -d
-        out[i] = p
-    return np.asarray(out)
+    return plays(xs, [float(d)])[:, 0]
 
 
 def maxwell_state(t: ArrayLike, x: ArrayLike, tau: float) -> Array:
@@ -115,11 +137,102 @@ def maxwell_state(t: ArrayLike, x: ArrayLike, tau: float) -> Array:
     return _maxwell_state(np.asarray(t, float), np.asarray(x, float), float(tau))
 
 
-def path_force(term: Term, t: ArrayLike, x: ArrayLike) -> Array:
-    """Force [N] of a ``maxwell`` or ``jenkins`` term along the measured path ``x(t)`` from rest.
+def iwan_cells(phi_max: float, chi: float) -> tuple[Array, Array]:
+    """Yield displacements [m] and stiffness shares of the continuous part of the discretised
+    Iwan law (the cells of :func:`joints.laws.memory.iwan_elements`): element ``i`` has
+    stiffness ``K_c w_i`` and slip force ``K_c w_i d_i``, with ``K_c = sum`` of the continuous
+    stiffnesses.  Both depend on ``phi_max`` and ``chi`` only (``d`` scales with ``phi_max``)."""
+    m = IWAN_ELEMENTS - 1
+    edges = np.concatenate([[0.0], np.geomspace(IWAN_PHI_MIN, 1.0, m)])
+    a, b = edges[:-1], edges[1:]
+    k = (b ** (chi + 1.0) - a ** (chi + 1.0)) / (chi + 1.0)
+    f = (b ** (chi + 2.0) - a ** (chi + 2.0)) / (chi + 2.0)
+    return phi_max * f / k, k / float(np.sum(k))
 
-    Jenkins: ``k play(x, fs / k)`` clipped to ``fs``; Maxwell: ``k maxwell_state(t, x, c / k)``.
-    (Both agree with integrating the law's own ``state_rate``; ``tests/test_memory_ident.py``.)
+
+def iwan_columns(x: ArrayLike, phi_max: float, chi: float) -> Array:
+    """The two columns of an Iwan law along ``x`` [m] from rest, (n, 2): the continuous part
+    per unit of its stiffness ``K_c`` [m] and the Dirac part per unit of its stiffness ``S``
+    [m] (a play of half-width ``phi_max``).  The law's force is ``K_c col0 + S col1``."""
+    d, w = iwan_cells(phi_max, chi)
+    P = plays(x, np.append(d, phi_max))
+    return np.column_stack([P[:, :-1] @ w, P[:, -1]])
+
+
+def iwan_from_stiffness(k_c: float, s: float, phi_max: float, chi: float) -> dict[str, float]:
+    """Segalman's parameters ``fs`` [N], ``kt`` [N/m], ``chi``, ``beta`` of an Iwan law with
+    continuous stiffness ``k_c`` [N/m], Dirac stiffness ``s`` [N/m] and ``phi_max`` [m]
+    (``kt = k_c + s``, ``beta = s / k_c``, ``fs = sum`` of the elements' slip forces)."""
+    d, w = iwan_cells(phi_max, chi)
+    return {"fs": float(k_c * (w @ d) + s * phi_max), "kt": float(k_c + s), "chi": float(chi),
+            "beta": float(s / k_c) if k_c > 0 else math.inf}
+
+
+def bouc_wen_paths(x: ArrayLike, a1: ArrayLike, a2: ArrayLike, nu: ArrayLike) -> Array:
+    """Normalised Bouc-Wen states ``w`` [m] along ``x`` [m] from rest, for K parameter sets.
+
+    Rate-independent: ``dw/dx = 1 - (a1 sign(dx w) + a2) |w|^nu`` (the law with ``z = alpha
+    w``, ``a1 = beta gamma alpha^(nu-1)``, ``a2 = beta delta alpha^(nu-1)`` [m^-nu]), one RK4
+    step in ``x`` per sample interval (the sign of ``dx`` is the interval's), for each of the
+    parameter sets (arrays (K,), or scalars); returns (n, K).  One python step per sample
+    (~4 us): pass a decimated path (:func:`skeleton`) where speed matters.
+    """
+    xs = np.asarray(x, float)
+    g1, g2, nn = np.broadcast_arrays(*(np.atleast_1d(np.asarray(q, float)) for q in (a1, a2, nu)))
+    out = np.zeros((xs.size, g1.size))
+    dxs = np.diff(xs).tolist()
+    big = 1e6 * (float(np.ptp(xs)) + 1e-300)
+    # plain floats per parameter set: ~10x faster than numpy on a handful of sets
+    for k in range(g1.size):
+        p1, p2, e = float(g1[k]), float(g2[k]), float(nn[k])
+        w = 0.0
+        col = [0.0] * xs.size
+        for i, h in enumerate(dxs, start=1):
+            if h > 0.0:
+                q1 = p1
+            elif h < 0.0:
+                q1 = -p1
+            else:
+                col[i] = w
+                continue
+            # dw/dx = 1 - (q1 sign(w) + p2) |w|^e, one RK4 step of length h
+            r1 = 1.0 - (q1 if w > 0 else -q1 if w < 0 else 0.0) * abs(w) ** e - p2 * abs(w) ** e
+            u = w + 0.5 * h * r1
+            r2 = 1.0 - ((q1 if u > 0 else -q1 if u < 0 else 0.0) + p2) * abs(u) ** e
+            u = w + 0.5 * h * r2
+            r3 = 1.0 - ((q1 if u > 0 else -q1 if u < 0 else 0.0) + p2) * abs(u) ** e
+            u = w + h * r3
+            r4 = 1.0 - ((q1 if u > 0 else -q1 if u < 0 else 0.0) + p2) * abs(u) ** e
+            w = w + h / 6.0 * (r1 + 2.0 * (r2 + r3) + r4)
+            if not -big < w < big:
+                # a law that does not saturate along this path: held at a bound (its residual
+                # then tells the search away)
+                w = big if w > 0 else -big
+            col[i] = w
+        out[:, k] = col
+    return out
+
+
+def skeleton(x: ArrayLike, step: int) -> NDArray[np.intp]:
+    """Indices of every ``step``-th sample of ``x`` plus each local extreme and the last: a
+    decimated path on which a rate-independent law's states at the kept samples are those of
+    the full path (exact for plays; monotone between kept samples)."""
+    xs = np.asarray(x, float)
+    n = xs.size
+    if step <= 1 or n < 3:
+        return np.arange(n)
+    dx = np.diff(xs)
+    ext = np.flatnonzero(dx[:-1] * dx[1:] < 0) + 1
+    return np.unique(np.concatenate([np.arange(0, n, step), ext, [n - 1]]))
+
+
+def path_force(term: Term, t: ArrayLike, x: ArrayLike) -> Array:
+    """Force [N] of a memory term along the measured path ``x(t)`` from rest.
+
+    Jenkins: ``k play(x, fs / k)`` clipped to ``fs``; Maxwell: ``k maxwell_state(t, x, c / k)``;
+    Iwan: the sum of its elements' ``k_i play(x, f_i / k_i)``; Bouc-Wen: ``alpha w`` with
+    :func:`bouc_wen_paths`.  (All agree with integrating the law's own ``state_rate``;
+    ``tests/test_memory_ident.py``.)
     """
     if isinstance(term, Jenkins):
         if term.k <= 0 or term.fs <= 0:
@@ -129,8 +242,20 @@ def path_force(term: Term, t: ArrayLike, x: ArrayLike) -> Array:
         if term.k <= 0 or term.c <= 0:
             return np.zeros(np.asarray(x).shape)
         return term.k * maxwell_state(t, x, term.tau)
+    if isinstance(term, Iwan):
+        k, f = term.elements()
+        use = k > 0
+        if not np.any(use):
+            return np.zeros(np.asarray(x).shape)
+        return plays(x, f[use] / k[use]) @ k[use]
+    if isinstance(term, BoucWen):
+        al = term.alpha
+        if al <= 0:
+            return np.zeros(np.asarray(x).shape)
+        sc = term.beta * al ** (term.nu - 1.0)
+        return al * bouc_wen_paths(x, sc * term.gamma, sc * term.delta, term.nu)[:, 0]
     raise InputError(f"path_force: {term.type} is not fitted along the path here "
-                     "(jenkins and maxwell are)")
+                     f"({', '.join(FITTED_LAWS)} are)")
 
 
 def dominant_frequency(t: Array, x: Array) -> float:
@@ -462,7 +587,7 @@ class MemoryFit:
     Parameters
     ----------
     surface : Surface        ``(Linear(k, c), <law>)`` with std
-    law : str                "jenkins" or "maxwell"
+    law : str                one of :data:`FITTED_LAWS`
     mass : float or None  [kg]   estimated with the joint (None when given)
     mass_std : float  [kg]
     rms : float  [N]         residual rms
@@ -470,8 +595,9 @@ class MemoryFit:
     start : dict             the values read off the map: ``k_reversal`` [N/m] (slope after
         the velocity reversals), ``k_far`` [N/m] (slope far from them), ``dissipation`` [J per
         cycle], and the law's starting parameters
-    shape : float            the searched shape parameter (yield width ``fs / k`` [m] or
-        relaxation time ``tau`` [s])
+    shape : float or tuple   the searched shape parameter (yield width ``fs / k`` [m] or
+        relaxation time ``tau`` [s]; Iwan: ``(phi_max [m], chi)``; Bouc-Wen: ``(s1, s2,
+        log nu)``)
     cond : float             condition number of the column-scaled design
     """
 
@@ -482,7 +608,7 @@ class MemoryFit:
     rms: float
     r2: float
     start: dict[str, float]
-    shape: float
+    shape: Any
     cond: float = 1.0
 
 
@@ -553,8 +679,10 @@ def _solve(A: Array, y: Array) -> tuple[Array, float, Array]:
 
 def fit_memory(t: ArrayLike, x: ArrayLike, v: ArrayLike, force: ArrayLike, law: str, *,
                a: ArrayLike | None = None, mass: float | None = None,
-               rows: NDArray[np.bool_] | None = None) -> MemoryFit:
-    """Fit ``Linear(k, c) + law`` (``law`` "jenkins" or "maxwell") to the force along the path.
+               rows: NDArray[np.bool_] | None = None, shape: Any = None,
+               errors: bool = True) -> MemoryFit:
+    """Fit ``Linear(k, c) + law`` to the force along the path (``law`` one of
+    :data:`FITTED_LAWS`).
 
     The force is the net force ``F - M a`` when ``mass`` is given, else the applied force with
     ``M a`` fitted too (``a`` needed).  The law's force is linear in its stiffness once its
@@ -566,13 +694,23 @@ def fit_memory(t: ArrayLike, x: ArrayLike, v: ArrayLike, force: ArrayLike, law: 
     element adds nothing; a Maxwell element adds its relaxed share), the loop area
     ``E = oint f dx`` per cycle the dissipation (Jenkins: ``E = 4 fs (A - fs / k)``).
 
+    ``iwan`` and ``bouc_wen`` have more than one shape parameter (:func:`_fit_iwan`,
+    :func:`_fit_bouc_wen`): their force is linear in one or two stiffnesses once the shape is
+    fixed, the shape is searched by variable projection (a small grid around the map's values,
+    then bounded Gauss-Newton on a decimated path, :func:`skeleton`), and the standard errors
+    come from the Jacobian of the whole model (shape included) at the solution, taken to the
+    law's own parameters by the delta method.
+
     Parameters
     ----------
     t, x, v, force : arrays (n,)  [s], [m], [m/s], [N]
-    law : {"jenkins", "maxwell"}
+    law : {"jenkins", "maxwell", "iwan", "bouc_wen"}
     a : array (n,) [m/s^2] or None   with ``mass`` None
     mass : float or None  [kg]
     rows : bool array (n,) or None   samples fitted (the states run over the whole record)
+    shape : tuple or None   start of the shape search of iwan / bouc_wen (the ``shape`` of an
+        earlier fit; skips the grid)
+    errors : bool   compute the standard errors of iwan / bouc_wen (False: 0, faster)
 
     Returns
     -------
@@ -580,8 +718,9 @@ def fit_memory(t: ArrayLike, x: ArrayLike, v: ArrayLike, force: ArrayLike, law: 
     """
     from scipy.optimize import minimize_scalar
 
-    if law not in ("jenkins", "maxwell"):
-        raise InputError(f"fit_memory: law must be 'jenkins' or 'maxwell', got {law!r}")
+    if law not in FITTED_LAWS:
+        raise InputError(f"fit_memory: law must be one of {', '.join(FITTED_LAWS)}, "
+                         f"got {law!r}")
     t, x, v, y = _check("fit_memory", t, x, v, force)
     if mass is None:
         if a is None:
@@ -616,6 +755,9 @@ def fit_memory(t: ArrayLike, x: ArrayLike, v: ArrayLike, force: ArrayLike, law: 
                                "dissipation": energy, "frequency": f0, "amplitude": amp}
     k_law0 = k_rev - k_far if math.isfinite(k_rev) and math.isfinite(k_far) and k_rev > k_far \
         else float("nan")
+    if law in ("iwan", "bouc_wen"):
+        fitter = _fit_iwan if law == "iwan" else _fit_bouc_wen
+        return fitter(t, x, v, y, acc, sel, start, k_law0, f_est, shape, errors)
     if law == "jenkins":
         fs0 = abs(energy) / (4.0 * amp) if amp > 0 else float("nan")
         if math.isfinite(k_law0) and k_law0 > 0 and fs0 > 0:
@@ -679,10 +821,355 @@ def fit_memory(t: ArrayLike, x: ArrayLike, v: ArrayLike, force: ArrayLike, law: 
     return MemoryFit(surf, law, m, m_std, math.sqrt(rss / max(n, 1)), r2, start, shape, cond)
 
 
-def memory_force(surface: Surface, t: ArrayLike, x: ArrayLike, v: ArrayLike) -> Array:
+# -- laws with several shape parameters: Iwan and Bouc-Wen --------------------------------------
+#: samples per dominant cycle kept on the decimated path of the shape search
+SEARCH_SAMPLES_PER_CYCLE = 60
+#: bounds of the Iwan exponent chi searched (Segalman's bolted joints: -1 < chi <= 0)
+IWAN_CHI_BOUNDS = (-0.95, 1.5)
+#: bounds of the Bouc-Wen exponent nu searched
+BW_NU_BOUNDS = (0.2, 8.0)
+#: relative forward-difference step of the shape Jacobians: a play is piecewise linear in its
+#: width, and steps of 1e-5 see its kinks (the search stalled 1.4 % off in phi_max on a
+#: synthetic Iwan record; 1e-3 reaches the minimum)
+FD_STEP = 1e-3
+#: evaluations of a shape search started from an earlier fit (a held-out block's refit)
+WARM_BUDGET = 40
+
+
+def loop_scaling(x: Array, f: Array, window: float) -> tuple[float, int]:
+    """Exponent ``p`` of the loop area against the loop amplitude, ``E ~ A^p``, over the
+    record's cycles (maximum to maximum of x, a reversal taken where x leaves an extreme by
+    ``window / 4`` [m]), fitted on the smaller half of the cycles (microslip: an Iwan joint's
+    ``p = 3 + chi``; a Jenkins element below slip: no area; a viscous loop: 2).
+
+    Returns ``(p, cycles used)``; ``(nan, 0)`` with fewer than 4 cycles of positive area.
+    """
+    thr = 0.25 * window
+    xs = x.tolist()
+    maxima: list[int] = []
+    ext_i, up = 0, True
+    for i, xi in enumerate(xs):
+        if up:
+            if xi > xs[ext_i]:
+                ext_i = i
+            elif xs[ext_i] - xi > thr:
+                maxima.append(ext_i)
+                up, ext_i = False, i
+        else:
+            if xi < xs[ext_i]:
+                ext_i = i
+            elif xi - xs[ext_i] > thr:
+                up, ext_i = True, i
+    amps, energies = [], []
+    for a, b in zip(maxima[:-1], maxima[1:], strict=False):
+        seg = slice(a, b + 1)
+        amps.append(0.5 * float(np.ptp(x[seg])))
+        fx, xx = f[seg], x[seg]
+        # the area of the loop closed by the chord from its end back to its start (a spring's
+        # share over a cycle whose end maximum differs from its start cancels)
+        energies.append(float(np.sum(0.5 * (fx[1:] + fx[:-1]) * np.diff(xx)))
+                        + 0.5 * float(fx[0] + fx[-1]) * float(xx[0] - xx[-1]))
+    A, E = np.asarray(amps), np.asarray(energies)
+    ok = (E > 0) & (A > 0)
+    A, E = A[ok], E[ok]
+    if A.size < 8:
+        return float("nan"), 0
+    small = A <= np.median(A)
+    if small.sum() < 4:
+        return float("nan"), 0
+    p = np.polyfit(np.log(A[small]), np.log(E[small]), 1)[0]
+    return float(p), int(small.sum())
+
+
+def _varpro(cols: Any, grid: Array, lo: Array, hi: Array, x: Array, v: Array, y: Array,
+            acc: Array | None, sel: NDArray[np.bool_], step: int,
+            simplex: Array | None = None, budget: int = 200) -> Array:
+    """The shape ``theta`` minimising the residual of ``[x, v, cols(theta), (a)]`` solved by
+    linear least squares: the best of ``grid`` (K, p), then bounded Gauss-Newton
+    (``scipy.optimize.least_squares``, forward-difference Jacobian formed in one batch of
+    ``cols``), on the decimated path ``skeleton(x, step)``; or, with ``simplex`` (the edge
+    lengths of a first simplex, (p,)), Nelder-Mead on the residual sum of squares (for a
+    residual that is rough on small scales, as plays are in their widths).
+    ``cols(x, thetas)`` returns one (n, q) block per row of ``thetas``; ``budget``: the most
+    evaluations of the residual (a warm start needs few)."""
+    from scipy.optimize import least_squares, minimize
+
+    idx = skeleton(x, step)
+    m = sel[idx]
+    xs, ys = x[idx], y[idx][m]
+    base = [x[idx], v[idx]]
+    tail = [acc[idx]] if acc is not None else []
+    big = 1e3 * (float(np.std(ys)) + 1e-300)
+
+    def resid(thetas: Array) -> list[Array]:
+        out = []
+        for blk in cols(xs, thetas):
+            A = np.column_stack(base + [blk] + tail)[m]
+            if not np.all(np.isfinite(A)):
+                out.append(np.full(ys.size, big))
+                continue
+            r = _solve(A, ys)[2]
+            out.append(np.where(np.isfinite(r), r, big))
+        return out
+
+    costs = [float(r @ r) for r in resid(grid)]
+    th0 = np.clip(grid[int(np.argmin(costs))], lo, hi)
+    if simplex is not None:
+        sim = np.vstack([th0, th0[None, :] + np.diag(simplex)])
+        res_nm = minimize(lambda th: float(np.sum(resid(th[None, :])[0] ** 2)), th0,
+                          method="Nelder-Mead", bounds=list(zip(lo, hi, strict=True)),
+                          options={"initial_simplex": np.clip(sim, lo, hi), "xatol": 1e-4,
+                                   "fatol": 1e-7 * min(costs), "maxfev": budget})
+        th = np.asarray(res_nm.x, float)
+        return th if float(res_nm.fun) <= min(costs) else th0
+    cache: dict[bytes, Array] = {}
+
+    def fun(th: Array) -> Array:
+        key = th.tobytes()
+        if key not in cache:
+            cache.clear()
+            cache[key] = resid(th[None, :])[0]
+        return cache[key]
+
+    def jac(th: Array) -> Array:
+        r0 = fun(th)
+        # a step well above the kinks a play's width puts in the residual
+        h = FD_STEP * np.maximum(1.0, np.abs(th))
+        h = np.where(th + h > hi, -h, h)
+        pts = th[None, :] + np.diag(h)
+        return np.column_stack([(r - r0) / hj for r, hj in zip(resid(pts), h, strict=True)])
+
+    res = least_squares(fun, th0, jac=jac, bounds=(lo, hi), method="trf", x_scale="jac",
+                        xtol=1e-8, ftol=1e-10, max_nfev=max(2, budget // 4))
+    th = np.asarray(res.x, float)
+    return th if float(res.cost) * 2.0 <= min(costs) else th0
+
+
+def _finish(law: str, cols: Any, theta: Array, to_law: Any, t: Array, x: Array, v: Array,
+            y: Array, acc: Array | None, sel: NDArray[np.bool_], start: dict[str, float],
+            errors: bool) -> MemoryFit:
+    """The fit at ``theta`` on every sample: linear solve, law parameters ``to_law(coefs of the
+    law's columns, theta) -> dict``, and (``errors``) standard errors by the delta method from
+    the Jacobian of the whole model (linear coefficients and shape)."""
+    blk = cols(x, theta[None, :])[0]
+    q = blk.shape[1]
+    cols_all = [x, v, blk] + ([acc[:, None]] if acc is not None else [])
+    A = np.column_stack(cols_all)
+    coef, rss, _ = _solve(A[sel], y[sel])
+    n = int(sel.sum())
+    lawc = coef[2:2 + q]
+    pars = to_law(lawc, theta)
+    std_lin = np.zeros(2)
+    std_law = {p: 0.0 for p in pars}
+    m_std = 0.0
+    p_all = A.shape[1] + theta.size
+    s2 = rss / max(n - p_all, 1)
+    if errors:
+        h = FD_STEP * np.maximum(1.0, np.abs(theta))
+        pts = theta[None, :] + np.diag(h)
+        dcols = [(b @ lawc - blk @ lawc) / hj
+                 for b, hj in zip(cols(x, pts), h, strict=True)]
+        J = np.column_stack([A] + dcols)[sel]
+        sc = np.sqrt(np.sum(J * J, axis=0))
+        sc[sc == 0] = 1.0
+        cov = np.linalg.pinv((J / sc).T @ (J / sc)) / np.outer(sc, sc) * s2
+        std_all = np.sqrt(np.clip(np.diag(cov), 0.0, None))
+        std_lin = std_all[:2]
+        if acc is not None:
+            m_std = float(std_all[2 + q])
+        # delta method to the law's parameters: u = (law coefficients, theta)
+        ui = list(range(2, 2 + q)) + list(range(A.shape[1], p_all))
+        u0 = np.concatenate([lawc, theta])
+        cu = cov[np.ix_(ui, ui)]
+        names = list(pars)
+        G = np.zeros((len(names), u0.size))
+        for j in range(u0.size):
+            hj = 1e-6 * max(1.0, abs(u0[j]))
+            up = u0.copy()
+            up[j] += hj
+            pj = to_law(up[:q], up[q:])
+            G[:, j] = [(pj[p] - pars[p]) / hj for p in names]
+        sd = np.sqrt(np.clip(np.diag(G @ cu @ G.T), 0.0, None))
+        std_law = {p: float(sd[i]) for i, p in enumerate(names)}
+    lin = Linear(k=float(coef[0]), c=float(coef[1]),
+                 std={"k": float(std_lin[0]), "c": float(std_lin[1])})
+    cls = Iwan if law == "iwan" else BoucWen
+    term = cls(std=std_law, **pars)
+    m = float(coef[2 + q]) if acc is not None else None
+    yy = y[sel] - y[sel].mean()
+    r2 = 1.0 - rss / float(yy @ yy) if float(yy @ yy) > 0 else 0.0
+    surf = Surface((lin, term), valid=((float(np.min(x)), float(np.max(x))),
+                                       (float(np.min(v)), float(np.max(v)))))
+    As = A[sel] / np.sqrt(np.sum(A[sel] ** 2, axis=0))
+    return MemoryFit(surf, law, m, m_std, math.sqrt(rss / max(n, 1)), r2, start,
+                     tuple(float(q_) for q_ in theta), float(np.linalg.cond(As)))
+
+
+def _search_step(t: Array, f0: float) -> int:
+    dt = float(np.median(np.diff(t)))
+    return max(1, int(1.0 / (max(f0, 1e-9) * dt * SEARCH_SAMPLES_PER_CYCLE)))
+
+
+def _fit_iwan(t: Array, x: Array, v: Array, y: Array, acc: Array | None,
+              sel: NDArray[np.bool_], start: dict[str, float], kt0: float, f_est: Array,
+              shape: Any, errors: bool) -> MemoryFit:
+    """Iwan (Segalman) beside a linear term: ``f = k x + c v + K_c col_c + S col_d``.
+
+    Given ``phi_max`` and ``chi`` the discretised law is ``K_c`` times a fixed mix of plays
+    (the continuous part, :func:`iwan_columns`) plus ``S`` times one play of half-width
+    ``phi_max`` (the Dirac part): ``K_c`` and ``S`` enter linearly, ``(log phi_max, chi)``
+    are searched.  Starts: ``kt`` from the slope after the reversals less the one far from
+    them, ``fs`` from the loop area as a Jenkins element's, ``chi`` from the loop-amplitude
+    scaling (``E ~ A^(3 + chi)`` over the smaller cycles, :func:`loop_scaling`).
+    Then ``kt = K_c + S``, ``beta = S / K_c``, ``fs`` the sum of the elements' slip forces.
+
+    Identifiable: ``kt`` and ``fs`` when the loops reach macroslip (amplitudes beyond
+    ``phi_max``; below it the elements that never slip are one spring with the linear
+    ``k``), ``chi`` from how the loops grow with amplitude in microslip, ``beta`` (the
+    Dirac share) only as the slope that holds until macroslip: both weaker (their standard
+    errors say how much).
+    """
+    span = float(np.ptp(x)) or 1.0
+    amp = start["amplitude"]
+    p_exp, n_cyc = loop_scaling(x, f_est, 0.02 * span)
+    chi0 = float(np.clip(p_exp - 3.0, -0.8, 0.8)) if math.isfinite(p_exp) else -0.5
+    start["loop_exponent"] = p_exp
+    fs0 = abs(start["dissipation"]) / (4.0 * amp) if amp > 0 else float("nan")
+    phim0 = 2.5 * fs0 / kt0 if math.isfinite(kt0) and kt0 > 0 and fs0 > 0 else 0.2 * amp
+    phim0 = float(np.clip(phim0, 1e-3 * span, span))
+    start.update(kt=kt0, chi=chi0, phi_max=phim0)
+    lo = np.array([math.log(1e-4 * span), IWAN_CHI_BOUNDS[0]])
+    hi = np.array([math.log(4.0 * span), IWAN_CHI_BOUNDS[1]])
+
+    dirac = True
+
+    def cols(xp: Array, thetas: Array) -> list[Array]:
+        ds, ws = [], []
+        for lp, ch in thetas:
+            d, w = iwan_cells(math.exp(lp), ch)
+            ds.append(np.append(d, math.exp(lp)))
+            ws.append(w)
+        P = plays(xp, np.concatenate(ds))
+        e = IWAN_ELEMENTS
+        return [np.column_stack([P[:, i * e:(i + 1) * e - 1] @ w, P[:, (i + 1) * e - 1]])
+                if dirac else (P[:, i * e:(i + 1) * e - 1] @ w)[:, None]
+                for i, w in enumerate(ws)]
+
+    if shape is not None:
+        grid = np.array([[math.log(shape[0]), shape[1]]])
+    else:
+        grid = np.array([[math.log(phim0 * g), ch] for g in (0.3, 0.6, 1.0, 1.7, 3.0)
+                         for ch in sorted({round(chi0, 3), -0.7, -0.4, 0.0})])
+    step = _search_step(t, start["frequency"])
+    # a warm start (the fit to every sample, for a held-out block) moves little
+    simplex = np.array([0.15, 0.15]) if shape is None else np.array([0.03, 0.03])
+    budget = 200 if shape is None else WARM_BUDGET
+    theta = _varpro(cols, np.clip(grid, lo, hi), lo, hi, x, v, y, acc, sel, step, simplex,
+                    budget)
+
+    def to_law(c: Array, th: Array) -> dict[str, float]:
+        return iwan_from_stiffness(float(c[0]), float(c[1]) if c.size > 1 else 0.0,
+                                   math.exp(float(th[0])), float(th[1]))
+
+    blk = cols(x, theta[None, :])[0]
+    coef = _solve(np.column_stack([x, v, blk] + ([acc] if acc is not None else []))[sel],
+                  y[sel])[0]
+    if coef[3] < 0:
+        # a negative Dirac part is no Iwan law: hold beta = 0 and search again from here
+        dirac = False
+        theta = _varpro(cols, theta[None, :], lo, hi, x, v, y, acc, sel, step, simplex,
+                        budget)
+    mf = _finish("iwan", cols, theta, to_law, t, x, v, y, acc, sel, start, errors)
+    iw = mf.surface.terms[1]
+    assert isinstance(iw, Iwan)
+    if not (iw.kt > 0 and iw.fs > 0 and iw.beta >= 0 and math.isfinite(iw.beta)):
+        raise NumericalError(f"fit_memory: the iwan element came out with kt {iw.kt:.4g} N/m, "
+                             f"fs {iw.fs:.4g} N, beta {iw.beta:.4g} (not an Iwan law): the "
+                             "record shows no distributed slip")
+    return MemoryFit(mf.surface, mf.law, mf.mass, mf.mass_std, mf.rms, mf.r2, mf.start,
+                     (math.exp(theta[0]), float(theta[1])), mf.cond)
+
+
+def _fit_bouc_wen(t: Array, x: Array, v: Array, y: Array, acc: Array | None,
+                  sel: NDArray[np.bool_], start: dict[str, float], k0: float, f_est: Array,
+                  shape: Any, errors: bool) -> MemoryFit:
+    """Bouc-Wen beside a linear term: ``f = k x + c v + alpha w`` with ``w`` of
+    :func:`bouc_wen_paths`.
+
+    What is identifiable: ``f = z`` carries the force itself (there is no separate scale of
+    z: the ``alpha_bw z`` of writings with ``f = k x + alpha_bw z`` is absorbed into z), and
+    only the products ``beta gamma`` and ``beta delta`` enter the law, so the fit fixes the
+    normalisation ``beta = 1`` and estimates ``alpha`` (the slope at rest, linear once the
+    shape is fixed), ``gamma``, ``delta`` and ``nu`` (searched, as ``s1 = a1 X^nu``, ``s2 = a2
+    X^nu`` with ``a1 = gamma alpha^(nu-1)``, ``a2 = delta alpha^(nu-1)`` and ``X`` the
+    amplitude).  ``alpha`` is told from the linear ``k`` only by the saturation of ``z``
+    (loops that reach ``z_max``); ``gamma`` and ``delta`` by the slopes after reversals
+    against those of loading.  Starts: ``alpha`` from the slope after reversals less the one
+    far from them, the yield displacement ``z_max / alpha`` from the loop area as a Jenkins
+    element's.
+    """
+    amp = start["amplitude"] or 1.0
+    span = float(np.ptp(x)) or 1.0
+    fs0 = abs(start["dissipation"]) / (4.0 * amp) if amp > 0 else float("nan")
+    xy0 = fs0 / k0 if math.isfinite(k0) and k0 > 0 and fs0 > 0 else 0.1 * amp
+    xy0 = float(np.clip(xy0, 1e-3 * span, span))
+    start.update(alpha=k0, yield_displacement=xy0)
+    lo = np.array([-1e6, -1e6, math.log(BW_NU_BOUNDS[0])])
+    hi = np.array([1e6, 1e6, math.log(BW_NU_BOUNDS[1])])
+
+    def cols(xp: Array, thetas: Array) -> list[Array]:
+        nu = np.exp(thetas[:, 2])
+        sc = amp ** -nu
+        w = bouc_wen_paths(xp, thetas[:, 0] * sc, thetas[:, 1] * sc, nu)
+        return [w[:, i:i + 1] for i in range(thetas.shape[0])]
+
+    if shape is not None:
+        grid = np.array([list(shape)])
+    else:
+        rows_ = []
+        for g in (0.5, 1.0, 2.0):
+            for r in (0.0, 0.5, 1.0):
+                for nu in (1.0, 2.0):
+                    tot = (amp / (xy0 * g)) ** nu
+                    rows_.append([0.5 * (1 + r) * tot, 0.5 * (1 - r) * tot, math.log(nu)])
+        grid = np.array(rows_)
+    step = _search_step(t, start["frequency"])
+    theta = _varpro(cols, np.clip(grid, lo, hi), lo, hi, x, v, y, acc, sel, step,
+                    budget=240 if shape is None else WARM_BUDGET)
+
+    def to_law(c: Array, th: Array) -> dict[str, float]:
+        al = float(c[0])
+        nu = math.exp(float(th[2]))
+        f = amp ** -nu * abs(al) ** (1.0 - nu)
+        return {"alpha": al, "beta": 1.0, "gamma": float(th[0]) * f,
+                "delta": float(th[1]) * f, "nu": nu}
+
+    mf = _finish("bouc_wen", cols, theta, to_law, t, x, v, y, acc, sel, start, errors)
+    bw = mf.surface.terms[1]
+    assert isinstance(bw, BoucWen)
+    if not bw.alpha > 0:
+        raise NumericalError(f"fit_memory: the bouc_wen element came out with alpha "
+                             f"{bw.alpha:.4g} N/m (not positive): the record shows no such "
+                             "memory")
+    return MemoryFit(mf.surface, mf.law, mf.mass, mf.mass_std, mf.rms, mf.r2, mf.start,
+                     tuple(float(q) for q in theta), mf.cond)
+
+
+def memory_force(surface: Surface, t: ArrayLike, x: ArrayLike, v: ArrayLike, *,
+                 smooth: bool = False) -> Array:
     """Force [N] of a surface with memory laws along the measured path (memoryless terms at
-    the state, ``jenkins`` / ``maxwell`` along the path from rest)."""
+    the state, memory laws along the path from rest, :func:`path_force`).
+
+    ``smooth``: low-pass the states first as :func:`fit_memory` does
+    (:func:`joints.effects.library.smooth_states`).  A Bouc-Wen state integrated along a
+    noisy x ratchets (each noise wiggle is a small loop with unequal loading and unloading
+    slopes): predict a fitted law along the path it was fitted on.
+    """
     xs, vs = np.asarray(x, float), np.asarray(v, float)
+    if smooth:
+        from joints.effects.library import smooth_states
+
+        xs, vs, _ = smooth_states(t, xs, vs)
     out = np.zeros(xs.shape)
     for term in surface.terms:
         out = out + (path_force(term, t, xs) if term.N_STATES else term.force(xs, vs))
@@ -705,36 +1192,82 @@ class MemoryChoice:
                 "explanation": self.explanation}
 
 
+#: parameters of each law fitted beside the linear term (the simplicity order of the choice)
+LAW_PARAMS = {"jenkins": 2, "maxwell": 2, "iwan": 4, "bouc_wen": 4}
+#: a law with more parameters wins over a simpler one only when it cuts the simpler one's
+#: held-out rms by this share (measured on rig records: an Iwan law cuts a Jenkins law's
+#: held-out rms on an Iwan joint by ~75 %, and is within ~1 % of it on a Jenkins joint)
+RICHER_MARGIN = 0.1
+#: the memory laws scored for each kind the diagnostic names
+KIND_CANDIDATES = {"relaxation": ("jenkins", "maxwell"),
+                   "hysteresis": ("jenkins", "maxwell", "iwan", "bouc_wen"),
+                   "undetermined": ("jenkins", "maxwell", "iwan", "bouc_wen")}
+
+
+def candidate_laws(kind: str | None) -> tuple[str, ...]:
+    """The memory laws ``--terms auto`` scores when the diagnostic names ``kind`` (all
+    four for hysteresis or an undetermined kind, jenkins and maxwell for relaxation; None,
+    no diagnostic: jenkins and maxwell, the laws of one shape parameter)."""
+    if kind is None:
+        return ("jenkins", "maxwell")
+    return KIND_CANDIDATES.get(kind, KIND_CANDIDATES["undetermined"])
+
+
 def compare_memory(t: ArrayLike, x: ArrayLike, v: ArrayLike, force: ArrayLike,
                    memoryless_rms: float, *, a: ArrayLike | None = None,
-                   mass: float | None = None, laws: Sequence[str] = ("jenkins", "maxwell"),
-                   n_folds: int = 4, min_improvement: float = 0.01) -> MemoryChoice:
+                   mass: float | None = None, laws: Sequence[str] | None = None,
+                   kind: str | None = None, n_folds: int = 4,
+                   min_improvement: float = 0.01) -> MemoryChoice:
     """Score ``linear + law`` for each memory law on held-out contiguous time blocks (fitted
-    on all blocks but one, scored on the one left out) against the memoryless model's held-out
-    rms ``memoryless_rms`` [N]; the best wins when it cuts that rms by ``min_improvement``.
+    on all blocks but one, scored on the one left out; the blocks of
+    :func:`joints.identify.heldout.block_spans`) against the memoryless model's held-out
+    rms ``memoryless_rms`` [N].
 
-    The states run along the whole record (a block's state carries its history in), only the
-    fitted rows change.  Returns the winner ("memoryless" or the law) and its fit on every
-    sample.
+    The laws are ``laws``, or :func:`candidate_laws` of the diagnostic's ``kind``.  The
+    choice goes by simplicity (:data:`LAW_PARAMS`): among laws of equal size the lower
+    held-out rms, and a law with more parameters only when it cuts the chosen one's by
+    :data:`RICHER_MARGIN`; the chosen law wins when it cuts the memoryless rms by
+    ``min_improvement``.  The states run along the whole record (a block's state carries its
+    history in), only the fitted rows change; a law with several shape parameters starts
+    each block's search from its fit to every sample.  Returns the winner ("memoryless" or
+    the law) and its fit on every sample.
     """
+    from joints.identify.heldout import block_spans
+
     t, x, v, y = _check("compare_memory", t, x, v, force)
     n = x.size
-    edges = np.linspace(0, n, n_folds + 1).astype(int)
+    laws = tuple(candidate_laws(kind) if laws is None else laws)
+    bad = [lw for lw in laws if lw not in FITTED_LAWS]
+    if bad:
+        raise InputError(f"compare_memory: laws must be among {', '.join(FITTED_LAWS)}, got "
+                         f"{', '.join(bad)}")
+    spans = block_spans(t, n_folds)
+    # predicted along the states the fits see (fit_memory smooths them alike)
+    from joints.effects.library import smooth_states
+
+    xs, vs, _ = smooth_states(t, x, v)
     scores: dict[str, float] = {"memoryless": float(memoryless_rms)}
     fits: dict[str, MemoryFit] = {}
     for law in laws:
+        try:
+            full = fit_memory(t, x, v, y, law, a=a, mass=mass)
+        except (NumericalError, InputError):
+            scores[law] = math.inf
+            continue
+        warm = full.shape if isinstance(full.shape, tuple) else None
         rss = 0.0
         cnt = 0
         ok = True
-        for k in range(n_folds):
+        for sp in spans:
             test = np.zeros(n, bool)
-            test[edges[k]:edges[k + 1]] = True
+            test[sp] = True
             try:
-                mf = fit_memory(t, x, v, y, law, a=a, mass=mass, rows=~test)
+                mf = fit_memory(t, x, v, y, law, a=a, mass=mass, rows=~test, shape=warm,
+                                errors=False)
             except (NumericalError, InputError):
                 ok = False
                 break
-            pred = memory_force(mf.surface, t, x, v)
+            pred = memory_force(mf.surface, t, xs, vs)
             if mf.mass is not None:
                 assert a is not None
                 pred = pred + mf.mass * np.asarray(a, float)
@@ -743,16 +1276,19 @@ def compare_memory(t: ArrayLike, x: ArrayLike, v: ArrayLike, force: ArrayLike,
             cnt += int(test.sum())
         scores[law] = math.sqrt(rss / cnt) if ok and cnt else math.inf
         if ok:
-            try:
-                fits[law] = fit_memory(t, x, v, y, law, a=a, mass=mass)
-            except (NumericalError, InputError):
-                scores[law] = math.inf
-    best = min((lw for lw in laws), key=lambda lw: scores[lw])
+            fits[law] = full
+    order = sorted(laws, key=lambda lw: LAW_PARAMS[lw])
+    best = order[0]
+    for lw in order[1:]:
+        richer = LAW_PARAMS[lw] > LAW_PARAMS[best]
+        if scores[lw] < (1.0 - RICHER_MARGIN if richer else 1.0) * scores[best]:
+            best = lw
+    others = "".join(f", linear + {lw} {scores[lw]:.4g} N" for lw in laws if lw != best)
     if scores[best] < (1.0 - min_improvement) * scores["memoryless"] and best in fits:
         winner = best
         expl = (f"memory: linear + {best} (held-out rms {scores[best]:.4g} N) beats the "
-                f"memoryless model ({scores['memoryless']:.4g} N)"
-                + "".join(f", linear + {lw} {scores[lw]:.4g} N" for lw in laws if lw != best))
+                f"memoryless model ({scores['memoryless']:.4g} N){others}; a law with more "
+                f"parameters must cut a simpler one's by {RICHER_MARGIN:.0%}")
     else:
         winner = "memoryless"
         expl = (f"memory: no memory law cuts the memoryless model's held-out rms "
@@ -763,7 +1299,7 @@ def compare_memory(t: ArrayLike, x: ArrayLike, v: ArrayLike, force: ArrayLike,
 
 # -- the pipeline's use -------------------------------------------------------------------------
 #: memory laws :func:`fit_memory` fits beside a linear term
-FITTED_LAWS = ("jenkins", "maxwell")
+FITTED_LAWS = ("jenkins", "maxwell", "iwan", "bouc_wen")
 
 
 def given_memory_law(terms: Any) -> tuple[str | None, Any]:
@@ -810,8 +1346,14 @@ def as_surface_fit(mf: MemoryFit, force: ArrayLike) -> Any:
                       tuple(names), np.array(vals), np.diag(np.square(sds)), mf.rms, mf.r2,
                       int(np.asarray(force).size), mf.cond, True,
                       f"linear + {mf.law} fitted along the measured path (equation error; "
-                      f"shape {mf.shape:.4g} searched, the rest linear least squares)",
+                      f"shape {_shape_text(mf.shape)} searched, the rest linear least squares)",
                       std_method="iid", method="path")
+
+
+def _shape_text(shape: Any) -> str:
+    if isinstance(shape, tuple):
+        return "(" + ", ".join(f"{q:.4g}" for q in shape) + ")"
+    return f"{shape:.4g}"
 
 
 def describe_fit(mf: MemoryFit) -> str:

@@ -429,7 +429,7 @@ def identify(record: Record, mass: float | None = None, calibration: Any = None,
         base_rms = next((c.rms for c in selection.ranking if c.terms == selection.terms),
                         float("inf"))
         choice = mem.compare_memory(rec.t, x, v, F if mass is None else f_net, base_rms, a=a,
-                                    mass=mass)
+                                    mass=mass, kind=diag.kind)
         steps.append(Step("memory_choice", choice.explanation))
         law_fit = choice.fit
     if law_fit is not None:
