@@ -372,6 +372,20 @@ JENKINS_PATH_AGREE = 1e-3
 # 0.5 % noise and a calibrated chain; a record of another drive predicted within NRMSE 2 %.
 MEMORY_PARAM_REL = 0.03
 MEMORY_PREDICT_NRMSE = 0.02
+# The shape parameters of the richer hysteresis laws on the same rig records (5 seeds):
+# Bouc-Wen's beta gamma, beta delta and nu (how the loop bends) and the Iwan law's c_eq in
+# microslip (0.3 phi_max) are set by the loops' rounded ends, a small part of each loop, the
+# part nearest the noise of x (6.5 um on loops of ~3 mm): measured up to 4.6 % (Bouc-Wen)
+# and 4.3 % (c_eq) off; 10 %.  The slopes and force levels (fs, kt, alpha, k_eq) are held
+# to MEMORY_PARAM_REL.
+MEMORY_SHAPE_REL = 0.10
+# Iwan's chi and beta are weakly identified: the noise of x makes small reversals that the
+# finest slip elements (widths down to 1e-3 phi_max ~ 0.7 um) follow, and the fit trades
+# chi, beta and kt against it (the same records with a clean x: 0.04 %; with the noise and
+# no smoothing: chi -48 %, beta -85 %).  With the states smoothed: chi up to 8.5 %, beta up
+# to 16.2 % off over 5 seeds; 15 % and 25 %.
+IWAN_CHI_REL = 0.15
+IWAN_BETA_REL = 0.25
 # Synthetic force along a known path with 0.5 % noise: the path fit recovers k and fs / c to
 # ~noise / sqrt(n) ~ 1e-3; 1 % leaves a wide margin.
 MEMORY_SYNTH_REL = 0.01

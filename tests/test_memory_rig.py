@@ -13,10 +13,13 @@ import numpy as np
 import pytest
 
 from tests.closeness import (
+    IWAN_BETA_REL,
+    IWAN_CHI_REL,
     JENKINS_PATH_AGREE,
     MEMORY_PARAM_REL,
     MEMORY_PREDICT_NRMSE,
     MEMORY_RIG_AGREE,
+    MEMORY_SHAPE_REL,
 )
 
 MASS = 2.0
@@ -34,11 +37,25 @@ def _cal(seed):
 
 def _setup(law, seed):
     """(rig, identification drive, other drive, truth keys) of a seeded case."""
-    from joints.laws.memory import Jenkins, Maxwell
+    from joints.laws.memory import BoucWen, Iwan, Jenkins, Maxwell
     from joints.rig import Rig
     from joints.rig.drives import BandLimitedRandom, RampedSine
 
     rng = np.random.default_rng(seed)
+    if law in ("iwan", "bouc_wen"):
+        # the Jenkins case's drives: the ramp takes the loops from microslip at its troughs
+        # to macroslip (Iwan: phi_max ~ 0.7 mm) / saturation (Bouc-Wen: z_max / alpha ~
+        # 0.3 mm) at its peaks (x amplitude up to ~3 mm)
+        drive = RampedSine(amplitude=25.0, frequency=5.0, ramp_period=10.618 / 5.0)
+        other = RampedSine(amplitude=18.0, frequency=7.0, ramp_period=10.618 / 7.0)
+        if law == "iwan":
+            p = {"fs": 4.0 * rng.uniform(0.8, 1.2), "kt": 1.5e4 * rng.uniform(0.8, 1.2),
+                 "chi": -0.5 + rng.uniform(-0.15, 0.15), "beta": 0.1 * rng.uniform(0.8, 1.2)}
+            return Rig(mass=MASS).attach(Iwan(**p)), drive, other, p
+        p = {"alpha": 1.5e4 * rng.uniform(0.8, 1.2), "beta": 1.0,
+             "gamma": 2e3 * rng.uniform(0.8, 1.2), "delta": 1e3 * rng.uniform(0.8, 1.2),
+             "nu": 1.0}
+        return Rig(mass=MASS).attach(BoucWen(**p)), drive, other, p
     if law == "jenkins":
         k, fs = 1.5e4 * rng.uniform(0.8, 1.2), 4.0 * rng.uniform(0.8, 1.2)
         rig = Rig(mass=MASS).attach(Jenkins(k=k, fs=fs))
@@ -65,8 +82,8 @@ def _case(law, seed):
     inst, cal = _cal(seed)
     rig, drive, other, truth = _setup(law, seed)
     # oversample fixed: 4000-8000 steps per second of record keep step * rate <= 0.13
-    ovs = 1 if law == "jenkins" else 2
-    fs = FS if law == "jenkins" else FS / 2
+    ovs = 2 if law == "maxwell" else 1
+    fs = FS / 2 if law == "maxwell" else FS
     run = run_rig(rig, drive, inst, fs, 4.0, seed + 100, oversample=ovs)
     ident = identify(run.record, mass=MASS, calibration=cal, terms="auto")
     mem = [t for t in ident.fit.surface.terms if t.N_STATES]
@@ -76,18 +93,59 @@ def _case(law, seed):
     return ident, mem, truth, sc.channel("x").nrmse, LAW_KIND
 
 
+#: per law, parameters held to another tolerance than MEMORY_PARAM_REL (tests/closeness.py)
+PARAM_TOL = {("iwan", "chi"): IWAN_CHI_REL, ("iwan", "beta"): IWAN_BETA_REL,
+             ("bouc_wen", "gamma"): MEMORY_SHAPE_REL, ("bouc_wen", "delta"): MEMORY_SHAPE_REL,
+             ("bouc_wen", "nu"): MEMORY_SHAPE_REL}
+
+
+def _identifiable(law, p):
+    """The parameters compared: Bouc-Wen's gamma and delta as beta gamma and beta delta (only
+    the products enter the law; the fit holds beta = 1)."""
+    p = dict(p)
+    if law == "bouc_wen":
+        p["gamma"], p["delta"] = p["beta"] * p["gamma"], p["beta"] * p["delta"]
+        del p["beta"]
+    return p
+
+
 def _check(law, seed):
     ident, mem, truth, nrmse, kinds = _case(law, seed)
     assert not ident.memory.single_valued
     assert ident.memory.kind == kinds[law], ident.memory.lines()
-    assert [t.type for t in mem] == [law], ident.fit.surface.terms
-    got = mem[0].params
+    assert [t.type for t in mem] == [law], (ident.fit.surface.terms,
+                                            ident.memory_choice and ident.memory_choice.explanation)
+    got, truth = _identifiable(law, mem[0].params), _identifiable(law, truth)
+    std = mem[0].std
     print(f"{law} seed {seed}: kind {ident.memory.kind}, ratio {ident.memory.scatter_ratio:.3g}, "
-          + ", ".join(f"{p} {got[p]:.5g} (truth {v:.5g}, {got[p] / v - 1:+.2%})"
-                      for p, v in truth.items()) + f", other drive NRMSE x {nrmse:.3%}")
+          + ", ".join(f"{p} {got[p]:.5g} (truth {v:.5g}, {got[p] / v - 1:+.2%}, std "
+                      f"{std.get(p, 0.0):.2g})" for p, v in truth.items())
+          + f", other drive NRMSE x {nrmse:.3%}; "
+          + (ident.memory_choice.explanation if ident.memory_choice else ""))
     for p, val in truth.items():
-        assert got[p] == pytest.approx(val, rel=MEMORY_PARAM_REL), (p, got, truth)
+        tol = PARAM_TOL.get((law, p), MEMORY_PARAM_REL)
+        assert got[p] == pytest.approx(val, rel=tol), (p, got, truth)
     assert nrmse < MEMORY_PREDICT_NRMSE, nrmse
+    if law == "iwan":
+        _check_iwan_describing_function(mem[0], truth)
+
+
+def _check_iwan_describing_function(got, truth):
+    """What the Iwan law does where its parameters trade: k_eq and c_eq at 0.3, 1 and 3
+    phi_max (5 Hz) against the truth's (exact describing functions of the discretised law)."""
+    from joints.laws.memory import Iwan, iwan_elements
+
+    ref = Iwan(**truth)
+    phim = iwan_elements(ref.fs, ref.kt, ref.chi, ref.beta)[2]
+    w = 2 * np.pi * 5.0
+    for r in (0.3, 1.0, 3.0):
+        kg, cg = got.secant(r * phim, w)
+        kr, cr = ref.secant(r * phim, w)
+        print(f"  A = {r:g} phi_max: k_eq {kg / kr - 1:+.2%}, c_eq {cg / cr - 1:+.2%}")
+        assert kg == pytest.approx(kr, rel=MEMORY_PARAM_REL), (r, kg, kr)
+        # in microslip the loop's area sits in its rounded ends, nearest the noise of x
+        tol = MEMORY_PARAM_REL if r >= 1.0 else MEMORY_SHAPE_REL
+        assert cg == pytest.approx(cr, rel=tol), (r, cg, cr)
 
 
 # -- the rig ------------------------------------------------------------------------------------
@@ -146,6 +204,23 @@ def test_memory_law_identified_on_the_rig(law, seed):
     (amplitude and frequency) is predicted within MEMORY_PREDICT_NRMSE."""
     _check(law, seed)
 
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [1, 2, 3, 4, 5])
+def test_iwan_joint_identified_on_the_rig(seed):
+    """An Iwan (Segalman) joint: --terms auto names hysteresis and picks iwan over jenkins and
+    bouc_wen on held-out blocks, fs and kt come within MEMORY_PARAM_REL of the truth, chi
+    within IWAN_CHI_REL and beta within IWAN_BETA_REL (weakly identified: the noise of x),
+    the describing function within MEMORY_PARAM_REL (c_eq in microslip MEMORY_SHAPE_REL), and
+    a record of another drive is predicted within MEMORY_PREDICT_NRMSE."""
+    _check("iwan", seed)
+
+
+@pytest.mark.slow
+def test_bouc_wen_joint_identified_on_the_rig():
+    """A Bouc-Wen joint: --terms auto picks bouc_wen; alpha within MEMORY_PARAM_REL, beta gamma,
+    beta delta and nu within MEMORY_SHAPE_REL; another drive within MEMORY_PREDICT_NRMSE."""
+    _check("bouc_wen", 1)
 
 
 @pytest.mark.slow

@@ -25,9 +25,11 @@ on held-out time blocks and prints why the winner won.  Terms: linear, cubic, co
 stribeck, deadband, quadratic_damping, constant, quadratic_stiffness (comma separated; auto
 tries stribeck in place of a coulomb term it has chosen).  Every run checks whether the
 force-state map is single-valued (memory: within-cell scatter against noise, loops against
-state) and warns when it is not; --terms auto then also scores linear + jenkins (hysteresis)
-and linear + maxwell (relaxation), fitted along the measured path, and --terms linear,jenkins
-or linear,maxwell fits one of them directly.  --refine then
+state) and warns when it is not; --terms auto then also scores linear + jenkins and
+linear + maxwell, and where the map shows hysteresis linear + iwan and linear + bouc_wen,
+fitted along the measured path (a law with more parameters wins only when clearly better);
+--terms linear,jenkins, linear,maxwell, linear,iwan or linear,bouc_wen fits one of them
+directly.  --refine then
 adjusts the fitted surface (and an estimated mass) on the simulation error of the record
 (forcestate refine); the joint file holds the refined surface and the force-state table."""
 

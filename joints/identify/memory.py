@@ -22,10 +22,12 @@ state along another history.  :func:`memory_diagnostic` reports three things:
    across amplitudes only with its rate.  Per record the equivalent ``k_eq``, ``c_eq`` and loss
    stiffness ``c_eq w`` at its dominant frequency are listed.
 
-:func:`fit_memory` then fits a memory law beside a linear term by equation error along the
-measured path, starting from the map (the slope after velocity reversals gives the stiffness,
-the loop area the dissipation); :func:`compare_memory` scores the memoryless model and the
-memory candidates on held-out time blocks for ``--terms auto``.  The simulation-error
+:func:`fit_memory` then fits a memory law (jenkins, maxwell, iwan or bouc_wen) beside a
+linear term by equation error along the measured path, starting from the map (the slope after
+velocity reversals gives the stiffness, the loop area the dissipation, the growth of the loop
+area with the loop amplitude Iwan's exponent); :func:`compare_memory` scores the memoryless
+model and the memory candidates on held-out time blocks for ``--terms auto`` (the simpler
+law unless a richer one is clearly better).  The simulation-error
 refinement (``structure.refine``) then polishes the chosen law.
 
 Examples
@@ -1362,5 +1364,7 @@ def describe_fit(mf: MemoryFit) -> str:
                       for t in mf.surface.terms)
     st = mf.start
     start = (f"from the map: slope after reversals {st['k_reversal']:.4g} N/m, far from them "
-             f"{st['k_far']:.4g} N/m, loop area {st['dissipation']:.3g} J per cycle")
+             f"{st['k_far']:.4g} N/m, loop area {st['dissipation']:.3g} J per cycle"
+             + (f", loop area ~ amplitude^{st['loop_exponent']:.3g}"
+                if math.isfinite(st.get("loop_exponent", math.nan)) else ""))
     return f"{terms}; rms {mf.rms:.4g} N; {start}"

@@ -440,8 +440,10 @@ def identify(record: Record, mass: float | None = None, calibration: Any = None,
         steps.append(Step("memory_fit", "memory law fitted along the path: "
                           + mem.describe_fit(law_fit)))
         fsmap = force_state_map(x, v, f_net, grid, min_count=min_count, mass=m_used)
-        residual = force_state_map(x, v, f_net - mem.memory_force(fit.surface, rec.t, x, v),
-                                   fsmap.shape, min_count=fsmap.min_count,
+        # the law along the smoothed states it was fitted on (a Bouc-Wen state ratchets on
+        # the noise of x)
+        f_law = mem.memory_force(fit.surface, rec.t, x, v, smooth=True)
+        residual = force_state_map(x, v, f_net - f_law, fsmap.shape, min_count=fsmap.min_count,
                                    x_range=fsmap.x_range, v_range=fsmap.v_range, mass=m_used)
     else:
         residual = residual_map(fsmap, x, v, f_net, fit.surface)

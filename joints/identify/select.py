@@ -50,8 +50,10 @@ Array = NDArray[np.float64]
 
 #: term types tried on top of the base model: every registered memoryless law as often as its
 #: ``AUTO`` allows (Coulomb twice: a rig rubs in more than one place), first occurrences first.
-#: Laws with memory cannot be fitted to a map: ``MEMORY_CANDIDATES`` are tried by the
-#: simulation-error refinement when the memory diagnostic finds the map not single-valued.
+#: Laws with memory cannot be fitted to a map: ``MEMORY_CANDIDATES`` are fitted along the
+#: measured path and scored on held-out blocks (``joints.identify.memory.compare_memory``, the
+#: laws of ``candidate_laws`` for the kind the memory diagnostic names) when the map is not
+#: single-valued.
 CANDIDATES: tuple[str, ...] = tuple(
     cls.type for rnd in range(max(c.AUTO for c in TERM_TYPES.values()))
     for cls in TERM_TYPES.values() if cls.AUTO > rnd and not cls.N_STATES)
