@@ -679,6 +679,21 @@ def _solve(A: Array, y: Array) -> tuple[Array, float, Array]:
     return coef, float(r @ r), r
 
 
+def _solve_nonneg(A: Array, y: Array, nonneg: Sequence[int]) -> tuple[Array, float, Array]:
+    """:func:`_solve` with the coefficients of columns ``nonneg`` held >= 0: a column whose
+    coefficient comes out negative is dropped (its coefficient 0) and the rest solved again
+    (exact for one such column; the cost stays continuous where it crosses 0)."""
+    coef, rss, r = _solve(A, y)
+    neg = [j for j in nonneg if coef[j] < 0]
+    if not neg:
+        return coef, rss, r
+    keep = [j for j in range(A.shape[1]) if j not in neg]
+    c2, rss, r = _solve(A[:, keep], y)
+    coef = np.zeros(A.shape[1])
+    coef[keep] = c2
+    return coef, rss, r
+
+
 def fit_memory(t: ArrayLike, x: ArrayLike, v: ArrayLike, force: ArrayLike, law: str, *,
                a: ArrayLike | None = None, mass: float | None = None,
                rows: NDArray[np.bool_] | None = None, shape: Any = None,
@@ -885,7 +900,8 @@ def loop_scaling(x: Array, f: Array, window: float) -> tuple[float, int]:
 
 def _varpro(cols: Any, grid: Array, lo: Array, hi: Array, x: Array, v: Array, y: Array,
             acc: Array | None, sel: NDArray[np.bool_], step: int,
-            simplex: Array | None = None, budget: int = 200) -> Array:
+            simplex: Array | None = None, budget: int = 200,
+            nonneg: Sequence[int] = ()) -> Array:
     """The shape ``theta`` minimising the residual of ``[x, v, cols(theta), (a)]`` solved by
     linear least squares: the best of ``grid`` (K, p), then bounded Gauss-Newton
     (``scipy.optimize.least_squares``, forward-difference Jacobian formed in one batch of
@@ -893,7 +909,8 @@ def _varpro(cols: Any, grid: Array, lo: Array, hi: Array, x: Array, v: Array, y:
     lengths of a first simplex, (p,)), Nelder-Mead on the residual sum of squares (for a
     residual that is rough on small scales, as plays are in their widths).
     ``cols(x, thetas)`` returns one (n, q) block per row of ``thetas``; ``budget``: the most
-    evaluations of the residual (a warm start needs few)."""
+    evaluations of the residual (a warm start needs few); ``nonneg``: design columns whose
+    coefficients are held >= 0 (:func:`_solve_nonneg`)."""
     from scipy.optimize import least_squares, minimize
 
     idx = skeleton(x, step)
@@ -910,7 +927,7 @@ def _varpro(cols: Any, grid: Array, lo: Array, hi: Array, x: Array, v: Array, y:
             if not np.all(np.isfinite(A)):
                 out.append(np.full(ys.size, big))
                 continue
-            r = _solve(A, ys)[2]
+            r = _solve_nonneg(A, ys, nonneg)[2]
             out.append(np.where(np.isfinite(r), r, big))
         return out
 
@@ -949,7 +966,7 @@ def _varpro(cols: Any, grid: Array, lo: Array, hi: Array, x: Array, v: Array, y:
 
 def _finish(law: str, cols: Any, theta: Array, to_law: Any, t: Array, x: Array, v: Array,
             y: Array, acc: Array | None, sel: NDArray[np.bool_], start: dict[str, float],
-            errors: bool) -> MemoryFit:
+            errors: bool, nonneg: Sequence[int] = ()) -> MemoryFit:
     """The fit at ``theta`` on every sample: linear solve, law parameters ``to_law(coefs of the
     law's columns, theta) -> dict``, and (``errors``) standard errors by the delta method from
     the Jacobian of the whole model (linear coefficients and shape)."""
@@ -957,7 +974,8 @@ def _finish(law: str, cols: Any, theta: Array, to_law: Any, t: Array, x: Array, 
     q = blk.shape[1]
     cols_all = [x, v, blk] + ([acc[:, None]] if acc is not None else [])
     A = np.column_stack(cols_all)
-    coef, rss, _ = _solve(A[sel], y[sel])
+    coef, rss, _ = _solve_nonneg(A[sel], y[sel], nonneg)
+    held = [j for j in nonneg if coef[j] == 0.0]
     n = int(sel.sum())
     lawc = coef[2:2 + q]
     pars = to_law(lawc, theta)
@@ -972,6 +990,7 @@ def _finish(law: str, cols: Any, theta: Array, to_law: Any, t: Array, x: Array, 
         dcols = [(b @ lawc - blk @ lawc) / hj
                  for b, hj in zip(cols(x, pts), h, strict=True)]
         J = np.column_stack([A] + dcols)[sel]
+        J[:, held] = 0.0      # a coefficient held at its bound is not estimated
         sc = np.sqrt(np.sum(J * J, axis=0))
         sc[sc == 0] = 1.0
         cov = np.linalg.pinv((J / sc).T @ (J / sc)) / np.outer(sc, sc) * s2
@@ -996,7 +1015,11 @@ def _finish(law: str, cols: Any, theta: Array, to_law: Any, t: Array, x: Array, 
     lin = Linear(k=float(coef[0]), c=float(coef[1]),
                  std={"k": float(std_lin[0]), "c": float(std_lin[1])})
     cls = Iwan if law == "iwan" else BoucWen
-    term = cls(std=std_law, **pars)
+    try:
+        term = cls(std=std_law, **pars)
+    except InputError as exc:
+        raise NumericalError(f"fit_memory: the {law} element came out as no such law "
+                             f"({exc}): the record shows no such memory") from None
     m = float(coef[2 + q]) if acc is not None else None
     yy = y[sel] - y[sel].mean()
     r2 = 1.0 - rss / float(yy @ yy) if float(yy @ yy) > 0 else 0.0
@@ -1043,8 +1066,6 @@ def _fit_iwan(t: Array, x: Array, v: Array, y: Array, acc: Array | None,
     lo = np.array([math.log(1e-4 * span), IWAN_CHI_BOUNDS[0]])
     hi = np.array([math.log(4.0 * span), IWAN_CHI_BOUNDS[1]])
 
-    dirac = True
-
     def cols(xp: Array, thetas: Array) -> list[Array]:
         ds, ws = [], []
         for lp, ch in thetas:
@@ -1054,7 +1075,6 @@ def _fit_iwan(t: Array, x: Array, v: Array, y: Array, acc: Array | None,
         P = plays(xp, np.concatenate(ds))
         e = IWAN_ELEMENTS
         return [np.column_stack([P[:, i * e:(i + 1) * e - 1] @ w, P[:, (i + 1) * e - 1]])
-                if dirac else (P[:, i * e:(i + 1) * e - 1] @ w)[:, None]
                 for i, w in enumerate(ws)]
 
     if shape is not None:
@@ -1066,22 +1086,15 @@ def _fit_iwan(t: Array, x: Array, v: Array, y: Array, acc: Array | None,
     # a warm start (the fit to every sample, for a held-out block) moves little
     simplex = np.array([0.15, 0.15]) if shape is None else np.array([0.03, 0.03])
     budget = 200 if shape is None else WARM_BUDGET
+    # the Dirac stiffness S (design column 3) is held >= 0: beta >= 0
     theta = _varpro(cols, np.clip(grid, lo, hi), lo, hi, x, v, y, acc, sel, step, simplex,
-                    budget)
+                    budget, nonneg=(3,))
 
     def to_law(c: Array, th: Array) -> dict[str, float]:
-        return iwan_from_stiffness(float(c[0]), float(c[1]) if c.size > 1 else 0.0,
-                                   math.exp(float(th[0])), float(th[1]))
+        return iwan_from_stiffness(float(c[0]), float(c[1]), math.exp(float(th[0])),
+                                   float(th[1]))
 
-    blk = cols(x, theta[None, :])[0]
-    coef = _solve(np.column_stack([x, v, blk] + ([acc] if acc is not None else []))[sel],
-                  y[sel])[0]
-    if coef[3] < 0:
-        # a negative Dirac part is no Iwan law: hold beta = 0 and search again from here
-        dirac = False
-        theta = _varpro(cols, theta[None, :], lo, hi, x, v, y, acc, sel, step, simplex,
-                        budget)
-    mf = _finish("iwan", cols, theta, to_law, t, x, v, y, acc, sel, start, errors)
+    mf = _finish("iwan", cols, theta, to_law, t, x, v, y, acc, sel, start, errors, (3,))
     iw = mf.surface.terms[1]
     assert isinstance(iw, Iwan)
     if not (iw.kt > 0 and iw.fs > 0 and iw.beta >= 0 and math.isfinite(iw.beta)):
@@ -1197,8 +1210,10 @@ class MemoryChoice:
 #: parameters of each law fitted beside the linear term (the simplicity order of the choice)
 LAW_PARAMS = {"jenkins": 2, "maxwell": 2, "iwan": 4, "bouc_wen": 4}
 #: a law with more parameters wins over a simpler one only when it cuts the simpler one's
-#: held-out rms by this share (measured on rig records: an Iwan law cuts a Jenkins law's
-#: held-out rms on an Iwan joint by ~75 %, and is within ~1 % of it on a Jenkins joint)
+#: held-out rms by this share.  Measured: on Iwan rig joints (5 seeds) the Iwan law cuts the
+#: Jenkins law's held-out rms by ~80 %; on a synthetic Jenkins record it matches the Jenkins
+#: law within 0.4 % (an Iwan law can be nearly a Jenkins element), where noise alone could
+#: tip a choice without the margin
 RICHER_MARGIN = 0.1
 #: the memory laws scored for each kind the diagnostic names
 KIND_CANDIDATES = {"relaxation": ("jenkins", "maxwell"),
