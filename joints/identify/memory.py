@@ -1211,9 +1211,9 @@ class MemoryChoice:
 LAW_PARAMS = {"jenkins": 2, "maxwell": 2, "iwan": 4, "bouc_wen": 4}
 #: a law with more parameters wins over a simpler one only when it cuts the simpler one's
 #: held-out rms by this share.  Measured: on Iwan rig joints (5 seeds) the Iwan law cuts the
-#: Jenkins law's held-out rms by ~80 %; on a synthetic Jenkins record it matches the Jenkins
-#: law within 0.4 % (an Iwan law can be nearly a Jenkins element), where noise alone could
-#: tip a choice without the margin
+#: Jenkins law's held-out rms by ~80 %; on Jenkins rig joints an Iwan law can be nearly a
+#: Jenkins element and came within 0.1 % of it (one seed 0.08 % below it: without the
+#: margin it would have won)
 RICHER_MARGIN = 0.1
 #: the memory laws scored for each kind the diagnostic names
 KIND_CANDIDATES = {"relaxation": ("jenkins", "maxwell"),
@@ -1300,7 +1300,10 @@ def compare_memory(t: ArrayLike, x: ArrayLike, v: ArrayLike, force: ArrayLike,
         richer = LAW_PARAMS[lw] > LAW_PARAMS[best]
         if scores[lw] < (1.0 - RICHER_MARGIN if richer else 1.0) * scores[best]:
             best = lw
-    others = "".join(f", linear + {lw} {scores[lw]:.4g} N" for lw in laws if lw != best)
+    def rms(lw: str) -> str:
+        return f"{scores[lw]:.4g} N" if math.isfinite(scores[lw]) else "no fit"
+
+    others = "".join(f", linear + {lw} {rms(lw)}" for lw in laws if lw != best)
     if scores[best] < (1.0 - min_improvement) * scores["memoryless"] and best in fits:
         winner = best
         expl = (f"memory: linear + {best} (held-out rms {scores[best]:.4g} N) beats the "
@@ -1310,7 +1313,7 @@ def compare_memory(t: ArrayLike, x: ArrayLike, v: ArrayLike, force: ArrayLike,
         winner = "memoryless"
         expl = (f"memory: no memory law cuts the memoryless model's held-out rms "
                 f"({scores['memoryless']:.4g} N) by {min_improvement:.0%}"
-                + "".join(f"; linear + {lw} {scores[lw]:.4g} N" for lw in laws))
+                + "".join(f"; linear + {lw} {rms(lw)}" for lw in laws))
     return MemoryChoice(scores, winner, fits.get(winner), expl)
 
 
