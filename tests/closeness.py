@@ -372,9 +372,27 @@ JENKINS_PATH_AGREE = 1e-3
 # 0.5 % noise and a calibrated chain; a record of another drive predicted within NRMSE 2 %.
 MEMORY_PARAM_REL = 0.03
 MEMORY_PREDICT_NRMSE = 0.02
+# The shape parameters of the richer hysteresis laws on the same rig records (5 seeds):
+# Bouc-Wen's beta gamma, beta delta and nu (how the loop bends) and the Iwan law's c_eq in
+# microslip (0.3 phi_max) are set by the loops' rounded ends, a small part of each loop, the
+# part nearest the noise of x (6.5 um on loops of ~3 mm): measured up to 4.6 % (Bouc-Wen)
+# and 4.3 % (c_eq) off; 10 %.  The slopes and force levels (fs, kt, alpha, k_eq) are held
+# to MEMORY_PARAM_REL.
+MEMORY_SHAPE_REL = 0.10
+# Iwan's chi and beta are weakly identified: the noise of x makes small reversals that the
+# finest slip elements (widths down to 1e-3 phi_max ~ 0.7 um) follow, and the fit trades
+# chi, beta and kt against it (the same records with a clean x: 0.04 %; with the noise and
+# no smoothing: chi -48 %, beta -85 %).  With the states smoothed: chi up to 8.5 %, beta up
+# to 16.2 % off over 5 seeds; 15 % and 25 %.
+IWAN_CHI_REL = 0.15
+IWAN_BETA_REL = 0.25
 # Synthetic force along a known path with 0.5 % noise: the path fit recovers k and fs / c to
 # ~noise / sqrt(n) ~ 1e-3; 1 % leaves a wide margin.
 MEMORY_SYNTH_REL = 0.01
+# The shape parameters of Iwan (chi, beta) and Bouc-Wen (gamma, delta, nu) on the same
+# synthetic records: set by how the loops bend, seen through 0.5 % noise of x on the loops'
+# rounded ends (measured 1-4 % off); 6 %.
+MEMORY_SYNTH_SHAPE_REL = 0.06
 # Refinement on a record simulated by the same core with the same steps (one segment, so every
 # memory state starts from rest as in the record): the minimum is the truth; the optimiser's
 # tolerances leave ~1e-6, 1e-3 leaves a margin.
