@@ -58,6 +58,7 @@ from joints.effects.library import (
     refit_surface,
 )
 from joints.errors import InputError, NumericalError
+from joints.identify.memory import MemoryChoice
 from joints.identify.residual import ResidualMap, residual_map
 from joints.io.jointfile import Joint, TestMass
 from joints.io.record import BoomRecord, Record
@@ -73,6 +74,7 @@ from structure.discover.compare import (
     compare,
 )
 from structure.discover.insitu import insitu
+from structure.discover.memory import KIND_WORDS, MemoryKind, memory_kind
 
 Array = NDArray[np.float64]
 
@@ -95,18 +97,63 @@ class LinkEvidence:
     residual : ResidualMap   measured in-situ force minus the link's law
     ranking : Ranking or None   candidates ranked on this link (None: not observable)
     note : str   why a link was not ranked or cannot take a term
+    memory : MemoryEvidence or None   the kind of memory the link's residual holds and its
+        memory law scored against the memoryless candidates (None: not assessed)
     """
 
     link: int
     residual: ResidualMap | None
     ranking: Ranking | None
     note: str = ""
+    memory: MemoryEvidence | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready form."""
         return {"link": self.link, "note": self.note,
                 "residual": None if self.residual is None else self.residual.to_dict(),
-                "ranking": None if self.ranking is None else self.ranking.to_dict()}
+                "ranking": None if self.ranking is None else self.ranking.to_dict(),
+                "memory": None if self.memory is None else self.memory.to_dict()}
+
+
+@dataclass(frozen=True, eq=False)
+class MemoryEvidence:
+    """A link's memory: its kind, and its memory law scored against the memoryless candidates.
+
+    Parameters
+    ----------
+    kind : MemoryKind   how the residual's loop changes across the record
+        (:func:`structure.discover.memory.memory_kind`)
+    rival : str   the memoryless model the memory law is scored against: the best memoryless
+        candidate that earns its place, or the link's model refitted as it is
+    rival_rms : float  [N]   its held-out residual rms (the ranking's contiguous time blocks)
+    choice : MemoryChoice or None   the kind's memory laws scored on the same blocks
+        (:func:`joints.identify.memory.compare_memory`; None when the kind is not determined)
+    surface : Surface or None   the link's surface with the memory law added, when it earns
+        its place (its held-out rms beats the rival's by the ranking's ``min_gain`` of the
+        variance)
+    law : str or None   the memory law added (``surface`` not None)
+    explanation : str   the verdict in words and numbers
+    """
+
+    kind: MemoryKind
+    rival: str
+    rival_rms: float
+    choice: MemoryChoice | None
+    surface: Surface | None
+    law: str | None
+    explanation: str
+
+    @property
+    def earns_place(self) -> bool:
+        """The memory law beats every memoryless candidate on held-out blocks."""
+        return self.surface is not None
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready form."""
+        return {"kind": self.kind.kind, "law": self.law, "earns_place": self.earns_place,
+                "rival": self.rival, "rival_heldout_rms": self.rival_rms,
+                "heldout_rms": None if self.choice is None else dict(self.choice.scores),
+                "windows": self.kind.to_dict(), "explanation": self.explanation}
 
 
 @dataclass(frozen=True, eq=False)
@@ -127,6 +174,8 @@ class Step:
     comparison_before, comparison_after : Comparison
     boom_after : Boom      the model after the step (the same as before when not accepted)
     mass_after : float or None  [kg]   the rig's refitted test mass, when estimated
+    memory : MemoryEvidence or None   the memory evidence of the link, when the step adds
+        (or names) a memory law
     """
 
     effect: str | None
@@ -142,6 +191,7 @@ class Step:
     comparison_after: Comparison | None
     boom_after: Boom
     mass_after: float | None = None
+    memory: MemoryEvidence | None = None
 
     def to_dict(self, rig: bool = False) -> dict[str, Any]:
         """The report.json entry: effect, link (boom only), params, gaps, and the evidence."""
@@ -158,6 +208,11 @@ class Step:
             d["evidence"] = self.chosen.evidence
             d["gain"] = self.chosen.gain
             d["score"] = self.chosen.score
+        if self.memory is not None and self.memory.law is not None and self.effect == \
+                self.memory.law:
+            d["name"] = f"{self.memory.law} ({KIND_WORDS[self.memory.kind.kind]})"
+            d["kind"] = self.memory.kind.kind
+            d["evidence"] = self.memory.explanation
         if self.mass_after is not None:
             d["mass"] = self.mass_after
         d["gap_before_detail"] = self.gap_before.to_dict()
@@ -246,7 +301,8 @@ def _split_memory(law: Any, t: Array, d: Array, w: Array) -> tuple[Any, Surface 
 
 
 def _evidence(boom: Boom, rec: BoomRecord, estimate_mass: bool, effects: Sequence[str] | None,
-              folds: int, min_gain: float, grid: int) -> tuple[LinkEvidence, ...]:
+              folds: int, min_gain: float, grid: int,
+              memory: bool = True) -> tuple[LinkEvidence, ...]:
     ins = insitu(boom, rec)
     out = []
     for j, link in enumerate(boom.links):
@@ -266,8 +322,75 @@ def _evidence(boom: Boom, rec: BoomRecord, estimate_mass: bool, effects: Sequenc
             note = "a lookup table: its residual is ranked, but no term can be added to it"
         ranking = rank_effects(d, w, y, law, t=rec.t, columns=cols, effects=cand,
                                folds=folds, min_gain=min_gain)
-        out.append(LinkEvidence(j + 1, rmap, ranking, note))
+        mem = (_memory_evidence(link.law, ins.t, d, w, ins.force[:, j], ranking, folds,
+                                min_gain) if isinstance(link.law, Surface) and memory else None)
+        out.append(LinkEvidence(j + 1, rmap, ranking, note, mem))
     return tuple(out)
+
+
+def _memory_evidence(law: Surface, t: Array, d: Array, w: Array, force: Array,
+                     ranking: Ranking, folds: int, min_gain: float) -> MemoryEvidence:
+    """The link's memory kind and its memory law against the best memoryless candidate.
+
+    The residual (the link's in-situ force minus its model along the measured path, memory
+    laws included) names the kind by how its loop changes across the record
+    (:func:`structure.discover.memory.memory_kind`); only the laws of that kind are fitted
+    (``linear + law`` by equation error along the path) and scored on the ranking's held-out
+    time blocks, against the held-out rms of the best memoryless candidate that earns its
+    place (or of the model refitted as it is).  A memoryless stand-in (a Coulomb step for a
+    stick-slip loop) is thereby weighed against the memory law on the same footing before
+    either is added.
+    """
+    from joints.identify.memory import compare_memory, memory_force
+
+    model = (memory_force(law, t, d, w) if any(t_.N_STATES for t_ in law.terms)
+             else law.force(d, w))
+    r = force - model
+    try:
+        kind = memory_kind(t, d, w, r)
+    except InputError as exc:
+        kind = MemoryKind("none", {}, (), f"memory kind not assessed: {exc}")
+    rivals = [c for c in ranking.candidates if c.earns_place and c.effect.addable and c.valid]
+    if rivals:
+        rival, rival_rms = rivals[0].effect.type, rivals[0].rms_after
+    else:
+        rival, rival_rms = "the model refitted as it is", ranking.rms_baseline
+    if not kind.laws:
+        return MemoryEvidence(kind, rival, rival_rms, None, None, None, kind.explanation)
+    # the memory law must explain min_gain of the rival's held-out variance
+    need = 1.0 - math.sqrt(1.0 - min_gain)
+    try:
+        choice = compare_memory(t, d, w, r, rival_rms, mass=0.0, laws=kind.laws,
+                                n_folds=folds, min_improvement=need)
+    except (InputError, NumericalError) as exc:
+        return MemoryEvidence(kind, rival, rival_rms, None, None, None,
+                              f"{kind.explanation}; its law could not be fitted ({exc})")
+    scores = ", ".join(f"linear + {lw} {choice.scores[lw]:.4g} N" for lw in kind.laws)
+    if choice.fit is None or choice.winner not in kind.laws:
+        return MemoryEvidence(kind, rival, rival_rms, choice, None, None,
+                              f"{kind.explanation}; held out, {scores} does not beat "
+                              f"{rival} ({rival_rms:.4g} N)")
+    surf = _add_memory_law(law, choice.fit.surface)
+    return MemoryEvidence(kind, rival, rival_rms, choice, surf, choice.winner,
+                          f"{kind.explanation}; held out, {scores} beats {rival} "
+                          f"({rival_rms:.4g} N)")
+
+
+def _add_memory_law(law: Surface, fitted: Surface) -> Surface:
+    """The link's surface with a fitted ``(Linear, law)`` pair: the linear correction merged
+    into the link's linear term (when it has one), the memory law appended last."""
+    from joints.laws.terms import Linear
+
+    lin, mem = fitted.terms
+    terms = list(law.terms)
+    idx = [i for i, t_ in enumerate(terms) if isinstance(t_, Linear)]
+    if len(idx) == 1 and isinstance(lin, Linear):
+        old = terms[idx[0]]
+        assert isinstance(old, Linear)
+        terms[idx[0]] = Linear(k=old.k + lin.k, c=old.c + lin.c, std=dict(lin.std))
+    else:
+        terms.append(lin)
+    return Surface(tuple(terms) + (mem,), valid=law.valid)
 
 
 def _choices(evidence: Sequence[LinkEvidence]) -> list[tuple[int, Candidate]]:
@@ -318,43 +441,6 @@ def _with_memory(surface: Surface, mem_terms: tuple[Any, ...], full: Surface) ->
         return surface
     ts = tuple(surface.terms)
     return Surface(ts[:-1] + tuple(mem_terms) + ts[-1:], valid=full.valid)
-
-
-#: how discover names the memory laws it adds: the kind of memory each stands for
-MEMORY_KINDS = {"jenkins": "rate-independent hysteresis (a stick-slip loop that changes with "
-                           "amplitude, not with frequency)",
-                "maxwell": "rate-dependent relaxation (a loop that changes with frequency)"}
-
-
-def _memory_refit(boom: Boom, rec: BoomRecord, j: int) -> tuple[Surface, str, str] | None:
-    """The link's surface with the memory law its residual holds, or None.
-
-    The link's residual force (its in-situ force minus its model along the measured path) is
-    scored on held-out time blocks against ``linear + jenkins`` (hysteresis) and
-    ``linear + maxwell`` (relaxation) (:func:`joints.identify.memory.compare_memory`); the
-    winner's terms are added to the link.  Returns ``(surface, law, explanation)``.
-    """
-    from joints.identify.memory import compare_memory, memory_force
-
-    law = boom.links[j].law
-    if not isinstance(law, Surface):
-        return None
-    ins = insitu(boom, rec)
-    d, w = ins.d[:, j], ins.w[:, j]
-    model = (memory_force(law, ins.t, d, w) if any(t.N_STATES for t in law.terms)
-             else law.force(d, w))
-    r = ins.force[:, j] - model
-    rms = float(np.sqrt(np.mean(r * r)))
-    if not rms > 0.0:
-        return None
-    try:
-        choice = compare_memory(ins.t, d, w, r, rms, mass=0.0)
-    except (InputError, NumericalError):
-        return None
-    if choice.fit is None or choice.winner not in MEMORY_KINDS:
-        return None
-    return (Surface(tuple(law.terms) + tuple(choice.fit.surface.terms), valid=law.valid),
-            choice.winner, choice.explanation)
 
 
 def _with_link(boom: Boom, j: int, surface: Surface, mass: float | None) -> Boom:
@@ -416,7 +502,8 @@ def discover(boom: Boom, record: Record | BoomRecord, *, estimate_mass: bool = F
         say(f"step {it + 1}: residual maps and candidate effects on {current.n_nodes} link(s)")
         evidence = _evidence(current, rec, estimate_mass, effects, folds, min_gain, grid)
         choices = _choices(evidence)
-        if not choices:
+        if not choices and not any(e.memory is not None and e.memory.earns_place
+                                   for e in evidence):
             ranked = [(e.link, e.ranking) for e in evidence if e.ranking is not None]
             why = ranked[0][1].message if len(ranked) == 1 else "; ".join(
                 f"link {link}: {r.message}" for link, r in ranked)
@@ -428,26 +515,34 @@ def discover(boom: Boom, record: Record | BoomRecord, *, estimate_mass: bool = F
         kept: Step | None = None
         rejected: list[Step] = []
         tries = 0
-        for link, cand in choices:
+        # a memory law that beats every memoryless candidate on the held-out blocks is tried
+        # first: a memoryless stand-in added before it would take the loop's share
+        queue: list[tuple[int, Candidate | None, MemoryEvidence | None]] = [
+            (e.link, None, e.memory) for e in evidence
+            if e.memory is not None and e.memory.earns_place]
+        queue += [(link, cand, None) for link, cand in choices]
+        for link, cand, mem in queue:
             if tries >= MAX_TRIES:
                 break
             j = link - 1
-            mem = None
-            if not cand.effect.addable:
-                mem = _memory_refit(current, rec, j)
-                if mem is None:
-                    lead = "the best explanation is" if not rejected else "next came"
-                    reason = (f"{lead} {cand.effect.name} on link {link} ({cand.evidence}): "
-                              "a memory effect, but no memory law (jenkins: hysteresis; "
-                              "maxwell: relaxation) explains the link's residual on held-out "
-                              "time blocks, so it is named, not added")
-                    rejected.append(Step(cand.effect.type, link, dict(cand.params),
-                                         cmp_cur.gap, None, False, reason, evidence, cand,
-                                         cmp_cur, None, current))
-                    break
+            link_mem = evidence[j].memory
+            if cand is not None and not cand.effect.addable:
+                if link_mem is not None and link_mem.earns_place:
+                    continue   # its memory law was tried first
+                lead = "the best explanation is" if not rejected else "next came"
+                why = (link_mem.explanation if link_mem is not None
+                       else "the link's memory was not assessed")
+                reason = (f"{lead} {cand.effect.name} on link {link} ({cand.evidence}): a "
+                          f"memory effect, but no memory law is added ({why}), so it is "
+                          "named, not added")
+                rejected.append(Step(cand.effect.type, link, dict(cand.params), cmp_cur.gap,
+                                     None, False, reason, evidence, cand, cmp_cur, None,
+                                     current, memory=link_mem))
+                break
             if not isinstance(current.links[j].law, Surface):
                 if any(r.link == link for r in rejected):
                     continue   # the table's best candidate is already told
+                assert cand is not None  # memory evidence is only taken on a surface
                 rejected.append(Step(cand.effect.type, link, dict(cand.params), cmp_cur.gap,
                                      None, False, f"{cand.effect.name} on link {link} "
                                      f"({cand.evidence}), but the link is a lookup table: a "
@@ -456,10 +551,11 @@ def discover(boom: Boom, record: Record | BoomRecord, *, estimate_mass: bool = F
                 continue
             tries += 1
             if mem is not None:
-                surf, etype, note = mem
-                mass = None
-                ename = f"{etype} ({MEMORY_KINDS[etype]})"
+                assert mem.surface is not None and mem.law is not None
+                surf, etype, note, mass = mem.surface, mem.law, "", None
+                ename = f"{etype} ({KIND_WORDS[mem.kind.kind]})"
             else:
+                assert cand is not None
                 etype, ename = cand.effect.type, cand.effect.name
                 surf, mass, note = _refit(current, rec, j, cand, estimate_mass)
             say(f"step {it + 1}: adding {etype} to link {link} and re-simulating")
@@ -467,9 +563,9 @@ def discover(boom: Boom, record: Record | BoomRecord, *, estimate_mass: bool = F
             try:
                 cmp_new = compare(trial, rec, n_windows=n_windows, substeps=substeps)
             except (InputError, NumericalError) as exc:
-                rejected.append(Step(etype, link, dict(cand.params), cmp_cur.gap,
+                rejected.append(Step(etype, link, dict(surf.terms[-1].params), cmp_cur.gap,
                                      None, False, f"simulation failed: {exc}", evidence, cand,
-                                     cmp_cur, None, current))
+                                     cmp_cur, None, current, memory=mem))
                 continue
             g0, g1 = cmp_cur.gap.overall, cmp_new.gap.overall
             ok = cmp_new.success and g1 <= (1.0 - min_gap_gain) * g0
@@ -477,10 +573,11 @@ def discover(boom: Boom, record: Record | BoomRecord, *, estimate_mass: bool = F
             reason = (f"{ename} on link {link}: gap {g0:.4g} -> {g1:.4g}{sim_note}, "
                       + ("kept" if ok else f"not kept (a step must cut the gap by at least "
                                            f"{min_gap_gain:.0%})")
-                      + (f"; {note}" if note else ""))
+                      + (f"; {note}" if note else "")
+                      + (f"; {mem.explanation}" if mem is not None else ""))
             step = Step(etype, link, dict(surf.terms[-1].params), cmp_cur.gap,
                         cmp_new.gap, ok, reason, evidence, cand, cmp_cur, cmp_new,
-                        trial if ok else current, mass)
+                        trial if ok else current, mass, memory=mem)
             if ok:
                 kept = step
                 break
