@@ -14,6 +14,7 @@ from structure.discover.compare import compare, rig_boom
 from structure.discover.loop import discover, discover_joint
 from tests.closeness import (
     DISCOVER_GAP_RATIO_MAX,
+    DISCOVER_JENKINS_REL,
     DISCOVER_MAXWELL_K_REL,
     DISCOVER_MEMORY_GAP_RATIO_MAX,
     DISCOVER_PARAM_REL,
@@ -88,10 +89,38 @@ def test_relaxation_is_named_by_kind_added_and_cuts_the_gap_fivefold():
     assert [s.effect for s in d.accepted] == ["maxwell"]
     step = d.accepted[0]
     assert "rate-dependent relaxation" in step.reason
+    assert step.memory is not None and step.memory.kind.kind == "relaxation"
     assert step.gap_after is not None
     assert step.gap_after.overall <= DISCOVER_MEMORY_GAP_RATIO_MAX * step.gap_before.overall
     assert step.params["k"] == pytest.approx(3000.0, rel=DISCOVER_MAXWELL_K_REL)
     assert step.params["c"] == pytest.approx(20.0, rel=DISCOVER_MAXWELL_K_REL)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("k, fs", [(1.5e4, 4.0), (3.0e4, 12.0)])
+def test_hysteresis_is_named_by_kind_added_and_cuts_the_gap_fivefold(k, fs):
+    # a Jenkins joint (spring k in series with a slider fs) beside the flexure, its slip force
+    # a tenth and nearly a third of the drive: the ramped drive shows the loop at every
+    # amplitude; a Coulomb step would take the loop's share first if it were added first
+    from joints.laws.memory import Jenkins
+
+    run = rig_record(Jenkins(k=k, fs=fs))
+    d = discover(model(), run.record)
+    assert [s.effect for s in d.accepted] == ["jenkins"], d.message
+    step = d.accepted[0]
+    assert step.memory is not None and step.memory.kind.kind == "hysteresis"
+    assert "rate-independent hysteresis" in step.reason and "relaxation (" not in step.reason
+    # the Coulomb stand-in was weighed on the same held-out blocks, and lost
+    assert step.memory.choice.scores["jenkins"] < step.memory.rival_rms
+    assert step.gap_after.overall <= DISCOVER_MEMORY_GAP_RATIO_MAX * step.gap_before.overall
+    assert step.params["k"] == pytest.approx(k, rel=DISCOVER_JENKINS_REL)
+    assert step.params["fs"] == pytest.approx(fs, rel=DISCOVER_JENKINS_REL)
+    law = d.boom.links[0].law
+    assert law.types() == ["linear", "jenkins"], "the linear correction merged into the flexure"
+    assert law.terms[0].k == pytest.approx(FLEXURE.k, rel=DISCOVER_PARAM_REL)
+    rep = d.to_dict()["steps"][0]
+    assert rep["effect"] == "jenkins" and rep["kind"] == "hysteresis"
+    assert rep["links"][0]["memory"]["kind"] == "hysteresis"
 
 
 def test_discover_joint_refits_an_estimated_mass():

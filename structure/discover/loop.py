@@ -11,14 +11,22 @@ fixed base) or for a joint inside a boom:
    in situ (the external and inertial forces of the nodes outboard of it) against its
    relative motion, minus the link's law: a residual force-state map per link;
 3. **name** (:mod:`joints.effects.library`): every candidate effect fitted on every link with the
-   link's terms refitted, ranked by held-out score with a complexity penalty;
-4. **add**: the best candidate that earns its place is added to its link's surface and all
-   that link's terms are refitted (:func:`joints.identify.fit.fit_surface`, with standard errors;
-   the test mass too on the rig when it was estimated), the model is re-simulated and the
-   step is kept only if the gap shrinks by at least ``min_gap_gain``;
+   link's terms refitted, ranked by held-out score with a complexity penalty; and the link's
+   memory (:mod:`structure.discover.memory`): the kind its residual loop shows across time
+   windows at different amplitudes and frequencies -- rate-independent hysteresis or
+   rate-dependent relaxation -- and that kind's memory law (``jenkins``; ``maxwell``) fitted
+   beside a linear correction and scored on the same held-out time blocks against the best
+   memoryless candidate;
+4. **add**: a memory law that beats every memoryless candidate is tried first (a memoryless
+   stand-in, a Coulomb step for a stick-slip loop, would otherwise take the loop's share
+   first); otherwise the best candidate that earns its place is added to its link's surface
+   and all that link's terms are refitted (:func:`joints.identify.fit.fit_surface`, with
+   standard errors; the test mass too on the rig when it was estimated).  The model is
+   re-simulated and the step is kept only if the gap shrinks by at least ``min_gap_gain``;
 5. **iterate** while a candidate still earns its place; stop and say so when nothing
-   explains the residual better than noise, when the winner is a memory effect that a
-   force-state surface cannot hold, or when no candidate shrinks the gap.
+   explains the residual better than noise, when the winner is a memory effect whose kind
+   the record does not determine or whose law does not beat the memoryless model, or when
+   no candidate shrinks the gap.
 
 Examples
 --------
