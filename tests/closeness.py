@@ -44,7 +44,7 @@ DISCOVER_PARAM_REL = 0.05
 # sits inside the band, so the stiffness is identified, if loosely)
 DISCOVER_MAXWELL_K_REL = 0.1
 # the Jenkins element discover adds, fitted along the path on a 16 s rig record with 0.5 %
-# noise on every channel and no calibration chain (measured within 2 % of k and 1 % of fs on
+# noise on every channel and no calibration chain (measured within 2.7 % of k and 1 % of fs on
 # three seeds and two parameter sets)
 DISCOVER_JENKINS_REL = 0.05
 # a memory effect discover adds must cut the gap at least fivefold (measured on the dashpot

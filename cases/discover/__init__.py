@@ -11,8 +11,10 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from cases.study import Progress, say
+from joints.identify.memory import LAW_KIND
 from joints.identify.pipeline import prepare
 from joints.io.files import write_json, write_text
+from joints.laws.memory import Jenkins
 from joints.laws.surface import Surface
 from joints.laws.terms import Coulomb, Cubic, Linear, QuadraticDamping
 from joints.measure.calibration import calibrate
@@ -49,6 +51,7 @@ RIG_SCENARIOS: tuple[tuple[str, Any, str | None], ...] = (
     ("bumpers", Bumpers(gap=1.5e-3, k=4e4, c=5.0), "deadband"),
     ("quadratic damping", QuadraticDamping(c2=40.0), "quadratic_damping"),
     ("air dashpot (memory)", AirDashpot(k_air=3000.0, c=20.0), "maxwell"),
+    ("stick-slip joint (memory)", Jenkins(k=1.5e4, fs=4.0), "jenkins"),
     ("nothing hidden", None, None),
 )
 QUICK_RIG = ("friction", "nothing hidden")
@@ -77,7 +80,9 @@ def _rig_case(name: str, element: Any, expected: str | None, inst: Any, cal: Any
     run = run_rig(rig, exc, inst, fs=fs, duration=duration, seed=3)
     rec, steps = prepare(run.record, cal)
     model = rig_boom(Surface((FLEXURE.term,)), run.truth.mass, source="flexure model")
-    truth_gap = (compare(rig_boom(run.truth.surface, run.truth.mass), rec).gap.overall
+    # the true model: the memoryless surface with the memory laws (an air dashpot has no law)
+    truth_law = Surface(tuple(run.truth.surface.terms) + tuple(run.truth.memory))
+    truth_gap = (compare(rig_boom(truth_law, run.truth.mass), rec).gap.overall
                  if not run.truth.dashpots else None)
     t0 = time.perf_counter()
     d = discover(model, rec, progress=progress)
@@ -87,8 +92,9 @@ def _rig_case(name: str, element: Any, expected: str | None, inst: Any, cal: Any
     figs = _figures(d, out, f"rig_{slug}", f"rig, {name}", dpi) if dpi > 60 or expected else []
     named = [s.effect for s in d.accepted]
     stop = d.steps[-1] if d.steps and not d.steps[-1].accepted else None
-    named_only = stop.effect if stop is not None and stop.effect == "maxwell" else None
+    named_only = stop.effect if stop is not None and stop.effect in LAW_KIND else None
     truth_terms = {t.type: t.params for t in run.truth.surface.terms if t.type != "linear"}
+    truth_terms.update({t.type: t.params for t in run.truth.memory})
     if isinstance(element, AirDashpot):
         truth_terms = {"maxwell": {"k": element.k_air, "c": element.c}}
     got = d.accepted[0].params if d.accepted else (
