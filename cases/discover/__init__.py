@@ -126,7 +126,14 @@ def _figures(d: Discovery, out: Path, stem: str, label: str, dpi: int) -> list[s
                                                     "a function of the state)")
         save_png(fig, out / f"{stem}_residual.png", dpi=dpi)
         ax = dp._axes(None, size=(7.0, 0.45 * len(ev.ranking.candidates) + 1.4))
-        dp.plot_ranking(ev.ranking, ax, title=f"{label}: candidate effects on link {link}")
+        title = f"{label}: candidate effects on link {link}"
+        mem = ev.memory
+        if mem is not None and mem.choice is not None and mem.law is not None:
+            # the memory law is scored on the same held-out blocks, beside the ranking
+            base = ev.ranking.rms_baseline
+            gain = 1.0 - (mem.choice.scores[mem.law] / base) ** 2 if base > 0 else 0.0
+            title += f"\n{mem.kind.kind}: linear + {mem.law} explains {gain:.0%} held out"
+        dp.plot_ranking(ev.ranking, ax, title=title)
         save_png(ax.figure, out / f"{stem}_ranking.png", dpi=dpi)
         names += [f"{stem}_residual.png", f"{stem}_ranking.png"]
     node = d.boom.n_nodes

@@ -141,6 +141,7 @@ class MemoryEvidence:
         variance)
     law : str or None   the memory law added (``surface`` not None)
     explanation : str   the verdict in words and numbers
+    mass : float or None  [kg]   the rig's test mass fitted with the memory law, when estimated
     """
 
     kind: MemoryKind
@@ -150,6 +151,7 @@ class MemoryEvidence:
     surface: Surface | None
     law: str | None
     explanation: str
+    mass: float | None = None
 
     @property
     def earns_place(self) -> bool:
@@ -158,9 +160,13 @@ class MemoryEvidence:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready form."""
+        def num(v: float) -> float | None:   # a law that could not be fitted scores inf
+            return float(v) if math.isfinite(v) else None
+
         return {"kind": self.kind.kind, "law": self.law, "earns_place": self.earns_place,
-                "rival": self.rival, "rival_heldout_rms": self.rival_rms,
-                "heldout_rms": None if self.choice is None else dict(self.choice.scores),
+                "rival": self.rival, "rival_heldout_rms": num(self.rival_rms),
+                "heldout_rms": None if self.choice is None
+                else {k: num(v) for k, v in self.choice.scores.items()},
                 "windows": self.kind.to_dict(), "explanation": self.explanation}
 
 
@@ -330,30 +336,33 @@ def _evidence(boom: Boom, rec: BoomRecord, estimate_mass: bool, effects: Sequenc
             note = "a lookup table: its residual is ranked, but no term can be added to it"
         ranking = rank_effects(d, w, y, law, t=rec.t, columns=cols, effects=cand,
                                folds=folds, min_gain=min_gain)
-        mem = (_memory_evidence(link.law, ins.t, d, w, ins.force[:, j], ranking, folds,
-                                min_gain) if isinstance(link.law, Surface) and memory else None)
+        mem = None
+        if isinstance(link.law, Surface) and memory:
+            mem = _memory_evidence(link.law, law, ins.t, d, w, y,
+                                   None if cols is None else cols["mass"], ranking, folds,
+                                   min_gain)
         out.append(LinkEvidence(j + 1, rmap, ranking, note, mem))
     return tuple(out)
 
 
-def _memory_evidence(law: Surface, t: Array, d: Array, w: Array, force: Array,
-                     ranking: Ranking, folds: int, min_gain: float) -> MemoryEvidence:
+def _memory_evidence(full: Surface, law: Surface | None, t: Array, d: Array, w: Array,
+                     y: Array, acc: Array | None, ranking: Ranking, folds: int,
+                     min_gain: float) -> MemoryEvidence:
     """The link's memory kind and its memory law against the best memoryless candidate.
 
-    The residual (the link's in-situ force minus its model along the measured path, memory
-    laws included) names the kind by how its loop changes across the record
-    (:func:`structure.discover.memory.memory_kind`); only the laws of that kind are fitted
-    (``linear + law`` by equation error along the path) and scored on the ranking's held-out
-    time blocks, against the held-out rms of the best memoryless candidate that earns its
-    place (or of the model refitted as it is).  A memoryless stand-in (a Coulomb step for a
+    The residual (``y``, the force the link must explain with its memory laws' force along the
+    path taken off, minus the memoryless part ``law`` of its model ``full``) names the kind by how its
+    loop changes across the record (:func:`structure.discover.memory.memory_kind`); only the
+    laws of that kind are fitted (``linear + law`` by equation error along the path, the test
+    mass with them when ``acc`` [m/s^2] is given) and scored on the ranking's held-out time
+    blocks, against the held-out rms of the best memoryless candidate that earns its place
+    (or of the model refitted as it is).  A memoryless stand-in (a Coulomb step for a
     stick-slip loop) is thereby weighed against the memory law on the same footing before
     either is added.
     """
-    from joints.identify.memory import compare_memory, memory_force
+    from joints.identify.memory import compare_memory
 
-    model = (memory_force(law, t, d, w) if any(t_.N_STATES for t_ in law.terms)
-             else law.force(d, w))
-    r = force - model
+    r = y - (law.force(d, w) if law is not None else 0.0)
     try:
         kind = memory_kind(t, d, w, r)
     except InputError as exc:
@@ -368,8 +377,8 @@ def _memory_evidence(law: Surface, t: Array, d: Array, w: Array, force: Array,
     # the memory law must explain min_gain of the rival's held-out variance
     need = 1.0 - math.sqrt(1.0 - min_gain)
     try:
-        choice = compare_memory(t, d, w, r, rival_rms, mass=0.0, laws=kind.laws,
-                                n_folds=folds, min_improvement=need)
+        choice = compare_memory(t, d, w, r, rival_rms, a=acc, mass=None if acc is not None
+                                else 0.0, laws=kind.laws, n_folds=folds, min_improvement=need)
     except (InputError, NumericalError) as exc:
         return MemoryEvidence(kind, rival, rival_rms, None, None, None,
                               f"{kind.explanation}; its law could not be fitted ({exc})")
@@ -378,10 +387,10 @@ def _memory_evidence(law: Surface, t: Array, d: Array, w: Array, force: Array,
         return MemoryEvidence(kind, rival, rival_rms, choice, None, None,
                               f"{kind.explanation}; held out, {scores} does not beat "
                               f"{rival} ({rival_rms:.4g} N)")
-    surf = _add_memory_law(law, choice.fit.surface)
+    surf = _add_memory_law(full, choice.fit.surface)
     return MemoryEvidence(kind, rival, rival_rms, choice, surf, choice.winner,
                           f"{kind.explanation}; held out, {scores} beats {rival} "
-                          f"({rival_rms:.4g} N)")
+                          f"({rival_rms:.4g} N)", choice.fit.mass)
 
 
 def _add_memory_law(law: Surface, fitted: Surface) -> Surface:
@@ -560,7 +569,7 @@ def discover(boom: Boom, record: Record | BoomRecord, *, estimate_mass: bool = F
             tries += 1
             if mem is not None:
                 assert mem.surface is not None and mem.law is not None
-                surf, etype, note, mass = mem.surface, mem.law, "", None
+                surf, etype, note, mass = mem.surface, mem.law, "", mem.mass
                 ename = f"{etype} ({KIND_WORDS[mem.kind.kind]})"
             else:
                 assert cand is not None
