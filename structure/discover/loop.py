@@ -338,9 +338,12 @@ def _evidence(boom: Boom, rec: BoomRecord, estimate_mass: bool, effects: Sequenc
                                folds=folds, min_gain=min_gain)
         mem = None
         if isinstance(link.law, Surface) and memory:
-            mem = _memory_evidence(link.law, law, ins.t, d, w, y,
-                                   None if cols is None else cols["mass"], ranking, folds,
-                                   min_gain)
+            # the memory law is fitted with the rig's test mass held: beside a memory law on
+            # a drive of one frequency, m a is nearly collinear with k x and the
+            # equation-error mass came out 2-5 % off on Jenkins rig records (with the mass
+            # held, k and fs within 3 %); the memoryless candidates refit it
+            mem = _memory_evidence(link.law, law, ins.t, d, w, ins.force[:, j] - f_mem, None,
+                                   ranking, folds, min_gain)
         out.append(LinkEvidence(j + 1, rmap, ranking, note, mem))
     return tuple(out)
 
