@@ -49,7 +49,7 @@ from numpy.typing import NDArray
 from joints.errors import InputError, NumericalError
 from structure.harmonic import stability
 from structure.harmonic.aft import amplitude_of, first_harmonic
-from structure.harmonic.solve import Evaluation, Problem, evaluate_point, initial_guess, newton
+from structure.harmonic.solve import Bands, Evaluation, Factor, Problem, evaluate_point, initial_guess, newton
 
 Array = NDArray[np.float64]
 #: corrector: tolerance (residual relative to the force scale), iterations
@@ -154,6 +154,38 @@ class _Point:
     it: int
 
 
+class _Lin:
+    """The continuation's ``dR/dz = [A, col]``: ``A`` the scaled block-tridiagonal ``dR/dQ``,
+    ``col`` the scaled ``dR/dlam``; solved with the arclength row as a bordered system."""
+
+    def __init__(self, A: Bands, col: Array) -> None:
+        self.A, self.col = A, col
+        self._lu: Factor | None = None
+
+    def finite(self) -> bool:
+        return self.A.finite() and bool(np.isfinite(self.col).all())
+
+    def factor(self) -> Factor:
+        if self._lu is None:
+            self._lu = self.A.factor()
+        return self._lu
+
+    def bordered(self, t: Array, r: Array, g: float) -> tuple[Array, float]:
+        """``[[A, col], [t']] [x; y] = [r; g]``."""
+        try:
+            lu = self.factor()
+        except np.linalg.LinAlgError:
+            # an exactly singular A (at a fold): the bordered matrix in full
+            n = self.A.n
+            M = np.empty((n + 1, n + 1))
+            M[:n, :n] = self.A.dense()
+            M[:n, n] = self.col
+            M[n] = t
+            z = np.linalg.solve(M, np.concatenate([r, [g]]))
+            return z[:n], float(z[n])
+        return lu.bordered(self.col, t[:-1], float(t[-1]), r, g)
+
+
 class _Tracer:
     def __init__(self, pb: Problem, param: str, fixed: float, lam0: float, lam1: float,
                  qs: float) -> None:
@@ -172,22 +204,19 @@ class _Tracer:
     def lam(self, z: Array) -> float:
         return self.lam0 + float(z[-1]) * self.ls
 
-    def eval(self, z: Array) -> tuple[Evaluation, Array]:
+    def eval(self, z: Array) -> tuple[Evaluation, _Lin]:
         Q, w, F = self.unpack(z)
         ev = evaluate_point(self.pb, Q, w, F)
         dl = ev.dw if self.param == "frequency" else ev.dF
-        Jz = np.column_stack([ev.J * self.qs, dl * self.ls])
-        return ev, Jz
+        return ev, _Lin(ev.bands.scaled(self.qs), dl * self.ls)
 
-    def tangent(self, Jz: Array, t_prev: Array) -> Array:
-        A = np.vstack([Jz, t_prev[None, :]])
-        rhs = np.zeros(A.shape[0])
-        rhs[-1] = 1.0
-        t = np.linalg.solve(A, rhs)
+    def tangent(self, Jz: _Lin, t_prev: Array) -> Array:
+        x, y = Jz.bordered(t_prev, np.zeros(Jz.A.n), 1.0)
+        t = np.concatenate([x, [y]])
         return t / np.linalg.norm(t)
 
     def correct(self, zp: Array, t: Array, lam_fixed: float | None = None
-                ) -> tuple[Array, Evaluation, Array, int] | None:
+                ) -> tuple[Array, Evaluation, _Lin, int] | None:
         z = zp.copy()
         if lam_fixed is not None:
             z[-1] = (lam_fixed - self.lam0) / self.ls
@@ -201,26 +230,24 @@ class _Tracer:
             if lam_fixed is None:
                 g = float(t @ (z - zp))
                 done = r <= CORRECTOR_RTOL * ev.scale and abs(g) < 1e-10
-                A = np.vstack([Jz, t[None, :]])
-                rhs = -np.concatenate([ev.R, [g]])
             else:
                 done = r <= CORRECTOR_RTOL * ev.scale
-                A = Jz[:, :-1]
-                rhs = -ev.R
             if done:
                 return z, ev, Jz, it
             # past CORRECTOR_MAXITER only while the (damped) iterates keep contracting
             if it >= CORRECTOR_MAXITER and not r < 0.75 * r_prev:
                 return None
-            if it == CORRECTOR_MAXITER_DAMPED or not np.all(np.isfinite(A)):
+            if it == CORRECTOR_MAXITER_DAMPED or not Jz.finite():
                 return None
             r_prev = r
             try:
-                dz = np.linalg.solve(A, rhs)
+                if lam_fixed is None:
+                    dq, dlam = Jz.bordered(t, -ev.R, -g)
+                else:
+                    dq, dlam = Jz.factor().solve(-ev.R), 0.0
             except np.linalg.LinAlgError:
                 return None
-            if lam_fixed is not None:
-                dz = np.concatenate([dz, [0.0]])
+            dz = np.concatenate([dq, [dlam]])
             # damped: halve the step while the residual grows (a Newton cycle across the
             # kinks of a non-smooth law's slopes), at most BACKTRACK times
             step = 1.0

@@ -31,16 +31,19 @@ regularised boom must then be used by any time integration it is compared with.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from functools import cached_property
 from typing import Any
 
 import numpy as np
+import scipy.linalg.lapack as lapack
 from numpy.typing import NDArray
 
 from joints.errors import InputError, NumericalError, OutOfRangeError
 from joints.laws.surface import Surface
+from joints.laws.terms import Linear
 from structure.boom import Boom, Link
 from structure.harmonic.aft import Basis, basis, coefficient_jacobian, evaluate
 from structure.linear import linearize
@@ -160,6 +163,42 @@ class Problem:
                      for _, idx in self.groups)
 
     @cached_property
+    def split(self) -> tuple[Array, Array, tuple[tuple[Any, NDArray[np.intp], str], ...]]:
+        """The links' linear terms, and the laws that remain for the time domain.
+
+        A surface's ``linear`` terms ``k x + c v`` have exact coefficients ``k q + w c D q``
+        (no time samples needed); they are taken out of :attr:`groups`.
+
+        Returns
+        -------
+        k : ndarray (N,)  [N/m]   the links' linear stiffness
+        c : ndarray (N,)  [N s/m]   the links' linear damping
+        rest : tuple of (law, links, name)   the groups' remaining laws (a surface without
+            its linear terms; groups that were linear only are left out)
+        """
+        n = self.boom.n_nodes
+        k, c = np.zeros(n), np.zeros(n)
+        rest = []
+        for (law, idx), name in zip(self.groups, self.group_names, strict=True):
+            if isinstance(law, Surface):
+                lin = [t for t in law.terms if type(t) is Linear]
+                if lin:
+                    k[idx] = sum(float(t.k) for t in lin)
+                    c[idx] = sum(float(t.c) for t in lin)
+                    others = tuple(t for t in law.terms if type(t) is not Linear)
+                    law = Surface(others, law.valid) if others else None
+            if law is not None:
+                rest.append((law, idx, name))
+        for a in (k, c):
+            a.setflags(write=False)
+        return k, c, tuple(rest)
+
+    @cached_property
+    def memory(self) -> bool:
+        """Some link's law has internal states (the ``periodic_force`` hook)."""
+        return any(getattr(law, "periodic_force", None) is not None for law, _ in self.groups)
+
+    @cached_property
     def mass_d2(self) -> Array:
         """``M (x) D^2`` (n_unknowns, n_unknowns): the inertia's Jacobian over ``w^2``."""
         out: Array = np.asarray(np.kron(np.diag(self.m), self.basis.D @ self.basis.D), dtype=float)
@@ -236,13 +275,166 @@ def problem(boom: Boom, state: str = "orbit", node: int | None = None, harmonics
 
 
 @dataclass(frozen=True, eq=False)
+class Bands:
+    """A block-tridiagonal matrix: the Jacobian of a chain of links.
+
+    Parameters
+    ----------
+    diag : ndarray (n_dof, 2H+1, 2H+1)   diagonal blocks ``A[k, k]``
+    lower : ndarray (n_dof-1, 2H+1, 2H+1)   ``A[k+1, k]``
+    upper : ndarray (n_dof-1, 2H+1, 2H+1)   ``A[k, k+1]``
+    """
+
+    diag: Array
+    lower: Array
+    upper: Array
+
+    @property
+    def n(self) -> int:
+        """Rows (and columns)."""
+        return int(self.diag.shape[0] * self.diag.shape[1])
+
+    def scaled(self, a: float) -> Bands:
+        """``a A``."""
+        return Bands(a * self.diag, a * self.lower, a * self.upper)
+
+    def finite(self) -> bool:
+        """Every entry is finite."""
+        return bool(np.isfinite(self.diag).all() and np.isfinite(self.lower).all()
+                    and np.isfinite(self.upper).all())
+
+    def dense(self) -> Array:
+        """The full matrix (n, n)."""
+        nd, nc = self.diag.shape[:2]
+        A = np.zeros((nd, nc, nd, nc))
+        k = np.arange(nd)
+        A[k, :, k, :] = self.diag
+        if nd > 1:
+            A[k[1:], :, k[:-1], :] = self.lower
+            A[k[:-1], :, k[1:], :] = self.upper
+        return A.reshape(nd * nc, nd * nc)
+
+    def matvec(self, x: Array) -> Array:
+        """``A x`` for ``x`` (n,) or (n, m)."""
+        nd, nc = self.diag.shape[:2]
+        X = x.reshape(nd, nc, -1)
+        Y = self.diag @ X
+        if nd > 1:
+            Y[1:] += self.lower @ X[:-1]
+            Y[:-1] += self.upper @ X[1:]
+        return Y.reshape(x.shape)
+
+    def factor(self) -> Factor:
+        """LU factors of the band (LAPACK ``dgbtrf``), half-bandwidth ``2 (2H+1) - 1``.
+
+        Raises
+        ------
+        numpy.linalg.LinAlgError
+            A singular matrix.
+        """
+        nd, nc = self.diag.shape[:2]
+        kl, rows, cols = _band_index(nd, nc)
+        n = nd * nc
+        ab = np.zeros((3 * kl + 1, n))
+        flat = ab.reshape(-1)
+        parts = [self.diag.reshape(-1)]
+        if nd > 1:
+            parts += [self.lower.reshape(-1), self.upper.reshape(-1)]
+        flat[(2 * kl + rows - cols) * n + cols] = np.concatenate(parts)
+        lu, piv, info = lapack.dgbtrf(ab, kl, kl, overwrite_ab=1)
+        if info != 0:
+            raise np.linalg.LinAlgError("singular matrix")
+        return Factor(self, lu, piv, kl)
+
+
+@functools.lru_cache(maxsize=32)
+def _band_index(nd: int, nc: int) -> tuple[int, NDArray[np.intp], NDArray[np.intp]]:
+    """Half-bandwidth and the (row, column) of every block entry, in the order of
+    ``diag``, ``lower``, ``upper`` flattened."""
+    a, b = np.meshgrid(np.arange(nc), np.arange(nc), indexing="ij")
+    k = np.arange(nd)[:, None, None]
+    rows = [(k * nc + a).ravel()]
+    cols = [(k * nc + b).ravel()]
+    if nd > 1:
+        k1 = k[:-1]
+        rows += [((k1 + 1) * nc + a).ravel(), (k1 * nc + a).ravel()]
+        cols += [(k1 * nc + b).ravel(), ((k1 + 1) * nc + b).ravel()]
+    kl = 2 * nc - 1 if nd > 1 else nc - 1
+    return kl, np.concatenate(rows), np.concatenate(cols)
+
+
+@dataclass(frozen=True, eq=False)
+class Factor:
+    """LU factors of a :class:`Bands` matrix (:meth:`Bands.factor`)."""
+
+    A: Bands
+    lu: Array
+    piv: NDArray[np.int32]
+    kl: int
+
+    def solve(self, rhs: Array) -> Array:
+        """``A^-1 rhs`` for ``rhs`` (n,) or (n, m)."""
+        b = rhs.reshape(rhs.shape[0], -1)
+        x, info = lapack.dgbtrs(self.lu, self.kl, self.kl, b, self.piv)
+        if info != 0:
+            raise np.linalg.LinAlgError("dgbtrs failed")
+        return x.reshape(rhs.shape)
+
+    def bordered(self, c: Array, t: Array, s: float, r: Array, g: float) -> tuple[Array, float]:
+        """Solve ``[[A, c], [t', s]] [x; y] = [r; g]`` (a continuation's bordered system).
+
+        Block elimination (``A [a, b] = [r, c]``, ``y = (g - t a) / (s - t b)``,
+        ``x = a - b y``) with one step of iterative refinement on the residual of the whole
+        system; where the residual then still exceeds ``1e-11`` of the system's scale (a
+        nearly singular ``A``), the bordered matrix is solved densely.
+
+        Raises
+        ------
+        numpy.linalg.LinAlgError
+            A singular bordered matrix.
+        """
+        ab = self.solve(np.column_stack([r, c]))
+        a, b = ab[:, 0], ab[:, 1]
+        den = s - float(t @ b)
+        if den == 0.0 or not math.isfinite(den):
+            return self._dense(c, t, s, r, g)
+        y = (g - float(t @ a)) / den
+        x = a - b * y
+        for k in range(2):
+            Ax = self.A.matvec(x)
+            rr = r - Ax - c * y
+            rg = g - float(t @ x) - s * y
+            size = max(float(np.max(np.abs(Ax))) + float(np.max(np.abs(c))) * abs(y),
+                       float(np.max(np.abs(r))), abs(g), 1e-300)
+            err = max(float(np.max(np.abs(rr))), abs(rg)) / size
+            if k == 1 or err <= 1e-15:
+                break
+            da = self.solve(rr)
+            dy = (rg - float(t @ da)) / den
+            x, y = x + (da - b * dy), y + dy
+        if not err <= 1e-11:
+            return self._dense(c, t, s, r, g)
+        return x, y
+
+    def _dense(self, c: Array, t: Array, s: float, r: Array, g: float) -> tuple[Array, float]:
+        n = self.A.n
+        M = np.empty((n + 1, n + 1))
+        M[:n, :n] = self.A.dense()
+        M[:n, n] = c
+        M[n, :n] = t
+        M[n, n] = s
+        z = np.linalg.solve(M, np.concatenate([r, [g]]))
+        return z[:n], float(z[n])
+
+
+@dataclass(frozen=True, eq=False)
 class Evaluation:
     """Residual and derivatives at one point.
 
     Parameters
     ----------
     R : ndarray (n_unknowns,)  [N]   residual (a free base's mean row replaced, module notes)
-    J : ndarray (n_unknowns, n_unknowns)   dR/dQ
+    bands : Bands   dR/dQ, block-tridiagonal (``J`` is its full form)
     dw : ndarray (n_unknowns,)   dR/dw  [N s/rad]
     dF : ndarray (n_unknowns,)   dR/dF
     Kx, Kv : ndarray (n_unknowns, n_unknowns) or None   the links' coefficient Jacobians on displacement
@@ -252,12 +444,17 @@ class Evaluation:
     """
 
     R: Array
-    J: Array
+    bands: Bands
     dw: Array
     dF: Array
     Kx: Array | None
     Kv: Array | None
     scale: float
+
+    @cached_property
+    def J(self) -> Array:
+        """dR/dQ (n_unknowns, n_unknowns)."""
+        return self.bands.dense()
 
 
 def _add_link(Jm: Array, blk: Array, i: int, o: int, nc: int) -> None:
@@ -365,9 +562,11 @@ def link_laws(pb: Problem, xs: Array, vs: Array, period: float
 def evaluate_point(pb: Problem, Q: Array, w: float, F: float, hill: bool = False) -> Evaluation:
     """Residual, Jacobian and parameter derivatives of the harmonic balance.
 
-    The links' coefficient Jacobians ``P Kx E + w P Kv E D`` of local slopes are formed for
-    all links at once (``aft.Basis.PE``), and added into the block-tridiagonal ``dR/dQ`` of
-    the chain by incidence.
+    The links' linear terms enter by their exact coefficients (``Problem.split``); the rest of
+    every law is evaluated over the period (AFT), the links of one law at once, and their
+    coefficient Jacobians ``P Kx E + w P Kv E D`` of local slopes are formed for all links at
+    once (``aft.Basis.PE``) and added into the blocks of the chain's block-tridiagonal
+    ``dR/dQ`` (:class:`Bands`).
 
     Parameters
     ----------
@@ -377,6 +576,90 @@ def evaluate_point(pb: Problem, Q: Array, w: float, F: float, hill: bool = False
     F : float  [N]   force amplitude of ``F sin(w t)`` on the driven node
     hill : bool   also return the links' coefficient Jacobians (``Kx``, ``Kv``)
     """
+    if hill or pb.memory:
+        return _evaluate_dense(pb, Q, w, F, hill)
+    b = pb.basis
+    nc, nd, nt = b.n_coeff, pb.n_dof, b.n_time
+    kl, cl, rest = pb.split
+    period = 2.0 * math.pi / w
+    dl, xs, vs = link_samples(pb, Q, w)
+    if not (np.isfinite(xs).all() and np.isfinite(vs).all()):
+        j = int(np.flatnonzero(~(np.isfinite(xs) & np.isfinite(vs)).all(axis=1))[0])
+        raise NumericalError(f"link {j + 1}: the motion is not finite (the solution diverged)")
+    dD = dl @ b.D.T                              # phase derivative's coefficients (N, nc)
+    wc = w * cl
+    fc = kl[:, None] * dl + wc[:, None] * dD     # (N, nc)
+    fs = kl[:, None] * xs + cl[:, None] * vs     # the linear forces' samples (for the scale)
+    blocks = kl[:, None, None] * np.eye(nc) + wc[:, None, None] * b.D
+    dfw = cl[:, None] * dD
+    if rest:
+        idx = np.concatenate([g[1] for g in rest])
+        m = idx.size
+        f = np.empty((m, nt))
+        kx = np.empty((m, nt))
+        kv = np.empty((m, nt))
+        pos = 0
+        for law, gi, name in rest:
+            sl = slice(pos, pos + gi.size)
+            pos += gi.size
+            try:
+                fg, kxg, kvg = evaluate(law, xs[gi].ravel(), vs[gi].ravel(), period, what=name,
+                                        checked=True)
+            except (NumericalError, OutOfRangeError):
+                for j in gi:                     # name the very link (this raises)
+                    evaluate(law, xs[j], vs[j], period, what=f"link {int(j) + 1}")
+                raise
+            f[sl] = fg.reshape(gi.size, nt)
+            kx[sl] = np.broadcast_to(kxg, fg.shape).reshape(gi.size, nt)
+            kv[sl] = np.broadcast_to(kvg, fg.shape).reshape(gi.size, nt)
+        bad = ~(np.isfinite(f) & np.isfinite(kx) & np.isfinite(kv)).all(axis=1)
+        if bad.any():
+            j = int(idx[np.flatnonzero(bad)[0]])
+            raise NumericalError(f"link {j + 1}: the law gave a non-finite force or slope over "
+                                 f"the period (|x| up to {float(np.max(np.abs(xs[j]))):.3g} m)")
+        fs[idx] += f
+        fc[idx] += f @ b.P.T
+        blocks[idx] += (kx @ b.PE + w * (kv @ b.PED)).reshape(m, nc, nc)
+        dfw[idx] += (kv * (vs[idx] / w)) @ b.P.T
+    D2 = b.D @ b.D
+    MQ = pb.m[:, None] * (Q @ D2.T)
+    R = (w * w) * MQ
+    R[:, 0] -= pb.static
+    R[pb.drive, 2] -= F
+    o, i = pb.outer, pb.inner
+    has = i >= 0
+    R[o] += fc
+    R[i[has]] -= fc[has]
+    dw = (2.0 * w) * MQ
+    dw[o] += dfw
+    dw[i[has]] -= dfw[has]
+    # the chain: link j joins i_j = o_j - 1 and o_j, so that A[o_j, i_j] = A[i_j, o_j] = -block_j
+    diag = (w * w) * pb.m[:, None, None] * D2
+    diag[o] += blocks
+    diag[i[has]] += blocks[has]
+    lower = np.zeros((nd - 1, nc, nc))
+    lower[i[has]] = -blocks[has]
+    upper = lower.copy()
+    fmax = float(np.max(np.abs(fs))) if fs.size else 0.0
+    nu = nd * nc
+    dF = np.zeros(nu)
+    dF[pb.drive * nc + 2] = -1.0
+    R = R.ravel()
+    dw = dw.ravel()
+    if pb.free:
+        R[0] = Q[0, 0] - pb.x_static[0]
+        diag[0, 0] = 0.0
+        diag[0, 0, 0] = 1.0
+        if nd > 1:
+            upper[0, 0] = 0.0
+        dw[0] = 0.0
+    scale = max(abs(F), float(np.max(np.abs(pb.static))) if pb.static.size else 0.0, fmax, 1e-12)
+    return Evaluation(R, Bands(diag, lower, upper), dw, dF, None, None, scale)
+
+
+def _evaluate_dense(pb: Problem, Q: Array, w: float, F: float, hill: bool) -> Evaluation:
+    """:func:`evaluate_point` with the links' (Nt, Nt) sensitivities of laws with memory, and
+    Hill's ``Kx``, ``Kv``: the Jacobian formed in full."""
     b = pb.basis
     nc, nd = b.n_coeff, pb.n_dof
     D2 = b.D @ b.D
@@ -430,7 +713,16 @@ def evaluate_point(pb: Problem, Q: Array, w: float, F: float, hill: bool = False
         J[0, 0] = 1.0
         dw[0] = 0.0
     scale = max(abs(F), float(np.max(np.abs(pb.static))) if pb.static.size else 0.0, fmax, 1e-12)
-    return Evaluation(R, J, dw, dF, Kx, Kv, scale)
+    ev = Evaluation(R, _bands_of(J, nd, nc), dw, dF, Kx, Kv, scale)
+    ev.__dict__["J"] = J
+    return ev
+
+
+def _bands_of(J: Array, nd: int, nc: int) -> Bands:
+    J4 = J.reshape(nd, nc, nd, nc)
+    k = np.arange(nd)
+    return Bands(J4[k, :, k, :].copy(), J4[k[1:], :, k[:-1], :].copy(),
+                 J4[k[:-1], :, k[1:], :].copy())
 
 
 def incidence(pb: Problem) -> Array:
@@ -493,7 +785,7 @@ def newton(pb: Problem, Q0: Array, w: float, F: float, rtol: float = NEWTON_RTOL
         if it == max_iter:
             break
         try:
-            dq = np.linalg.solve(ev.J, -ev.R).reshape(Q.shape)
+            dq = ev.bands.factor().solve(-ev.R).reshape(Q.shape)
         except np.linalg.LinAlgError:
             raise NumericalError(f"harmonic balance at {w / (2 * math.pi):g} Hz: singular "
                                  "Jacobian") from None
