@@ -48,6 +48,8 @@ UNSTABLE_TOL = 1e-7
 HILL_MAX = 120
 #: largest omega_max h of the monodromy's RK4
 OMEGA_H = 1.0
+#: RK4 steps of the monodromy formed at once
+MONODROMY_CHUNK = 32
 
 
 def _omega_max(pb: Problem) -> float:
@@ -95,6 +97,21 @@ class _Chain:
         S = eye + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
         return np.ascontiguousarray(S.transpose(1, 0, 2))
 
+    def monodromy(self, ka: tuple[Array, Array], km: tuple[Array, Array],
+                  kb: tuple[Array, Array], h: float) -> Array:
+        """The product of the :meth:`propagators` of all steps in order, formed
+        ``MONODROMY_CHUNK`` steps at a time (small working arrays that stay in cache)."""
+        n = ka[0].shape[1]
+        out = None
+        for s in range(0, n, MONODROMY_CHUNK):
+            sl = slice(s, min(s + MONODROMY_CHUNK, n))
+            S = self.propagators((ka[0][:, sl], ka[1][:, sl]), (km[0][:, sl], km[1][:, sl]),
+                                 (kb[0][:, sl], kb[1][:, sl]), h)
+            P = _ordered_product(S)
+            out = P if out is None else P @ out
+        assert out is not None
+        return out
+
 
 def _ordered_product(S: Array) -> Array:
     """``S[n-1] @ .. @ S[1] @ S[0]`` by pairwise (tree) products."""
@@ -131,9 +148,9 @@ def floquet_multipliers(pb: Problem, Q: Array, w: float) -> NDArray[np.inexact[A
     rate = max(_omega_max(pb), float(np.max(rows_c)), float(np.sqrt(np.max(rows_k))))
     if nt % 2 == 0 and rate * 2 * dt <= OMEGA_H:
         # steps of two sample intervals, the sample between them as the midpoint
-        S = ch.propagators((kx[:, 0:nt:2], kv[:, 0:nt:2]), (kx[:, 1:nt:2], kv[:, 1:nt:2]),
-                           (kx[:, 2:nt + 1:2], kv[:, 2:nt + 1:2]), 2 * dt)
-        return np.linalg.eigvals(_ordered_product(S))
+        return np.linalg.eigvals(ch.monodromy(
+            (kx[:, 0:nt:2], kv[:, 0:nt:2]), (kx[:, 1:nt:2], kv[:, 1:nt:2]),
+            (kx[:, 2:nt + 1:2], kv[:, 2:nt + 1:2]), 2 * dt))
     # slopes linear between the samples, m RK4 steps per sample interval
     m = max(1, math.ceil(rate * dt / OMEGA_H))
     h = dt / m
@@ -143,9 +160,8 @@ def floquet_multipliers(pb: Problem, Q: Array, w: float) -> NDArray[np.inexact[A
         return (k0 + dk * c[None, None, :]).reshape(k.shape[0], -1)
 
     start, mid, end = (np.arange(m) / m, (np.arange(m) + 0.5) / m, (np.arange(m) + 1.0) / m)
-    S = ch.propagators((at(kx, start), at(kv, start)), (at(kx, mid), at(kv, mid)),
-                       (at(kx, end), at(kv, end)), h)
-    return np.linalg.eigvals(_ordered_product(S))
+    return np.linalg.eigvals(ch.monodromy((at(kx, start), at(kv, start)),
+                                          (at(kx, mid), at(kv, mid)), (at(kx, end), at(kv, end)), h))
 
 
 def hill_exponents(pb: Problem, ev: Evaluation, w: float) -> NDArray[np.complex128]:
