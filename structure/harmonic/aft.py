@@ -106,6 +106,59 @@ class Basis:
         return out
 
     @cached_property
+    def _moment_index(self) -> tuple[NDArray[np.intp], Array, NDArray[np.intp], Array]:
+        """Where each entry of ``P diag(s) E`` takes the moments of ``s`` (:meth:`slope_blocks`)."""
+        H, nc = self.n_harmonics, self.n_coeff
+        # moments: C_m at m, S_m at 2H + 1 + m, m = 0..2H
+        i1 = np.zeros((nc, nc), np.intp)
+        i2 = np.zeros((nc, nc), np.intp)
+        g1 = np.zeros((nc, nc))
+        g2 = np.zeros((nc, nc))
+        so = 2 * H + 1
+
+        def C(m: int) -> tuple[int, float]:
+            return abs(m), 1.0
+
+        def S(m: int) -> tuple[int, float]:
+            return so + abs(m), (1.0 if m > 0 else -1.0 if m < 0 else 0.0)
+
+        def put(r: int, c: int, a: tuple[int, float], b: tuple[int, float], f: float) -> None:
+            i1[r, c], g1[r, c] = a[0], f * a[1]
+            i2[r, c], g2[r, c] = b[0], f * b[1]
+
+        put(0, 0, C(0), C(0), 0.5)
+        for k in range(1, H + 1):
+            put(0, 2 * k - 1, C(k), C(k), 0.5)                     # (1/Nt) sum s cos k
+            put(0, 2 * k, S(k), S(k), 0.5)
+            put(2 * k - 1, 0, C(k), C(k), 1.0)                     # (2/Nt) sum s cos k
+            put(2 * k, 0, S(k), S(k), 1.0)
+            for m in range(1, H + 1):
+                ca, cb = 2 * k - 1, 2 * k
+                la, lb = 2 * m - 1, 2 * m
+                put(ca, la, C(k - m), C(k + m), 1.0)               # cos k cos m
+                put(ca, lb, S(m + k), S(m - k), 1.0)               # cos k sin m
+                put(cb, la, S(k + m), S(k - m), 1.0)               # sin k cos m
+                i1[cb, lb], g1[cb, lb] = C(k - m)[0], 1.0           # sin k sin m
+                i2[cb, lb], g2[cb, lb] = C(k + m)[0], -1.0
+        return i1, g1, i2, g2
+
+    def slope_blocks(self, s: Array) -> Array:
+        """``P diag(s_j) E`` (m, 2H+1, 2H+1) for every row ``s_j`` of ``s`` (m, Nt).
+
+        From the discrete moments ``C_m = mean(s cos m tau)``, ``S_m = mean(s sin m tau)``,
+        ``m = 0..2H`` (one FFT per row) by the products of sines and cosines, e.g. the
+        entry of ``cos k`` on ``cos l`` is ``C_{k-l} + C_{k+l}``: the same sums as
+        ``(s @ PE)``, in ``O(Nt log Nt + H^2)`` per row instead of ``O(Nt H^2)``.
+        """
+        H, nt = self.n_harmonics, self.n_time
+        X = np.fft.fft(s, axis=-1)
+        m = np.arange(2 * H + 1) % nt
+        Xm = X[..., m] / nt
+        mom = np.concatenate([Xm.real, -Xm.imag], axis=-1)
+        i1, g1, i2, g2 = self._moment_index
+        return mom[..., i1] * g1 + mom[..., i2] * g2
+
+    @cached_property
     def PED(self) -> Array:
         """``P[k, n] (E D)[n, l]`` (Nt, (2H+1)^2), as :attr:`PE` for velocity slopes."""
         nc = self.n_coeff

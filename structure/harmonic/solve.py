@@ -565,8 +565,8 @@ def evaluate_point(pb: Problem, Q: Array, w: float, F: float, hill: bool = False
     The links' linear terms enter by their exact coefficients (``Problem.split``); the rest of
     every law is evaluated over the period (AFT), the links of one law at once, and their
     coefficient Jacobians ``P Kx E + w P Kv E D`` of local slopes are formed for all links at
-    once (``aft.Basis.PE``) and added into the blocks of the chain's block-tridiagonal
-    ``dR/dQ`` (:class:`Bands`).
+    once from the slopes' Fourier moments (``aft.Basis.slope_blocks``) and added into the
+    blocks of the chain's block-tridiagonal ``dR/dQ`` (:class:`Bands`).
 
     Parameters
     ----------
@@ -619,7 +619,7 @@ def evaluate_point(pb: Problem, Q: Array, w: float, F: float, hill: bool = False
                                  f"the period (|x| up to {float(np.max(np.abs(xs[j]))):.3g} m)")
         fs[idx] += f
         fc[idx] += f @ b.P.T
-        blocks[idx] += (kx @ b.PE + w * (kv @ b.PED)).reshape(m, nc, nc)
+        blocks[idx] += b.slope_blocks(kx) + w * (b.slope_blocks(kv) @ b.D)
         dfw[idx] += (kv * (vs[idx] / w)) @ b.P.T
     D2 = b.D @ b.D
     MQ = pb.m[:, None] * (Q @ D2.T)
