@@ -325,14 +325,20 @@ class Bands:
         return Y.reshape(x.shape)
 
     def factor(self) -> Factor:
-        """LU factors of the band (LAPACK ``dgbtrf``), half-bandwidth ``2 (2H+1) - 1``.
+        """LU factors: of the band (LAPACK ``dgbtrf``, half-bandwidth ``2 (2H+1) - 1``) for
+        up to ``BAND_MAX_COEFF`` coefficients per block, else block by block along the chain
+        (block LU, each Schur complement ``S_k+1 = A[k+1,k+1] - A[k+1,k] S_k^-1 A[k,k+1]``
+        factored with partial pivoting, ``dgetrf``), whose cost grows as ``(2H+1)^3`` per
+        block rather than the band's ``(2H+1)^3`` per block with a far larger constant.
 
         Raises
         ------
         numpy.linalg.LinAlgError
-            A singular matrix.
+            A singular matrix (or a singular Schur complement).
         """
         nd, nc = self.diag.shape[:2]
+        if nc > BAND_MAX_COEFF and nd > 1:
+            return _block_factor(self)
         kl, rows, cols = _band_index(nd, nc)
         n = nd * nc
         ab = np.zeros((3 * kl + 1, n))
@@ -345,6 +351,27 @@ class Bands:
         if info != 0:
             raise np.linalg.LinAlgError("singular matrix")
         return Factor(self, lu, piv, kl)
+
+
+#: largest block (coefficients 2H+1) factored as a band; larger ones block by block
+BAND_MAX_COEFF = 21
+
+
+def _block_factor(A: Bands) -> Factor:
+    nd = A.diag.shape[0]
+    lus: list[tuple[Array, NDArray[np.int32]]] = []
+    G = np.empty_like(A.upper)
+    S = A.diag[0]
+    for k in range(nd):
+        lu, piv, info = lapack.dgetrf(S)
+        if info != 0:
+            raise np.linalg.LinAlgError("singular matrix")
+        lus.append((lu, piv))
+        if k == nd - 1:
+            break
+        G[k] = lapack.dgetrs(lu, piv, A.upper[k])[0]
+        S = A.diag[k + 1] - A.lower[k] @ G[k]
+    return Factor(A, np.empty((0, 0)), np.empty(0, np.int32), -1, (lus, G))
 
 
 @functools.lru_cache(maxsize=32)
@@ -371,10 +398,22 @@ class Factor:
     lu: Array
     piv: NDArray[np.int32]
     kl: int
+    blocks: tuple[list[tuple[Array, NDArray[np.int32]]], Array] | None = None
 
     def solve(self, rhs: Array) -> Array:
         """``A^-1 rhs`` for ``rhs`` (n,) or (n, m)."""
         b = rhs.reshape(rhs.shape[0], -1)
+        if self.blocks is not None:
+            lus, G = self.blocks
+            nd = len(lus)
+            R = b.reshape(nd, -1, b.shape[1])
+            Y = np.empty_like(R)
+            for k in range(nd):
+                r = R[k] if k == 0 else R[k] - self.A.lower[k - 1] @ Y[k - 1]
+                Y[k] = lapack.dgetrs(lus[k][0], lus[k][1], r)[0]
+            for k in range(nd - 2, -1, -1):
+                Y[k] -= G[k] @ Y[k + 1]
+            return Y.reshape(rhs.shape)
         x, info = lapack.dgbtrs(self.lu, self.kl, self.kl, b, self.piv)
         if info != 0:
             raise np.linalg.LinAlgError("dgbtrs failed")
