@@ -3,25 +3,30 @@
 On a 10-node boom built from the study ``cases/boom`` (its layout twice over: the rig's true
 cubic, friction and friction-plus-bumper joints with the tube segments between them, on the
 free spacecraft, orbit state), driven on the tip, over a band around the first flexible
-mode, it times in one run:
+mode, it times in one run (each time the least over ``--repeats`` runs, CPU time of this
+process and wall clock; the BLAS threads pinned to one before numpy is imported):
 
-* harmonic balance with 5 harmonics, continuation to about 200 points, the stability of
-  every point (Floquet multipliers by the rule of ``structure.harmonic.continuation``:
-  computed at every 8th point and wherever the verdict could change) (the target: under 10 s
-  on one core);
+* harmonic balance with 5 harmonics (``--harmonics``), continuation to about 200 points, the
+  stability of every point (Floquet multipliers by the rule of
+  ``structure.harmonic.continuation``: computed at every 8th point and wherever the verdict
+  could change) (the target: under 10 s on one core), and the same curve without stability;
 * a stepped-sine time-integration sweep (the compiled RK4 core, each frequency settled from
-  the previous one's end until the period repeats) over the same frequencies;
-* a converged reference at a subset of the frequencies: harmonic balance with 15 harmonics
-  on 1024 samples, the curve's points corrected onto the same frequencies;
+  the previous one's end until the period repeats to 1e-5) over the same frequencies;
+* a converged reference at every 10th point of the curve (the stable ones, three or more
+  points from a turning point): harmonic balance of 31 harmonics on 2048 samples at those
+  frequencies, its own convergence stated (its change from 21 harmonics on 1024 samples);
+* the same curve with more harmonics (``--convergence``, ``H`` or ``H:Nt``), each timed
+  and its answer at the sampled frequencies compared with the reference.
 
-and prints both methods' largest error against the reference, relative to the peak, at the
-stable points of the curve away from its turning points (an unstable point has no steady
-state to compare; a fixed-frequency Newton next to a fold is ill-posed) -- for the stepped
-sine only outside the band where the response is multi-valued (there it follows whichever
-branch it came along, not necessarily the curve's) -- and the ratio of
-their times (the target: at least 20 x), in wall-clock and in CPU time of this process
-(the one to read on a shared machine).  One core: the BLAS threads are pinned to one
-before numpy is imported.  ``--quick`` runs a shorter sweep.
+It prints the stepped sine's error against the reference at the sampled points where the
+response is single-valued (between the turning points' frequencies a stepped sine follows
+whichever branch it came along, not necessarily the curve's), and a table of the harmonic
+balance per number of harmonics: time, the ratio stepped sine / harmonic balance (the
+stepped sine's time per frequency times the curve's points), and the largest error relative
+to the peak at all sampled points and at the points the stepped sine is checked at; then
+the fastest of them within 1e-3 of the reference and its ratio (the targets: at least
+20 x, both errors within 1e-3).  ``--quick`` runs a shorter stepped sine (every 5th
+frequency).
 """
 
 from __future__ import annotations
@@ -121,8 +126,8 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--force", type=float, default=2.0)
     ap.add_argument("--harmonics", type=int, default=5)
-    ap.add_argument("--convergence", default="9,15,21",
-                    help="more numbers of harmonics, each timed and checked ('' for none)")
+    ap.add_argument("--convergence", default="9,15,21:256,21",
+                    help="more harmonics H (or H:Nt), each timed and checked ('' for none)")
     ap.add_argument("--ref-harmonics", type=int, default=31)
     ap.add_argument("--ref-samples", type=int, default=2048)
     ap.add_argument("--repeats", type=int, default=2, help="timings are minima over this many runs")
@@ -209,14 +214,16 @@ def main() -> None:
     amp = br.amplitude()[:, node - 1]
     rows = [(args.harmonics, pb.basis.n_time, br.n_points, t_hb, c_hb,
              *errors(np.array([float(amp[i]) for i in idx])))]
-    for H in [int(h) for h in args.convergence.split(",") if h.strip()]:
-        pbh = solve.problem(boom, "orbit", node, H)
+    for spec in [h.strip() for h in args.convergence.split(",") if h.strip()]:
+        H, _, nts = spec.partition(":")
+        H, nth = int(H), (int(nts) if nts else None)
+        pbh = solve.problem(boom, "orbit", node, H, nth)
         brh, t_h, c_h = _timed(lambda p=pbh: curve(p), args.repeats)
         # the H-harmonic answer at the sampled frequencies: Newton from the H curve's nearest
         # point on the same branch (or from the first curve's point)
         starts = [[q for q in (_nearest_on_branch(brh, sg, f), q0) if q is not None]
                   for sg, f, q0 in zip(segs, fs, Q0, strict=True)]
-        a, _ = _at_frequencies(boom, node, args.force, H, None, starts, fs)
+        a, _ = _at_frequencies(boom, node, args.force, H, nth, starts, fs)
         rows.append((H, pbh.basis.n_time, brh.n_points, t_h, c_h, *errors(a)))
     print("harmonics  Nt  points  HB wall [s]  HB CPU [s]  ratio wall  ratio CPU  "
           "error (all points)  error (points the stepped sine is checked at)")
@@ -225,9 +232,10 @@ def main() -> None:
               f"{n * c_ti_f / tc:10.1f} {e_all:19.2e} {e_one:14.2e}")
     ok = [r for r in rows if r[5] <= 1e-3]
     if ok:
-        H, nt, n, tw, tc, e_all, _ = min(ok, key=lambda r: r[0])
-        print(f"fewest harmonics within 1e-3 of the reference at every sampled point: H = {H} "
-              f"({e_all:.2e}), stepped sine / harmonic balance = {n * c_ti_f / tc:.1f} x CPU")
+        H, nt, n, tw, tc, e_all, _ = min(ok, key=lambda r: r[4])
+        print(f"the fastest within 1e-3 of the reference at every sampled point: H = {H}, "
+              f"Nt = {nt} ({e_all:.2e}), stepped sine / harmonic balance = "
+              f"{n * c_ti_f / tc:.1f} x CPU, {n * t_ti_f / tw:.1f} x wall")
     else:
         print("no number of harmonics tried is within 1e-3 of the reference at every sampled "
               "point")

@@ -13,6 +13,9 @@ range in the parameter or the peak in the response.  Each step:
   residual grows is halved (up to ``BACKTRACK`` times: across the kinks of a non-smooth
   law's slopes a full Newton step can cycle), and the corrector may run past
   ``CORRECTOR_MAXITER`` while it keeps contracting;
+* **linear algebra** -- both are bordered systems ``[[dR/dQ, dR/dlam], [t']]``, solved by
+  block elimination on the block-tridiagonal ``dR/dQ`` (``solve.Factor.bordered``: one
+  refinement step, the full matrix only where that leaves a residual above 1e-11);
 * **adaptive step** -- ``ds`` grows by 1.5 after a corrector of at most 3 iterations, shrinks
   after a slow one, and is halved and the step retried when the corrector fails or the
   tangent turns by more than ``MAX_TURN`` rad; the curve ends with a message when ``ds``

@@ -18,6 +18,12 @@ the samples (``aft.coefficient_jacobian``)::
     dR/dQ = w^2 M (x) D^2 + sum_j (B_j' B_j) (x) (P Kx_j E + w P Kv_j E D)
     dR/dw = 2 w M Q D^2' + B' (P (Kv * (E D d' )))'          dR/dF = -e_drive,sin
 
+The chain couples each node only to its neighbours, so ``dR/dQ`` is block-tridiagonal in
+blocks of ``2H + 1`` (:class:`Bands`): it is factored as a band (LAPACK ``dgbtrf``) or, for
+large blocks, block by block along the chain, never as a full matrix; the links' linear
+terms enter by their exact coefficients (``k q + w c D q``), only the rest of each law is
+evaluated over the period.
+
 A free base makes the chain's mean position arbitrary (a rigid-body motion): the base's
 constant term is then fixed at its static value, replacing the base's constant balance,
 which is the sum of the others (internal forces cancel, the drive has no mean).
