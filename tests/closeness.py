@@ -360,6 +360,10 @@ HB_STEP_CONVERGED = 1e-4
 # same first-harmonic balance, its Fourier integrals by the trapezoidal rule on 1024 samples
 # against an adaptive quadrature; the ramp's corners leave ~1e-5 (measured 3e-6).
 HB_BACKBONE_SECANT_REL = 1e-3
+# The same sums formed another way (the links' linear terms by their coefficients, the slope
+# blocks from FFT moments, banded or block LU instead of a full one): rounding, ~n eps for
+# n ~ 1e3 terms, times the condition of the solves (~1e3 for these test matrices).
+HB_ROUNDING_REL = 1e-11
 
 # --- memory laws on the rig and their identification -------------------------------------------
 # A Maxwell term on the rig (RK4 of its own state_rate, step * rate <= 0.05) against the air

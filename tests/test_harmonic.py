@@ -3,7 +3,7 @@
 
 import numpy as np
 import pytest
-from closeness import HB_DUFFING_CLOSED_REL, HB_TIME_REL
+from closeness import HB_DUFFING_CLOSED_REL, HB_ROUNDING_REL, HB_TIME_REL
 
 from joints.errors import InputError
 from joints.laws.surface import Surface
@@ -91,6 +91,58 @@ def test_jacobian_matches_finite_differences():
     assert np.max(np.abs(Jn - ev.J)) < 1e-5 * np.max(np.abs(ev.J))
     dw = (solve.evaluate_point(pb, Q, w + 1e-4, F).R - solve.evaluate_point(pb, Q, w - 1e-4, F).R) / 2e-4
     assert np.max(np.abs(dw - ev.dw)) < 1e-5 * np.max(np.abs(ev.dw))
+
+
+def _chain(base: str, n: int = 3) -> Boom:
+    law = Surface((Linear(k=K, c=C), Cubic(k3=K3), Coulomb(fc=1.0, v_slip=0.05)))
+    tube = Surface((Linear(k=5e3, c=1.0),))
+    links = tuple(Link(law if j % 2 == 0 else tube) for j in range(n))
+    return Boom(tuple(1.0 + 0.5 * j for j in range(n)), links, base=base, base_mass=10.0, g=9.81)
+
+
+@pytest.mark.parametrize("base", ["fixed", "free"])
+def test_evaluation_matches_the_full_form(base):
+    # linear terms by their coefficients, slope blocks by FFT moments, the Jacobian as blocks;
+    # against the full (Nt, Nt)-capable form that memory laws take
+    pb = solve.problem(_chain(base), "earth", 2, 4)
+    Q = np.random.default_rng(5).normal(size=(pb.n_dof, pb.basis.n_coeff)) * 1e-3
+    w = 2 * np.pi * 9.0
+    a = solve.evaluate_point(pb, Q, w, F)
+    b = solve._evaluate_dense(pb, Q, w, F, hill=False)
+    for x, y in ((a.R, b.R), (a.J, b.J), (a.dw, b.dw)):
+        assert np.max(np.abs(x - y)) <= HB_ROUNDING_REL * np.max(np.abs(y))
+    assert a.scale == pytest.approx(b.scale, rel=HB_ROUNDING_REL)
+
+
+@pytest.mark.parametrize("band_max", [10**6, 1])
+@pytest.mark.parametrize("n", [1, 4])
+def test_block_tridiagonal_solves_match_dense(band_max, n, monkeypatch):
+    monkeypatch.setattr(solve, "BAND_MAX_COEFF", band_max)   # band LU, or block LU
+    base = "fixed" if n == 1 else "free"
+    pb = solve.problem(_chain(base, n), "earth", n, 3)
+    rng = np.random.default_rng(n)
+    Q = rng.normal(size=(pb.n_dof, pb.basis.n_coeff)) * 1e-3
+    ev = solve.evaluate_point(pb, Q, 2 * np.pi * 7.0, F)
+    J = ev.J
+    r = rng.normal(size=J.shape[0])
+    lu = ev.bands.factor()
+    x = np.linalg.solve(J, r)
+    assert np.max(np.abs(lu.solve(r) - x)) <= HB_ROUNDING_REL * np.max(np.abs(x))
+    assert np.max(np.abs(ev.bands.matvec(x) - J @ x)) <= HB_ROUNDING_REL * np.max(np.abs(r))
+    c, t, s, g = rng.normal(size=J.shape[0]), rng.normal(size=J.shape[0]), 0.3, 0.7
+    M = np.block([[J, c[:, None]], [t[None, :], np.array([[s]])]])
+    z = np.linalg.solve(M, np.concatenate([r, [g]]))
+    xb, yb = lu.bordered(c, t, s, r, g)
+    assert np.max(np.abs(np.concatenate([xb, [yb]]) - z)) <= HB_ROUNDING_REL * np.max(np.abs(z))
+
+
+@pytest.mark.parametrize(("H", "nt"), [(1, 4), (3, 7), (5, 64), (12, 128)])
+def test_slope_blocks_match_the_product(H, nt):
+    b = basis(H, nt)
+    s = np.random.default_rng(H).normal(size=(3, nt))
+    want = (s @ b.PE).reshape(-1, b.n_coeff, b.n_coeff)
+    got = b.slope_blocks(s)
+    assert np.max(np.abs(got - want)) <= HB_ROUNDING_REL * np.max(np.abs(want))
 
 
 def test_multi_harmonic_matches_steady_state_time_integration(curve7):
