@@ -141,7 +141,7 @@ def test_slope_blocks_match_the_product(H, nt):
     b = basis(H, nt)
     s = np.random.default_rng(H).normal(size=(3, nt))
     want = (s @ b.PE).reshape(-1, b.n_coeff, b.n_coeff)
-    got = b.slope_blocks(s)
+    got = b.slope_blocks(s, method="fft")
     assert np.max(np.abs(got - want)) <= HB_ROUNDING_REL * np.max(np.abs(want))
 
 

@@ -58,6 +58,8 @@ SAMPLES_PER_COEFFICIENT = 8
 MIN_SAMPLES = 64
 #: relative step of the finite-difference slopes of a law without dfdx / dfdv
 FD_REL = 1e-7
+#: least coefficients 2H+1 whose slope blocks are formed by FFT (Basis.slope_blocks)
+FFT_MIN_COEFF = 27
 
 
 @dataclass(frozen=True, eq=False)
@@ -142,14 +144,18 @@ class Basis:
                 i2[cb, lb], g2[cb, lb] = C(k + m)[0], -1.0
         return i1, g1, i2, g2
 
-    def slope_blocks(self, s: Array) -> Array:
+    def slope_blocks(self, s: Array, method: str = "auto") -> Array:
         """``P diag(s_j) E`` (m, 2H+1, 2H+1) for every row ``s_j`` of ``s`` (m, Nt).
 
-        From the discrete moments ``C_m = mean(s cos m tau)``, ``S_m = mean(s sin m tau)``,
-        ``m = 0..2H`` (one FFT per row) by the products of sines and cosines, e.g. the
-        entry of ``cos k`` on ``cos l`` is ``C_{k-l} + C_{k+l}``: the same sums as
-        ``(s @ PE)``, in ``O(Nt log Nt + H^2)`` per row instead of ``O(Nt H^2)``.
+        ``method="fft"``: from the discrete moments ``C_m = mean(s cos m tau)``,
+        ``S_m = mean(s sin m tau)``, ``m = 0..2H`` (one FFT per row) by the products of sines
+        and cosines, e.g. the entry of ``cos k`` on ``cos l`` is ``C_{k-l} + C_{k+l}``: the
+        same sums as ``(s @ PE)`` in ``O(Nt log Nt + H^2)`` per row instead of
+        ``O(Nt H^2)``.  ``"product"``: ``s @ PE``.  ``"auto"`` (default): the product up to
+        ``FFT_MIN_COEFF`` coefficients, where its fixed cost is the smaller.
         """
+        if method == "product" or (method == "auto" and self.n_coeff < FFT_MIN_COEFF):
+            return (s @ self.PE).reshape(*s.shape[:-1], self.n_coeff, self.n_coeff)
         H, nt = self.n_harmonics, self.n_time
         X = np.fft.fft(s, axis=-1)
         m = np.arange(2 * H + 1) % nt
