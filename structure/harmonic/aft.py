@@ -58,6 +58,8 @@ SAMPLES_PER_COEFFICIENT = 8
 MIN_SAMPLES = 64
 #: relative step of the finite-difference slopes of a law without dfdx / dfdv
 FD_REL = 1e-7
+#: least coefficients 2H+1 whose slope blocks are formed by FFT (Basis.slope_blocks)
+FFT_MIN_COEFF = 27
 
 
 @dataclass(frozen=True, eq=False)
@@ -104,6 +106,63 @@ class Basis:
         out = (self.P.T[:, :, None] * self.E[:, None, :]).reshape(self.n_time, nc * nc)
         out.setflags(write=False)
         return out
+
+    @cached_property
+    def _moment_index(self) -> tuple[NDArray[np.intp], Array, NDArray[np.intp], Array]:
+        """Where each entry of ``P diag(s) E`` takes the moments of ``s`` (:meth:`slope_blocks`)."""
+        H, nc = self.n_harmonics, self.n_coeff
+        # moments: C_m at m, S_m at 2H + 1 + m, m = 0..2H
+        i1 = np.zeros((nc, nc), np.intp)
+        i2 = np.zeros((nc, nc), np.intp)
+        g1 = np.zeros((nc, nc))
+        g2 = np.zeros((nc, nc))
+        so = 2 * H + 1
+
+        def C(m: int) -> tuple[int, float]:
+            return abs(m), 1.0
+
+        def S(m: int) -> tuple[int, float]:
+            return so + abs(m), (1.0 if m > 0 else -1.0 if m < 0 else 0.0)
+
+        def put(r: int, c: int, a: tuple[int, float], b: tuple[int, float], f: float) -> None:
+            i1[r, c], g1[r, c] = a[0], f * a[1]
+            i2[r, c], g2[r, c] = b[0], f * b[1]
+
+        put(0, 0, C(0), C(0), 0.5)
+        for k in range(1, H + 1):
+            put(0, 2 * k - 1, C(k), C(k), 0.5)                     # (1/Nt) sum s cos k
+            put(0, 2 * k, S(k), S(k), 0.5)
+            put(2 * k - 1, 0, C(k), C(k), 1.0)                     # (2/Nt) sum s cos k
+            put(2 * k, 0, S(k), S(k), 1.0)
+            for m in range(1, H + 1):
+                ca, cb = 2 * k - 1, 2 * k
+                la, lb = 2 * m - 1, 2 * m
+                put(ca, la, C(k - m), C(k + m), 1.0)               # cos k cos m
+                put(ca, lb, S(m + k), S(m - k), 1.0)               # cos k sin m
+                put(cb, la, S(k + m), S(k - m), 1.0)               # sin k cos m
+                i1[cb, lb], g1[cb, lb] = C(k - m)[0], 1.0           # sin k sin m
+                i2[cb, lb], g2[cb, lb] = C(k + m)[0], -1.0
+        return i1, g1, i2, g2
+
+    def slope_blocks(self, s: Array, method: str = "auto") -> Array:
+        """``P diag(s_j) E`` (m, 2H+1, 2H+1) for every row ``s_j`` of ``s`` (m, Nt).
+
+        ``method="fft"``: from the discrete moments ``C_m = mean(s cos m tau)``,
+        ``S_m = mean(s sin m tau)``, ``m = 0..2H`` (one FFT per row) by the products of sines
+        and cosines, e.g. the entry of ``cos k`` on ``cos l`` is ``C_{k-l} + C_{k+l}``: the
+        same sums as ``(s @ PE)`` in ``O(Nt log Nt + H^2)`` per row instead of
+        ``O(Nt H^2)``.  ``"product"``: ``s @ PE``.  ``"auto"`` (default): the product up to
+        ``FFT_MIN_COEFF`` coefficients, where its fixed cost is the smaller.
+        """
+        if method == "product" or (method == "auto" and self.n_coeff < FFT_MIN_COEFF):
+            return (s @ self.PE).reshape(*s.shape[:-1], self.n_coeff, self.n_coeff)
+        H, nt = self.n_harmonics, self.n_time
+        X = np.fft.fft(s, axis=-1)
+        m = np.arange(2 * H + 1) % nt
+        Xm = X[..., m] / nt
+        mom = np.concatenate([Xm.real, -Xm.imag], axis=-1)
+        i1, g1, i2, g2 = self._moment_index
+        return mom[..., i1] * g1 + mom[..., i2] * g2
 
     @cached_property
     def PED(self) -> Array:
