@@ -387,6 +387,38 @@ def _raised_cosine(f: Array, f0: float, f1: float) -> Array:
 DETREND_CHUNK = 1 << 18
 
 
+def _legendre_chunk(i0: int, i1: int, n: int, degree: int) -> Array:
+    """Rows ``i0:i1`` of the Legendre basis of ``degree`` in the scaled time ``s`` in [-1, 1]
+    of a record of ``n`` samples (the values of ``legvander(np.linspace(-1, 1, n), degree)``)."""
+    step = 2.0 / (n - 1) if n > 1 else 0.0
+    s = np.arange(i0, i1) * step - 1.0   # the values of np.linspace(-1, 1, n)
+    if i1 == n and n > 1:
+        s[-1] = 1.0
+    if degree > 1:
+        return np.asarray(np.polynomial.legendre.legvander(s, degree), dtype=float)
+    # legvander's own columns for degree <= 1 (1, s), in its memory layout (a transposed
+    # view, so that the products below round as they do on legvander's result)
+    B = np.empty((degree + 1, s.size))
+    B[0] = 1.0
+    if degree == 1:
+        B[1] = s
+    return B.T
+
+
+def _poly_coef(flat: Array, degree: int) -> Array:
+    """Legendre coefficients ``(degree + 1, k)`` of the least-squares polynomial in time of
+    each column of ``flat`` ``(n, k)``, from normal equations summed a chunk at a time."""
+    n = flat.shape[0]
+    G = np.zeros((degree + 1, degree + 1))
+    b = np.zeros((degree + 1, flat.shape[1]))
+    for i0 in range(0, n, DETREND_CHUNK):
+        i1 = min(n, i0 + DETREND_CHUNK)
+        B: Array = _legendre_chunk(i0, i1, n, degree)
+        G += B.T @ B
+        b += B.T @ flat[i0:i1]
+    return np.asarray(np.linalg.solve(G, b))
+
+
 def _poly_detrend(arr: Array, dt: float, degree: int) -> tuple[Array, Array]:
     """Remove the least-squares polynomial of ``degree`` in time; return (rest, trend).
 
@@ -396,28 +428,14 @@ def _poly_detrend(arr: Array, dt: float, degree: int) -> tuple[Array, Array]:
     """
     n = arr.shape[0]
     flat = arr.reshape(n, -1)
-    step = 2.0 / (n - 1) if n > 1 else 0.0
-
-    def basis(i0: int, i1: int) -> Array:
-        s = np.arange(i0, i1) * step - 1.0   # the values of np.linspace(-1, 1, n)
-        if i1 == n and n > 1:
-            s[-1] = 1.0
-        return np.asarray(np.polynomial.legendre.legvander(s, degree), dtype=float)
-
-    G = np.zeros((degree + 1, degree + 1))
-    b = np.zeros((degree + 1, flat.shape[1]))
-    for i0 in range(0, n, DETREND_CHUNK):
-        i1 = min(n, i0 + DETREND_CHUNK)
-        B: Array = basis(i0, i1)
-        G += B.T @ B
-        b += B.T @ flat[i0:i1]
-    coef = np.linalg.solve(G, b)
+    coef = _poly_coef(flat, degree)
     flat_trend: Array = np.empty_like(flat)
+    flat_rest: Array = np.empty_like(flat)
     for i0 in range(0, n, DETREND_CHUNK):
         i1 = min(n, i0 + DETREND_CHUNK)
-        flat_trend[i0:i1] = basis(i0, i1) @ coef
-    trend = flat_trend.reshape(arr.shape)
-    return arr - trend, trend
+        flat_trend[i0:i1] = _legendre_chunk(i0, i1, n, degree) @ coef
+        np.subtract(flat[i0:i1], flat_trend[i0:i1], out=flat_rest[i0:i1])
+    return flat_rest.reshape(arr.shape), flat_trend.reshape(arr.shape)
 
 
 def integration_margin(f_low: float, dt: float) -> int:
@@ -515,19 +533,60 @@ def lowpass(y: ArrayLike, dt: float, f_cut: float, *, taper: bool = False,
     arr = _as_series(y, "y")
     if not (isinstance(f_cut, (int, float, np.floating)) and f_cut > 0 and math.isfinite(f_cut)):
         raise InputError(f"f_cut must be a positive frequency [Hz], got {f_cut!r}")
-    rest, line = _poly_detrend(arr, dt, 1)
-    shape = (-1,) + (1,) * (arr.ndim - 1)
-    if taper:
-        win = _end_taper(arr.shape[0], int(round(2.0 / (f_cut * dt))))
-        rest *= win.reshape(shape)
+    from scipy import fft as sfft
+
+    n = arr.shape[0]
+    flat = arr.reshape(n, -1)
+    coef = _poly_coef(flat, 1)
     # the kernel of the weight reaches about 2 / f_cut: the padding keeps that much mirror
-    low = _even_spectrum_apply(rest, dt, lambda f: 1.0 - _raised_cosine(f, f_cut, 2 * f_cut),
-                               single, reach=int(round(2.0 / (f_cut * dt))))
-    del rest
-    if taper:
-        low /= np.maximum(win, 0.05).reshape(shape)
-    line += low
-    return line
+    # (:func:`_fast_even_pad`); the detrended rest is written straight into the padded
+    # transform buffer, a chunk at a time, so the record is never copied whole
+    reach = int(round(2.0 / (f_cut * dt)))
+    m = n if sfft.next_fast_len(n, real=True) == n else min(
+        2 * n, sfft.next_fast_len(n + min(max(reach, 0), n - 1), real=True))
+    work = np.empty((m, flat.shape[1]), np.float32 if single else float)
+    mt = min(reach, n // 2) if taper else 0
+    ramp = 0.5 - 0.5 * np.cos(np.pi * (np.arange(mt) + 0.5) / mt) if mt > 0 else np.ones(0)
+    for i0 in range(0, n, DETREND_CHUNK):
+        i1 = min(n, i0 + DETREND_CHUNK)
+        rest = flat[i0:i1] - _legendre_chunk(i0, i1, n, 1) @ coef
+        if mt > 0:
+            _taper_rows(rest, i0, n, ramp, np.multiply)
+        work[i0:i1] = rest
+    if m > n:
+        work[n:] = work[n - 1:n - 1 - (m - n):-1] if m - n < n else work[n - 1::-1]
+    c = sfft.dct(work, type=2, axis=0, overwrite_x=True)
+    for k0 in range(0, m, DETREND_CHUNK):   # the weights a chunk at a time
+        k1 = min(m, k0 + DETREND_CHUNK)
+        f = np.arange(k0, k1) * (1.0 / (2 * m * dt))
+        c[k0:k1] *= (1.0 - _raised_cosine(f, f_cut, 2 * f_cut))[:, None]
+    low = sfft.idct(c, type=2, axis=0, overwrite_x=True)
+    del c
+    out = np.empty_like(flat)
+    for i0 in range(0, n, DETREND_CHUNK):
+        i1 = min(n, i0 + DETREND_CHUNK)
+        part = low[i0:i1]
+        if mt > 0:
+            part = part.copy()
+            _taper_rows(part, i0, n, np.maximum(ramp, 0.05), np.divide)
+        out[i0:i1] = _legendre_chunk(i0, i1, n, 1) @ coef
+        out[i0:i1] += part
+    return out.reshape(arr.shape)
+
+
+def _taper_rows(rows: NDArray[Any], i0: int, n: int, ramp: Array, op: Any) -> None:
+    """Apply ``op(rows, taper)`` in place to the rows ``i0:i0 + len(rows)`` of a record of
+    ``n`` samples, where :func:`_end_taper` (with ramp ``ramp``) is not 1."""
+    mt = ramp.size
+    i1 = i0 + rows.shape[0]
+    lo, hi = max(i0, 0), min(i1, mt)
+    if lo < hi:
+        op(rows[lo - i0:hi - i0], ramp[lo:hi, None], out=rows[lo - i0:hi - i0])
+    lo, hi = max(i0, n - mt), min(i1, n)
+    if lo < hi:
+        tail = ramp[::-1]
+        op(rows[lo - i0:hi - i0], tail[lo - (n - mt):hi - (n - mt), None],
+           out=rows[lo - i0:hi - i0])
 
 
 def dominant_frequency(y: ArrayLike, dt: float) -> float:
@@ -539,15 +598,25 @@ def dominant_frequency(y: ArrayLike, dt: float) -> float:
     dt = _check_dt(dt)
     arr = _as_series(y, "y")
     n = arr.shape[0]
-    rest, _ = _poly_detrend(arr, dt, 1)
     from scipy import fft as sfft
 
-    win = np.hanning(n).reshape((-1,) + (1,) * (arr.ndim - 1))
-    rest *= win
-    del win
+    flat = arr.reshape(n, -1)
+    coef = _poly_coef(flat, 1)
     nfft = sfft.next_fast_len(n, real=True)   # zero padding: a finer grid, same peak
-    p = np.abs(sfft.rfft(rest, nfft, axis=0)) ** 2
-    del rest
+    # the detrended, Hann-windowed record (``np.hanning``'s values) straight into the
+    # zero-padded transform buffer, a chunk at a time
+    buf = np.zeros((nfft, flat.shape[1]))
+    for i0 in range(0, n, DETREND_CHUNK):
+        i1 = min(n, i0 + DETREND_CHUNK)
+        k = np.arange(1 - n + 2 * i0, 1 - n + 2 * i1, 2)
+        win = 0.5 + 0.5 * np.cos(np.pi * k / (n - 1)) if n > 1 else np.ones(1)
+        np.subtract(flat[i0:i1], _legendre_chunk(i0, i1, n, 1) @ coef, out=buf[i0:i1])
+        buf[i0:i1] *= win[:, None]
+    spec = sfft.rfft(buf, axis=0, overwrite_x=True)
+    del buf
+    p = np.abs(spec)
+    del spec
+    p **= 2
     p = p.reshape(p.shape[0], -1).sum(axis=1)
     if p.size < 5:
         raise InputError(f"y is too short ({n} samples) to find a dominant frequency")
@@ -564,17 +633,29 @@ def dominant_frequency(y: ArrayLike, dt: float) -> float:
 
 
 def uniform_dt(t: ArrayLike, source: str = "record") -> float:
-    """The sample interval [s] of uniformly sampled times; an error names the first bad row."""
+    """The sample interval [s] of uniformly sampled times; an error names the first bad row.
+
+    The steps are checked a chunk of :data:`DETREND_CHUNK` samples at a time, so the check
+    holds no temporary of the record's length.
+    """
     t = np.asarray(t, dtype=float)
     if t.ndim != 1 or t.size < 2:
         raise InputError(f"{source}: needs at least 2 sample times, got shape {t.shape}")
     dt = (t[-1] - t[0]) / (t.size - 1)
-    steps = np.diff(t)
-    bad = np.abs(steps - dt) > DT_JITTER * dt
-    if bad.any() or not dt > 0:
-        i = int(np.flatnonzero(bad)[0]) + 1 if bad.any() else 1
+    tol = DT_JITTER * dt
+    first = None
+    for i0 in range(0, t.size - 1, DETREND_CHUNK):
+        steps = np.diff(t[i0:min(t.size, i0 + DETREND_CHUNK + 1)])
+        steps -= dt
+        bad = np.abs(steps, out=steps) > tol
+        if bad.any():
+            first = i0 + int(np.flatnonzero(bad)[0]) + 1
+            break
+    if first is not None or not dt > 0:
+        i = first if first is not None else 1
+        step = float(t[i] - t[i - 1])
         raise InputError(f"{source}: column 't' is not uniformly sampled at row {i + 1}: step "
-                         f"{steps[i - 1]:.6g} s against the mean {dt:.6g} s; derived channels "
+                         f"{step:.6g} s against the mean {dt:.6g} s; derived channels "
                          f"need a uniform sample rate")
     return float(dt)
 

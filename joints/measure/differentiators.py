@@ -116,15 +116,42 @@ class Band:
     fs: float
 
 
-def _welch_psd(y: Array, dt: float) -> tuple[Array, Array]:
-    from scipy.signal import welch
+#: samples per batch of Welch segments (the detrended, windowed batch is the only temporary)
+WELCH_BATCH = 1 << 21
 
-    n = y.size
+
+def _welch_psd(y: Array, dt: float) -> tuple[Array, Array]:
+    """One-sided Welch PSD [unit^2/Hz]: periodic Hann segments of a power of two up to 4096
+    samples, 50 % overlap, each linearly detrended; the numbers of ``scipy.signal.welch``
+    with those settings (to rounding), its segments taken a batch at a time as strided views
+    of ``y``, so no copy of the record is made."""
+    from numpy.lib.stride_tricks import as_strided
+    from scipy import fft as sfft
+
+    yc = np.ascontiguousarray(y, dtype=float)
+    n = yc.size
     nper = 1 << max(6, min(12, int(math.floor(math.log2(max(n // 8, 64))))))
     nper = min(nper, n)
-    f, p = welch(y, fs=1.0 / dt, window="hann", nperseg=nper, noverlap=nper // 2,
-                 detrend="linear")
-    return f, p
+    step = nper - nper // 2
+    nseg = (n - nper) // step + 1
+    win = 0.5 - 0.5 * np.cos(2.0 * np.pi * np.arange(nper) / nper)
+    tc = np.arange(nper) - 0.5 * (nper - 1)   # centred time: the detrend line's slope column
+    tt = float(tc @ tc)
+    segs = as_strided(yc, shape=(nseg, nper), strides=(step * yc.strides[0], yc.strides[0]),
+                      writeable=False)
+    acc = np.zeros(nper // 2 + 1)
+    batch = max(1, WELCH_BATCH // nper)
+    for s0 in range(0, nseg, batch):
+        seg = segs[s0:s0 + batch]
+        d = seg - seg.mean(axis=1, keepdims=True)
+        if tt > 0:
+            d -= np.outer(d @ tc / tt, tc)
+        d *= win
+        spec = sfft.rfft(d, axis=1)
+        acc += (spec.real ** 2 + spec.imag ** 2).sum(axis=0)
+    p = acc * (dt / float(win @ win) / nseg)
+    p[1:nper // 2 + (nper % 2)] *= 2.0   # one-sided: DC (and an even Nyquist) once
+    return np.arange(nper // 2 + 1) / (nper * dt), p
 
 
 def _running_median(p: Array, width: int = 5) -> Array:
