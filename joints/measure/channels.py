@@ -61,6 +61,7 @@ True
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import Any, TypeVar, cast
@@ -131,14 +132,18 @@ def _legendre_fit_operator(positions: ArrayLike, window: int, polyorder: int, de
     return dv @ np.linalg.solve(lv.T @ lv, lv.T) / (m * dt) ** deriv
 
 
+@functools.lru_cache(maxsize=256)
 def _savgol_centre(window: int, polyorder: int, deriv: int, dt: float) -> Array:
-    """Centre coefficients ``c_k``, ``k = -m..m``: ``y^(d)[n] = sum_k c_k y[n + k]``.
+    """Centre coefficients ``c_k``, ``k = -m..m``: ``y^(d)[n] = sum_k c_k y[n + k]``
+    (read-only: one array per design, kept for the design searches that revisit it).
 
     (``scipy.signal.savgol_coeffs`` fits scaled monomials by ``lstsq`` and, in scipy 1.17,
     returns wrong coefficients for wide windows of high order, e.g. 301 samples at order 8;
     hence this Legendre version.)
     """
-    return _legendre_fit_operator(np.array([window // 2]), window, polyorder, deriv, dt)[0]
+    c = _legendre_fit_operator(np.array([window // 2]), window, polyorder, deriv, dt)[0]
+    c.setflags(write=False)
+    return c
 
 
 def _savgol_apply(y: Array, stencil_window: int, polyorder: int, deriv: int, dt: float) -> Array:
@@ -206,6 +211,13 @@ def savgol_design(dt: float, f_max: float, deriv: int = 1, tol: float = 1e-3,
         raise InputError(f"deriv must be 1 or 2, got {deriv!r}")
     if not 0 < tol < 1:
         raise InputError(f"tol must be in (0, 1), got {tol!r}")
+    return _savgol_search(float(dt), float(f_max), int(deriv), float(tol), int(max_window))
+
+
+@functools.lru_cache(maxsize=64)
+def _savgol_search(dt: float, f_max: float, deriv: int, tol: float, max_window: int) -> Stencil:
+    """The search of :func:`savgol_design` on checked arguments (one search per design)."""
+    fs = 1.0 / dt
     best: Stencil | None = None
     for p in SAVGOL_ORDERS:
         lo = p + 1 if p % 2 == 0 else p + 2  # the narrowest odd window that fits order p
@@ -533,10 +545,33 @@ def lowpass(y: ArrayLike, dt: float, f_cut: float, *, taper: bool = False,
     arr = _as_series(y, "y")
     if not (isinstance(f_cut, (int, float, np.floating)) and f_cut > 0 and math.isfinite(f_cut)):
         raise InputError(f"f_cut must be a positive frequency [Hz], got {f_cut!r}")
-    from scipy import fft as sfft
-
     n = arr.shape[0]
     flat = arr.reshape(n, -1)
+    coef, c, m, mt, ramp = _lowpass_spectrum(flat, dt, f_cut, taper, single)
+    from scipy import fft as sfft
+
+    low = sfft.idct(c, type=2, axis=0, overwrite_x=True)
+    del c
+    out = np.empty_like(flat)
+    for i0 in range(0, n, DETREND_CHUNK):
+        i1 = min(n, i0 + DETREND_CHUNK)
+        part = low[i0:i1]
+        if mt > 0:
+            part = part.copy()
+            _taper_rows(part, i0, n, np.maximum(ramp, 0.05), np.divide)
+        out[i0:i1] = _legendre_chunk(i0, i1, n, 1) @ coef
+        out[i0:i1] += part
+    return out.reshape(arr.shape)
+
+
+def _lowpass_spectrum(flat: Array, dt: float, f_cut: float, taper: bool, single: bool
+                      ) -> tuple[Array, NDArray[Any], int, int, Array]:
+    """The first half of :func:`lowpass` on ``flat`` ``(n, k)``: the line's coefficients, the
+    weighted DCT-II of the (tapered) rest mirror-padded to the fast length ``m``, the taper's
+    length ``mt`` and its ramp."""
+    from scipy import fft as sfft
+
+    n = flat.shape[0]
     coef = _poly_coef(flat, 1)
     # the kernel of the weight reaches about 2 / f_cut: the padding keeps that much mirror
     # (:func:`_fast_even_pad`); the detrended rest is written straight into the padded
@@ -560,18 +595,7 @@ def lowpass(y: ArrayLike, dt: float, f_cut: float, *, taper: bool = False,
         k1 = min(m, k0 + DETREND_CHUNK)
         f = np.arange(k0, k1) * (1.0 / (2 * m * dt))
         c[k0:k1] *= (1.0 - _raised_cosine(f, f_cut, 2 * f_cut))[:, None]
-    low = sfft.idct(c, type=2, axis=0, overwrite_x=True)
-    del c
-    out = np.empty_like(flat)
-    for i0 in range(0, n, DETREND_CHUNK):
-        i1 = min(n, i0 + DETREND_CHUNK)
-        part = low[i0:i1]
-        if mt > 0:
-            part = part.copy()
-            _taper_rows(part, i0, n, np.maximum(ramp, 0.05), np.divide)
-        out[i0:i1] = _legendre_chunk(i0, i1, n, 1) @ coef
-        out[i0:i1] += part
-    return out.reshape(arr.shape)
+    return coef, c, m, mt, ramp
 
 
 def _taper_rows(rows: NDArray[Any], i0: int, n: int, ramp: Array, op: Any) -> None:
@@ -587,6 +611,89 @@ def _taper_rows(rows: NDArray[Any], i0: int, n: int, ramp: Array, op: Any) -> No
         tail = ramp[::-1]
         op(rows[lo - i0:hi - i0], tail[lo - (n - mt):hi - (n - mt), None],
            out=rows[lo - i0:hi - i0])
+
+
+def _stencil_response(c: Array, theta: Array) -> Array:
+    """Response of a centred stencil ``c`` (``2 h + 1`` taps, ``y[n] = sum_k c_k x[n + k]``)
+    to ``cos`` (symmetric ``c``: ``sum_k c_k cos(k theta)``) or the sine factor of an
+    antisymmetric one (``sum_k c_k sin(k theta)``), at ``theta = w dt``, by Clenshaw's
+    recurrence."""
+    h = c.size // 2
+    a = c[h + 1:]
+    odd = bool(abs(c[h]) < 1e-12 * max(float(np.abs(c).max()), 1e-300)
+               and np.allclose(c[:h][::-1], -a, rtol=1e-9, atol=0.0))
+    two_cos = 2.0 * np.cos(theta)
+    b1 = np.zeros_like(theta)
+    b2 = np.zeros_like(theta)
+    for k in range(h - 1, -1, -1):   # a[k] is the coefficient of offset k + 1
+        b0 = a[k] + two_cos * b1 - b2
+        b2, b1 = b1, b0
+    if odd:
+        return 2.0 * b1 * np.sin(theta)
+    return c[h] + 2.0 * (0.5 * two_cos * b1 - b2)
+
+
+def band_derivatives(x: ArrayLike, dt: float, f_cut: float, f_deriv: float, start: int,
+                     stop: int, *, tol: float = 1e-3) -> tuple[NDArray[np.float32],
+                                                               NDArray[np.float32], float]:
+    """First and second derivatives of ``lowpass(x, dt, f_cut, single=True)`` by the
+    Savitzky-Golay stencils of :func:`differentiate` (``f_max=f_deriv``, ``tol``), rows
+    ``start:stop``, computed in the low-passed signal's DCT domain.
+
+    The stencils are applied there as their real responses at the transform's frequencies
+    (``(j w)^d R_d(w)``, exact for the mirror-extended signal), so each derivative costs one
+    inverse transform of the weighted coefficients instead of a convolution; away from the
+    ends (at least a stencil's half-window) the rows are those of the time-domain stencils
+    (float32 transforms: to ~1e-7 of each derivative's rms).
+
+    Parameters
+    ----------
+    x : array (n,)   uniformly sampled signal
+    dt : float  [s]
+    f_cut : float  [Hz]   low-pass corner (:func:`lowpass`)
+    f_deriv : float  [Hz]   band of the derivative stencils
+    start, stop : int   rows returned; ``start`` and ``n - stop`` at least the stencils'
+        half-windows
+
+    Returns
+    -------
+    (d1, d2, slope)   float32 arrays ``(stop - start,)``: the first derivative without the
+        removed line's slope ``slope`` [units of x / s] (add it), and the second derivative
+    """
+    from scipy import fft as sfft
+
+    dt = _check_dt(dt)
+    arr = _as_series(x, "x")
+    if arr.ndim != 1:
+        raise InputError(f"x must be 1-D, got shape {arr.shape}")
+    n = arr.shape[0]
+    st = [savgol_design(dt, f_deriv, k, tol, max_window=min(n, SAVGOL_MAX_WINDOW))
+          for k in (1, 2)]
+    half = max(s.window // 2 for s in st)
+    if not (half <= start <= stop <= n - half):
+        raise InputError(f"rows {start}:{stop} of {n} are within the stencils' half-window "
+                         f"({half} samples) of an end")
+    coef, c, m, _, _ = _lowpass_spectrum(arr.reshape(n, 1), dt, f_cut, False, True)
+    c = c[:, 0]
+    # the weight is 0 from 2 f_cut on: only the first K coefficients carry the signal
+    K = min(m, int(math.ceil(4.0 * f_cut * m * dt)) + 1)
+    theta = np.arange(K) * (math.pi / m)
+    out = []
+    for k, s in zip((1, 2), st, strict=True):
+        cc = _savgol_centre(s.window, s.polyorder, k, dt)
+        resp = _stencil_response(cc, theta)
+        y = np.zeros(m, np.float32)
+        if k == 1:
+            # -S(w) sin(w t): a DST-II synthesis (coefficient of frequency k at k - 1)
+            kk = min(K, m)
+            y[:kk - 1] = -(c[1:kk] * resp[1:kk])
+            d = sfft.idst(y, type=2, overwrite_x=True)
+        else:
+            y[:K] = c[:K] * resp
+            d = sfft.idct(y, type=2, overwrite_x=True)
+        out.append(d[start:stop])
+    slope = float(coef[1, 0]) * (2.0 / (n - 1)) / dt
+    return out[0], out[1], slope
 
 
 def dominant_frequency(y: ArrayLike, dt: float) -> float:

@@ -46,11 +46,18 @@ import numpy as np
 from joints.errors import InputError
 from joints.io.record import Record
 from joints.measure.calibration import Calibration, calibrated_channels
-from joints.measure.channels import differentiate, dominant_frequency, lowpass, uniform_dt
+from joints.measure.channels import (
+    band_derivatives,
+    differentiate,
+    dominant_frequency,
+    lowpass,
+    uniform_dt,
+)
 
 BAND_MULT = 4.0   # derivative band: this many times the drive frequency (x clean there)
 BLOCKS = 8        # contiguous time blocks of the jackknife uncertainty
 MIN_CYCLES = 4    # a block must hold this many drive cycles
+GRAM_CHUNK = 1 << 18   # samples per chunk of the normal equations
 
 
 @dataclass(frozen=True)
@@ -142,18 +149,31 @@ def refine_x_delay(record: Record, cal: Calibration, *, band_mult: float = BAND_
     # both sides through the same zero-phase low-pass, so that content of v beyond the band
     # (impacts, friction steps) does not meet a derivative of x that lacks it
     # float32 transforms: their rounding (~1e-7 of the rms) is far below the channels' noise
-    xs = lowpass(x_c, dt, f_max, single=True)
+    fb = min(2.0 * f_max, 0.1 / dt)
+    try:
+        # x' and x'' in the low-passed x's own spectrum: one inverse transform each
+        d1, d2, slope = band_derivatives(x_c, dt, f_max, fb, edge, n - edge)
+    except InputError:   # stencils wider than the ends allow: in the time domain
+        A = _derivatives(lowpass(x_c, dt, f_max, single=True), dt, fb)[edge:n - edge]
+        d1, d2, slope = A[:, 0], A[:, 1], 0.0
     del x_c
-    vs = lowpass(v_c, dt, f_max, single=True)
+    v = lowpass(v_c, dt, f_max, single=True)[edge:n - edge]
     del v_c
-    A = _derivatives(xs, dt, min(2.0 * f_max, 0.1 / dt))[edge:n - edge]
-    del xs
-    v = vs[edge:n - edge]
     # block jackknife: the lag with one contiguous block left out (blocks of a ramped drive
     # hold unequal information, which a plain scatter of block estimates would misjudge)
     edges = np.linspace(0, v.size, blocks + 1).astype(int)
-    Gs = np.array([A[i:j].T @ A[i:j] for i, j in zip(edges[:-1], edges[1:], strict=True)])
-    hs = np.array([A[i:j].T @ v[i:j] for i, j in zip(edges[:-1], edges[1:], strict=True)])
+    Gs = np.zeros((blocks, 3, 3))
+    hs = np.zeros((blocks, 3))
+    for b, (i, j) in enumerate(zip(edges[:-1], edges[1:], strict=True)):
+        for c0 in range(i, j, GRAM_CHUNK):   # the columns [x', x'', 1] a chunk at a time
+            c1 = min(j, c0 + GRAM_CHUNK)
+            Z = np.empty((c1 - c0, 3))
+            Z[:, 0] = d1[c0:c1]
+            Z[:, 0] += slope
+            Z[:, 1] = d2[c0:c1]
+            Z[:, 2] = 1.0
+            Gs[b] += Z.T @ Z
+            hs[b] += v[c0:c1] @ Z
     G, h = Gs.sum(axis=0), hs.sum(axis=0)
     d, gain = _lag(G, h)
     loo = np.array([_lag(G - Gs[b], h - hs[b])[0] for b in range(blocks)])
