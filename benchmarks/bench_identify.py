@@ -173,7 +173,8 @@ STAGES = (
     ("joints.identify.pipeline", "fit_surface", "fit surface"),
     ("joints.identify.pipeline", "force_state_map", "force-state map"),
     ("joints.identify.pipeline", "fit_map", "fit cell means"),
-    ("joints.identify.pipeline", "residual_map", "residual map"),
+    ("joints.identify.pipeline", "_raw_floors", "noise floors"),
+    ("joints.identify.memory", "memory_diagnostic", "memory diagnostic"),
     ("joints.io.jointfile", "save_joint", "save joint"),
 )
 

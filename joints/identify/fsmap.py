@@ -282,7 +282,9 @@ def force_state_map(x: ArrayLike, v: ArrayLike, f_net: ArrayLike, grid: int | tu
     nx, nv = _grid(grid)
     xe = _edges(xa, nx, x_range, "x")
     ve = _edges(va, nv, v_range, "v")
-    if x_range is None and v_range is None:
+    if (x_range is None and v_range is None) or _inside(xa, va, xe, ve, x_range, v_range):
+        # every state on the grid (the grid of the data's own ranges, as a residual map of
+        # the same samples reuses): the arithmetic index needs no test per sample
         idx = _cell_index(xa, va, xe, ve, clip=True)
     else:
         if not (np.all(np.isfinite(xa)) and np.all(np.isfinite(va))):
@@ -291,6 +293,13 @@ def force_state_map(x: ArrayLike, v: ArrayLike, f_net: ArrayLike, grid: int | tu
         keep = idx >= 0
         idx, fa = idx[keep], fa[keep]
     return _accumulate(idx, fa, xe, ve, min_count, mass)
+
+
+def _inside(x: Array, v: Array, xe: Array, ve: Array, x_range: Any, v_range: Any) -> bool:
+    """True when every (finite) state lies on the grid of edges ``xe``, ``ve``."""
+    lo_x, hi_x = (float(x.min()), float(x.max())) if x_range is not None else (xe[0], xe[-1])
+    lo_v, hi_v = (float(v.min()), float(v.max())) if v_range is not None else (ve[0], ve[-1])
+    return bool(xe[0] <= lo_x and hi_x <= xe[-1] and ve[0] <= lo_v and hi_v <= ve[-1])
 
 
 def _accumulate(idx: NDArray[np.intp], f: Array, xe: Array, ve: Array, min_count: int,

@@ -46,7 +46,6 @@ from joints.identify.fsmap import (
     ForceStateMap,
     force_state_map,
     net_force,
-    residual_map,
 )
 from joints.identify.select import Selection, select_terms
 from joints.io.jointfile import Joint, ParameterCovariance
@@ -408,10 +407,12 @@ def identify(record: Record, mass: float | None = None, calibration: Any = None,
     from joints.identify import memory as mem
 
     diag, choice = None, None
+    # the fitted surface at the samples: the diagnostic's baseline and the residual map's
+    baseline: Array | None = fit.surface.force(x, v)
     try:
         sx, sv = _noise_from_floors(floors, rec)
         diag = mem.memory_diagnostic(rec.t, x, v, f_net, noise=(None, sx or None, sv or None),
-                                     baseline=fit.surface.force(x, v))
+                                     baseline=baseline)
     except (NumericalError, InputError) as exc:
         steps.append(Step("memory", f"memory diagnostic not run: {exc}"))
     if diag is not None:
@@ -433,6 +434,7 @@ def identify(record: Record, mass: float | None = None, calibration: Any = None,
         steps.append(Step("memory_choice", choice.explanation))
         law_fit = choice.fit
     if law_fit is not None:
+        baseline = None
         fit, map_fit = mem.as_surface_fit(law_fit, F if mass is None else f_net), None
         if law_fit.mass is not None:
             m_used, estimated = law_fit.mass, True
@@ -444,7 +446,12 @@ def identify(record: Record, mass: float | None = None, calibration: Any = None,
                                    fsmap.shape, min_count=fsmap.min_count,
                                    x_range=fsmap.x_range, v_range=fsmap.v_range, mass=m_used)
     else:
-        residual = residual_map(fsmap, x, v, f_net, fit.surface)
+        # residual_map(fsmap, x, v, f_net, fit.surface), with the surface's force at hand
+        assert baseline is not None
+        baseline = np.subtract(f_net, baseline, out=baseline)
+        residual = force_state_map(x, v, baseline, fsmap.shape, min_count=fsmap.min_count,
+                                   x_range=fsmap.x_range, v_range=fsmap.v_range, mass=m_used)
+        del baseline
     table = fsmap.to_table(fill=fill, extrapolation=extrapolation)
     meta: dict[str, Any] = {
         "source": str(source), "samples": int(rec.n), "grid": list(fsmap.shape),

@@ -129,7 +129,7 @@ def _fractional_filter(frac: float) -> Array:
     return h / h.sum()  # exact at DC: a constant stays constant
 
 
-def shift(signal: ArrayLike, delay: float, dt: float) -> Array:
+def shift(signal: ArrayLike, delay: float, dt: float, *, single: bool = False) -> Array:
     """The signal delayed by ``delay`` [s]: ``out(t) = signal(t - delay)`` (negative: advanced).
 
     Band-limited interpolation: an integer shift plus a Kaiser-windowed sinc (``2 L + 1 = 65``
@@ -143,6 +143,9 @@ def shift(signal: ArrayLike, delay: float, dt: float) -> Array:
     signal : array (n,) or (n, N)   uniformly sampled, time first
     delay : float  [s]
     dt : float  [s]   sample interval
+    single : bool   convolve in float32 (half the memory and time; the result, float64,
+        then carries a rounding of ~1e-7 of the amplitude, far below the filter's 1e-5 and a
+        measured channel's noise)
 
     Returns
     -------
@@ -163,14 +166,20 @@ def shift(signal: ArrayLike, delay: float, dt: float) -> Array:
     if pad >= n:
         raise InputError(f"a record of {n} samples is too short to shift by {delay:g} s "
                          f"(needs more than {pad} samples)")
-    ext = np.concatenate([y[pad:0:-1], y, y[-2:-pad - 2:-1]], axis=0)
+    dtype = np.float32 if single else float
+    ext = np.empty((n + 2 * pad,) + y.shape[1:], dtype)
+    ext[:pad] = y[pad:0:-1]
+    ext[pad:pad + n] = y
+    ext[pad + n:] = y[-2:-pad - 2:-1]
     from scipy.signal import oaconvolve
 
-    h = _fractional_filter(frac).reshape((-1,) + (1,) * (y.ndim - 1))
+    h = _fractional_filter(frac).astype(dtype).reshape((-1,) + (1,) * (y.ndim - 1))
     full = oaconvolve(ext, h, mode="full", axes=0) if y.ndim > 1 else oaconvolve(ext, h.ravel())
+    del ext
     # out[n] = sum_k h[k] y[n - n0 - k]  ->  index n - n0 + L in the full convolution of ext
     start = pad - n0 + SHIFT_HALF_LENGTH
-    return full[start:start + n]
+    out = full[start:start + n]
+    return out.astype(float) if single else out
 
 
 # ----------------------------------------------------------------------------- the noun
@@ -984,7 +993,9 @@ def _calibrate_welch(cal_record: Record, proof_mass: float, *, reference: str | 
 
 def _corrected(y: Array, cal: Calibration, c: str, dt: float) -> Array:
     """Channel ``c`` advanced by its delay and divided by its gain (one new array)."""
-    out = shift(y, -cal.delay[c], dt) if cal.delay[c] != 0.0 else np.array(y, dtype=float)
+    # float32 convolution: its rounding (~1e-7 of the amplitude) is far below a channel's noise
+    out = shift(y, -cal.delay[c], dt, single=True) if cal.delay[c] != 0.0 else \
+        np.array(y, dtype=float)
     out /= cal.gain[c]
     return out
 

@@ -417,6 +417,18 @@ def _legendre_chunk(i0: int, i1: int, n: int, degree: int) -> Array:
     return B.T
 
 
+def _line_chunk(i0: int, i1: int, n: int, coef: Array) -> Array:
+    """Rows ``i0:i1`` ``(i1 - i0, k)`` of the line with Legendre coefficients ``coef``
+    ``(2, k)`` (:func:`_poly_coef` of degree 1)."""
+    step = 2.0 / (n - 1) if n > 1 else 0.0
+    s = np.arange(i0, i1) * step - 1.0
+    if i1 == n and n > 1:
+        s[-1] = 1.0
+    out = s[:, None] * coef[1]
+    out += coef[0]
+    return out
+
+
 def _poly_coef(flat: Array, degree: int) -> Array:
     """Legendre coefficients ``(degree + 1, k)`` of the least-squares polynomial in time of
     each column of ``flat`` ``(n, k)``, from normal equations summed a chunk at a time."""
@@ -559,7 +571,7 @@ def lowpass(y: ArrayLike, dt: float, f_cut: float, *, taper: bool = False,
         if mt > 0:
             part = part.copy()
             _taper_rows(part, i0, n, np.maximum(ramp, 0.05), np.divide)
-        out[i0:i1] = _legendre_chunk(i0, i1, n, 1) @ coef
+        out[i0:i1] = _line_chunk(i0, i1, n, coef)
         out[i0:i1] += part
     return out.reshape(arr.shape)
 
@@ -584,7 +596,7 @@ def _lowpass_spectrum(flat: Array, dt: float, f_cut: float, taper: bool, single:
     ramp = 0.5 - 0.5 * np.cos(np.pi * (np.arange(mt) + 0.5) / mt) if mt > 0 else np.ones(0)
     for i0 in range(0, n, DETREND_CHUNK):
         i1 = min(n, i0 + DETREND_CHUNK)
-        rest = flat[i0:i1] - _legendre_chunk(i0, i1, n, 1) @ coef
+        rest = flat[i0:i1] - _line_chunk(i0, i1, n, coef)
         if mt > 0:
             _taper_rows(rest, i0, n, ramp, np.multiply)
         work[i0:i1] = rest
@@ -711,20 +723,22 @@ def dominant_frequency(y: ArrayLike, dt: float) -> float:
     coef = _poly_coef(flat, 1)
     nfft = sfft.next_fast_len(n, real=True)   # zero padding: a finer grid, same peak
     # the detrended, Hann-windowed record (``np.hanning``'s values) straight into the
-    # zero-padded transform buffer, a chunk at a time
-    buf = np.zeros((nfft, flat.shape[1]))
+    # zero-padded transform buffer, a chunk at a time; the transform in float32 (its rounding,
+    # ~1e-7 of the peak, moves the parabola's vertex by ~1e-7 of a bin)
+    buf = np.zeros((nfft, flat.shape[1]), np.float32)
     for i0 in range(0, n, DETREND_CHUNK):
         i1 = min(n, i0 + DETREND_CHUNK)
         k = np.arange(1 - n + 2 * i0, 1 - n + 2 * i1, 2)
         win = 0.5 + 0.5 * np.cos(np.pi * k / (n - 1)) if n > 1 else np.ones(1)
-        np.subtract(flat[i0:i1], _legendre_chunk(i0, i1, n, 1) @ coef, out=buf[i0:i1])
-        buf[i0:i1] *= win[:, None]
+        buf[i0:i1] = (flat[i0:i1] - _line_chunk(i0, i1, n, coef)) * win[:, None]
     spec = sfft.rfft(buf, axis=0, overwrite_x=True)
     del buf
-    p = np.abs(spec)
+    p = np.empty(spec.shape)
+    for k0 in range(0, spec.shape[0], DETREND_CHUNK):   # |X|^2 in float64, a chunk at a time
+        part = spec[k0:k0 + DETREND_CHUNK]
+        p[k0:k0 + DETREND_CHUNK] = part.real.astype(float) ** 2 + part.imag.astype(float) ** 2
     del spec
-    p **= 2
-    p = p.reshape(p.shape[0], -1).sum(axis=1)
+    p = p.sum(axis=1)
     if p.size < 5:
         raise InputError(f"y is too short ({n} samples) to find a dominant frequency")
     p[:3] = 0.0
