@@ -379,3 +379,14 @@ MEMORY_SYNTH_REL = 0.01
 # memory state starts from rest as in the record): the minimum is the truth; the optimiser's
 # tolerances leave ~1e-6, 1e-3 leaves a margin.
 MEMORY_REFINE_REL = 1e-3
+
+# the delay refinement's x' and x'' applied in the low-passed signal's DCT domain against the
+# time-domain Savitzky-Golay stencils on the float32 low-pass (rows a stencil's half-window in
+# from the ends): the time-domain path carries the float32 rounding of the low-pass, amplified
+# by the stencils (measured 2.4e-6 of the rms for d1, 4e-5 for d2; the DCT path is within
+# 1.1e-6 and 1.9e-6 of a float64 reference); bounds about 3x
+CHAN_BAND_D1_REL = 1e-5
+CHAN_BAND_D2_REL = 1.5e-4
+# the batched Welch PSD of channel_band against scipy.signal.welch with the same settings:
+# the same sums in another order (measured 1e-12 of each bin at 10^6 samples)
+CHAN_WELCH_REL = 1e-9

@@ -295,3 +295,39 @@ def test_bad_arguments():
         differentiate(y, DT, f_max=FS)
     with pytest.raises(InputError, match="NaN"):
         differentiate(np.full(10, np.nan), DT)
+
+
+def test_band_derivatives_match_the_stencils_on_the_lowpass():
+    from closeness import CHAN_BAND_D1_REL, CHAN_BAND_D2_REL
+
+    from joints.measure.channels import band_derivatives, differentiate, lowpass
+
+    dt, n, e = 2e-4, 100_003, 2000   # a slow length: the transforms are padded
+    t = np.arange(n) * dt
+    x = (3e-3 * np.sin(np.pi * t / 4.12) ** 2 * np.sin(2 * np.pi * 5 * t) + 1e-4 * t
+         + 1e-5 * np.random.default_rng(1).normal(size=n))
+    xs = lowpass(x, dt, 20.0, single=True)
+    d1, d2, slope = band_derivatives(x, dt, 20.0, 40.0, e, n - e)
+    for got, k, tol in ((d1 + slope, 1, CHAN_BAND_D1_REL), (d2, 2, CHAN_BAND_D2_REL)):
+        ref = differentiate(xs, dt, k, f_max=40.0)[e:n - e]
+        assert np.abs(got - ref).max() < tol * np.sqrt(np.mean(ref ** 2))
+    with pytest.raises(InputError, match="half-window"):
+        band_derivatives(x, dt, 20.0, 40.0, 10, n - 10)
+
+
+@pytest.mark.parametrize("n", [50, 1001, 65_537, 300_001])
+def test_channel_band_welch_is_scipys(n):
+    from closeness import CHAN_WELCH_REL
+    from scipy.signal import welch
+
+    from joints.measure.differentiators import _welch_psd
+
+    dt = 2e-4
+    t = np.arange(n) * dt
+    y = np.sin(2 * np.pi * 5 * t) + 0.3 * t + 1e-3 * np.random.default_rng(2).normal(size=n)
+    nper = min(n, 1 << max(6, min(12, int(np.floor(np.log2(max(n // 8, 64)))))))
+    f0, p0 = welch(y, fs=1 / dt, window="hann", nperseg=nper, noverlap=nper // 2,
+                   detrend="linear")
+    f1, p1 = _welch_psd(y, dt)
+    np.testing.assert_array_equal(f0, f1)
+    assert np.abs(p1 - p0).max() <= CHAN_WELCH_REL * p0.max()
