@@ -61,6 +61,7 @@ True
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import Any, TypeVar, cast
@@ -131,14 +132,18 @@ def _legendre_fit_operator(positions: ArrayLike, window: int, polyorder: int, de
     return dv @ np.linalg.solve(lv.T @ lv, lv.T) / (m * dt) ** deriv
 
 
+@functools.lru_cache(maxsize=256)
 def _savgol_centre(window: int, polyorder: int, deriv: int, dt: float) -> Array:
-    """Centre coefficients ``c_k``, ``k = -m..m``: ``y^(d)[n] = sum_k c_k y[n + k]``.
+    """Centre coefficients ``c_k``, ``k = -m..m``: ``y^(d)[n] = sum_k c_k y[n + k]``
+    (read-only: one array per design, kept for the design searches that revisit it).
 
     (``scipy.signal.savgol_coeffs`` fits scaled monomials by ``lstsq`` and, in scipy 1.17,
     returns wrong coefficients for wide windows of high order, e.g. 301 samples at order 8;
     hence this Legendre version.)
     """
-    return _legendre_fit_operator(np.array([window // 2]), window, polyorder, deriv, dt)[0]
+    c = _legendre_fit_operator(np.array([window // 2]), window, polyorder, deriv, dt)[0]
+    c.setflags(write=False)
+    return c
 
 
 def _savgol_apply(y: Array, stencil_window: int, polyorder: int, deriv: int, dt: float) -> Array:
@@ -206,6 +211,13 @@ def savgol_design(dt: float, f_max: float, deriv: int = 1, tol: float = 1e-3,
         raise InputError(f"deriv must be 1 or 2, got {deriv!r}")
     if not 0 < tol < 1:
         raise InputError(f"tol must be in (0, 1), got {tol!r}")
+    return _savgol_search(float(dt), float(f_max), int(deriv), float(tol), int(max_window))
+
+
+@functools.lru_cache(maxsize=64)
+def _savgol_search(dt: float, f_max: float, deriv: int, tol: float, max_window: int) -> Stencil:
+    """The search of :func:`savgol_design` on checked arguments (one search per design)."""
+    fs = 1.0 / dt
     best: Stencil | None = None
     for p in SAVGOL_ORDERS:
         lo = p + 1 if p % 2 == 0 else p + 2  # the narrowest odd window that fits order p
@@ -387,6 +399,50 @@ def _raised_cosine(f: Array, f0: float, f1: float) -> Array:
 DETREND_CHUNK = 1 << 18
 
 
+def _legendre_chunk(i0: int, i1: int, n: int, degree: int) -> Array:
+    """Rows ``i0:i1`` of the Legendre basis of ``degree`` in the scaled time ``s`` in [-1, 1]
+    of a record of ``n`` samples (the values of ``legvander(np.linspace(-1, 1, n), degree)``)."""
+    step = 2.0 / (n - 1) if n > 1 else 0.0
+    s = np.arange(i0, i1) * step - 1.0   # the values of np.linspace(-1, 1, n)
+    if i1 == n and n > 1:
+        s[-1] = 1.0
+    if degree > 1:
+        return np.asarray(np.polynomial.legendre.legvander(s, degree), dtype=float)
+    # legvander's own columns for degree <= 1 (1, s), in its memory layout (a transposed
+    # view, so that the products below round as they do on legvander's result)
+    B = np.empty((degree + 1, s.size))
+    B[0] = 1.0
+    if degree == 1:
+        B[1] = s
+    return B.T
+
+
+def _line_chunk(i0: int, i1: int, n: int, coef: Array) -> Array:
+    """Rows ``i0:i1`` ``(i1 - i0, k)`` of the line with Legendre coefficients ``coef``
+    ``(2, k)`` (:func:`_poly_coef` of degree 1)."""
+    step = 2.0 / (n - 1) if n > 1 else 0.0
+    s = np.arange(i0, i1) * step - 1.0
+    if i1 == n and n > 1:
+        s[-1] = 1.0
+    out = s[:, None] * coef[1]
+    out += coef[0]
+    return out
+
+
+def _poly_coef(flat: Array, degree: int) -> Array:
+    """Legendre coefficients ``(degree + 1, k)`` of the least-squares polynomial in time of
+    each column of ``flat`` ``(n, k)``, from normal equations summed a chunk at a time."""
+    n = flat.shape[0]
+    G = np.zeros((degree + 1, degree + 1))
+    b = np.zeros((degree + 1, flat.shape[1]))
+    for i0 in range(0, n, DETREND_CHUNK):
+        i1 = min(n, i0 + DETREND_CHUNK)
+        B: Array = _legendre_chunk(i0, i1, n, degree)
+        G += B.T @ B
+        b += B.T @ flat[i0:i1]
+    return np.asarray(np.linalg.solve(G, b))
+
+
 def _poly_detrend(arr: Array, dt: float, degree: int) -> tuple[Array, Array]:
     """Remove the least-squares polynomial of ``degree`` in time; return (rest, trend).
 
@@ -396,28 +452,14 @@ def _poly_detrend(arr: Array, dt: float, degree: int) -> tuple[Array, Array]:
     """
     n = arr.shape[0]
     flat = arr.reshape(n, -1)
-    step = 2.0 / (n - 1) if n > 1 else 0.0
-
-    def basis(i0: int, i1: int) -> Array:
-        s = np.arange(i0, i1) * step - 1.0   # the values of np.linspace(-1, 1, n)
-        if i1 == n and n > 1:
-            s[-1] = 1.0
-        return np.asarray(np.polynomial.legendre.legvander(s, degree), dtype=float)
-
-    G = np.zeros((degree + 1, degree + 1))
-    b = np.zeros((degree + 1, flat.shape[1]))
-    for i0 in range(0, n, DETREND_CHUNK):
-        i1 = min(n, i0 + DETREND_CHUNK)
-        B: Array = basis(i0, i1)
-        G += B.T @ B
-        b += B.T @ flat[i0:i1]
-    coef = np.linalg.solve(G, b)
+    coef = _poly_coef(flat, degree)
     flat_trend: Array = np.empty_like(flat)
+    flat_rest: Array = np.empty_like(flat)
     for i0 in range(0, n, DETREND_CHUNK):
         i1 = min(n, i0 + DETREND_CHUNK)
-        flat_trend[i0:i1] = basis(i0, i1) @ coef
-    trend = flat_trend.reshape(arr.shape)
-    return arr - trend, trend
+        flat_trend[i0:i1] = _legendre_chunk(i0, i1, n, degree) @ coef
+        np.subtract(flat[i0:i1], flat_trend[i0:i1], out=flat_rest[i0:i1])
+    return flat_rest.reshape(arr.shape), flat_trend.reshape(arr.shape)
 
 
 def integration_margin(f_low: float, dt: float) -> int:
@@ -515,19 +557,155 @@ def lowpass(y: ArrayLike, dt: float, f_cut: float, *, taper: bool = False,
     arr = _as_series(y, "y")
     if not (isinstance(f_cut, (int, float, np.floating)) and f_cut > 0 and math.isfinite(f_cut)):
         raise InputError(f"f_cut must be a positive frequency [Hz], got {f_cut!r}")
-    rest, line = _poly_detrend(arr, dt, 1)
-    shape = (-1,) + (1,) * (arr.ndim - 1)
-    if taper:
-        win = _end_taper(arr.shape[0], int(round(2.0 / (f_cut * dt))))
-        rest *= win.reshape(shape)
+    n = arr.shape[0]
+    flat = arr.reshape(n, -1)
+    coef, c, m, mt, ramp = _lowpass_spectrum(flat, dt, f_cut, taper, single)
+    from scipy import fft as sfft
+
+    low = sfft.idct(c, type=2, axis=0, overwrite_x=True)
+    del c
+    out = np.empty_like(flat)
+    for i0 in range(0, n, DETREND_CHUNK):
+        i1 = min(n, i0 + DETREND_CHUNK)
+        part = low[i0:i1]
+        if mt > 0:
+            part = part.copy()
+            _taper_rows(part, i0, n, np.maximum(ramp, 0.05), np.divide)
+        out[i0:i1] = _line_chunk(i0, i1, n, coef)
+        out[i0:i1] += part
+    return out.reshape(arr.shape)
+
+
+def _lowpass_spectrum(flat: Array, dt: float, f_cut: float, taper: bool, single: bool
+                      ) -> tuple[Array, NDArray[Any], int, int, Array]:
+    """The first half of :func:`lowpass` on ``flat`` ``(n, k)``: the line's coefficients, the
+    weighted DCT-II of the (tapered) rest mirror-padded to the fast length ``m``, the taper's
+    length ``mt`` and its ramp."""
+    from scipy import fft as sfft
+
+    n = flat.shape[0]
+    coef = _poly_coef(flat, 1)
     # the kernel of the weight reaches about 2 / f_cut: the padding keeps that much mirror
-    low = _even_spectrum_apply(rest, dt, lambda f: 1.0 - _raised_cosine(f, f_cut, 2 * f_cut),
-                               single, reach=int(round(2.0 / (f_cut * dt))))
-    del rest
-    if taper:
-        low /= np.maximum(win, 0.05).reshape(shape)
-    line += low
-    return line
+    # (:func:`_fast_even_pad`); the detrended rest is written straight into the padded
+    # transform buffer, a chunk at a time, so the record is never copied whole
+    reach = int(round(2.0 / (f_cut * dt)))
+    m = n if sfft.next_fast_len(n, real=True) == n else min(
+        2 * n, sfft.next_fast_len(n + min(max(reach, 0), n - 1), real=True))
+    work = np.empty((m, flat.shape[1]), np.float32 if single else float)
+    mt = min(reach, n // 2) if taper else 0
+    ramp = 0.5 - 0.5 * np.cos(np.pi * (np.arange(mt) + 0.5) / mt) if mt > 0 else np.ones(0)
+    for i0 in range(0, n, DETREND_CHUNK):
+        i1 = min(n, i0 + DETREND_CHUNK)
+        rest = flat[i0:i1] - _line_chunk(i0, i1, n, coef)
+        if mt > 0:
+            _taper_rows(rest, i0, n, ramp, np.multiply)
+        work[i0:i1] = rest
+    if m > n:
+        work[n:] = work[n - 1:n - 1 - (m - n):-1] if m - n < n else work[n - 1::-1]
+    c = sfft.dct(work, type=2, axis=0, overwrite_x=True)
+    for k0 in range(0, m, DETREND_CHUNK):   # the weights a chunk at a time
+        k1 = min(m, k0 + DETREND_CHUNK)
+        f = np.arange(k0, k1) * (1.0 / (2 * m * dt))
+        c[k0:k1] *= (1.0 - _raised_cosine(f, f_cut, 2 * f_cut))[:, None]
+    return coef, c, m, mt, ramp
+
+
+def _taper_rows(rows: NDArray[Any], i0: int, n: int, ramp: Array, op: Any) -> None:
+    """Apply ``op(rows, taper)`` in place to the rows ``i0:i0 + len(rows)`` of a record of
+    ``n`` samples, where :func:`_end_taper` (with ramp ``ramp``) is not 1."""
+    mt = ramp.size
+    i1 = i0 + rows.shape[0]
+    lo, hi = max(i0, 0), min(i1, mt)
+    if lo < hi:
+        op(rows[lo - i0:hi - i0], ramp[lo:hi, None], out=rows[lo - i0:hi - i0])
+    lo, hi = max(i0, n - mt), min(i1, n)
+    if lo < hi:
+        tail = ramp[::-1]
+        op(rows[lo - i0:hi - i0], tail[lo - (n - mt):hi - (n - mt), None],
+           out=rows[lo - i0:hi - i0])
+
+
+def _stencil_response(c: Array, theta: Array) -> Array:
+    """Response of a centred stencil ``c`` (``2 h + 1`` taps, ``y[n] = sum_k c_k x[n + k]``)
+    to ``cos`` (symmetric ``c``: ``sum_k c_k cos(k theta)``) or the sine factor of an
+    antisymmetric one (``sum_k c_k sin(k theta)``), at ``theta = w dt``, by Clenshaw's
+    recurrence."""
+    h = c.size // 2
+    a = c[h + 1:]
+    odd = bool(abs(c[h]) < 1e-12 * max(float(np.abs(c).max()), 1e-300)
+               and np.allclose(c[:h][::-1], -a, rtol=1e-9, atol=0.0))
+    two_cos = 2.0 * np.cos(theta)
+    b1 = np.zeros_like(theta)
+    b2 = np.zeros_like(theta)
+    for k in range(h - 1, -1, -1):   # a[k] is the coefficient of offset k + 1
+        b0 = a[k] + two_cos * b1 - b2
+        b2, b1 = b1, b0
+    if odd:
+        return 2.0 * b1 * np.sin(theta)
+    return c[h] + 2.0 * (0.5 * two_cos * b1 - b2)
+
+
+def band_derivatives(x: ArrayLike, dt: float, f_cut: float, f_deriv: float, start: int,
+                     stop: int, *, tol: float = 1e-3) -> tuple[NDArray[np.float32],
+                                                               NDArray[np.float32], float]:
+    """First and second derivatives of ``lowpass(x, dt, f_cut, single=True)`` by the
+    Savitzky-Golay stencils of :func:`differentiate` (``f_max=f_deriv``, ``tol``), rows
+    ``start:stop``, computed in the low-passed signal's DCT domain.
+
+    The stencils are applied there as their real responses at the transform's frequencies
+    (``(j w)^d R_d(w)``, exact for the mirror-extended signal), so each derivative costs one
+    inverse transform of the weighted coefficients instead of a convolution; away from the
+    ends (at least a stencil's half-window) the rows are those of the time-domain stencils
+    (float32 transforms: to ~1e-7 of each derivative's rms).
+
+    Parameters
+    ----------
+    x : array (n,)   uniformly sampled signal
+    dt : float  [s]
+    f_cut : float  [Hz]   low-pass corner (:func:`lowpass`)
+    f_deriv : float  [Hz]   band of the derivative stencils
+    start, stop : int   rows returned; ``start`` and ``n - stop`` at least the stencils'
+        half-windows
+
+    Returns
+    -------
+    (d1, d2, slope)   float32 arrays ``(stop - start,)``: the first derivative without the
+        removed line's slope ``slope`` [units of x / s] (add it), and the second derivative
+    """
+    from scipy import fft as sfft
+
+    dt = _check_dt(dt)
+    arr = _as_series(x, "x")
+    if arr.ndim != 1:
+        raise InputError(f"x must be 1-D, got shape {arr.shape}")
+    n = arr.shape[0]
+    st = [savgol_design(dt, f_deriv, k, tol, max_window=min(n, SAVGOL_MAX_WINDOW))
+          for k in (1, 2)]
+    half = max(s.window // 2 for s in st)
+    if not (half <= start <= stop <= n - half):
+        raise InputError(f"rows {start}:{stop} of {n} are within the stencils' half-window "
+                         f"({half} samples) of an end")
+    coef, c, m, _, _ = _lowpass_spectrum(arr.reshape(n, 1), dt, f_cut, False, True)
+    c = c[:, 0]
+    # the weight is 0 from 2 f_cut on: only the first K coefficients carry the signal
+    K = min(m, int(math.ceil(4.0 * f_cut * m * dt)) + 1)
+    theta = np.arange(K) * (math.pi / m)
+    out = []
+    for k, s in zip((1, 2), st, strict=True):
+        cc = _savgol_centre(s.window, s.polyorder, k, dt)
+        resp = _stencil_response(cc, theta)
+        y = np.zeros(m, np.float32)
+        if k == 1:
+            # -S(w) sin(w t): a DST-II synthesis (coefficient of frequency k at k - 1)
+            kk = min(K, m)
+            y[:kk - 1] = -(c[1:kk] * resp[1:kk])
+            d = sfft.idst(y, type=2, overwrite_x=True)
+        else:
+            y[:K] = c[:K] * resp
+            d = sfft.idct(y, type=2, overwrite_x=True)
+        out.append(d[start:stop])
+    slope = float(coef[1, 0]) * (2.0 / (n - 1)) / dt
+    return out[0], out[1], slope
 
 
 def dominant_frequency(y: ArrayLike, dt: float) -> float:
@@ -539,16 +717,28 @@ def dominant_frequency(y: ArrayLike, dt: float) -> float:
     dt = _check_dt(dt)
     arr = _as_series(y, "y")
     n = arr.shape[0]
-    rest, _ = _poly_detrend(arr, dt, 1)
     from scipy import fft as sfft
 
-    win = np.hanning(n).reshape((-1,) + (1,) * (arr.ndim - 1))
-    rest *= win
-    del win
+    flat = arr.reshape(n, -1)
+    coef = _poly_coef(flat, 1)
     nfft = sfft.next_fast_len(n, real=True)   # zero padding: a finer grid, same peak
-    p = np.abs(sfft.rfft(rest, nfft, axis=0)) ** 2
-    del rest
-    p = p.reshape(p.shape[0], -1).sum(axis=1)
+    # the detrended, Hann-windowed record (``np.hanning``'s values) straight into the
+    # zero-padded transform buffer, a chunk at a time; the transform in float32 (its rounding,
+    # ~1e-7 of the peak, moves the parabola's vertex by ~1e-7 of a bin)
+    buf = np.zeros((nfft, flat.shape[1]), np.float32)
+    for i0 in range(0, n, DETREND_CHUNK):
+        i1 = min(n, i0 + DETREND_CHUNK)
+        k = np.arange(1 - n + 2 * i0, 1 - n + 2 * i1, 2)
+        win = 0.5 + 0.5 * np.cos(np.pi * k / (n - 1)) if n > 1 else np.ones(1)
+        buf[i0:i1] = (flat[i0:i1] - _line_chunk(i0, i1, n, coef)) * win[:, None]
+    spec = sfft.rfft(buf, axis=0, overwrite_x=True)
+    del buf
+    p = np.empty(spec.shape)
+    for k0 in range(0, spec.shape[0], DETREND_CHUNK):   # |X|^2 in float64, a chunk at a time
+        part = spec[k0:k0 + DETREND_CHUNK]
+        p[k0:k0 + DETREND_CHUNK] = part.real.astype(float) ** 2 + part.imag.astype(float) ** 2
+    del spec
+    p = p.sum(axis=1)
     if p.size < 5:
         raise InputError(f"y is too short ({n} samples) to find a dominant frequency")
     p[:3] = 0.0
@@ -564,17 +754,29 @@ def dominant_frequency(y: ArrayLike, dt: float) -> float:
 
 
 def uniform_dt(t: ArrayLike, source: str = "record") -> float:
-    """The sample interval [s] of uniformly sampled times; an error names the first bad row."""
+    """The sample interval [s] of uniformly sampled times; an error names the first bad row.
+
+    The steps are checked a chunk of :data:`DETREND_CHUNK` samples at a time, so the check
+    holds no temporary of the record's length.
+    """
     t = np.asarray(t, dtype=float)
     if t.ndim != 1 or t.size < 2:
         raise InputError(f"{source}: needs at least 2 sample times, got shape {t.shape}")
     dt = (t[-1] - t[0]) / (t.size - 1)
-    steps = np.diff(t)
-    bad = np.abs(steps - dt) > DT_JITTER * dt
-    if bad.any() or not dt > 0:
-        i = int(np.flatnonzero(bad)[0]) + 1 if bad.any() else 1
+    tol = DT_JITTER * dt
+    first = None
+    for i0 in range(0, t.size - 1, DETREND_CHUNK):
+        steps = np.diff(t[i0:min(t.size, i0 + DETREND_CHUNK + 1)])
+        steps -= dt
+        bad = np.abs(steps, out=steps) > tol
+        if bad.any():
+            first = i0 + int(np.flatnonzero(bad)[0]) + 1
+            break
+    if first is not None or not dt > 0:
+        i = first if first is not None else 1
+        step = float(t[i] - t[i - 1])
         raise InputError(f"{source}: column 't' is not uniformly sampled at row {i + 1}: step "
-                         f"{steps[i - 1]:.6g} s against the mean {dt:.6g} s; derived channels "
+                         f"{step:.6g} s against the mean {dt:.6g} s; derived channels "
                          f"need a uniform sample rate")
     return float(dt)
 
