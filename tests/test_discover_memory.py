@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from joints.errors import InputError
-from joints.identify.memory import maxwell_state, play
+from joints.identify.memory import LAW_KIND, maxwell_state, play
 from structure.discover.memory import KIND_CYCLES, memory_kind
 
 T = np.arange(0.0, 8.0, 1e-3)
@@ -35,7 +35,9 @@ def test_a_jenkins_loop_is_rate_independent_hysteresis():
     r = 1.5e4 * play(x, 4.0 / 1.5e4) + RNG.normal(0.0, 0.05, T.size)
     mk = memory_kind(T, x, v, r)
     assert mk.kind == "hysteresis", mk.explanation
-    assert mk.laws == ("jenkins",)
+    # the fitted laws of that kind, and only of it
+    assert "jenkins" in mk.laws and "maxwell" not in mk.laws
+    assert all(LAW_KIND[lw] == "hysteresis" for lw in mk.laws)
     # the play operators predict the windows they were not fitted on, Maxwell states do not
     assert mk.shares["hysteresis"] > 0.9 > 0.5 > mk.shares["relaxation"]
     # windows of KIND_CYCLES carrier cycles: 15 Hz over 8 s
