@@ -103,13 +103,16 @@ def plays(x: ArrayLike, widths: ArrayLike) -> Array:
     dd = np.where(d > 0, d, 0.0)
     lo = xs[1:, None] - dd
     hi = xs[1:, None] + dd
+    # two buffers in turn: each step reads one pair and writes the other (no temporaries)
+    lo_b, hi_b = np.empty_like(lo), np.empty_like(hi)
     s = 1
     m = lo.shape[0]
     while s < m:
         l2, h2 = lo[s:], hi[s:]
-        nl = np.minimum(np.maximum(lo[:-s], l2), h2)
-        nh = np.minimum(np.maximum(hi[:-s], l2), h2)
-        lo[s:], hi[s:] = nl, nh
+        lo_b[:s], hi_b[:s] = lo[:s], hi[:s]
+        np.minimum(np.maximum(lo[:-s], l2, out=lo_b[s:]), h2, out=lo_b[s:])
+        np.minimum(np.maximum(hi[:-s], l2, out=hi_b[s:]), h2, out=hi_b[s:])
+        lo, lo_b, hi, hi_b = lo_b, lo, hi_b, hi
         s *= 2
     c = np.minimum(np.maximum(xs[0], lo), hi)
     out[1:] = np.clip(xs[1:, None] - c, -dd, dd)
@@ -262,9 +265,13 @@ def path_force(term: Term, t: ArrayLike, x: ArrayLike) -> Array:
 
 def dominant_frequency(t: Array, x: Array) -> float:
     """Frequency [Hz] of the largest peak of x's spectrum (above the record's lowest bin)."""
+    from scipy import fft as sfft
+
     dt = float(np.median(np.diff(t)))
-    X = np.abs(np.fft.rfft((x - x.mean()) * np.hanning(x.size)))
-    f = np.fft.rfftfreq(x.size, dt)
+    # zero-padded to a fast length (a record's own length may have a large prime factor)
+    n_fft = sfft.next_fast_len(x.size, real=True)
+    X = np.abs(sfft.rfft((x - x.mean()) * np.hanning(x.size), n=n_fft))
+    f = np.fft.rfftfreq(n_fft, dt)
     X[:2] = 0.0
     return float(f[int(np.argmax(X))]) if X.size > 2 else 0.0
 
@@ -383,25 +390,57 @@ class MemoryDiagnostic:
                 "loops": [lp.to_dict() for lp in self.loops], "warning": self.warning}
 
 
-def _cells(x: Array, v: Array, grid: int) -> list[NDArray[np.intp]]:
-    """Sample indices of each cell with >= MIN_CELL samples."""
+def _cell_index(x: Array, v: Array, grid: int) -> Array:
+    """The map cell of every sample, ``ix * grid + iv`` on a grid x grid over the record."""
     ix = np.clip(((x - x.min()) / (np.ptp(x) or 1.0) * grid).astype(int), 0, grid - 1)
     iv = np.clip(((v - v.min()) / (np.ptp(v) or 1.0) * grid).astype(int), 0, grid - 1)
-    cell = ix * grid + iv
-    order = np.argsort(cell, kind="stable")
-    bounds = np.flatnonzero(np.diff(cell[order])) + 1
-    return [idx for idx in np.split(order, bounds) if idx.size >= MIN_CELL]
+    return np.asarray(ix * grid + iv)
 
 
-def _deplane(x: Array, v: Array, cells: list[NDArray[np.intp]], Y: Array) -> Array:
-    """Columns of ``Y`` minus their local plane in (x, v) per cell (0 outside the cells): the
-    part of each that no memoryless map holds."""
-    out = np.zeros_like(Y)
-    for idx in cells:
-        A = np.column_stack([np.ones(idx.size), x[idx] - x[idx].mean(), v[idx] - v[idx].mean()])
-        coef, *_ = np.linalg.lstsq(A, Y[idx], rcond=None)
-        out[idx] = Y[idx] - A @ coef
-    return out
+def _planes(cell: Array, nc: int, x: Array, v: Array, Y: Array
+            ) -> tuple[Array, Array, Array, Array]:
+    """Local plane in (x, v) per cell of each column of ``Y`` (n, K): residuals (n, K), the
+    slopes (nc, K) on x and on v, and the cells' counts (nc,).
+
+    Every cell at once from its centred sums (two passes: the cell means, then the moments
+    about them); a cell whose x and v are nearly collinear (its 2 x 2 moment matrix singular
+    to 1e-10) by least squares (minimum norm, as ``lstsq``)."""
+    cnt = np.bincount(cell, minlength=nc).astype(float)
+    safe = np.maximum(cnt, 1.0)
+
+    def csum(w: Array) -> Array:
+        return np.bincount(cell, weights=w, minlength=nc)
+
+    xc = x - (csum(x) / safe)[cell]
+    vc = v - (csum(v) / safe)[cell]
+    sxx, sxv, svv = csum(xc * xc), csum(xc * vc), csum(vc * vc)
+    det = sxx * svv - sxv * sxv
+    ok = det > 1e-10 * sxx * svv
+    det_safe = np.where(ok, det, 1.0)
+    res = np.empty_like(Y)
+    b1 = np.zeros((nc, Y.shape[1]))
+    b2 = np.zeros((nc, Y.shape[1]))
+    bad = np.flatnonzero((cnt >= 3) & ~ok)
+    for j in range(Y.shape[1]):
+        yc = Y[:, j] - (csum(Y[:, j]) / safe)[cell]
+        sxy, svy = csum(xc * yc), csum(vc * yc)
+        b1[:, j] = np.where(ok, (svv * sxy - sxv * svy) / det_safe, 0.0)
+        b2[:, j] = np.where(ok, (sxx * svy - sxv * sxy) / det_safe, 0.0)
+        for c in bad:
+            idx = np.flatnonzero(cell == c)
+            b1[c, j], b2[c, j] = np.linalg.lstsq(np.column_stack([xc[idx], vc[idx]]), yc[idx],
+                                                 rcond=None)[0]
+        res[:, j] = yc - b1[cell, j] * xc - b2[cell, j] * vc
+    return res, b1, b2, cnt
+
+
+def _deplane(x: Array, v: Array, grid: int, Y: Array) -> Array:
+    """Columns of ``Y`` minus their local plane in (x, v) per cell (0 outside the cells of
+    >= MIN_CELL samples): the part of each that no memoryless map holds."""
+    cell = _cell_index(x, v, grid)
+    res, _, _, cnt = _planes(cell, grid * grid, x, v, Y)
+    res[cnt[cell] < MIN_CELL] = 0.0
+    return res
 
 
 def _cell_planes(x: Array, v: Array, f: Array, grid: int, sx: float, sv: float, sf: float,
@@ -409,39 +448,25 @@ def _cell_planes(x: Array, v: Array, f: Array, grid: int, sx: float, sv: float, 
     """Residual of a local plane per cell, the pooled rms and what noise leaves (with the
     slopes of the whole force ``f_all`` when ``f`` is a residual about a baseline: the noise
     of x and v enters through the baseline too)."""
-    fa = f if f_all is None else f_all
-    ix = np.clip(((x - x.min()) / (np.ptp(x) or 1.0) * grid).astype(int), 0, grid - 1)
-    iv = np.clip(((v - v.min()) / (np.ptp(v) or 1.0) * grid).astype(int), 0, grid - 1)
-    cell = ix * grid + iv
-    order = np.argsort(cell, kind="stable")
-    bounds = np.flatnonzero(np.diff(cell[order])) + 1
-    res = np.zeros_like(f)
-    used = np.zeros(f.size, bool)
-    rss = exp = 0.0
-    dof = 0
-    cells = 0
-    for idx in np.split(order, bounds):
-        if idx.size < MIN_CELL:
-            continue
-        A = np.column_stack([np.ones(idx.size), x[idx] - x[idx].mean(), v[idx] - v[idx].mean()])
-        coef, *_ = np.linalg.lstsq(A, f[idx], rcond=None)
-        r = f[idx] - A @ coef
-        if f_all is not None:
-            coef, *_ = np.linalg.lstsq(A, fa[idx], rcond=None)
-        res[idx] = r
-        used[idx] = True
-        if v[idx].min() < 0.0 < v[idx].max():
-            # a friction step at v = 0 is memoryless but no plane: out of the scatter test
-            continue
-        k = idx.size - 3
-        rss += float(r @ r)
-        exp += k * (sf**2 + (coef[1] * sx) ** 2 + (coef[2] * sv) ** 2)
-        dof += k
-        cells += 1
-    if dof <= 0:
+    cell = _cell_index(x, v, grid)
+    nc = grid * grid
+    Y = f[:, None] if f_all is None else np.column_stack([f, f_all])
+    res2, b1, b2, cnt = _planes(cell, nc, x, v, Y)
+    res = res2[:, 0]
+    a1, a2 = b1[:, -1], b2[:, -1]
+    big = cnt >= MIN_CELL
+    res[~big[cell]] = 0.0
+    # a friction step at v = 0 is memoryless but no plane: out of the scatter test
+    neg = np.bincount(cell, weights=(v < 0.0).astype(float), minlength=nc)
+    pos = np.bincount(cell, weights=(v > 0.0).astype(float), minlength=nc)
+    scored = big & ~((neg > 0) & (pos > 0))
+    k = cnt - 3.0
+    dof = float(np.sum(k[scored]))
+    if not scored.any() or dof <= 0:
         raise NumericalError("memory diagnostic: no map cell holds enough samples")
-    res[~used] = 0.0
-    return res, math.sqrt(rss / dof), math.sqrt(exp / dof), cells
+    rss = float(np.sum(np.bincount(cell, weights=res * res, minlength=nc)[scored]))
+    exp = float(np.sum((k * (sf**2 + (a1 * sx) ** 2 + (a2 * sv) ** 2))[scored]))
+    return res, math.sqrt(rss / dof), math.sqrt(exp / dof), int(np.count_nonzero(scored))
 
 
 def _families(t: Array, x: Array, f0: float) -> dict[str, Array]:
@@ -518,8 +543,7 @@ def memory_diagnostic(t: ArrayLike, x: ArrayLike, v: ArrayLike, f_net: ArrayLike
     single = bool(ratio <= SCATTER_LIMIT)
     f0 = dominant_frequency(t, x)
     fam = _families(t, x, f0)
-    cl = _cells(x, v, int(grid))
-    shares = {k: _share(res, _deplane(x, v, cl, A)) for k, A in fam.items()}
+    shares = {k: _share(res, _deplane(x, v, int(grid), A)) for k, A in fam.items()}
     if single:
         kind = "none"
     elif shares["hysteresis"] > shares["relaxation"] + KIND_MARGIN:
