@@ -390,14 +390,14 @@ class MemoryDiagnostic:
                 "loops": [lp.to_dict() for lp in self.loops], "warning": self.warning}
 
 
-def _cell_index(x: Array, v: Array, grid: int) -> Array:
+def _cell_index(x: Array, v: Array, grid: int) -> NDArray[np.intp]:
     """The map cell of every sample, ``ix * grid + iv`` on a grid x grid over the record."""
     ix = np.clip(((x - x.min()) / (np.ptp(x) or 1.0) * grid).astype(int), 0, grid - 1)
     iv = np.clip(((v - v.min()) / (np.ptp(v) or 1.0) * grid).astype(int), 0, grid - 1)
-    return np.asarray(ix * grid + iv)
+    return np.asarray(ix * grid + iv, dtype=np.intp)
 
 
-def _planes(cell: Array, nc: int, x: Array, v: Array, Y: Array
+def _planes(cell: NDArray[np.intp], nc: int, x: Array, v: Array, Y: Array
             ) -> tuple[Array, Array, Array, Array]:
     """Local plane in (x, v) per cell of each column of ``Y`` (n, K): residuals (n, K), the
     slopes (nc, K) on x and on v, and the cells' counts (nc,).
