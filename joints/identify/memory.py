@@ -409,7 +409,7 @@ def _planes(cell: NDArray[np.intp], nc: int, x: Array, v: Array, Y: Array
     safe = np.maximum(cnt, 1.0)
 
     def csum(w: Array) -> Array:
-        return np.bincount(cell, weights=w, minlength=nc)
+        return np.asarray(np.bincount(cell, weights=w, minlength=nc), dtype=float)
 
     xc = x - (csum(x) / safe)[cell]
     vc = v - (csum(v) / safe)[cell]
