@@ -36,9 +36,12 @@ def _load(path: Path) -> list[SeedResult]:
     if path.exists():
         for line in path.read_text().splitlines():
             d = json.loads(line)
+            params = d.get("params")
             out.append(SeedResult(d["seed"], d["estimate"],
                                   {k: tuple(v) for k, v in d["delta"].items()},
-                                  None if d["mc"] is None else {k: tuple(v) for k, v in d["mc"].items()}))
+                                  None if d["mc"] is None else {k: tuple(v) for k, v in d["mc"].items()},
+                                  None if params is None else
+                                  {j: {n: tuple(v) for n, v in ps.items()} for j, ps in params.items()}))
     return out
 
 

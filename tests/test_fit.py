@@ -8,7 +8,13 @@ from joints.identify.fit import fit_map, fit_surface, resolve_terms
 from joints.identify.fsmap import force_state_map
 from joints.laws.surface import Surface
 from joints.laws.terms import Constant, Coulomb, Cubic, Deadband, Linear, QuadraticDamping
-from tests.closeness import FIT_EIV_REL, FIT_EXACT_REL, FIT_SIGMAS, FIT_STD_RATIO
+from tests.closeness import (
+    FIT_EIV_REL,
+    FIT_EXACT_REL,
+    FIT_HESSIAN_REL,
+    FIT_SIGMAS,
+    FIT_STD_RATIO,
+)
 
 FS = 2000.0
 
@@ -228,3 +234,65 @@ def test_a_mass_collinear_with_the_stiffness_is_flagged():
     xb, vb, ab = rng.normal(0, 1e-3, 5000), rng.normal(0, 0.1, 5000), rng.normal(0, 10, 5000)
     fit = fit_surface(xb, vb, 2.0 * ab + 9500.0 * xb, ["linear"], a=ab)
     assert "collinear" not in fit.message and fit.mass.value == pytest.approx(2.0)
+
+
+def _filtered_deadband_record(seed, n=1500, fs=2000.0, oversample=8):
+    """A bumper joint seen through a 4-pole Bessel filter at 800 Hz (the same on x, v and f)
+    plus 0.5 % noise: the filter rounds the contact corners by more than the noise, so the
+    sharp law is only approximately in the fitted family near the gap."""
+    from scipy.signal import bessel, lfilter
+
+    rng = np.random.default_rng(seed)
+    t = np.arange(n * oversample) / (fs * oversample)
+    amp = 3e-3 * (0.2 + 0.8 * t / t[-1])
+    x = amp * np.sin(2 * np.pi * 20.0 * t)
+    v = np.gradient(x, t)
+    f = Surface((Linear(k=1e4, c=1.0), Deadband(gap=1e-3, k=5e4, c=20.0))).force(x, v)
+    b, a = bessel(4, 800.0 / (fs * oversample / 2), norm="mag")
+    chans = [lfilter(b, a, s)[::oversample] for s in (x, v, f)]
+    chans = [c + rng.normal(0.0, 0.005 * np.std(c), c.size) for c in chans]
+    return chans, (0.005 * np.std(chans[0]), 0.005 * np.std(chans[1]))
+
+
+def test_the_covariance_uses_the_full_hessian_at_the_optimum():
+    # Known answer: a sandwich over independent samples, s^2 H^-1 (J^T J) H^-1, where H is the
+    # Hessian of half the residual sum of squares over all parameters (linear and the gap),
+    # computed here independently by differencing the model's Jacobian.  Gauss-Newton
+    # (H = J^T J) would miss the residual's weight on the curvature in the gap.
+    from joints.identify.fit import smoothed_basis
+
+    (x, v, f), noise = _filtered_deadband_record(3)
+    fit = fit_surface(x, v, f, ["linear", "deadband"], noise=noise)
+    assert fit.std_method == "iid"  # 1500 samples: too few for the time blocks
+    assert fit.names == ("linear.k", "linear.c", "deadband.k", "deadband.c", "deadband.gap")
+    p0 = fit.values.copy()
+
+    def model(p):
+        lin = Linear(k=p[0], c=p[1])
+        db = Deadband(gap=p[4], k=p[2], c=p[3])
+        return lin.force(x, v) + smoothed_basis(db, x, v, *noise) @ np.array([p[2], p[3]])
+
+    h = 1e-2 * fit.std
+
+    def jac(p):
+        cols = []
+        for k in range(p.size):
+            e = np.zeros(p.size)
+            e[k] = h[k]
+            cols.append((model(p + e) - model(p - e)) / (2 * h[k]))
+        return np.stack(cols, axis=1)
+
+    r = f - model(p0)
+    J = jac(p0)
+    step = np.diag(h)
+    curv = np.array([r @ (jac(p0 + step[k]) - jac(p0 - step[k])) / (2 * h[k])
+                     for k in range(p0.size)])
+    H = J.T @ J - 0.5 * (curv + curv.T)
+    s2 = r @ r / (x.size - p0.size)
+    Hi = np.linalg.inv(H)
+    want = s2 * Hi @ (J.T @ J) @ Hi
+    gauss_newton = s2 * np.linalg.inv(J.T @ J)
+    np.testing.assert_allclose(np.sqrt(np.diag(fit.cov)), np.sqrt(np.diag(want)),
+                               rtol=FIT_HESSIAN_REL)
+    # and the correction matters here: the gap's standard error is well above Gauss-Newton's
+    assert np.sqrt(want[4, 4] / gauss_newton[4, 4]) > 1.2

@@ -110,18 +110,45 @@ def _link_covariances(covs: dict[str, ParameterCovariance]) -> dict[int, Paramet
 
 @dataclass(frozen=True)
 class SeedResult:
-    """One seed: the estimates, and the delta and Monte Carlo intervals, per output."""
+    """One seed: the estimates, and the delta and Monte Carlo intervals, per output.
+
+    ``params`` (optional): per joint and parameter (``"0.linear.k"``), the estimate, its
+    reported standard error and the rig's true value [SI units].
+    """
 
     seed: int
     estimate: dict[str, float]
     delta: dict[str, tuple[float, float]]
     mc: dict[str, tuple[float, float]] | None
+    params: dict[str, dict[str, tuple[float, float, float]]] | None = None
+
+
+def parameter_table(laws: dict[str, Surface], covs: dict[str, ParameterCovariance],
+                    truths: dict[str, Surface]) -> dict[str, dict[str, tuple[float, float, float]]]:
+    """Per joint and covariance row: (estimate, reported std, true value) [SI units].
+
+    A parameter the rig's truth does not have (a term it does not contain) is true at 0.
+    """
+    out: dict[str, dict[str, tuple[float, float, float]]] = {}
+    for name, cov in covs.items():
+        true = {f"{t.type}.{p}": float(getattr(t, p)) for t in truths[name].terms
+                for p in t.PARAMS}
+        rows = {}
+        for i, label in enumerate(cov.names):
+            if label == "test_mass":
+                continue
+            term, typ, par = label.split(".")
+            est = float(getattr(laws[name].terms[int(term)], par))
+            rows[label] = (est, float(np.sqrt(max(cov.matrix[i, i], 0.0))),
+                           true.get(f"{typ}.{par}", 0.0))
+        out[name] = rows
+    return out
 
 
 def run_seed(seed: int, quick: bool = True, mc_draws: int = 0,
              cutoff: float = 1000.0, deconvolve: bool = False) -> SeedResult:
     """Identify, propagate, and return the intervals of :data:`OUTPUTS` for one seed."""
-    laws, covs, _ = identify_seed(seed, quick, cutoff, deconvolve)
+    laws, covs, truths = identify_seed(seed, quick, cutoff, deconvolve)
     boom = build_boom(laws)
     params = boom_parameters(boom, _link_covariances(covs))
     fn = functools.partial(earth_orbit_outputs, n_modes=2)
@@ -132,7 +159,7 @@ def run_seed(seed: int, quick: bool = True, mc_draws: int = 0,
     if mc_draws:
         mc = monte_carlo(fn, boom, mc_draws, seed=seed, params=params)
         mint = {k: mc.interval(k) for k in OUTPUTS}
-    return SeedResult(seed, est, dint, mint)
+    return SeedResult(seed, est, dint, mint, parameter_table(laws, covs, truths))
 
 
 def truth() -> dict[str, float]:
@@ -162,6 +189,30 @@ def assess(results: Sequence[SeedResult], true: dict[str, float]) -> dict[str, A
             row[method] = {"coverage": cover, "mean_width": width,
                            "width_over_spread": width / (2 * Z95 * sd) if sd > 0 else None}
         out["outputs"][k] = row
+    out["parameters"] = z_scores(results)
+    return out
+
+
+def z_scores(results: Sequence[SeedResult]) -> dict[str, dict[str, dict[str, float]]]:
+    """Per joint parameter over the seeds that carry ``params``: the mean and the spread
+    (standard deviation) of ``z = (estimate - truth) / reported std``, and the scatter of
+    the estimates over their mean reported std.  A calibrated standard error gives a spread
+    and a scatter ratio near 1; a mean far from 0 is a bias no standard error shows."""
+    rows = [r.params for r in results if r.params]
+    out: dict[str, dict[str, dict[str, float]]] = {}
+    if len(rows) < 2:
+        return out
+    for joint, params in rows[0].items():
+        out[joint] = {}
+        for label in params:
+            vals = np.array([r[joint][label] for r in rows if label in r.get(joint, {})])
+            if vals.shape[0] < 2 or not np.all(vals[:, 1] > 0):
+                continue
+            z = (vals[:, 0] - vals[:, 2]) / vals[:, 1]
+            out[joint][label] = {"n": int(vals.shape[0]), "z_mean": float(z.mean()),
+                                 "z_sd": float(z.std(ddof=1)),
+                                 "scatter_over_std": float(vals[:, 0].std(ddof=1)
+                                                           / vals[:, 1].mean())}
     return out
 
 
