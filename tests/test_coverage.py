@@ -74,10 +74,11 @@ def test_rig_identified_boom_joints_cover_the_1g_modes():
     from cases.uncertainty.coverage import assess, run_seed, truth
 
     res = assess([run_seed(s, quick=True) for s in range(30)], truth())
-    for k in ("earth.mode[1].frequency", "earth.mode[2].frequency"):
+    for k in ("earth.mode[1].frequency", "earth.mode[2].frequency",
+              "orbit.mode[1].frequency", "orbit.mode[2].frequency"):
         row = res["outputs"][k]
-        # 30 seeds: 0.9 +- 0.055.  The orbit modes are not asserted: they rest on the bumper
-        # joint's linear k, whose estimates scatter 2.5-3x their reported standard error
-        # (k, gap and contact stiffness trade along one valley; measured over 10 seeds)
+        # 30 seeds: 0.9 +- 0.055.  The orbit modes rest on the bumper joint's linear k, whose
+        # standard error needs the full Hessian (its k, gap and contact stiffness trade along
+        # one valley where the filtered contact corner leaves a systematic residual)
         assert 0.75 <= row["delta"]["coverage"] <= 1.0, (k, row)
         assert 1 / 1.5 < row["delta"]["width_over_spread"] < 1.5, (k, row)

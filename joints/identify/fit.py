@@ -15,13 +15,18 @@ test mass is known; when it is not, ``y = F`` and the acceleration ``a`` is one 
 column, ``F = M a + f(x, v)`` (the mass is returned with its standard error).
 
 The final solve runs over every sample with the normal equations accumulated in chunks, so
-10^7 samples fit in memory and in about a second.  Standard errors come from the
-Gauss-Newton covariance ``s^2 (J^T J)^-1`` (``s^2`` the residual variance).  Because
+10^7 samples fit in memory and in about a second.  Standard errors come from a sandwich
+``H^-1 (meat) H^-1`` over all parameters, linear and nonlinear together, at the optimum.  The
+bread ``H`` is the full Hessian ``J^T J - sum_t r_t d^2 yhat_t / dp dp^T`` (half that of the
+residual sum of squares): where a law meets the measured map only approximately near a
+kink (a contact corner rounded by the instruments' filter), the residual is systematic where
+the basis bends in a gap or a ramp width, and the Gauss-Newton ``J^T J`` alone understates
+the scatter of those parameters and of the stiffnesses that trade with them.  The meat is
+``s^2 J^T J`` for independent residuals (``s^2`` the residual variance); because
 neighbouring samples of a test record are correlated (a filtered noise, an unmodelled
-periodic force), that formula can be too optimistic; the residual scores are therefore also
-summed over contiguous time blocks (a batch-means "sandwich" estimate,
-``(J^T J)^-1 (sum_b g_b g_b^T) (J^T J)^-1`` with ``g_b = J_b^T r_b``) and each parameter
-carries the larger of the two standard errors.
+periodic force), that can be too optimistic, so the residual scores are also summed over
+contiguous time blocks (batch means, ``sum_b g_b g_b^T`` with ``g_b = J_b^T r_b``) and each
+parameter carries the larger of the two standard errors.
 
 Bias that no standard error shows: noise on the regressors ``x``, ``v`` (errors in variables)
 shrinks the estimates by ``var(noise) / var(signal)`` -- 2.5e-5 at 0.5 % noise, negligible --
@@ -73,12 +78,15 @@ CHUNK = 1 << 18
 #: linear solve and the covariance on all of them
 SEARCH_SAMPLES = 200_000
 #: contiguous time blocks for the batch-means standard errors; below MIN_BLOCK_SAMPLES per
-#: block only the Gauss-Newton (independent samples) formula is used.  Each parameter takes
+#: block only the independent-samples formula is used.  Each parameter takes
 #: the larger of the two, so the blocks can only widen an interval.  Over 16 seeded rig
 #: identifications of 2000 samples each (the boom study's quick joints), the Gauss-Newton
 #: formula alone gave 0.33-0.70 of the scatter of the estimates for the stiffnesses of a
 #: cubic and a bumper joint (filtered noise and the contact corner make the residuals
-#: correlated and uneven); with blocks of 100 samples 0.76-0.87
+#: correlated and uneven); with blocks of 100 samples 0.76-0.87.  Over 40 such seeds with
+#: the full-Hessian bread, 5, 10, 20 or 40 blocks gave the bumper joint's k, contact k and
+#: gap a scatter over reported std of 0.84-1.03 alike (the block length was not what their
+#: standard errors lacked); 40 blocks brought the cubic's k3 from 1.11 to 1.02
 N_BLOCKS = 20
 MIN_BLOCK_SAMPLES = 100
 #: from this many samples per block the normal equations themselves are summed block by
@@ -108,8 +116,8 @@ class SurfaceFit:
     cond : float           condition number of the column-scaled Jacobian
     success : bool
     message : str          what was done and anything to watch (held parameters, ...)
-    std_method : str       "blocks" (batch means over time blocks, or Gauss-Newton when
-                           larger) or "iid" (Gauss-Newton, independent residuals)
+    std_method : str       "blocks" (batch means over time blocks, or the independent-
+                           residual sandwich when larger) or "iid" (independent residuals)
     method : str           "samples" (raw samples) or "cells" (cell means of a map)
     nfev : int             evaluations of the projected residual in the nonlinear search
     """
