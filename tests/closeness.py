@@ -64,10 +64,10 @@ FIT_SIGMAS = 4.0
 FIT_STD_RATIO = 1.6
 # The fit's full-Hessian covariance against one built by differencing the model's Jacobian at
 # steps of 1e-2 standard error: the fit's curvature in a nonlinear parameter is a central
-# difference with a step of 1e-3 of the stroke (3 um for a gap, half the 6.5 um x noise that
-# rounds the corner), whose truncation error ~ (h / sigma)^2 / 12 leaves ~2 % of the curvature
-# term; measured 1.5 % on the gap's standard error, 0.6 % on the linear k (Gauss-Newton: 19 %
-# and 8 % off).
+# difference with a step of 1e-3 of the stroke (a few um for a gap, about the x noise that
+# rounds the corner), whose truncation error ~ (h / sigma)^2 / 12 can reach ~2 % of the
+# curvature term; measured 0.3 % on the gap's standard error and 0.1 % on the linear k
+# (Gauss-Newton's: 54 % and 34 % off).
 FIT_HESSIAN_REL = 0.03
 # Errors in variables: the attenuation k_est = k / (1 + s^2/var(x)) holds to first order in
 # s^2/var(x); at 20 % noise the next order and the sample scatter leave ~1 %.

@@ -236,7 +236,7 @@ def test_a_mass_collinear_with_the_stiffness_is_flagged():
     assert "collinear" not in fit.message and fit.mass.value == pytest.approx(2.0)
 
 
-def _filtered_deadband_record(seed, n=1500, fs=2000.0, oversample=8):
+def _filtered_deadband_record(seed, n=900, fs=2000.0, oversample=8):
     """A bumper joint seen through a 4-pole Bessel filter at 800 Hz (the same on x, v and f)
     plus 0.5 % noise: the filter rounds the contact corners by more than the noise, so the
     sharp law is only approximately in the fitted family near the gap."""
@@ -263,7 +263,7 @@ def test_the_covariance_uses_the_full_hessian_at_the_optimum():
 
     (x, v, f), noise = _filtered_deadband_record(3)
     fit = fit_surface(x, v, f, ["linear", "deadband"], noise=noise)
-    assert fit.std_method == "iid"  # 1500 samples: too few for the time blocks
+    assert fit.std_method == "iid"  # 900 samples: too few for the time blocks
     assert fit.names == ("linear.k", "linear.c", "deadband.k", "deadband.c", "deadband.gap")
     p0 = fit.values.copy()
 
@@ -296,3 +296,15 @@ def test_the_covariance_uses_the_full_hessian_at_the_optimum():
                                rtol=FIT_HESSIAN_REL)
     # and the correction matters here: the gap's standard error is well above Gauss-Newton's
     assert np.sqrt(want[4, 4] / gauss_newton[4, 4]) > 1.2
+
+
+@pytest.mark.parametrize("n, method", [(900, "iid"), (1742, "blocks"), (4000, "blocks")])
+def test_a_short_record_gets_as_many_time_blocks_as_it_holds(n, method):
+    # 20 blocks of 100 samples need 2000; a record just short of that still has 17 blocks of
+    # 102 samples (the time-block estimate is kept from 10 blocks up), not none
+    t = np.arange(n) / FS
+    x = 2e-3 * np.sin(2 * np.pi * 7.0 * t)
+    v = 2e-3 * 2 * np.pi * 7.0 * np.cos(2 * np.pi * 7.0 * t)
+    e = np.convolve(np.random.default_rng(n).normal(0.0, 1.0, n), np.ones(20) / 20, mode="same")
+    fit = fit_surface(x, v, 9500.0 * x + 3.0 * v + e, ["linear"])
+    assert fit.std_method == method

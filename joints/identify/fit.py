@@ -77,8 +77,8 @@ CHUNK = 1 << 18
 #: the nonlinear search runs on at most this many samples (evenly strided), the final
 #: linear solve and the covariance on all of them
 SEARCH_SAMPLES = 200_000
-#: contiguous time blocks for the batch-means standard errors; below MIN_BLOCK_SAMPLES per
-#: block only the independent-samples formula is used.  Each parameter takes
+#: contiguous time blocks for the batch-means standard errors, of at least MIN_BLOCK_SAMPLES
+#: each (else only the independent-samples formula is used).  Each parameter takes
 #: the larger of the two, so the blocks can only widen an interval.  Over 16 seeded rig
 #: identifications of 2000 samples each (the boom study's quick joints), the Gauss-Newton
 #: formula alone gave 0.33-0.70 of the scatter of the estimates for the stiffnesses of a
@@ -89,6 +89,12 @@ SEARCH_SAMPLES = 200_000
 #: standard errors lacked); 40 blocks brought the cubic's k3 from 1.11 to 1.02
 N_BLOCKS = 20
 MIN_BLOCK_SAMPLES = 100
+#: a record too short for N_BLOCKS blocks of MIN_BLOCK_SAMPLES gets as many such blocks as it
+#: holds, down to this many (a record of 1742 samples, the boom study's quick joints after
+#: the anti-alias filter is removed and the edges trimmed, fell back to the independent-
+#: samples formula: its bumper joint's gap and stiffnesses then scattered 1.6-1.8x their
+#: standard errors over 30 seeds; 17 blocks of 102 samples: 0.88-0.90)
+MIN_BLOCKS = 10
 #: from this many samples per block the normal equations themselves are summed block by
 #: block (the values' rounding depends on that order, so it is kept apart from the above)
 VALUE_BLOCK_SAMPLES = 500
@@ -688,9 +694,10 @@ def _final(design: _Design, theta: Array, x: Array, v: Array, y: Array, a: Array
     y_shift = float(y[: min(n, 10_000)].mean())
     S = _accumulate(design, terms, x, v, y, a, w, n_blocks, chunk, y_shift)
     S_cov = S
-    if n_blocks == 1 and blocks and n >= N_BLOCKS * MIN_BLOCK_SAMPLES:
+    n_cov = min(N_BLOCKS, n // MIN_BLOCK_SAMPLES)
+    if n_blocks == 1 and blocks and n_cov >= MIN_BLOCKS:
         # a short record: the block scores come from a second pass, the values from the first
-        S_cov = _accumulate(design, terms, x, v, y, a, w, N_BLOCKS, chunk, y_shift)
+        S_cov = _accumulate(design, terms, x, v, y, a, w, n_cov, chunk, y_shift)
     # the block lists are never empty, so each sum is an array
     ZZ, Zy = cast(Array, sum(S.ZZ)), cast(Array, sum(S.Zy))
     P = int(design.active.sum())
