@@ -376,10 +376,15 @@ class _Design:
         for i, q in enumerate(nls):
             lo, hi = steps(i)
             th = getattr(terms[q.term], q.name)
-            fp, f0, fm = (force(q.term, {q.name: val}) for val in (hi, th, lo))
-            # unequal steps where the lower one is clipped at 0
             hp, hm = hi - th, th - lo
-            out[(i, i)] = 2.0 * (hm * fp - (hp + hm) * f0 + hp * fm) / (hp * hm * (hp + hm))
+            if hm < 0.5 * hp:
+                # at (or next to) its bound at 0: a forward stencil th, th + h, th + 2 h
+                f0, f1, f2 = (force(q.term, {q.name: th + m * hp}) for m in (0, 1, 2))
+                out[(i, i)] = (f2 - 2.0 * f1 + f0) / (hp * hp)
+            else:
+                # unequal steps where the lower one is clipped at 0
+                fp, f0, fm = (force(q.term, {q.name: val}) for val in (hi, th, lo))
+                out[(i, i)] = 2.0 * (hm * fp - (hp + hm) * f0 + hp * fm) / (hp * hm * (hp + hm))
             for j in range(i + 1, len(nls)):
                 qj = nls[j]
                 if qj.term != q.term:
@@ -680,6 +685,8 @@ def _full_hessian_inverse(design: _Design, terms: Sequence[Term], x: Array, v: A
     H = JJ - C
     d = np.sqrt(np.diag(JJ))
     Hs = H / np.outer(d, d)
+    if not np.all(np.isfinite(Hs)):
+        return None
     ev, evec = np.linalg.eigh(0.5 * (Hs + Hs.T))
     if not ev[0] > 1e-12 * ev[-1]:
         return None
