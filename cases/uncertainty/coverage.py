@@ -75,11 +75,13 @@ def identify_seed(seed: int, quick: bool = True, cutoff: float = 1000.0,
     (:func:`joints.measure.calibration.nominal_calibration`; the channels are synchronous
     and exact here, so nothing else is corrected).  Measured on the same 40 seeds, removing
     the filter takes the bias of the 1 g modes from -0.39 / -0.31 to -0.26 / -0.19 seed
-    standard deviations and of the first orbit mode from +0.81 to -0.36, but widens the
-    scatter of the orbit modes (interval width over scatter 0.88 / 0.75 -> 0.55 / 0.51):
-    the bumper joint's linear stiffness, on which they rest, scatters more once the noise
-    near the Nyquist frequency is raised by the deconvolution.  So the default keeps the
-    filter (the orbit coverage was 0.70 / 0.775 kept against 0.675 / 0.525 removed).
+    standard deviations and of the first orbit mode from +0.81 to -0.36 (the second: +0.01
+    to -0.46), and widens the scatter of the orbit modes by 1.5x (the bumper joint's linear
+    stiffness, on which they rest, scatters more once the noise near the Nyquist frequency
+    is raised by the deconvolution); the propagated intervals follow (delta-method width
+    over scatter 0.92 / 0.94 / 1.17 / 1.28 for the 1 g and orbit modes kept, 1.02 / 1.01 /
+    1.06 / 1.13 removed; coverage 0.875 / 0.90 / 0.85 / 0.95 kept, 0.95 / 0.90 / 0.825 /
+    0.875 removed).  The default keeps the filter: the narrower orbit bands.
     """
     duration = 1.0 if quick else 4.0
     ramp = 1.0 if quick else 2.0
