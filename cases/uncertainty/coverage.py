@@ -81,7 +81,13 @@ def identify_seed(seed: int, quick: bool = True, cutoff: float = 1000.0,
     is raised by the deconvolution); the propagated intervals follow (delta-method width
     over scatter 0.92 / 0.94 / 1.17 / 1.28 for the 1 g and orbit modes kept, 1.02 / 1.01 /
     1.06 / 1.13 removed; coverage 0.875 / 0.90 / 0.85 / 0.95 kept, 0.95 / 0.90 / 0.825 /
-    0.875 removed).  The default keeps the filter: the narrower orbit bands.
+    0.875 removed).  Over 200 seeds the biases of the filter kept grow to -0.76 / -0.69 /
+    +0.64 / +0.09 and its delta-method coverage is 0.80 / 0.80 / 0.80 / 0.89 (widths 0.97 /
+    0.96 / 1.03 / 1.06); removed: biases -0.57 / -0.50 / -0.34 / -0.33, coverage 0.855 /
+    0.86 / 0.855 / 0.87 (Monte Carlo 0.85 / 0.85 / 0.84 / 0.84), widths 1.02-1.07.  The
+    remaining shortfall is that bias (the filter and the noise rounding the friction ramp
+    and the contact corner), not the width.  The default keeps the filter (narrower orbit
+    bands); ``deconvolve`` is the setting that covers.
     """
     duration = 1.0 if quick else 4.0
     ramp = 1.0 if quick else 2.0
