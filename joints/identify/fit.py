@@ -15,13 +15,18 @@ test mass is known; when it is not, ``y = F`` and the acceleration ``a`` is one 
 column, ``F = M a + f(x, v)`` (the mass is returned with its standard error).
 
 The final solve runs over every sample with the normal equations accumulated in chunks, so
-10^7 samples fit in memory and in about a second.  Standard errors come from the
-Gauss-Newton covariance ``s^2 (J^T J)^-1`` (``s^2`` the residual variance).  Because
+10^7 samples fit in memory and in about a second.  Standard errors come from a sandwich
+``H^-1 (meat) H^-1`` over all parameters, linear and nonlinear together, at the optimum.  The
+bread ``H`` is the full Hessian ``J^T J - sum_t r_t d^2 yhat_t / dp dp^T`` (half that of the
+residual sum of squares): where a law meets the measured map only approximately near a
+kink (a contact corner rounded by the instruments' filter), the residual is systematic where
+the basis bends in a gap or a ramp width, and the Gauss-Newton ``J^T J`` alone understates
+the scatter of those parameters and of the stiffnesses that trade with them.  The meat is
+``s^2 J^T J`` for independent residuals (``s^2`` the residual variance); because
 neighbouring samples of a test record are correlated (a filtered noise, an unmodelled
-periodic force), that formula can be too optimistic; the residual scores are therefore also
-summed over contiguous time blocks (a batch-means "sandwich" estimate,
-``(J^T J)^-1 (sum_b g_b g_b^T) (J^T J)^-1`` with ``g_b = J_b^T r_b``) and each parameter
-carries the larger of the two standard errors.
+periodic force), that can be too optimistic, so the residual scores are also summed over
+contiguous time blocks (batch means, ``sum_b g_b g_b^T`` with ``g_b = J_b^T r_b``) and each
+parameter carries the larger of the two standard errors.
 
 Bias that no standard error shows: noise on the regressors ``x``, ``v`` (errors in variables)
 shrinks the estimates by ``var(noise) / var(signal)`` -- 2.5e-5 at 0.5 % noise, negligible --
@@ -72,15 +77,24 @@ CHUNK = 1 << 18
 #: the nonlinear search runs on at most this many samples (evenly strided), the final
 #: linear solve and the covariance on all of them
 SEARCH_SAMPLES = 200_000
-#: contiguous time blocks for the batch-means standard errors; below MIN_BLOCK_SAMPLES per
-#: block only the Gauss-Newton (independent samples) formula is used.  Each parameter takes
+#: contiguous time blocks for the batch-means standard errors, of at least MIN_BLOCK_SAMPLES
+#: each (else only the independent-samples formula is used).  Each parameter takes
 #: the larger of the two, so the blocks can only widen an interval.  Over 16 seeded rig
 #: identifications of 2000 samples each (the boom study's quick joints), the Gauss-Newton
 #: formula alone gave 0.33-0.70 of the scatter of the estimates for the stiffnesses of a
 #: cubic and a bumper joint (filtered noise and the contact corner make the residuals
-#: correlated and uneven); with blocks of 100 samples 0.76-0.87
+#: correlated and uneven); with blocks of 100 samples 0.76-0.87.  Over 40 such seeds with
+#: the full-Hessian bread, 5, 10, 20 or 40 blocks gave the bumper joint's k, contact k and
+#: gap a scatter over reported std of 0.84-1.03 alike (the block length was not what their
+#: standard errors lacked); 40 blocks brought the cubic's k3 from 1.11 to 1.02
 N_BLOCKS = 20
 MIN_BLOCK_SAMPLES = 100
+#: a record too short for N_BLOCKS blocks of MIN_BLOCK_SAMPLES gets as many such blocks as it
+#: holds, down to this many (a record of 1742 samples, the boom study's quick joints after
+#: the anti-alias filter is removed and the edges trimmed, fell back to the independent-
+#: samples formula: its bumper joint's gap and stiffnesses then scattered 1.6-1.8x their
+#: standard errors over 30 seeds; 17 blocks of 102 samples: 0.88-0.90)
+MIN_BLOCKS = 10
 #: from this many samples per block the normal equations themselves are summed block by
 #: block (the values' rounding depends on that order, so it is kept apart from the above)
 VALUE_BLOCK_SAMPLES = 500
@@ -108,8 +122,8 @@ class SurfaceFit:
     cond : float           condition number of the column-scaled Jacobian
     success : bool
     message : str          what was done and anything to watch (held parameters, ...)
-    std_method : str       "blocks" (batch means over time blocks, or Gauss-Newton when
-                           larger) or "iid" (Gauss-Newton, independent residuals)
+    std_method : str       "blocks" (batch means over time blocks, or the independent-
+                           residual sandwich when larger) or "iid" (independent residuals)
     method : str           "samples" (raw samples) or "cells" (cell means of a map)
     nfev : int             evaluations of the projected residual in the nonlinear search
     """
@@ -335,6 +349,50 @@ class _Design:
             bp = self.basis(dataclasses.replace(t, **{q.name: hi}), x, v)
             bm = self.basis(dataclasses.replace(t, **{q.name: lo}), x, v)
             out.append((bp - bm) / (hi - lo))
+        return out
+
+    def curvature(self, terms: Sequence[Term], x: Array, v: Array, beta_full: Array
+                  ) -> dict[tuple[int, int], Array]:
+        """``d^2 (basis . beta) / d theta_q d theta_q'`` per pair of nonlinear parameters of
+        one term (``q <= q'``), by central differences with the steps of
+        :meth:`derivative_columns`; ``beta_full`` holds every linear column (held ones 0).
+        """
+        out: dict[tuple[int, int], Array] = {}
+        nls = self.nonlinear
+
+        def steps(i: int) -> tuple[float, float]:
+            q = nls[i]
+            t = terms[q.term]
+            th = getattr(t, q.name)
+            h = 1e-3 * q.scale
+            lo = max(th - h, 0.0) if q.name in t.NONNEGATIVE else th - h
+            return lo, th + h
+
+        def force(term_i: int, values: dict[str, float]) -> Array:
+            t = dataclasses.replace(terms[term_i], **values)
+            b = beta_full[self.offsets[term_i]:self.offsets[term_i + 1]]
+            return _matvec(self.basis(t, x, v), b)
+
+        for i, q in enumerate(nls):
+            lo, hi = steps(i)
+            th = getattr(terms[q.term], q.name)
+            hp, hm = hi - th, th - lo
+            if hm < 0.5 * hp:
+                # at (or next to) its bound at 0: a forward stencil th, th + h, th + 2 h
+                f0, f1, f2 = (force(q.term, {q.name: th + m * hp}) for m in (0, 1, 2))
+                out[(i, i)] = (f2 - 2.0 * f1 + f0) / (hp * hp)
+            else:
+                # unequal steps where the lower one is clipped at 0
+                fp, f0, fm = (force(q.term, {q.name: val}) for val in (hi, th, lo))
+                out[(i, i)] = 2.0 * (hm * fp - (hp + hm) * f0 + hp * fm) / (hp * hm * (hp + hm))
+            for j in range(i + 1, len(nls)):
+                qj = nls[j]
+                if qj.term != q.term:
+                    continue
+                lo2, hi2 = steps(j)
+                f_pp, f_pm, f_mp, f_mm = (force(q.term, {q.name: a, qj.name: b})
+                                          for a, b in ((hi, hi2), (hi, lo2), (lo, hi2), (lo, lo2)))
+                out[(i, j)] = (f_pp - f_pm - f_mp + f_mm) / ((hi - lo) * (hi2 - lo2))
         return out
 
     def basis(self, term: Term, x: Array, v: Array) -> Array:
@@ -581,6 +639,60 @@ def _solve_scaled(G: Array, b: Array, labels: Sequence[str]) -> tuple[Array, Arr
     return beta, Ginv_s / np.outer(d, d), cond
 
 
+def _full_hessian_inverse(design: _Design, terms: Sequence[Term], x: Array, v: Array,
+                          y: Array, a: Array | None, w: Array | None, chunk: int, beta: Array,
+                          ZZ: Array, Zy: Array, JJ: Array) -> Array | None:
+    """Inverse of the full Hessian ``J^T J - sum_t r_t d^2 yhat_t / dp dp^T`` (half of the
+    residual sum of squares' Hessian) over the linear and nonlinear parameters.
+
+    The Gauss-Newton ``J^T J`` drops the second term, which vanishes when the residual is
+    noise independent of the model's curvature.  Where the law meets the measured map only
+    approximately (a contact corner or a friction ramp rounded by the instruments' filter
+    more than by their noise), the residual is systematic exactly where the basis bends in
+    its nonlinear parameters (a gap, a ramp width), the second term is not small, and the
+    Gauss-Newton bread understates the estimates' scatter (measured: a bumper joint's gap and
+    stiffnesses scattered 1.6-2x their sandwich standard errors over seeded rig records; with
+    the full Hessian 0.9-1.1x).  Its pieces: ``sum r dA_i / d theta_q`` (the linear columns'
+    derivatives, already in the normal-equation sums) and ``sum r (d^2 A / d theta^2) beta``
+    (one more pass over the samples).  None when the full Hessian is not positive definite
+    (a kink so sharp that its curvature is not resolved): the Gauss-Newton bread stands.
+    """
+    P = int(design.active.sum())
+    nls = design.nonlinear
+    Q = len(nls)
+    zr = Zy - ZZ[:, :P] @ beta  # Z^T r: the gradient of every column of Z
+    C = np.zeros((P + Q, P + Q))
+    col = P
+    for i, q in enumerate(nls):
+        width = design.widths[q.term]
+        act = design.linear_active(q)
+        C[design.linear_index(q), P + i] = zr[col:col + width][act]
+        col += width
+    beta_full = np.zeros(design.active.size)
+    beta_full[design.active] = beta
+    curv = np.zeros((Q, Q))
+    for c0 in range(0, x.size, chunk):
+        s = slice(c0, min(c0 + chunk, x.size))
+        xc, vc = x[s], v[s]
+        r = y[s] - _matvec(design.columns(terms, xc, vc, None if a is None else a[s]), beta)
+        if w is not None:
+            r = r * w[s]
+        for (i, j), d2 in design.curvature(terms, xc, vc, beta_full).items():
+            curv[i, j] += float(r @ d2)
+    curv = np.triu(curv) + np.triu(curv, 1).T
+    C[P:, P:] = curv
+    C = np.triu(C) + np.triu(C, 1).T
+    H = JJ - C
+    d = np.sqrt(np.diag(JJ))
+    Hs = H / np.outer(d, d)
+    if not np.all(np.isfinite(Hs)):
+        return None
+    ev, evec = np.linalg.eigh(0.5 * (Hs + Hs.T))
+    if not ev[0] > 1e-12 * ev[-1]:
+        return None
+    return cast(Array, ((evec / ev) @ evec.T) / np.outer(d, d))
+
+
 def _final(design: _Design, theta: Array, x: Array, v: Array, y: Array, a: Array | None,
            w: Array | None, chunk: int, blocks: bool, labels: list[str]) -> dict[str, Any]:
     terms = design.with_theta(theta)
@@ -589,9 +701,10 @@ def _final(design: _Design, theta: Array, x: Array, v: Array, y: Array, a: Array
     y_shift = float(y[: min(n, 10_000)].mean())
     S = _accumulate(design, terms, x, v, y, a, w, n_blocks, chunk, y_shift)
     S_cov = S
-    if n_blocks == 1 and blocks and n >= N_BLOCKS * MIN_BLOCK_SAMPLES:
+    n_cov = min(N_BLOCKS, n // MIN_BLOCK_SAMPLES)
+    if n_blocks == 1 and blocks and n_cov >= MIN_BLOCKS:
         # a short record: the block scores come from a second pass, the values from the first
-        S_cov = _accumulate(design, terms, x, v, y, a, w, N_BLOCKS, chunk, y_shift)
+        S_cov = _accumulate(design, terms, x, v, y, a, w, n_cov, chunk, y_shift)
     # the block lists are never empty, so each sum is an array
     ZZ, Zy = cast(Array, sum(S.ZZ)), cast(Array, sum(S.Zy))
     P = int(design.active.sum())
@@ -628,7 +741,11 @@ def _final(design: _Design, theta: Array, x: Array, v: Array, y: Array, a: Array
         JJinv, cond = Ginv, cond_lin
     # residual variance per sample (per unit weight for count-weighted cell means)
     s2 = rss / max(x.size - (P + Q), 1)
-    cov_iid = s2 * JJinv
+    # the sandwich's bread: the full Hessian where there are nonlinear parameters
+    Hfull = _full_hessian_inverse(design, terms, x, v, y, a, w, chunk, beta, ZZ, Zy, JJ) \
+        if Q else None
+    Hinv = JJinv if Hfull is None else Hfull
+    cov_iid = s2 * JJinv if Hfull is None else s2 * (Hfull @ JJ @ Hfull)
     cov = cov_iid
     method = "iid"
     if len(S_cov.ZZ) > 1:
@@ -637,7 +754,7 @@ def _final(design: _Design, theta: Array, x: Array, v: Array, y: Array, a: Array
                                                                              strict=True)])
         g -= g.mean(axis=0)  # the block scores sum to ~0 at the optimum; centre exactly
         meat = g.T @ g * nb / (nb - 1)
-        cov_blocks = JJinv @ meat @ JJinv
+        cov_blocks = Hinv @ meat @ Hinv
         # the larger standard error of the two, with the correlations of the block estimate
         sd = np.sqrt(np.maximum(np.diag(cov_iid), np.diag(cov_blocks)))
         db = np.sqrt(np.clip(np.diag(cov_blocks), 1e-300, None))
