@@ -369,7 +369,7 @@ class _Design:
             return lo, th + h
 
         def force(term_i: int, values: dict[str, float]) -> Array:
-            t = dataclasses.replace(terms[term_i], **values)
+            t = terms[term_i].replace(**values)
             b = beta_full[self.offsets[term_i]:self.offsets[term_i + 1]]
             return _matvec(self.basis(t, x, v), b)
 

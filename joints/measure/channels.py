@@ -689,7 +689,7 @@ def band_derivatives(x: ArrayLike, dt: float, f_cut: float, f_deriv: float, star
     c = c[:, 0]
     # the weight is 0 from 2 f_cut on: only the first K coefficients carry the signal
     K = min(m, int(math.ceil(4.0 * f_cut * m * dt)) + 1)
-    theta = np.arange(K) * (math.pi / m)
+    theta = np.arange(K, dtype=float) * (math.pi / m)
     out = []
     for k, s in zip((1, 2), st, strict=True):
         cc = _savgol_centre(s.window, s.polyorder, k, dt)
@@ -742,15 +742,15 @@ def dominant_frequency(y: ArrayLike, dt: float) -> float:
     if p.size < 5:
         raise InputError(f"y is too short ({n} samples) to find a dominant frequency")
     p[:3] = 0.0
-    k = int(np.argmax(p))
-    if p[k] <= 0:
+    kp = int(np.argmax(p))
+    if p[kp] <= 0:
         raise InputError("y has no oscillation to find a dominant frequency in")
     shift = 0.0
-    if 0 < k < p.size - 1 and p[k - 1] > 0 and p[k + 1] > 0:
-        a, b, c = np.log(p[k - 1]), np.log(p[k]), np.log(p[k + 1])
+    if 0 < kp < p.size - 1 and p[kp - 1] > 0 and p[kp + 1] > 0:
+        a, b, c = np.log(p[kp - 1]), np.log(p[kp]), np.log(p[kp + 1])
         denom = a - 2 * b + c
         shift = 0.5 * (a - c) / denom if denom < 0 else 0.0
-    return float((k + shift) / (nfft * dt))
+    return float((kp + shift) / (nfft * dt))
 
 
 def uniform_dt(t: ArrayLike, source: str = "record") -> float:
