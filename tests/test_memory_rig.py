@@ -217,10 +217,11 @@ def test_iwan_joint_identified_on_the_rig(seed):
 
 
 @pytest.mark.slow
-def test_bouc_wen_joint_identified_on_the_rig():
+@pytest.mark.parametrize("seed", [1, 2, 3, 4, 5])
+def test_bouc_wen_joint_identified_on_the_rig(seed):
     """A Bouc-Wen joint: --terms auto picks bouc_wen; alpha within MEMORY_PARAM_REL, beta gamma,
     beta delta and nu within MEMORY_SHAPE_REL; another drive within MEMORY_PREDICT_NRMSE."""
-    _check("bouc_wen", 1)
+    _check("bouc_wen", seed)
 
 
 @pytest.mark.slow
