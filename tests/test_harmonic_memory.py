@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from joints.laws.base import MemoryLawError
-from joints.laws.memory import BoucWen, Iwan, Jenkins, Maxwell
+from joints.laws.memory import BoucWen, Iwan, Jenkins, Maxwell, MemoryTerm
 from joints.laws.periodic import periodic_force
 from joints.laws.surface import Surface
 from joints.laws.terms import Cubic, Linear
@@ -65,7 +65,8 @@ def test_periodic_jenkins_is_the_play_operator_loop():
 def test_a_law_of_several_smooth_states_is_refused_with_the_reason():
     with pytest.raises(MemoryLawError, match="two_states.*simulate"):
         # a law of two states that is not a slider array (none such is registered)
-        periodic_force((SimpleNamespace(type="two_states", N_STATES=2),), TAU * 0, TAU * 0, 0.1)
+        MemoryTerm.periodic(SimpleNamespace(type="two_states", N_STATES=2),  # type: ignore[arg-type]
+                            TAU * 0, TAU * 0, 0.1)
 
 
 @pytest.mark.parametrize("term, a0, a1, drop", [

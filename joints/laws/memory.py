@@ -49,6 +49,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from joints.errors import InputError
+from joints.laws import periodic
 from joints.laws.base import EffectInfo, MemoryLawError, Term, _arr
 
 Array = NDArray[np.float64]
@@ -75,6 +76,18 @@ class MemoryTerm(Term):
 
     def _slope(self) -> float:
         raise NotImplementedError
+
+    def periodic(self, x: Array, v: Array, period: float) -> tuple[Array, Array, Array]:
+        """Force [N] over one period of the samples ``x`` [m], ``v`` [m/s] (period [s]) and
+        its sensitivities: ``dfdx`` (Nt, Nt) [N/m], the diagonal of ``dfdv`` (Nt,) [N s/m]
+        (:mod:`joints.laws.periodic`, harmonic balance).  A law of one smooth state by RK4 of
+        its ``state_rate`` over the period; sliders and Maxwell exactly (their classes)."""
+        if self.N_STATES != 1:
+            raise MemoryLawError(
+                f"{self.type} term: harmonic balance evaluates slider arrays, maxwell and laws "
+                "of one smooth state over a period; simulate this law, or use its describing "
+                "function")
+        return periodic.one_state(self, x, v, period)
 
     def dfdx(self, x: ArrayLike, v: ArrayLike) -> Array:
         """Initial loading slope [N/m]: the tangent of a small motion from rest."""
@@ -207,6 +220,11 @@ class Maxwell(MemoryTerm):
     def rate_bound(self, d_ref: float, w_ref: float) -> float:
         return self.k / self.c if self._active() else 0.0
 
+    def periodic(self, x: Array, v: Array, period: float) -> tuple[Array, Array, Array]:
+        """Exact per harmonic (:func:`joints.laws.periodic.maxwell`)."""
+        f, kx = periodic.maxwell(self.k, self.c, x, period)
+        return f, kx, np.zeros(x.size)
+
     def secant(self, amplitude: float, omega: float) -> tuple[float, float]:
         """Periodic steady state: ``k_eq = k (w tau)^2 / (1 + (w tau)^2)``,
         ``c_eq = c / (1 + (w tau)^2)``."""
@@ -324,6 +342,11 @@ class Jenkins(MemoryTerm):
     def slip_limits(self) -> Array:
         """``(fs,)``: the spring force where the slider slips [N]."""
         return np.array([self.fs])
+
+    def periodic(self, x: Array, v: Array, period: float) -> tuple[Array, Array, Array]:
+        """Exact on the path linear between samples (:func:`joints.laws.periodic.sliders`)."""
+        f, kx = periodic.sliders(np.array([self.k]), np.array([self.fs]), x)
+        return f, kx, np.zeros(x.size)
 
     def secant(self, amplitude: float, omega: float) -> tuple[float, float]:
         return jenkins_secant(self.k, self.fs, amplitude, omega)
@@ -498,6 +521,13 @@ class Iwan(MemoryTerm):
     def static_state(self, x: ArrayLike) -> Array:
         k, f = self.elements()
         return np.clip(k * _arr(x)[..., None], -f, f)
+
+    def periodic(self, x: Array, v: Array, period: float) -> tuple[Array, Array, Array]:
+        """Exact on the path linear between samples: its Jenkins elements
+        (:func:`joints.laws.periodic.sliders`)."""
+        k, fs = self.elements()
+        f, kx = periodic.sliders(np.asarray(k, float), np.asarray(fs, float), x)
+        return f, kx, np.zeros(x.size)
 
     def secant(self, amplitude: float, omega: float) -> tuple[float, float]:
         """Exact describing function of the discretised law: the sum over its elements."""

@@ -41,12 +41,15 @@ Examples
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 from numpy.typing import NDArray
 
-from joints.laws.base import MemoryLawError, Term
-from joints.laws.memory import Iwan, Jenkins, Maxwell
+from joints.laws.base import Term
+
+if TYPE_CHECKING:
+    from joints.laws.memory import MemoryTerm
 
 Array = NDArray[np.float64]
 #: periods the slider states are carried round at most before they must repeat
@@ -77,7 +80,7 @@ def periodic_force(terms: Sequence[Term], x: Array, v: Array, period: float
     Raises
     ------
     MemoryLawError
-        For a law with states that has no periodic evaluation here (``bouc_wen``).
+        For a law with several states that is not a slider array (its ``periodic``).
     """
     x = np.asarray(x, float)
     v = np.asarray(v, float)
@@ -91,33 +94,16 @@ def periodic_force(terms: Sequence[Term], x: Array, v: Array, period: float
             f += t.force(x, v)
             kx[diag, diag] += t.dfdx(x, v)
             kv[diag, diag] += t.dfdv(x, v)
-        elif isinstance(t, Jenkins):
-            fj, kj = _sliders(np.array([t.k]), np.array([t.fs]), x)
-            f += fj
-            kx += kj
-        elif isinstance(t, Iwan):
-            k, fs = t.elements()
-            fj, kj = _sliders(np.asarray(k, float), np.asarray(fs, float), x)
-            f += fj
-            kx += kj
-        elif isinstance(t, Maxwell):
-            fj, kj = _maxwell(t.k, t.c, x, period)
-            f += fj
-            kx += kj
-        elif t.N_STATES == 1:
-            fj, kj, vj = _one_state(t, x, v, period)
+        else:
+            # the law's own periodic evaluation (joints.laws.memory: MemoryTerm.periodic)
+            fj, kj, vj = cast("MemoryTerm", t).periodic(x, v, period)
             f += fj
             kx += kj
             kv[diag, diag] += vj
-        else:
-            raise MemoryLawError(
-                f"{t.type} term: harmonic balance evaluates jenkins, iwan, maxwell and laws "
-                "of one smooth state over a period; simulate this law, or use its describing "
-                "function")
     return f, kx, kv
 
 
-def _one_state(t: Term, x: Array, v: Array, period: float) -> tuple[Array, Array, Array]:
+def one_state(t: Term, x: Array, v: Array, period: float) -> tuple[Array, Array, Array]:
     """A law of one smooth internal state (``bouc_wen``) on the path linear between samples.
 
     Each interval's map ``z_{n+1} = Phi(z_n, x_n, x_{n+1})`` is RK4 in time (``SUBSTEPS``
@@ -186,12 +172,11 @@ def _one_state(t: Term, x: Array, v: Array, period: float) -> tuple[Array, Array
 
     # a first guess of the rest state; where the cycle does not fix it, the convention
     zmax = float(getattr(t, "z_max", np.inf))
-    zc, contracts, (nxt, pz, pa, pb) = periodic_states(
+    zc, contracts, (_, pz, pa, pb) = periodic_states(
         float(np.clip(alpha * mean, -0.999 * zmax, 0.999 * zmax)))
     if not contracts:
-        zc, contracts, (nxt, pz, pa, pb) = periodic_states(
+        zc, contracts, (_, pz, pa, pb) = periodic_states(
             float(np.asarray(t.static_state(mean)).ravel()[0]))
-    zs = np.append(zc, zc[0])
     # sensitivities with the start fixed: s_{n+1} = pz s_n + pa e_n + pb e_{n+1}
     s0 = np.zeros((nt + 1, nt))
     cum = np.ones(nt + 1)
@@ -203,7 +188,7 @@ def _one_state(t: Term, x: Array, v: Array, period: float) -> tuple[Array, Array
     sens = s0[:nt]
     if contracts:
         sens = sens + cum[:nt, None] * (s0[nt] / (1.0 - cum[nt]))[None, :]
-    z = zs[:nt, None]
+    z = zc[:, None]
     hv = 1e-7 * max(float(np.max(np.abs(v))), 1e-12)
     f = t.force_state(x, v, z)
     fz = (t.force_state(x, v, z + hz) - t.force_state(x, v, z - hz)) / (2 * hz)
@@ -214,7 +199,7 @@ def _one_state(t: Term, x: Array, v: Array, period: float) -> tuple[Array, Array
     return f, kx, fv
 
 
-def _sliders(k: Array, fs: Array, x: Array) -> tuple[Array, Array]:
+def sliders(k: Array, fs: Array, x: Array) -> tuple[Array, Array]:
     """Spring forces of Jenkins elements ``(k_i, fs_i)`` on the periodic path ``x``, summed."""
     nt, ne = x.size, k.size
     mean = float(np.mean(x))
@@ -236,8 +221,7 @@ def _sliders(k: Array, fs: Array, x: Array) -> tuple[Array, Array]:
             if over.any():
                 z = np.where(over, np.clip(z, -fs, fs), z)
                 last = np.where(over, (n + 1) % nt, last)
-        if np.array_equal(z, start) or np.allclose(z, start, rtol=0.0,
-                                                   atol=1e-12 * max(float(fs.max()), 1e-300)):
+        if np.allclose(z, start, rtol=0.0, atol=1e-12 * max(float(fs.max()), 1e-300)):
             break
     f = zs.sum(axis=1)
     kx = np.zeros((nt, nt))
@@ -254,7 +238,7 @@ def _sliders(k: Array, fs: Array, x: Array) -> tuple[Array, Array]:
     return f, kx
 
 
-def _maxwell(k: float, c: float, x: Array, period: float) -> tuple[Array, Array]:
+def maxwell(k: float, c: float, x: Array, period: float) -> tuple[Array, Array]:
     """Periodic Maxwell force ``z`` on the trigonometric interpolant of ``x``, and its map."""
     nt = x.size
     h = np.fft.rfftfreq(nt, d=1.0 / nt)              # harmonic numbers 0 .. nt/2
