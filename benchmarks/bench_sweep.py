@@ -7,7 +7,7 @@
 
 Usage::
 
-    python benchmarks/bench_sweep.py [--draws 1000] [--points 200] [--workers 2]
+    python benchmarks/bench_sweep.py [--draws 1000] [--points 200] [--workers 2] [--repeats 2]
 
 The machine may be shared: the script also prints the CPU time of this process and the
 load average, so that a slow run can be told from a slow machine.
@@ -26,7 +26,7 @@ from cases.boom import identify_joints
 from joints.io.files import write_text
 from structure.boomfile import load_boom
 from structure.sweep.results import staged, write_results
-from structure.sweep.run import mapper, run_sweep
+from structure.sweep.run import dask_map, mapper, run_sweep
 from structure.sweep.spec import load_sweep
 from structure.uncertainty import monte_carlo
 from structure.uncertainty.outputs import modal_outputs
@@ -65,6 +65,7 @@ def main() -> None:
     ap.add_argument("--draws", type=int, default=1000)
     ap.add_argument("--points", type=int, default=200)
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--repeats", type=int, default=2, help="runs of the sweep per worker count")
     args = ap.parse_args()
     print(f"cpus {os.cpu_count()}, load average at start {os.getloadavg()[0]:.2f}")
     with tempfile.TemporaryDirectory() as tmp:
@@ -88,7 +89,7 @@ def main() -> None:
         write_text(folder / "boom.toml", boom_toml())
         sweep = "\n".join([
             "[sweep]", 'boom = "boom.toml"', 'state = "orbit"', "",
-            "[sweep.analysis]", 'name = "simulate"', "t_end = 30.0", "output_interval = 0.001",
+            "[sweep.analysis]", 'name = "simulate"', "t_end = 45.0", "output_interval = 0.001",
             'excitation = {kind = "sine", node = 5, amp = 2.0, freq = 8.0}', "",
             "[[sweep.parameter]]", 'name = "analysis.excitation.amp"',
             f"range = [0.5, 5.0, {args.points}]", ""])
@@ -102,17 +103,43 @@ def main() -> None:
         _, t_point, c_point = _clock(lambda: evaluate(spec.boom, "simulate", opts))
         print(f"time-response point: {t_point:.3f} s wall, {c_point:.3f} s CPU each "
               "(target >= 0.2 s)")
-        runs = {}
-        for n in (1, args.workers):
+        dask_map(abs, [1], workers=2)  # Dask's own imports, outside the timings
+        runs: dict[int, float] = {}
+        for n in [1, args.workers] * args.repeats:  # interleaved, the least of each kept
             outcomes, wall, _ = _clock(lambda n=n: run_sweep(spec, workers=n))
-            runs[n] = wall
+            runs[n] = min(wall, runs.get(n, wall))
             failed = sum(o.outputs is None for o in outcomes)
             print(f"  {args.points} points on {n} worker(s): {wall:.1f} s ({failed} failed); "
                   f"load {os.getloadavg()[0]:.2f}")
         with staged(folder / "out") as o:
             write_results(spec, outcomes, o, figures=False)
+        print(f"  each point on 1 worker: {runs[1] / args.points:.3f} s on average "
+              "(target >= 0.2 s)")
         print(f"speed-up with {args.workers} workers: {runs[1] / runs[args.workers]:.2f}x "
               "(target >= 1.7x)")
+        ceiling = machine_ceiling(args.workers)
+        print(f"  this machine's own ratio for {args.workers} pure-CPU processes against one: "
+              f"{ceiling:.2f}x (the most any scheduler can reach here; a shared or "
+              "oversubscribed host gives less than the worker count)")
+
+
+def _spin(n: int) -> float:
+    t = time.perf_counter()
+    s = 0
+    for i in range(n):
+        s += i
+    return time.perf_counter() - t
+
+
+def machine_ceiling(workers: int, n: int = 10_000_000) -> float:
+    """The throughput ratio of ``workers`` concurrent CPU-bound processes against one."""
+    import multiprocessing
+
+    ctx = multiprocessing.get_context("fork")
+    one = min(_spin(n) for _ in range(2))
+    with ctx.Pool(workers) as pool:
+        many = max(pool.map(_spin, [n] * workers))
+    return workers * one / many
 
 
 if __name__ == "__main__":

@@ -40,7 +40,7 @@ ENV_SCHEDULER = "FORCESTATE_SCHEDULER"
 LOCAL = ("processes", "threads")
 #: evaluations per task at most, and tasks per worker at least (load balance)
 MAX_CHUNK = 25
-TASKS_PER_WORKER = 4
+TASKS_PER_WORKER = 16
 
 
 @dataclass(frozen=True, eq=False)
@@ -150,6 +150,10 @@ def dask_map(fn: Callable[[Any], Any], items: Sequence[Any], *, client: Any = No
     n = workers or os.cpu_count() or 1
     delayed = [dask.delayed(fn, pure=False)(x) for x in items]
     kw: dict[str, Any] = {"scheduler": "sync"} if n == 1 else {"scheduler": local, "num_workers": n}
+    if n > 1 and local == "processes":
+        # the items are chunks already: Dask's process pool would batch six of them per
+        # submission (its default), which leaves one worker idle while another runs six
+        kw["chunksize"] = 1
     # fork where there is one: the workers start at once with everything imported, and a
     # script without a __main__ guard still works (spawn re-runs the main module)
     context = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
