@@ -55,9 +55,9 @@ def main() -> None:
     ap.add_argument("--full", action="store_true", help="the study's full records (4 s), not 1 s")
     ap.add_argument("--cutoff", type=float, default=1000.0,
                     help="anti-alias filter of the instruments [Hz] (the study's: 1000)")
-    ap.add_argument("--remove-filter", action="store_true",
-                    help="declare the anti-alias filter and remove it before the fits (orbit "
-                         "modes scatter more that way: see cases.uncertainty.coverage)")
+    ap.add_argument("--keep-filter", dest="remove_filter", action="store_false",
+                    help="leave the anti-alias filter in the records (the study declares it "
+                         "and removes it before the fits: see cases.uncertainty.coverage)")
     ap.add_argument("--assess", action="store_true", help="only assess the file")
     args = ap.parse_args()
     if not args.assess:

@@ -44,7 +44,9 @@ from cases.study import Progress, say
 from joints.identify.pipeline import identify
 from joints.io.files import write_json, write_text
 from joints.io.jointfile import save_joint
-from joints.measure.instruments import paper_instruments
+from joints.io.record import Record
+from joints.measure.calibration import Calibration, nominal_calibration
+from joints.measure.instruments import Instruments, paper_instruments
 from joints.plots.linearization import plot_static_states, plot_tangent_planes
 from joints.plots.maps import plot_projection, plot_surface, save_png
 from joints.rig import Bumpers, CubicSpring, Friction, Rig, run_rig
@@ -95,6 +97,20 @@ IMPULSE = {"area": 0.05, "t0": 0.01, "width": 0.002}
 
 
 # -- 1. joints from the virtual rig -----------------------------------------------------------
+def declared_chain(record: Record, inst: Instruments) -> Calibration:
+    """The rig's instrument chain as its lab declares it, for :func:`identify` to undo.
+
+    The channels are synchronous with unit gains (``paper_instruments`` with no delay and
+    no gain error), behind the instruments' anti-alias filter, which is declared so that
+    identification removes it.  Kept, the filter rounds the contact corner and the
+    stiffening spring's curve and biases their stiffnesses by a few tenths of their standard
+    error, and the propagated intervals of the modes cover the truth less often than they
+    say (:mod:`cases.uncertainty.coverage`).
+    """
+    chans = [c for c in ("force", "x", "v", "a") if getattr(record, c) is not None]
+    return nominal_calibration(chans, antialias=inst.x.filter)
+
+
 def identify_joints(out: Path, quick: bool, progress: Progress = None) -> dict[str, Any]:
     """Run the rig for each joint, identify it, write ``joints/<name>.json``; returns facts."""
     duration = 1.0 if quick else 4.0
@@ -107,7 +123,8 @@ def identify_joints(out: Path, quick: bool, progress: Progress = None) -> dict[s
         inst = paper_instruments(RIG_SEED + i, max_delay=0.0, gain_error=0.0)
         run = run_rig(rig, RampedSine(amplitude=spec["drive"], frequency=20.0, ramp_period=ramp),
                       inst, fs=RIG_FS, duration=duration, seed=RIG_SEED + 100 + i)
-        ident = identify(run.record, mass=RIG_MASS, terms=spec["terms"], grid=grid)
+        ident = identify(run.record, mass=RIG_MASS, terms=spec["terms"], grid=grid,
+                         calibration=declared_chain(run.record, inst), refine_delay=False)
         save_joint(ident.joint, out / "joints" / f"{name}.json")
         rec = run.record
         facts[name] = {"ident": ident, "truth": run.truth.surface, "title": spec["title"],

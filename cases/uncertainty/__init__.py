@@ -344,7 +344,8 @@ def _report(s: dict[str, Any], delta: Any, mc: Any, resp: dict[str, Any]) -> str
                  f"{1e3 * lo:.4g} .. {1e3 * hi:.4g} |")
     L += ["", "![response](response_bands.png)", "",
           "## Limits", "",
-          "The bands carry the random error of the identification only. A bias of the "
-          "identification (the rig's filters and noise at a friction step or a contact corner, "
-          "see the coverage check in the product's notes) is not in them.", ""]
+          "The bands carry the random error of the identification only. The rig's "
+          "anti-alias filter is declared and removed before the fits; a bias that remains (the "
+          "noise on x and v at a friction step or a contact corner: "
+          "`benchmarks/coverage_uncertainty.py` measures it over seeds) is not in them.", ""]
     return "\n".join(L) + "\n"

@@ -29,12 +29,12 @@ from cases.boom import (
     TUBE_C,
     TUBE_K,
     G,
+    declared_chain,
 )
 from joints.identify.pipeline import identify
 from joints.io.jointfile import ParameterCovariance
 from joints.laws.surface import Surface
 from joints.laws.terms import Linear
-from joints.measure.calibration import nominal_calibration
 from joints.measure.instruments import paper_instruments
 from joints.rig import Rig, run_rig
 from joints.rig.drives import RampedSine
@@ -62,7 +62,7 @@ def build_boom(laws: dict[str, Surface]) -> Boom:
 
 
 def identify_seed(seed: int, quick: bool = True, cutoff: float = 1000.0,
-                  deconvolve: bool = False
+                  deconvolve: bool = True
                   ) -> tuple[dict[str, Surface], dict[str, ParameterCovariance], dict[str, Surface]]:
     """The three joints identified from rig records of one seed: laws, covariances, truths.
 
@@ -86,8 +86,8 @@ def identify_seed(seed: int, quick: bool = True, cutoff: float = 1000.0,
     0.96 / 1.03 / 1.06); removed: biases -0.57 / -0.50 / -0.34 / -0.33, coverage 0.855 /
     0.86 / 0.855 / 0.87 (Monte Carlo 0.85 / 0.85 / 0.84 / 0.84), widths 1.02-1.07.  The
     remaining shortfall is that bias (the filter and the noise rounding the friction ramp
-    and the contact corner), not the width.  The default keeps the filter (narrower orbit
-    bands); ``deconvolve`` is the setting that covers.
+    and the contact corner), not the width.  ``deconvolve`` is the default, as in the boom
+    study (:func:`cases.boom.declared_chain`): it is the setting that covers.
     """
     duration = 1.0 if quick else 4.0
     ramp = 1.0 if quick else 2.0
@@ -99,10 +99,7 @@ def identify_seed(seed: int, quick: bool = True, cutoff: float = 1000.0,
                                  cutoff=cutoff)
         run = run_rig(rig, RampedSine(amplitude=spec["drive"], frequency=20.0, ramp_period=ramp),
                       inst, fs=RIG_FS, duration=duration, seed=200_000 + 10 * seed + i)
-        cal = None
-        if deconvolve:
-            chans = [c for c in ("force", "x", "v", "a") if getattr(run.record, c) is not None]
-            cal = nominal_calibration(chans, antialias=inst.x.filter)
+        cal = declared_chain(run.record, inst) if deconvolve else None
         ident = identify(run.record, mass=RIG_MASS, terms=spec["terms"], grid=grid,
                          fit_cells=False, calibration=cal, refine_delay=False)
         assert ident.joint.surface is not None and ident.joint.covariance is not None
@@ -154,7 +151,7 @@ def parameter_table(laws: dict[str, Surface], covs: dict[str, ParameterCovarianc
 
 
 def run_seed(seed: int, quick: bool = True, mc_draws: int = 0,
-             cutoff: float = 1000.0, deconvolve: bool = False) -> SeedResult:
+             cutoff: float = 1000.0, deconvolve: bool = True) -> SeedResult:
     """Identify, propagate, and return the intervals of :data:`OUTPUTS` for one seed."""
     laws, covs, truths = identify_seed(seed, quick, cutoff, deconvolve)
     boom = build_boom(laws)
