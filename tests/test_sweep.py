@@ -267,3 +267,15 @@ def test_parquet_table_matches_the_csv_when_pyarrow_is_there(folder):
     rows = _rows(folder / "out" / "results.csv")
     assert tab["value"] == [float(r["value"]) for r in rows]
     assert tab["output"] == [r["output"] for r in rows]
+
+
+def test_sweep_figure_axes_carry_units():
+    from structure.sweep.results import axis_label
+
+    assert axis_label("earth.mode[1].frequency") == "earth.mode[1].frequency [Hz]"
+    assert axis_label("link[2].coulomb.fc") == "link[2].coulomb.fc [N]"   # from the registry
+    assert axis_label("link[1].cubic.k3") == "link[1].cubic.k3 [N/m^3]"
+    assert axis_label("link[1].force.peak") == "link[1].force.peak [N]"
+    assert axis_label("x[3].peak") == "x[3].peak [m]"
+    assert axis_label("gravity.offload") == "gravity.offload [-]"
+    assert axis_label("something.unknown") == "something.unknown"

@@ -94,6 +94,33 @@ def _slug(name: str) -> str:
     return re.sub(r"[^A-Za-z0-9]+", "_", name).strip("_")
 
 
+#: units of the outputs and swept fields by the last part of their names
+_UNITS = {"frequency": "Hz", "peak_frequency": "Hz", "damping_ratio": "-", "x0": "m", "k": "N/m",
+          "c": "N s/m", "peak": "m", "rms": "m", "peak_amplitude": "m", "offload": "-",
+          "g": "m/s^2", "mass": "kg", "base_mass": "kg", "amp": "N", "freq": "Hz",
+          "t_end": "s", "force": "N"}
+
+
+def axis_label(name: str) -> str:
+    """An output's or a swept field's name with its unit, as ``mode[1].frequency [Hz]``.
+
+    A link parameter (``link[j].TYPE.PARAM``) takes its law's unit from the registry; a
+    name whose unit is not known is returned as it is.
+    """
+    parts = name.split(".")
+    unit = None
+    if name.startswith("link[") and len(parts) == 3 and parts[1] == "force":
+        unit = "N"
+    elif name.startswith("link[") and len(parts) == 3:
+        from joints.laws.base import TERM_TYPES
+
+        cls = TERM_TYPES.get(parts[1])
+        unit = cls.UNITS.get(parts[2]) if cls is not None else _UNITS.get(parts[2])
+    if unit is None:
+        unit = _UNITS.get(parts[-1])
+    return f"{name} [{unit}]" if unit else name
+
+
 def _figures(spec: SweepSpec, outcomes: Sequence[Outcome], out: Path) -> list[str]:
     """Each output over the first swept parameter (a line per value of the second); with
     draws the median and the 5-95 % band; without axes the histogram of the draws."""
@@ -121,7 +148,7 @@ def _figures(spec: SweepSpec, outcomes: Sequence[Outcome], out: Path) -> list[st
             for q, ls in ((0.05, ":"), (0.5, "-"), (0.95, ":")):
                 if vals.size:
                     ax.axvline(np.quantile(vals, q), color="k", linestyle=ls, linewidth=1.0)
-            ax.set_xlabel(name)
+            ax.set_xlabel(axis_label(name))
             ax.set_ylabel("draws")
             ax.set_title(f"{name}: {vals.size} draws (lines: 5, 50, 95 %)")
         else:
@@ -149,8 +176,8 @@ def _figures(spec: SweepSpec, outcomes: Sequence[Outcome], out: Path) -> list[st
                             label=lab)
             if x_ax not in numeric:
                 ax.set_xticks(np.arange(len(x_ax.values)), [str(v) for v in x_ax.values])
-            ax.set_xlabel(x_ax.name)
-            ax.set_ylabel(name)
+            ax.set_xlabel(axis_label(x_ax.name))
+            ax.set_ylabel(axis_label(name))
             ax.set_title(f"{name} over {x_ax.name}" + (f" ({spec.samples} draws per point)"
                                                       if spec.samples else ""))
             if group is not None or spec.samples:
