@@ -6,6 +6,7 @@ import argparse
 import importlib
 import json
 import pkgutil
+import re
 import sys
 from pathlib import Path
 from typing import Any
@@ -16,11 +17,10 @@ from joints.errors import InputError
 def available() -> dict[str, str]:
     """Study names and their one-line descriptions.
 
-    Read from each study's source (its docstring and a module-level ``run``) without
-    importing it: listing the studies must not load every study's dependencies.
+    Read from each study's source (its docstring and a module-level ``def run(``) without
+    importing it, and without parsing it whole: listing the studies must not load every
+    study's dependencies, nor compile thousands of lines to print five names.
     """
-    import ast
-
     import cases
 
     out = {}
@@ -29,13 +29,32 @@ def available() -> dict[str, str]:
             continue
         init = Path(cases.__path__[0]) / info.name / "__init__.py"
         try:
-            tree = ast.parse(init.read_text(encoding="utf-8"))
-        except (OSError, SyntaxError):
+            text = init.read_text(encoding="utf-8")
+        except OSError:
             continue
-        if any(isinstance(node, ast.FunctionDef) and node.name == "run" for node in tree.body):
-            doc = ast.get_docstring(tree) or ""
+        if re.search(r"^def run\(", text, re.MULTILINE):
+            doc = _docstring(text)
             out[info.name] = doc.strip().splitlines()[0] if doc.strip() else ""
     return dict(sorted(out.items()))
+
+
+def _docstring(text: str) -> str:
+    """The module docstring of a source text: its first token when that is a string."""
+    import ast
+    import io
+    import tokenize
+
+    try:
+        for tok in tokenize.generate_tokens(io.StringIO(text).readline):
+            if tok.type in (tokenize.COMMENT, tokenize.NL, tokenize.NEWLINE, tokenize.ENCODING):
+                continue
+            if tok.type == tokenize.STRING:
+                value = ast.literal_eval(tok.string)
+                return value if isinstance(value, str) else ""
+            return ""
+    except (tokenize.TokenError, SyntaxError, ValueError):
+        return ""
+    return ""
 
 
 class Progress:
