@@ -84,10 +84,11 @@ def identify_seed(seed: int, quick: bool = True, cutoff: float = 1000.0,
     0.875 removed).  Over 200 seeds the biases of the filter kept grow to -0.76 / -0.69 /
     +0.64 / +0.09 and its delta-method coverage is 0.80 / 0.80 / 0.80 / 0.89 (widths 0.97 /
     0.96 / 1.03 / 1.06); removed: biases -0.57 / -0.50 / -0.34 / -0.33, coverage 0.855 /
-    0.86 / 0.855 / 0.87 (Monte Carlo 0.85 / 0.85 / 0.84 / 0.84), widths 1.02-1.07.  The
-    remaining shortfall is that bias (the filter and the noise rounding the friction ramp
-    and the contact corner), not the width.  ``deconvolve`` is the default, as in the boom
-    study (:func:`cases.boom.declared_chain`): it is the setting that covers.
+    0.86 / 0.855 / 0.87 by the delta method and 0.85 / 0.86 / 0.86 / 0.865 by Monte Carlo
+    (400 draws on every seed), widths 1.00-1.07 of the scatter.  The remaining distance from
+    90 % is that bias (the noise rounding the friction ramp and the contact corner), not the
+    width.  ``deconvolve`` is the default, as in the boom study
+    (:func:`cases.boom.declared_chain`): it is the setting that covers.
     """
     duration = 1.0 if quick else 4.0
     ramp = 1.0 if quick else 2.0
