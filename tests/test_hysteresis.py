@@ -95,3 +95,46 @@ def test_maxwell_fit_errors_cover_the_scatter() -> None:
     assert np.mean(sk) == pytest.approx(np.std(ks), rel=0.25)
     assert np.mean(sc) == pytest.approx(np.std(cs), rel=0.25)
     assert abs(np.mean(ks) / 3000.0 - 1) < 3 * np.std(ks) / 3000.0 / math.sqrt(200) + 1e-3
+
+
+def test_planar_path_of_a_sine_gives_the_describing_function() -> None:
+    from cases.paper.dashpot import PlanarPath
+
+    # 200 cycles at 20 Hz from rest, fs 5 kHz: the start-up transient (the force starts at 0,
+    # not on its loop) decays with tau = 2 ms and weighs about tau / T = 2e-4 of the 10 s
+    # record (at 40 cycles k came out 1.0e-3 low, here 4.6e-4 high with the sampling);
+    # asserted at 1e-3
+    k, c, f, fs = 3000.0, 6.0, 20.0, 5000.0
+    t = np.arange(0.0, 200 / f, 1 / fs)
+    w = 2 * math.pi * f
+    x, v = 1e-3 * np.sin(w * t), 1e-3 * w * np.cos(w * t)
+    kp, cp = PlanarPath.of(t, x, v).plane(k, c)
+    ke, ce = Maxwell(k=k, c=c).secant(1e-3, w)
+    assert kp == pytest.approx(ke, rel=1e-3) and cp == pytest.approx(ce, rel=1e-3)
+    # a path that also rings at 11 Hz: the plane blends the two frequencies' planes
+    x2 = x + 0.5e-3 * np.sin(2 * math.pi * 11 * t)
+    v2 = v + 0.5e-3 * 2 * math.pi * 11 * np.cos(2 * math.pi * 11 * t)
+    _, c2 = PlanarPath.of(t, x2, v2).plane(k, c)
+    _, c11 = Maxwell(k=k, c=c).secant(1e-3, 2 * math.pi * 11)
+    assert ce < c2 < c11
+
+
+def test_maxwell_fit_along_paths_recovers_the_law() -> None:
+    from cases.paper.dashpot import PlanarPath
+
+    k, c, fs = 3000.0, 6.0, 5000.0
+    pts = []
+    for f in (5.0, 20.0, 50.0):
+        t = np.arange(0.0, 20 / f, 1 / fs)
+        # each drive rings at 11 Hz too, so its plane is not the describing function at f
+        x = 1e-3 * np.sin(2 * math.pi * f * t) + 0.3e-3 * np.sin(2 * math.pi * 11 * t)
+        v = np.gradient(x, t)
+        path = PlanarPath.of(t, x, v)
+        kp, cp = path.plane(k, c)
+        pts.append({"f": f, "k": kp, "k_std": 0.01 * (kp + 10), "c": cp, "c_std": 0.002 * cp,
+                    "path": path})
+    m = fit_maxwell(pts)
+    assert m["k"] == pytest.approx(k, rel=1e-6) and m["c"] == pytest.approx(c, rel=1e-6)
+    assert all(d["basis"] == "path" for d in m["drives"])
+    with pytest.raises(InputError, match="uniform"):
+        PlanarPath.of(np.r_[0.0, np.cumsum(np.full(20, 1e-3)) ** 1.5], np.zeros(21), np.zeros(21))

@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 
 from cases.paper.compare import Row, compare
-from cases.paper.dashpot import fit_maxwell
+from cases.paper.dashpot import PlanarPath, fit_maxwell
 from cases.paper.decay import free_decay
 from cases.paper.errors import error_analysis
 from cases.paper.experiments import (
@@ -56,7 +56,7 @@ from joints.identify.pipeline import Identification, identify
 from joints.io.files import write_json
 from joints.io.jointfile import save_joint
 from joints.laws.surface import Surface
-from joints.laws.terms import Linear
+from joints.laws.terms import Coulomb, Linear
 from joints.measure.instruments import Instruments, paper_instruments
 from joints.plots.maps import plot_projection, plot_surface, save_png
 from joints.rig import PAPER_FN, Rig, calibration_run, run_rig
@@ -176,8 +176,18 @@ def _figures(exp: Experiment, d: Drive, ident: Identification, out: Path) -> dic
     return {"surface": f"{tag}_surface.png", "projection": f"{tag}_projection.png"}
 
 
+def damper_path(ident: Identification) -> PlanarPath:
+    """What the planar fit of a damper record sees: its path, and the fit's friction columns."""
+    rec = ident.record
+    x, v = rec.require("x"), rec.require("v")
+    others = [np.clip(v / t.v_slip, -1.0, 1.0) if t.v_slip > 0 else np.sign(v)
+              for t in ident.fit.surface.terms if isinstance(t, Coulomb)]
+    return PlanarPath.of(rec.t, x, v, others)
+
+
 def _run_one(exp: Experiment, d: Drive, inst: Instruments, cal: Any, s: Settings, seed: int,
-             out: Path, figures: bool, quick: bool) -> dict[str, Any]:
+             out: Path, figures: bool, quick: bool,
+             paths: dict[float, PlanarPath] | None = None) -> dict[str, Any]:
     run = run_rig(exp.rig, _drive(d, s), inst, s.fs, s.duration, seed)
     ident = identify(run.record, mass=MASS, calibration=cal, terms=list(exp.terms))
     truth = run.truth.effective_surface
@@ -197,6 +207,8 @@ def _run_one(exp: Experiment, d: Drive, inst: Instruments, cal: Any, s: Settings
         if eq is None:
             raise ForcestateError(f"paper: the {exp.key} rig has no dashpot equivalent")
         res["dashpot_equivalent"] = {"k": eq.k, "c": eq.c}
+        if paths is not None:
+            paths[d.frequency] = damper_path(ident)
     if figures:
         res["figures"] = _figures(exp, d, ident, out)
     res["joint_file"] = _save_joint(exp, d, ident, out, quick)
@@ -251,8 +263,13 @@ def _tables(results: list[dict[str, Any]], decays: dict[str, Any]) -> dict[str, 
         spring = by.get(("spring", f))
         k_ref, k_ref_std = ((_param(spring, "linear.k").value, _param(spring, "linear.k").std)
                             if spring else (k_flex, 0.0))
+        # the spring-mass rig has no damper: the damping its planar fit finds at the same
+        # drive (the instrument chain's, the friction's trade) is not the damper's either
+        c_ref, c_ref_std = ((_param(spring, "linear.c").value, _param(spring, "linear.c").std)
+                            if spring else (0.0, 0.0))
         eq = r["dashpot_equivalent"]
         t2.append({"technique": f"FMAP planar fit, {f:g} Hz", "c": c.value, "c_std": c.std,
+                   "c_damper": c.value - c_ref, "c_damper_std": math.hypot(c.std, c_ref_std),
                    "w0": math.sqrt(k.value / MASS) / (2 * math.pi),
                    "k_damper": k.value - k_ref, "k_damper_std": math.hypot(k.std, k_ref_std),
                    "truth_c": eq["c"], "truth_k": eq["k"],
@@ -303,13 +320,14 @@ def run(out: Path, quick: bool = False, progress: Progress = None) -> dict[str, 
     cal, cal_info = _calibrate(inst, s, seed=1)
 
     results: list[dict[str, Any]] = []
+    paths: dict[float, PlanarPath] = {}
     seed = 100
     for exp in experiments(quick):
         for i, d in enumerate(exp.drives):
             say(f"{exp.title}: {d.frequency:g} Hz")
             seed += 1
             results.append(_run_one(exp, d, inst, cal, s, seed, out, s.figures or i == 0,
-                                   quick))
+                                   quick, paths))
 
     say("free transient decay tests")
     decays = {
@@ -337,8 +355,9 @@ def run(out: Path, quick: bool = False, progress: Progress = None) -> dict[str, 
         if r["experiment"] == "damper":
             kd = next(t for t in tables["table2"] if t["technique"].endswith(f" {r['drive_hz']:g} Hz"))
             damper_points.append({"f": r["drive_hz"], "k": kd["k_damper"],
-                                  "k_std": kd["k_damper_std"], "c": kd["c"],
-                                  "c_std": kd["c_std"]})
+                                  "k_std": kd["k_damper_std"], "c": kd["c_damper"],
+                                  "c_std": kd["c_damper_std"],
+                                  "path": paths.get(r["drive_hz"])})
     maxwell = fit_maxwell(damper_points) if damper_points else None
     save_png(damper_figure(DAMPER, damper_points, maxwell), out / "damper_vs_frequency.png")
 

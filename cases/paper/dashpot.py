@@ -7,10 +7,18 @@ with memory, a Maxwell element (air column ``k`` in series with the orifice ``c`
 
     k_eq(w) = k (w tau)^2 / (1 + (w tau)^2),   c_eq(w) = c / (1 + (w tau)^2),   tau = c / k.
 
-The damper's own ``k_eff`` (the planar fit's ``k`` minus the spring-mass fit's at the same
-drive, as the paper did) and ``c_eff`` at every drive are fitted together by weighted least
-squares (each weighted by its planar fit's standard error) for ``k`` and ``c``: two numbers
-from all the drives, which then predict every drive, and any other.
+The damper's own ``k_eff`` and ``c_eff`` (the planar fit's ``k`` and ``c`` minus the
+spring-mass fit's at the same drive, as the paper did) at every drive are fitted together by
+weighted least squares (each weighted by its planar fit's standard error) for ``k`` and
+``c``: two numbers from all the drives, which then predict every drive, and any other.
+
+A drive is not one frequency.  The ramped sine's envelope spreads it, and each ramp's start
+and end ring the rig at its own natural frequency; the dashpot's equivalent plane moves with
+frequency, so the planar fit of a record sees a blend.  Given a record's path
+(:class:`PlanarPath`: its displacement and the columns of its planar fit), the law predicts
+the planar values of that record exactly: the plane, in the fit's own least squares, of the
+Maxwell force along the measured path.  Without one, the describing function at the drive
+frequency stands in.
 
 Examples
 --------
@@ -24,13 +32,14 @@ Examples
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from scipy.optimize import least_squares
 
-from joints.errors import NumericalError
+from joints.errors import InputError, NumericalError
 from joints.laws.memory import Maxwell
 
 
@@ -40,21 +49,90 @@ def _model(p: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return k * wt2 / (1.0 + wt2), c / (1.0 + wt2)
 
 
-def fit_maxwell(points: Sequence[dict[str, float]]) -> dict[str, Any]:
+@dataclass(frozen=True, eq=False)
+class PlanarPath:
+    """What a planar fit of one record sees of a law with memory.
+
+    ``h`` [s] the (uniform) sample interval, ``dx`` [m] the displacement's increments, and
+    ``rows`` the rows of the planar fit's pseudo-inverse that give its ``k`` and its ``c``
+    (the fit's other columns, the friction's and the offset, are in the pseudo-inverse).
+    """
+
+    h: float
+    dx: np.ndarray
+    rows: np.ndarray
+
+    @classmethod
+    def of(cls, t: np.ndarray, x: np.ndarray, v: np.ndarray,
+           others: Sequence[np.ndarray] = ()) -> PlanarPath:
+        """The path of a record: times ``t`` [s], ``x`` [m], ``v`` [m/s], and the planar
+        fit's columns besides x and v (each as long as ``x``; an offset is added).
+
+        Raises
+        ------
+        InputError
+            Fewer than 10 samples, lengths that differ, or times not uniform to 1e-6.
+        """
+        t, x, v = (np.asarray(a, float) for a in (t, x, v))
+        if not (t.size == x.size == v.size) or t.size < 10:
+            raise InputError(f"planar path: t, x, v must have one length of >= 10 samples, "
+                             f"got {t.size}, {x.size}, {v.size}")
+        dt = np.diff(t)
+        h = float(np.mean(dt))
+        if not (h > 0 and np.max(np.abs(dt - h)) <= 1e-6 * h):
+            raise InputError("planar path: the sample times are not uniform")
+        cols = [x, v, *(np.asarray(o, float) for o in others), np.ones_like(x)]
+        if any(c.shape != x.shape for c in cols):
+            raise InputError("planar path: every column must be as long as x")
+        A = np.column_stack(cols)
+        rows = np.linalg.pinv(A)[:2]
+        return cls(h, np.diff(x), np.ascontiguousarray(rows))
+
+    def plane(self, k: float, c: float) -> tuple[float, float]:
+        """The planar fit's ``k`` [N/m] and ``c`` [N s/m] of a Maxwell element (``k``
+        [N/m] in series with ``c`` [N s/m]) driven along this path from rest: its force is
+        integrated exactly for a displacement linear between the samples."""
+        from scipy.signal import lfilter
+
+        tau = c / k
+        e = math.exp(-self.h / tau)
+        g = k * self.dx * (tau / self.h) * -math.expm1(-self.h / tau)
+        z = np.concatenate([[0.0], lfilter([1.0], [1.0, -e], g)])
+        kp, cp = self.rows @ z
+        return float(kp), float(cp)
+
+
+def _predict(p: np.ndarray, w: np.ndarray, paths: Sequence[PlanarPath | None]
+             ) -> tuple[np.ndarray, np.ndarray]:
+    """Each drive's planar k and c of the law p = (k, c): along its path where there is one,
+    else its describing function at w."""
+    km, cm = _model(p, w)
+    for i, path in enumerate(paths):
+        if path is not None:
+            km[i], cm[i] = path.plane(float(p[0]), float(p[1]))
+    return km, cm
+
+
+def fit_maxwell(points: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
     """One Maxwell law from the damper's ``k_eff`` and ``c_eff`` at several drives.
 
     Parameters
     ----------
     points : sequence of dict   per drive: ``f`` [Hz], ``k`` and ``k_std`` [N/m] (the damper's
-        own stiffness and its standard error), ``c`` and ``c_std`` [N s/m]
+        own stiffness and its standard error), ``c`` and ``c_std`` [N s/m], and optionally
+        ``path`` (a :class:`PlanarPath` of the drive's record: the law is then compared with
+        the plane it gives along that record, not with its describing function)
 
     Returns
     -------
     dict   ``k`` [N/m], ``c`` [N s/m], ``tau`` [s], their standard errors ``k_std``,
         ``c_std``, ``chi2_red`` (reduced chi-square; None with no redundancy),
         ``dof``, ``term`` (the :class:`Maxwell` law) and ``drives``: per drive the planar
-        values, the Maxwell law's ``k_eq`` and ``c_eq`` there, their relative differences and
-        the differences in units of the planar fit's standard error (``k_z``, ``c_z``)
+        values, the Maxwell law's ``k_eq`` and ``c_eq`` there (along the record's path where
+        there is one, ``basis`` "path"; else its describing function, "describing function"),
+        its describing function at the drive frequency (``k_df``, ``c_df``), the relative
+        differences and the differences in units of the planar fit's standard error
+        (``k_z``, ``c_z``)
 
     Raises
     ------
@@ -79,9 +157,11 @@ def fit_maxwell(points: Sequence[dict[str, float]]) -> dict[str, Any]:
     c0 = float(np.median(c_eff * (1.0 + wt2)))
     p0 = np.array([c0 / tau0, c0])
 
+    paths: list[PlanarPath | None] = [p.get("path") for p in pts]
+
     def res(q: np.ndarray) -> np.ndarray:
         p = np.exp(q) * p0
-        km, cm = _model(p, w)
+        km, cm = _predict(p, w, paths)
         return np.concatenate([(km - k_eff) / sk, (cm - c_eff) / sc])
 
     sol = least_squares(res, np.zeros(2), method="lm", x_scale=1.0)
@@ -96,12 +176,15 @@ def fit_maxwell(points: Sequence[dict[str, float]]) -> dict[str, Any]:
     cov_q = np.linalg.pinv(J.T @ J)
     scale = chi2 / dof if dof > 0 else 1.0
     cov = np.diag(p) @ cov_q @ np.diag(p) * scale
-    km, cm = _model(p, w)
+    km, cm = _predict(p, w, paths)
+    kd, cd = _model(p, w)
     drives = []
     for i, pt in enumerate(pts):
         drives.append({"f": pt["f"], "k_planar": float(k_eff[i]), "k_planar_std": pt.get("k_std"),
                        "c_planar": float(c_eff[i]), "c_planar_std": pt.get("c_std"),
                        "k_eq": float(km[i]), "c_eq": float(cm[i]),
+                       "k_df": float(kd[i]), "c_df": float(cd[i]),
+                       "basis": "path" if paths[i] is not None else "describing function",
                        "k_rel": float(km[i] / k_eff[i] - 1.0),
                        "c_rel": float(cm[i] / c_eff[i] - 1.0),
                        "k_z": float((km[i] - k_eff[i]) / sk[i]),

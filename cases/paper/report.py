@@ -309,7 +309,8 @@ def write_report(path: str | os.PathLike[str], s: dict[str, Any]) -> None:
           "orifice of 6 N s/m), so a planar fit at one frequency finds its equivalent "
           "`k_eff = k_air (w tau)^2 / (1 + (w tau)^2)`, `c_eff = c / (1 + (w tau)^2)`. "
           "Damper stiffness = fitted k minus the spring-mass fit at the same frequency, as "
-          "the paper did.", "",
+          "the paper did; the damper's own damping (used for the Maxwell law below) is the "
+          "fitted c minus the spring-mass fit's c likewise.", "",
           "| technique | damping [N s/m] | truth c_eff | ω0 [Hz] | damper stiffness [N/m] | "
           "truth k_eff |", "|---|---|---|---|---|---|"]
     for r in tb["table2"]:
@@ -330,9 +331,14 @@ def write_report(path: str | os.PathLike[str], s: dict[str, Any]) -> None:
               + (f", reduced chi-square {mx['chi2_red']:.3g} over {mx['dof']} degrees of "
                  "freedom" if mx["chi2_red"] is not None else
                  " (one drive: exactly determined, nothing left to check it against)")
-              + ". What that one law gives at each drive, against the planar fit there "
-              "(difference: Maxwell minus planar, in % and in the planar fit's standard "
-              "errors) and against the rig's truth:", "",
+              + ". A ramped drive is not one frequency (its envelope spreads it, and each "
+              "ramp rings the rig at its natural frequency), so the law is compared with the "
+              "plane it gives along each record's own path, in the planar fit's least squares "
+              "(`cases.paper.dashpot.PlanarPath`), rather than with its describing function "
+              "at the drive frequency. What that one law gives at each drive, against the "
+              "damper's own planar values there (difference: Maxwell minus planar, in % and in "
+              "the planar fits' standard errors) and against the rig's truth (its describing "
+              "function at the drive frequency):", "",
               "| drive [Hz] | planar k_eff [N/m] | Maxwell k_eq [N/m] | difference | truth "
               "k_eff | planar c_eff [N s/m] | Maxwell c_eq [N s/m] | difference | truth c_eff |",
               "|---|---|---|---|---|---|---|---|---|"]
