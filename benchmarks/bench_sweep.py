@@ -89,7 +89,7 @@ def main() -> None:
         write_text(folder / "boom.toml", boom_toml())
         sweep = "\n".join([
             "[sweep]", 'boom = "boom.toml"', 'state = "orbit"', "",
-            "[sweep.analysis]", 'name = "simulate"', "t_end = 45.0", "output_interval = 0.001",
+            "[sweep.analysis]", 'name = "simulate"', "t_end = 60.0", "output_interval = 0.001",
             'excitation = {kind = "sine", node = 5, amp = 2.0, freq = 8.0}', "",
             "[[sweep.parameter]]", 'name = "analysis.excitation.amp"',
             f"range = [0.5, 5.0, {args.points}]", ""])
