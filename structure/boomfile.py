@@ -67,25 +67,24 @@ NODE_KEYS = {"mass", "joint", "law", "terms", "k", "c"}
 GRAVITY_KEYS = {"g", "offload"}
 #: The largest boom file read [bytes]
 BOOM_MAX_BYTES = 16 << 20
-#: the text of the boom file load_boom parsed last and whether it has [gravity]
-_LAST_PARSED: tuple[str, bool] | None = None
+def _note(path: str | os.PathLike[str], has_gravity: bool) -> str:
+    if has_gravity:
+        return ""
+    return (f"note: {path} has no [gravity]: g = 0 (orbit only); add [gravity] g = 9.81 "
+            f"for the 1 g state")
 
 
 def gravity_note(path: str | os.PathLike[str]) -> str:
-    """The line to print when the boom file has no ``[gravity]`` (g = 0); ``""`` otherwise."""
+    """The line to print when the boom file has no ``[gravity]`` (g = 0); ``""`` otherwise
+    (and for a file that cannot be read: :func:`load_boom` says why).  A command that loads
+    the boom too takes both from one parse with :func:`read_boom`."""
     from joints.io.files import read_text_file
 
     try:
         text = read_text_file(path, "boom file", max_bytes=BOOM_MAX_BYTES)
-        # the file load_boom has just parsed is not parsed again
-        given = (_LAST_PARSED[1] if _LAST_PARSED is not None and _LAST_PARSED[0] == text
-                 else "gravity" in tomllib.loads(text))
+        return _note(path, "gravity" in tomllib.loads(text))
     except (InputError, tomllib.TOMLDecodeError, RecursionError):
         return ""
-    if given:
-        return ""
-    return (f"note: {path} has no [gravity]: g = 0 (orbit only); add [gravity] g = 9.81 "
-            f"for the 1 g state")
 
 
 def _number(val: Any, where: str, name: str) -> float:
@@ -213,8 +212,13 @@ def boom_from_dict(d: Mapping[str, Any], where: str = "boom.toml",
                 offload=offload, source=where)
 
 
-def load_boom(path: str | os.PathLike[str]) -> Boom:
+def read_boom(path: str | os.PathLike[str]) -> tuple[Boom, str]:
     """Load and validate a boom file; joint files are read relative to its folder.
+
+    Returns
+    -------
+    (Boom, str)   the boom, and the line to print when the file has no ``[gravity]``
+        (:func:`gravity_note`; ``""`` when it has one), from one parse of the file
 
     Raises
     ------
@@ -231,9 +235,12 @@ def load_boom(path: str | os.PathLike[str]) -> Boom:
         raise InputError(f"{p}: not valid TOML ({exc})") from None
     except RecursionError:
         raise InputError(f"{p}: TOML nested too deep") from None
-    global _LAST_PARSED
-    _LAST_PARSED = (text, "gravity" in d)
-    return boom_from_dict(d, str(p), p.parent)
+    return boom_from_dict(d, str(p), p.parent), _note(path, "gravity" in d)
+
+
+def load_boom(path: str | os.PathLike[str]) -> Boom:
+    """The boom of a boom file (:func:`read_boom` without its note)."""
+    return read_boom(path)[0]
 
 
 # -- writing ----------------------------------------------------------------------------------

@@ -92,7 +92,7 @@ def write_figures(eo: Any, out: Path, progress: Any = None) -> list[str]:
 def _run(args: argparse.Namespace) -> int:
     from cases.cli.args import number
     from joints.io.files import refuse_clobber
-    from structure.boomfile import load_boom
+    from structure.boomfile import read_boom
     from structure.earthorbit import earth_orbit
 
     amp = number("--amplitude", args.amplitude, positive=True)
@@ -100,14 +100,11 @@ def _run(args: argparse.Namespace) -> int:
         from joints.errors import InputError
 
         raise InputError(f"--plot {args.plot}: exists and is not a folder")
-    boom = load_boom(args.boom)
+    boom, note = read_boom(args.boom)
     inputs = {"boom file": args.boom}
     inputs.update({f"joint file of link {j}": lk.source for j, lk in enumerate(boom.links, 1)
                    if lk.source not in ("inline", "<memory>")})
     refuse_clobber(inputs, folders={"--plot": (args.plot, lambda rel: rel.endswith(".png"))})
-    from structure.boomfile import gravity_note
-
-    note = gravity_note(args.boom)
     eo = earth_orbit(boom, amp, rule=args.rule)
     from cases.cli.modes import instability
 

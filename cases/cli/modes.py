@@ -71,14 +71,11 @@ def format_modes(res: Any) -> str:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from structure.boomfile import load_boom
+    from structure.boomfile import read_boom
     from structure.modes import boom_modes
 
     amp = number("--amplitude", args.amplitude, positive=True)
-    boom = load_boom(args.boom)
-    from structure.boomfile import gravity_note
-
-    note = gravity_note(args.boom)
+    boom, note = read_boom(args.boom)
     res = boom_modes(boom, args.state, amp, rule=args.rule)
     if args.json:
         d = res.to_dict()

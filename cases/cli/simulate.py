@@ -85,7 +85,7 @@ PLOTS = ("displacements.png", "link_forces.png", "energy.png")
 
 def _run(args: argparse.Namespace) -> int:
     from joints.io.files import Staging, check_input_file, refuse_clobber
-    from structure.boomfile import gravity_note, load_boom
+    from structure.boomfile import read_boom
     from structure.simulate import loads as excitation
     from structure.simulate.integrate import simulate
     from structure.simulate.responsefile import write_response
@@ -106,7 +106,7 @@ def _run(args: argparse.Namespace) -> int:
     check_input_file(args.boom, "boom file")
     if args.input:
         check_input_file(args.input, "forces file")
-    boom = load_boom(args.boom)
+    boom, note = read_boom(args.boom)
     inputs = {"boom file": args.boom, "forces file": args.input}
     inputs.update({f"joint file of link {j}": lk.source for j, lk in enumerate(boom.links, 1)
                    if lk.source not in ("inline", "<memory>")})
@@ -118,7 +118,6 @@ def _run(args: argparse.Namespace) -> int:
         raise InputError(f"-o {args.output}: is a folder; give the response CSV's file name")
     if args.plot is not None and Path(args.plot).resolve() == Path(args.output).resolve():
         raise InputError("-o and --plot name the same path")
-    note = gravity_note(args.boom)
     load: excitation.Load | None
     if args.input:
         load = excitation.load_forces_csv(args.input)
