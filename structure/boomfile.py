@@ -67,6 +67,8 @@ NODE_KEYS = {"mass", "joint", "law", "terms", "k", "c"}
 GRAVITY_KEYS = {"g", "offload"}
 #: The largest boom file read [bytes]
 BOOM_MAX_BYTES = 16 << 20
+
+
 def _note(path: str | os.PathLike[str], has_gravity: bool) -> str:
     if has_gravity:
         return ""

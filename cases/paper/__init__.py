@@ -56,7 +56,7 @@ from joints.identify.pipeline import Identification, identify
 from joints.io.files import write_json
 from joints.io.jointfile import save_joint
 from joints.laws.surface import Surface
-from joints.laws.terms import Coulomb, Linear
+from joints.laws.terms import Linear
 from joints.measure.instruments import Instruments, paper_instruments
 from joints.plots.maps import plot_projection, plot_surface, save_png
 from joints.rig import PAPER_FN, Rig, calibration_run, run_rig
@@ -180,8 +180,9 @@ def damper_path(ident: Identification) -> PlanarPath:
     """What the planar fit of a damper record sees: its path, and the fit's friction columns."""
     rec = ident.record
     x, v = rec.require("x"), rec.require("v")
-    others = [np.clip(v / t.v_slip, -1.0, 1.0) if t.v_slip > 0 else np.sign(v)
-              for t in ident.fit.surface.terms if isinstance(t, Coulomb)]
+    # the fit's other columns: each further term's own basis (the friction's)
+    others = [col for t in ident.fit.surface.terms if not isinstance(t, Linear)
+              for col in np.asarray(t.basis(x, v)).T]
     return PlanarPath.of(rec.t, x, v, others)
 
 

@@ -55,7 +55,7 @@ class PlanarPath:
 
     ``h`` [s] the (uniform) sample interval, ``dx`` [m] the displacement's increments, and
     ``rows`` the rows of the planar fit's pseudo-inverse that give its ``k`` and its ``c``
-    (the fit's other columns, the friction's and the offset, are in the pseudo-inverse).
+    (the fit's other columns, a friction term's, are in the pseudo-inverse).
     """
 
     h: float
@@ -66,7 +66,7 @@ class PlanarPath:
     def of(cls, t: np.ndarray, x: np.ndarray, v: np.ndarray,
            others: Sequence[np.ndarray] = ()) -> PlanarPath:
         """The path of a record: times ``t`` [s], ``x`` [m], ``v`` [m/s], and the planar
-        fit's columns besides x and v (each as long as ``x``; an offset is added).
+        fit's columns besides x and v (each as long as ``x``: its other terms' basis).
 
         Raises
         ------
@@ -81,7 +81,7 @@ class PlanarPath:
         h = float(np.mean(dt))
         if not (h > 0 and np.max(np.abs(dt - h)) <= 1e-6 * h):
             raise InputError("planar path: the sample times are not uniform")
-        cols = [x, v, *(np.asarray(o, float) for o in others), np.ones_like(x)]
+        cols = [x, v, *(np.asarray(o, float) for o in others)]
         if any(c.shape != x.shape for c in cols):
             raise InputError("planar path: every column must be as long as x")
         A = np.column_stack(cols)
