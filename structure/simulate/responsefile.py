@@ -30,6 +30,7 @@ from numpy.typing import NDArray
 
 from joints.errors import InputError
 from joints.io.files import atomic_open
+from structure.simulate import csvtext
 
 if TYPE_CHECKING:
     from structure.simulate.integrate import Response
@@ -53,12 +54,9 @@ def write_response(path: str | os.PathLike[str], response: Response) -> None:
         parts += [bx[:, None], bv[:, None]]
     parts += [r.x, r.v, r.link_force]
     data = np.hstack(parts)
-    # one format for the whole row, applied to Python floats (np.savetxt's text, faster)
-    row_fmt = ",".join(["%.17g"] * data.shape[1]) + "\n"
-    with atomic_open(path, "w") as fh:
-        fh.write(",".join(columns(r.n_nodes, free)) + "\n")
-        for start in range(0, data.shape[0], 256):
-            fh.write("".join([row_fmt % tuple(row) for row in data[start:start + 256].tolist()]))
+    with atomic_open(path, "wb") as fh:
+        fh.write((",".join(columns(r.n_nodes, free)) + "\n").encode("ascii"))
+        csvtext.write_rows(fh, data)
 
 
 def read_response(path: str | os.PathLike[str]) -> dict[str, NDArray[np.float64]]:
