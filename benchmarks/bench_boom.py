@@ -9,13 +9,14 @@ N = 3, 10, 100, 1000.  Printed from one run, each time the minimum over repeats 
 * its core alone (``compiled.run`` on a built model, energy on),
 * the limit: ``benchmarks/boom_limit.c``, the plainest fused-loop C of the same chain (one
   loop over the links per RK4 stage, no checks, no dispatch, no energy), compiled by the
-  product's toolchain and called by ctypes,
+  product's toolchain with the core's own flags (``compiled.CFLAGS``) and called by ctypes,
 * a numba ``@njit`` RK4 of the same chain, when numba is installed (``pip install numba``,
   or the ``bench`` extra),
 * their ratios, and whether the final states are bit-identical;
 
 then the whole ``forcestate simulate`` command at N = 1000 (start-up and CSV writing
-included) against the limit as a program (integration and the same CSV at ``%.17g``), and the
+included) against the limit as a program (integration and the same CSV by ``fprintf`` at
+``%.17g``; the product formats its numbers by its own C formatter, the same text), and the
 cold compile time of the core (a fresh cache) beside the warm timings.
 
 ``--vs-lsoda``: the compiled and reference paths against ``solve_ivp`` (LSODA) at equal
@@ -237,7 +238,7 @@ def chain_load(n: int):
 def limit_lib() -> ctypes.CDLL:
     """``boom_limit.c`` built by the product's toolchain (cached like the core)."""
     path = toolchain.build_library({LIMIT_C.name: LIMIT_C.read_bytes()}, LIMIT_C.name,
-                                   "bench_limit")
+                                   "bench_limit", None, compiled.CFLAGS)
     lib = ctypes.CDLL(str(path))
     lib.limit_run.restype = None
     lib.limit_run.argtypes = [ctypes.c_int, *[_D] * 6, ctypes.c_double, ctypes.c_long,
@@ -413,7 +414,8 @@ def limit_program(folder: Path) -> Path:
     defs = [f"-D{k.upper()}={v!r}" for k, v in (("k", CHAIN["k"]), ("c", CHAIN["c"]),
                                                  ("k3", CHAIN["k3"]), ("fc", CHAIN["fc"]),
                                                  ("vs", CHAIN["v_slip"]))]
-    cmd = [cc, *toolchain.CFLAGS, *defs, "-o", str(exe), str(main), str(LIMIT_C), *toolchain.LIBS]
+    flags = [f for f in compiled.CFLAGS if f != "-shared"]
+    cmd = [cc, *flags, *defs, "-o", str(exe), str(main), str(LIMIT_C), *toolchain.LIBS]
     subprocess.run(cmd, check=True, capture_output=True)
     return exe
 

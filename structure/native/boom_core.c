@@ -439,7 +439,8 @@ static void record(const fs_model *m, const double *y, const double *e, long k, 
  * by type, then the second ..), so that each batch is one loop with its law inlined
  * (fs_batch_force, generated from the law registry) and every link sums its terms in their
  * order, as forces() does; the link states d, w and forces f as plain arrays; the RK4
- * stages, the external force and the energy rates fused into one loop over the nodes.  The
+ * stages and the external force fused into one loop over the nodes, the links' work in
+ * loops of their own that vectorize (compiled at -O3, structure.simulate.compiled).  The
  * checks are hoisted out of the steps: a non-finite value, once in the state or the
  * accumulators, stays there (y + anything is not finite), so the driver checks them at each
  * output only, and a failed check (or a table's status) replays the interval from its start
@@ -591,6 +592,22 @@ static int fast_forces(const fs_model *m, fast_plan *P, const double *s, int spl
     return st;
 }
 
+/* acc[i] += wacc * (p[i] * w[i]): a link's work over one RK4 stage (p its force part) */
+static void work_add(int n, double wacc, const double *restrict p, const double *restrict w,
+                     double *restrict acc)
+{
+    int i;
+    for (i = 0; i < n; ++i) acc[i] += wacc * (p[i] * w[i]);
+}
+
+/* out[i] = acc[i] + wacc * (p[i] * w[i]): the last stage, into the step's result */
+static void work_last(int n, double wacc, const double *restrict p, const double *restrict w,
+                      const double *restrict acc, double *restrict out)
+{
+    int i;
+    for (i = 0; i < n; ++i) out[i] = acc[i] + wacc * (p[i] * w[i]);
+}
+
 /* One fast RK4 step of state y (and energy e, or NULL) in place; f0, f1 [n_dof] as rk4's.
  * Returns the tables' status (a non-finite value is left for the caller to find). */
 static int fast_step(const fs_model *m, fast_plan *P, double h, const double *f0,
@@ -654,8 +671,7 @@ static int fast_step(const fs_model *m, fast_plan *P, double h, const double *f0
         }
         /* node i is state entry q = bf + i: its rates k_x = v (read before it is written),
          * k_v = a = ((f_ext + m g) - f_i + f_{i+1}) / m; stage 0 starts from y, the stages
-         * after it add to acc, the last one writes y; with energy, link i's stored and
-         * dissipated work in the same loop */
+         * after it add to acc, the last one writes y */
 #define FS_NODE_LOOP(BODY)                                                                    \
         for (i = 0; i < n; ++i) {                                                             \
             double net = (fe[bf + i] + mg[i]) - f[i], a;                                      \
@@ -677,24 +693,25 @@ static int fast_step(const fs_model *m, fast_plan *P, double h, const double *f0
 #define FS_LAST                                                                               \
         xo[q] = acc[q] + wacc * vs[q];                                                        \
         vo[q] = acc[nd + q] + wacc * a;
-#define FS_WORK                                                                               \
-        eo[2 + i] = ea[2 + i] + wacc * (cs[i] * w[i]);                                        \
-        eo[2 + n + i] = ea[2 + n + i] + wacc * (cd[i] * w[i]);
         /* FS_FIRST and FS_MIDDLE read v (vs[q]) before they write it (yt[nd + q]) */
+        if (stage == 0) FS_NODE_LOOP(FS_FIRST)
+        else if (stage < 3) FS_NODE_LOOP(FS_MIDDLE)
+        else FS_NODE_LOOP(FS_LAST)
+        /* link i's stored and dissipated work, in a loop of its own (no aliasing: it
+         * vectorizes); each accumulator takes the same operations as in rk4 */
         if (e) {
-            if (stage == 0) FS_NODE_LOOP(FS_FIRST FS_WORK)
-            else if (stage < 3) FS_NODE_LOOP(FS_MIDDLE FS_WORK)
-            else FS_NODE_LOOP(FS_LAST FS_WORK)
-        } else {
-            if (stage == 0) FS_NODE_LOOP(FS_FIRST)
-            else if (stage < 3) FS_NODE_LOOP(FS_MIDDLE)
-            else FS_NODE_LOOP(FS_LAST)
+            if (stage < 3) {
+                work_add(n, wacc, cs, w, ea + 2);
+                work_add(n, wacc, cd, w, ea + 2 + n);
+            } else {
+                work_last(n, wacc, cs, w, ea + 2, eo + 2);
+                work_last(n, wacc, cd, w, ea + 2 + n, eo + 2 + n);
+            }
         }
 #undef FS_NODE_LOOP
 #undef FS_FIRST
 #undef FS_MIDDLE
 #undef FS_LAST
-#undef FS_WORK
     }
     return st;
 }

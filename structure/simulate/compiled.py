@@ -1,7 +1,7 @@
 """The compiled path: the C core (``structure/native``) built on first use, cached, called by ctypes.
 
 The shared library is compiled with the system C compiler (``$CC``, else ``cc``, ``gcc`` or
-``clang``) as ``-O2 -fPIC -std=c99 -ffp-contract=off -shared ... -lm``: portable flags, and no
+``clang``) as ``-O3 -fPIC -std=c99 -ffp-contract=off -shared ... -lm``: portable flags, and no
 fused multiply-adds, so that the compiled path, the numpy reference and an FMU built from the
 same file round alike.  The library is cached in ``$FORCESTATE_CACHE``, else
 ``$XDG_CACHE_HOME/forcestate``, else ``~/.cache/forcestate``, under a name keyed by a hash of
@@ -37,8 +37,10 @@ from structure.simulate.pack import PackedBoom, PackedTable
 
 Array = NDArray[np.float64]
 
-#: compiler flags of the shared library (part of the cache key): the toolchain's
-CFLAGS = (*toolchain.CFLAGS, "-shared")
+#: compiler flags of the shared library (part of the cache key): the toolchain's at -O3, whose
+#: vectorized loops (the links' work, the stages) change no bit: no fused multiply-adds, and no
+#: reassociation without -ffast-math
+CFLAGS = (*("-O3" if f == "-O2" else f for f in toolchain.CFLAGS), "-shared")
 LIBS = toolchain.LIBS
 
 #: ``enum fs_status`` codes and what they mean
