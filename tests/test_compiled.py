@@ -10,7 +10,7 @@ import pytest
 from sim_booms import linear_chain, nonsmooth_boom, smooth_boom
 
 from joints.errors import InputError
-from structure.simulate import compiled
+from structure.simulate import compiled, energy
 from structure.simulate.pack import pack
 
 pytestmark = pytest.mark.skipif(not compiled.available(), reason="no C compiler")
@@ -70,13 +70,19 @@ def test_derivatives_are_newtons_law(base, rng):
         assert er[0] == pytest.approx(fe @ v_nodes, rel=1e-12, abs=1e-12)
         m_all = np.concatenate([[50.0], m]) if base == "free" else m
         assert er[1] == pytest.approx(9.81 * (m_all @ s[nd:]), rel=1e-12, abs=1e-12)
+        # link powers: dissipated + table + the power into the potential sum to f w
         n = boom.n_nodes
-        split = er[2:2 + n] + er[2 + n:2 + 2 * n] + er[2 + 2 * n:]
-        np.testing.assert_allclose(split, f * w, rtol=1e-12, atol=1e-9)
+        f_cons = np.array([float(energy.split(lk.law)[0].force(dj, wj))
+                           if energy.split(lk.law) is not None else 0.0
+                           for lk, dj, wj in zip(boom.links, d, w, strict=True)])
+        np.testing.assert_allclose(er[2:2 + n] + er[2 + n:2 + 2 * n] + f_cons * w, f * w,
+                                   rtol=1e-12, atol=1e-9)
+        np.testing.assert_array_equal(er[2 + 2 * n:], 0.0)   # no memory law here
 
 
 def test_energy_split_follows_the_terms():
-    """Conservative k, k3, f0, deadband k; dissipative c, fc, c2, deadband c; tables apart."""
+    """Dissipative c, fc, c2, deadband c accumulated; tables apart; the conservative k, k3, f0,
+    deadband k not at all (their stored energy is a potential of the state)."""
     boom = nonsmooth_boom()
     model = compiled.CModel(pack(boom))
     n = boom.n_nodes
@@ -85,10 +91,10 @@ def test_energy_split_follows_the_terms():
     s[:n] = 0.01
     s[n:] = 0.5
     _, er = compiled.derivatives(model, s, np.zeros(n))
-    stored, diss, table = er[2:2 + n], er[2 + n:2 + 2 * n], er[2 + 2 * n:]
-    assert stored[0] == pytest.approx(3.0e4 * 0.01 * 0.5)
+    assert er.size == 2 + 3 * n
+    diss, table, memory = er[2:2 + n], er[2 + n:2 + 2 * n], er[2 + 2 * n:]
+    np.testing.assert_array_equal(memory, 0.0)
     assert diss[0] == pytest.approx((4.0 * 0.5 + 8.0) * 0.5)
-    np.testing.assert_array_equal(stored[1:], 0.0)
     np.testing.assert_array_equal(table, 0.0)
 
 

@@ -204,11 +204,11 @@ static int table_force(const fs_table *t, double d, double w, double *f)
     return FS_OK;
 }
 
-/* Link forces f[N]; with split != NULL also split[0..N) conservative, split[N..2N)
- * dissipative, split[2N..3N) table parts of the memoryless laws (the work on a memory law
- * is booked from its stored power, in deriv); with zrate != NULL the rates of the internal
- * states (zrate[0..n_internal), in the order of the terms).  *fail gets the failing link
- * or -1. */
+/* Link forces f[N]; with split != NULL also split[0..N) the dissipative and split[N..2N)
+ * the table parts of the memoryless laws (the work on a memory law is booked from its stored
+ * power, in deriv; a conservative part stores a potential, not accumulated); with zrate !=
+ * NULL the rates of the internal states (zrate[0..n_internal), in the order of the terms).
+ * *fail gets the failing link or -1. */
 static int forces(const fs_model *m, const double *s, double *f, double *split, double *zrate,
                   int *fail)
 {
@@ -218,7 +218,7 @@ static int forces(const fs_model *m, const double *s, double *f, double *split, 
     *fail = -1;
     for (j = 0; j < n; ++j) f[j] = 0.0;
     if (split)
-        for (j = 0; j < 3 * n; ++j) split[j] = 0.0;
+        for (j = 0; j < 2 * n; ++j) split[j] = 0.0;
     for (k = 0; k < m->n_terms; ++k) {
         const int nz = fs_law_nstate(m->term_type[k]);
         j = m->term_link[k];
@@ -228,10 +228,7 @@ static int forces(const fs_model *m, const double *s, double *f, double *split, 
                       m->term_mode ? (int)m->term_mode[k] : FS_MODE_STATE, m->mode_reg, &cons,
                       &diss, (nz && zrate) ? zrate + off : NULL);
         f[j] += cons + diss;
-        if (split && !nz) {
-            split[j] += cons;
-            split[n + j] += diss;
-        }
+        if (split && !nz) split[j] += diss;
         off += nz;
     }
     if (m->link_table)
@@ -247,7 +244,7 @@ static int forces(const fs_model *m, const double *s, double *f, double *split, 
                 return st;
             }
             f[j] += ft;
-            if (split) split[2 * n + j] += ft;
+            if (split) split[n + j] += ft;
         }
     for (j = 0; j < n; ++j)
         if (!isfinite(f[j])) {
@@ -313,7 +310,7 @@ static int deriv(const fs_model *m, const double *s, const double *fext, double 
             link_state(m, s, j, &d, &w);
             erate[2 + j] *= w;
             erate[2 + n + j] *= w;
-            erate[2 + 2 * n + j] *= w;
+            erate[2 + 2 * n + j] = 0.0;
         }
         erate[0] = p_ext;
         erate[1] = m->g_eff * p_grav;
@@ -330,8 +327,8 @@ static int deriv(const fs_model *m, const double *s, const double *fext, double 
                 fs_term_force(type, p, d, w, s + 2 * nd + off, FS_MODE_STATE, m->mode_reg,
                               &cons, &diss, NULL);
                 pst = fs_term_power(type, p, s + 2 * nd + off, ds + 2 * nd + off);
-                erate[2 + j] += pst;
-                erate[2 + n + j] += (cons + diss) * w - pst;
+                erate[2 + 2 * n + j] += pst;
+                erate[2 + j] += (cons + diss) * w - pst;
                 off += nk;
             }
         }
@@ -456,8 +453,8 @@ typedef struct {
     int *tlink;                     /* links with a table, in order */
     int *drv;                       /* driven nodes 0..N-1, increasing, once each */
     double *bpar;                   /* entries' parameters, fs_law_nparam each, in batch order */
-    double *d, *w, *f, *cs, *cd, *ft, *fm, *mg;  /* [N] link states, forces, splits, m_i g;
-                                                  * fm [n_dof] */
+    double *d, *w, *f, *cd, *ft, *fm, *mg;  /* [N] link states, forces, dissipative and
+                                             * table parts, m_i g; fm [n_dof] */
     double *acc, *ytmp, *eacc;      /* [ns], [ns], [ne] */
     void *ints, *dbls;
 } fast_plan;
@@ -486,7 +483,7 @@ static int fast_make(const fs_model *m, int n_driven, const int *driven, fast_pl
     /* ints: btype, bstart, bcount (nt + 1 each), blink (nt), tlink (n), drv (n), and
      * scratch cnt (n) and tpos (nt) */
     P->ints = malloc(sizeof(int) * (size_t)(6 * nt + 3 * n + 4));
-    P->dbls = malloc(sizeof(double) * (size_t)(FS_NPARAM * nt + 7 * n + nd + 2 * ns + ne + 1));
+    P->dbls = malloc(sizeof(double) * (size_t)(FS_NPARAM * nt + 6 * n + nd + 2 * ns + ne + 1));
     if (!P->ints || !P->dbls) {
         fast_free(P);
         return -1;
@@ -543,8 +540,7 @@ static int fast_make(const fs_model *m, int n_driven, const int *driven, fast_pl
     P->d = P->bpar + (size_t)FS_NPARAM * nt;
     P->w = P->d + n;
     P->f = P->w + n;
-    P->cs = P->f + n;
-    P->cd = P->cs + n;
+    P->cd = P->f + n;
     P->ft = P->cd + n;
     P->mg = P->ft + n;
     P->fm = P->mg + n;
@@ -556,14 +552,14 @@ static int fast_make(const fs_model *m, int n_driven, const int *driven, fast_pl
     return 1;
 }
 
-/* Link states and forces at state s into P->d, P->w, P->f (with split: the conservative,
- * dissipative and table parts into P->cs, P->cd, P->ft); the status of the tables. */
+/* Link states and forces at state s into P->d, P->w, P->f (with split: the dissipative and
+ * table parts into P->cd, P->ft); the status of the tables. */
 static int fast_forces(const fs_model *m, fast_plan *P, const double *s, int split)
 {
     const int n = m->n_nodes, bf = m->base_free ? 1 : 0, nd = n_dof(m);
     const double *x = s, *v = s + nd;
     double *restrict d = P->d, *restrict w = P->w, *restrict f = P->f;
-    double *restrict cs = P->cs, *restrict cd = P->cd;
+    double *restrict cd = P->cd;
     int j, b, st = FS_OK;
     /* x_{j-1} of a fixed base is 0: d = x - 0.0, as link_state computes it */
     d[0] = x[bf] - (bf ? x[0] : 0.0);
@@ -575,12 +571,11 @@ static int fast_forces(const fs_model *m, fast_plan *P, const double *s, int spl
     if (!P->n_first) {   /* a link without terms: the sums start from zero here */
         for (j = 0; j < n; ++j) f[j] = 0.0;
         if (split)
-            for (j = 0; j < n; ++j) cs[j] = cd[j] = 0.0;
+            for (j = 0; j < n; ++j) cd[j] = 0.0;
     }
     for (b = 0; b < P->n_batch; ++b)
         fs_batch_force(P->btype[b], b < P->n_first, P->bcount[b], P->blink + P->bstart[b],
-                       P->bpar + P->bpoff[b], d, w, f, split ? cs : NULL,
-                       split ? cd : NULL);
+                       P->bpar + P->bpoff[b], d, w, f, split ? cd : NULL);
     for (b = 0; b < P->n_tab; ++b) {
         double fv = 0.0;
         const int jt = P->tlink[b];
@@ -615,9 +610,9 @@ static int fast_step(const fs_model *m, fast_plan *P, double h, const double *f0
 {
     const int n = m->n_nodes, bf = m->base_free ? 1 : 0, nd = n_dof(m), ne = fs_n_energy(m);
     const double h2 = 0.5 * h, h3 = h / 3.0, h6 = h / 6.0, g = m->g_eff;
-    /* f, w, cs, cd change in fast_forces, acc and yt are read and written: no restrict */
+    /* f, w, cd change in fast_forces, acc and yt are read and written: no restrict */
     const double *restrict mass = m->mass, *restrict mg = P->mg;
-    const double *f = P->f, *w = P->w, *cs = P->cs, *cd = P->cd;
+    const double *f = P->f, *w = P->w, *cd = P->cd;
     double *acc = P->acc, *ea = P->eacc, *yt = P->ytmp, *fm = P->fm;
     int i, q, stage, st = FS_OK;
     if (bf) fm[0] = 0.5 * (f0[0] + f1[0]);
@@ -651,7 +646,7 @@ static int fast_step(const fs_model *m, fast_plan *P, double h, const double *f0
             }
             for (i = 0; i < P->n_tab; ++i) {
                 const int jt = P->tlink[i];
-                eo[2 + 2 * n + jt] = ea[2 + 2 * n + jt] + wacc * (P->ft[jt] * w[jt]);
+                eo[2 + n + jt] = ea[2 + n + jt] + wacc * (P->ft[jt] * w[jt]);
             }
         }
         if (bf) {
@@ -697,16 +692,13 @@ static int fast_step(const fs_model *m, fast_plan *P, double h, const double *f0
         if (stage == 0) FS_NODE_LOOP(FS_FIRST)
         else if (stage < 3) FS_NODE_LOOP(FS_MIDDLE)
         else FS_NODE_LOOP(FS_LAST)
-        /* link i's stored and dissipated work, in a loop of its own (no aliasing: it
-         * vectorizes); each accumulator takes the same operations as in rk4 */
+        /* link i's dissipated work, in a loop of its own (no aliasing: it vectorizes); each
+         * accumulator takes the same operations as in rk4 */
         if (e) {
-            if (stage < 3) {
-                work_add(n, wacc, cs, w, ea + 2);
-                work_add(n, wacc, cd, w, ea + 2 + n);
-            } else {
-                work_last(n, wacc, cs, w, ea + 2, eo + 2);
-                work_last(n, wacc, cd, w, ea + 2 + n, eo + 2 + n);
-            }
+            if (stage < 3)
+                work_add(n, wacc, cd, w, ea + 2);
+            else
+                work_last(n, wacc, cd, w, ea + 2, eo + 2);
         }
 #undef FS_NODE_LOOP
 #undef FS_FIRST

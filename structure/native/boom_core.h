@@ -104,18 +104,20 @@ int fs_step(const fs_model *m, double h, const double *f_ext0, const double *f_e
  * Extensions (energy balance and a multi-step driver; the functions above are unchanged).
  *
  * Energy accumulators (n_energy = 2 + 3 N), integrated in the same RK4 as the state:
- *     [W_ext, W_grav, S_1 .. S_N, D_1 .. D_N, T_1 .. T_N]          [J]
+ *     [W_ext, W_grav, D_1 .. D_N, T_1 .. T_N, M_1 .. M_N]          [J]
  *     W_ext  = int sum_i f_ext_i v_i dt      work of the external forces (on a free base too)
  *     W_grav = int g_eff sum_i m_i v_i dt    work of gravity (free base included)
- *     S_j    = int f_cons_j w_j dt           conservative surface terms of link j:
- *                                            k of linear and deadband, k3, f0
  *     D_j    = int f_diss_j w_j dt           dissipative surface terms of link j:
  *                                            c of linear and deadband, fc, c2
  *     T_j    = int f_table_j w_j dt          table of link j (total only)
- * A law with memory books its stored power dU/dt = sum dU/dz_i dz_i (fs_term_power) in S_j
+ *     M_j    = int dU/dt dt                  energy stored in link j's memory laws
+ * A law with memory books its stored power dU/dt = sum dU/dz_i dz_i (fs_term_power) in M_j
  * and the rest of its power, f w - dU/dt (its hysteretic dissipation), in D_j.
- * so that  W_ext + W_grav = KE(t) - KE(0) + sum_j (S_j + D_j + T_j)  up to the
- * integration error (the kinetic energy KE comes from the state, not an accumulator).
+ * The energy stored in the conservative surface terms (k of linear and deadband, k3, k2,
+ * f0) is not accumulated: it is the potential U_j(d_j) of the state, evaluated at the
+ * outputs (structure.simulate.energy), so that
+ *     W_ext + W_grav = KE(t) - KE(0) + sum_j (U_j(t) - U_j(0) + M_j + D_j + T_j)
+ * up to the integration error (the kinetic energy KE comes from the state too).
  * A state's rate is not changed by accumulating energy: with and without energy the
  * trajectory is bit for bit the same.
  */

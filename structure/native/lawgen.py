@@ -61,8 +61,8 @@ def _batch_fn(laws: list[type[Term]]) -> str:
     lines = [
         "/* Forces of n memoryless terms of one type, the law's case inlined in one loop: term",
         " * i has its parameters at p_all + fs_law_nparam(type) * i and acts on link link[i], at",
-        " * d[link[i]], w[link[i]]; it adds cons + diss to f[link[i]] and, with cons_sum != NULL,",
-        " * cons to cons_sum[link[i]] and diss to diss_sum[link[i]] (the energy split), in the",
+        " * d[link[i]], w[link[i]]; it adds cons + diss to f[link[i]] and, with diss_sum != NULL,",
+        " * diss to diss_sum[link[i]] (the dissipative part, for the energy balance), in the",
         " * same floating point operations as fs_term_force under FS_MODE_STATE.  A link takes",
         " * at most one term of a call (the arrays do not alias).  With first != 0 the terms",
         " * are their links' first: they set the sums (0.0 + part) instead of adding to them,",
@@ -71,7 +71,7 @@ def _batch_fn(laws: list[type[Term]]) -> str:
         "static inline int fs_batch_force(int type, int first, int n, const int *restrict link,",
         "                                 const double *restrict p_all, const double *restrict d_all,",
         "                                 const double *restrict w_all, double *restrict f,",
-        "                                 double *restrict cons_sum, double *restrict diss_sum)",
+        "                                 double *restrict diss_sum)",
         "{",
         "    int i;",
         "    switch (type) {",
@@ -93,7 +93,7 @@ def _batch_fn(laws: list[type[Term]]) -> str:
         lines.append(f"    case {enum_name(c)}:  /* {c.type}: {', '.join(c.PARAMS)} */")
         for first in (True, False):
             for split in (True, False):
-                cond = ("first && cons_sum", "first", "cons_sum", "")[2 * (not first) + (not split)]
+                cond = ("first && diss_sum", "first", "diss_sum", "")[2 * (not first) + (not split)]
                 lines.append(f"        {'if' if (first and split) else 'else if' if cond else 'else'}"
                              + (f" ({cond})" if cond else "") + " for (i = 0; i < n; ++i) {")
                 lines += ["            " + h.replace("NP_", str(len(c.PARAMS))) for h in head]
@@ -102,12 +102,11 @@ def _batch_fn(laws: list[type[Term]]) -> str:
                 op = "= 0.0 +" if first else "+="
                 lines.append(f"            f[j_] {op} " + (f"({total});" if first and "+" in total
                                                           else f"{total};"))
-                for part, var, acc in (("cons", "c_", "cons_sum"), ("diss", "s_", "diss_sum")):
-                    if split and first:
-                        lines.append(f"            {acc}[j_] = " + ("0.0;" if zero[part] else
-                                                                   f"0.0 + {var};"))
-                    elif split and not zero[part]:
-                        lines.append(f"            {acc}[j_] += {var};")
+                if split and first:
+                    lines.append("            diss_sum[j_] = " + ("0.0;" if zero["diss"] else
+                                                                "0.0 + s_;"))
+                elif split and not zero["diss"]:
+                    lines.append("            diss_sum[j_] += s_;")
                 lines.append("        }")
         lines.append("        return 0;")
     lines += ["    default:", "        return -1;", "    }", "}"]

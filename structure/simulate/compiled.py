@@ -257,7 +257,7 @@ def derivatives(model: CModel, state: ArrayLike, f_ext: ArrayLike) -> tuple[Arra
     Returns
     -------
     dstate : ndarray (n_state,)
-    erate : ndarray (2 + 3 N,)  [W]   see ``boom_core.h``
+    erate : ndarray (2 + 2 N,)  [W]   see ``boom_core.h``
     """
     s = np.ascontiguousarray(state, dtype=np.float64)
     fe = np.ascontiguousarray(f_ext, dtype=np.float64)
@@ -283,7 +283,7 @@ class RunOutput:
     ----------
     state : ndarray (n_valid, n_state)   states at the valid outputs
     link_force : ndarray (n_valid, N)  [N]
-    energy : ndarray (n_valid, 2 + 3 N) or None  [J]   accumulators (``boom_core.h``)
+    energy : ndarray (n_valid, 2 + 2 N) or None  [J]   accumulators (``boom_core.h``)
     n_done : int   completed steps
     status : int   ``enum fs_status``
     fail_link : int   link (0-based) whose law failed, or -1

@@ -19,13 +19,16 @@ A law with memory (``joints.laws.memory``) stores ``U(z)`` in its internal state
 power ``dU/dt = sum dU/dz_i dz_i`` is booked as stored, the rest of its power ``f w - dU/dt``
 (relaxation in a dashpot, slip of a slider: the area of its loops) as dissipated.
 
-The work terms are integrated by the same RK4 stages as the state (augmented states, see
-``boom_core.h``); the kinetic energy comes from the state.  The residual of the balance is then
-the integration error alone: ``O(h^4)`` on smooth laws (below 1e-6 of the input work at the
-default step).  On non-smooth laws it is first order: a *sticking* Coulomb step (``v_slip =
-0``) chatters, its relative velocity flipping by ~``h fc / mu`` each step (``mu`` the reduced
-mass of the link's two nodes), and books a spurious dissipation at the rate ~``0.31 h fc^2 /
-mu``; the stated bound over a run of length ``T`` is
+The energy stored in the conservative terms is a function of the state, so it is not
+integrated: each output's ``U(d)`` is evaluated from its state (:func:`stored_energy`),
+exactly.  The memory laws' stored energy, the dissipated and table work and the work in are
+integrated by the same RK4 stages as the state
+(augmented states, see ``boom_core.h``); the kinetic energy comes from the state.  The
+residual of the balance is then the integration error alone: ``O(h^4)`` on smooth laws
+(below 1e-6 of the input work at the default step).  On non-smooth laws it is first order:
+a *sticking* Coulomb step (``v_slip = 0``) chatters, its relative velocity flipping by ~``h
+fc / mu`` each step (``mu`` the reduced mass of the link's two nodes), and books a spurious
+dissipation at the rate ~``0.31 h fc^2 / mu``; the stated bound over a run of length ``T`` is
 
     max |residual| <= 0.4 h T sum_j fc_j^2 / mu_j  +  0.05 (h / 1 s) * energy scale
 
@@ -44,6 +47,7 @@ Examples
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -115,7 +119,8 @@ def kinetic(masses: ArrayLike, v: ArrayLike) -> Array:
     """Kinetic energy ``sum_i m_i v_i^2 / 2`` [J] of velocities ``v`` (n, n_dof) [m/s]."""
     m = np.asarray(masses, float)
     v = np.asarray(v, float)
-    return 0.5 * np.sum(m * v**2, axis=-1)
+    with np.errstate(over="ignore", invalid="ignore"):   # a diverging run's last outputs: inf
+        return 0.5 * np.sum(m * v**2, axis=-1)
 
 
 @dataclass(frozen=True, eq=False)
@@ -185,20 +190,55 @@ class Energy:
         }
 
 
+def stored_energy(laws: Sequence[Surface | Table], d: ArrayLike) -> Array:
+    """Energy stored in each link's conservative surface terms [J], counted from the first row.
+
+    ``U_j(d_j(t)) - U_j(d_j(0))`` with ``U_j`` the potential (:func:`potential`) of link j's
+    conservative terms; zero for a table or an unclassified surface (its work is booked
+    unsplit).  The energy stored in memory laws is accumulated by the integrator instead
+    (``M_j`` of ``boom_core.h``): their stored power can jump where a slider starts to slip,
+    and integrating it beside their dissipated power keeps the balance closed there.
+
+    Parameters
+    ----------
+    laws : sequence of Surface or Table   the N links' laws, base outward
+    d : array (n, N)  [m]   link displacements
+
+    Returns
+    -------
+    ndarray (n, N)  [J]
+    """
+    d = np.asarray(d, float)
+    u = np.zeros(d.shape)
+    parts_of: dict[int, tuple[Surface, Surface] | None] = {}  # links often share one law
+    for j, law in enumerate(laws):
+        if id(law) not in parts_of:
+            parts_of[id(law)] = split(law)
+        parts = parts_of[id(law)]
+        if parts is not None:
+            # a diverging run's last outputs may overflow: inf there, as the integrals give
+            with np.errstate(over="ignore", invalid="ignore"):
+                for t in parts[0].terms:
+                    u[:, j] += t.potential(d[:, j])
+    with np.errstate(invalid="ignore"):
+        return u - u[:1]
+
+
 def from_accumulators(t: ArrayLike, acc: ArrayLike, kinetic_energy: ArrayLike,
-                      split_known: ArrayLike) -> Energy:
-    """Energy terms from the accumulators of ``boom_core.h`` (n, 2 + 3 N).
+                      potential_energy: ArrayLike, split_known: ArrayLike) -> Energy:
+    """Energy terms from the accumulators of ``boom_core.h`` (n, 2 + 3 N) and the potentials.
 
     Parameters
     ----------
     t : array (n,)  [s]
-    acc : array (n, 2 + 3 N)  [J]   ``[W_ext, W_grav, S_1..S_N, D_1..D_N, T_1..T_N]``
+    acc : array (n, 2 + 3 N)  [J]   ``[W_ext, W_grav, D_1..D_N, T_1..T_N, M_1..M_N]``
     kinetic_energy : array (n,)  [J]
+    potential_energy : array (n, N)  [J]   :func:`stored_energy` (stored = it + ``M``)
     split_known : array (N,) bool
     """
     a = np.asarray(acc, float)
     n = (a.shape[1] - 2) // 3
     return Energy(np.asarray(t, float), a[:, 0].copy(), a[:, 1].copy(),
-                  np.asarray(kinetic_energy, float), a[:, 2:2 + n].copy(),
-                  a[:, 2 + n:2 + 2 * n].copy(), a[:, 2 + 2 * n:].copy(),
-                  np.asarray(split_known, bool))
+                  np.asarray(kinetic_energy, float),
+                  np.asarray(potential_energy, float) + a[:, 2 + 2 * n:],
+                  a[:, 2:2 + n].copy(), a[:, 2 + n:2 + 2 * n].copy(), np.asarray(split_known, bool))

@@ -50,7 +50,7 @@ def run_feedback(rhs: Rhs, link_forces: Callable[[Array], Array], load: Feedback
     h : float  [s];  n_steps, out_every : int
     state0 : array (n_state,)   initial state
     n_nodes, base_free : int   the boom's N and 1 for a free base
-    n_energy : int   energy accumulators (2 + 3 N)
+    n_energy : int   energy accumulators (2 + 2 N)
     fixed : array (n_dof,)  [N]   forces that do not depend on the state (a 1 g fixture)
     with_energy : bool
 

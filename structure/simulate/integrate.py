@@ -484,19 +484,19 @@ class _Reference:
 
     def forces(self, y: Array, split: bool, zrate: Array | None = None,
                mpow: Array | None = None) -> tuple[Array, Array | None]:
-        """Link forces and (split) their parts; with ``zrate`` the internal states' rates,
-        with ``mpow`` (2 N) the stored and dissipated powers of the memory laws [W]."""
+        """Link forces and (split) their dissipative and table parts; with ``zrate`` the
+        internal states' rates, with ``mpow`` (2 N) the dissipated and the stored powers of
+        the memory laws [W]."""
         d, w = self._d_w(y)
         f = np.zeros(self.n)
-        parts = np.zeros(3 * self.n) if split else None
+        parts = np.zeros(2 * self.n) if split else None  # dissipative, table
         for law, idx, halves, mem in self.groups:
             dj, wj = d[idx], w[idx]
             if mem is not None:
                 fj = self._memory_force(cast(Surface, law), mem, y, dj, wj, zrate, mpow, idx)
                 f[idx] = fj
                 if parts is not None and halves is not None:
-                    parts[idx] = halves[0].force(dj, wj)
-                    parts[self.n + idx] = halves[1].force(dj, wj)
+                    parts[idx] = halves[1].force(dj, wj)
                 continue
             bad = ~(np.isfinite(dj) & np.isfinite(wj))
             if bad.any() and isinstance(law, Table):
@@ -513,10 +513,9 @@ class _Reference:
             f[idx] = fj
             if parts is not None:
                 if halves is None:
-                    parts[2 * self.n + idx] = fj
+                    parts[self.n + idx] = fj
                 else:
-                    parts[idx] = halves[0].force(dj, wj)
-                    parts[self.n + idx] = halves[1].force(dj, wj)
+                    parts[idx] = halves[1].force(dj, wj)
         bad = ~np.isfinite(f)
         if bad.any():
             raise _LawFailure(compiled.FS_NONFINITE, int(np.flatnonzero(bad)[0]))
@@ -540,8 +539,8 @@ class _Reference:
                     zrate[cols[i] - 2 * self.nd] = dz
                 if mpow is not None:
                     pst = t.stored_power(z, dz)
-                    mpow[idx] += pst
-                    mpow[self.n + idx] += ft * wj - pst
+                    mpow[self.n + idx] += pst
+                    mpow[idx] += ft * wj - pst
         return fj
 
     def deriv(self, y: Array, fe: Array, fb: float, with_energy: bool
@@ -568,9 +567,10 @@ class _Reference:
         _, w = self._d_w(y)
         p_ext = (fb * v[0] if self.bf else 0.0) + float(fe @ vn)
         p_grav = self.g * ((self.m0 * v[0] if self.bf else 0.0) + float(self.m @ vn))
-        er = np.concatenate([[p_ext, p_grav], parts * np.tile(w, 3)])
+        er = np.concatenate([[p_ext, p_grav], parts * np.tile(w, 2), np.zeros(self.n)])
         if mpow is not None:
-            er[2:2 + 2 * self.n] += mpow
+            er[2:2 + self.n] += mpow[:self.n]
+            er[2 + 2 * self.n:] += mpow[self.n:]
         if not np.all(np.isfinite(er)):
             raise _LawFailure(compiled.FS_NONFINITE, -1)
         return dy, er
@@ -702,8 +702,10 @@ def _response(plan: _Plan, out: compiled.RunOutput, method: str, state: str,
             if id(lk.law) not in split_of:
                 split_of[id(lk.law)] = energy_mod.split(lk.law) is not None
         known = np.array([split_of[id(lk.law)] for lk in b.links])
+        x = s[:, :nd] if bf else np.column_stack([np.zeros(s.shape[0]), s[:, :nd]])
+        stored = energy_mod.stored_energy([lk.law for lk in b.links], np.diff(x, axis=1))
         en = energy_mod.from_accumulators(t, out.energy, energy_mod.kinetic(masses, s[:, nd:2 * nd]),
-                                          known)
+                                          stored, known)
     ok = out.status == compiled.FS_OK
     msg = "ok" if ok else _failure_message(out, plan)
     if notes:
