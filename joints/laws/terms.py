@@ -154,7 +154,8 @@ class Cubic(Term):
         return self, None
 
     def potential(self, d: ArrayLike) -> Array:
-        return 0.25 * self.k3 * _arr(d) ** 4
+        d2 = np.square(_arr(d))   # (d^2)^2: numpy's d**4 calls pow, several times slower
+        return 0.25 * self.k3 * (d2 * d2)
 
     def step_bounds(self, d0: float, w0: float, d_ref: float, w_ref: float) -> tuple[float, float]:
         return 3 * abs(self.k3) * d_ref**2, 0.0

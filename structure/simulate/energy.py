@@ -209,19 +209,32 @@ def stored_energy(laws: Sequence[Surface | Table], d: ArrayLike) -> Array:
     ndarray (n, N)  [J]
     """
     d = np.asarray(d, float)
-    u = np.zeros(d.shape)
-    parts_of: dict[int, tuple[Surface, Surface] | None] = {}  # links often share one law
+    groups: dict[Surface, list[int]] = {}   # links often hold equal laws: one call for each
     for j, law in enumerate(laws):
-        if id(law) not in parts_of:
-            parts_of[id(law)] = split(law)
-        parts = parts_of[id(law)]
-        if parts is not None:
-            # a diverging run's last outputs may overflow: inf there, as the integrals give
-            with np.errstate(over="ignore", invalid="ignore"):
-                for t in parts[0].terms:
-                    u[:, j] += t.potential(d[:, j])
-    with np.errstate(invalid="ignore"):
-        return u - u[:1]
+        if isinstance(law, Surface):
+            groups.setdefault(law, []).append(j)
+    u: Array | None = None
+    # a diverging run's last outputs may overflow: inf there, as the integrals give
+    with np.errstate(over="ignore", invalid="ignore"):
+        for law, links in groups.items():
+            parts = split(law)
+            if parts is None or not parts[0].terms:
+                continue
+            every = len(links) == d.shape[1]   # one law on every link: no gather, no scatter
+            dj = d if every else d[:, np.array(links)]
+            uj = parts[0].terms[0].potential(dj)
+            for t in parts[0].terms[1:]:
+                uj = uj + t.potential(dj)
+            if every:
+                u = np.array(uj, float)
+            else:
+                if u is None:
+                    u = np.zeros(d.shape)
+                u[:, np.array(links)] = uj
+        if u is None:
+            return np.zeros(d.shape)
+        u -= u[0].copy()
+    return u
 
 
 def from_accumulators(t: ArrayLike, acc: ArrayLike, kinetic_energy: ArrayLike,
