@@ -98,6 +98,7 @@ def _run(args: argparse.Namespace) -> int:
     import numpy as np
 
     from joints.io.files import atomic_open, refuse_clobber
+    from structure.simulate import csvtext
 
     t_end = number("--t-end", args.t_end, positive=True)
     step = number("--step", args.step, positive=True)
@@ -114,9 +115,9 @@ def _run(args: argparse.Namespace) -> int:
                          progress)
     if not res.success:
         raise NumericalError(res.message)
-    with atomic_open(args.output, "w") as fh:
-        fh.write(",".join(["t", *cols]) + "\n")
-        np.savetxt(fh, np.column_stack([res.t, res.values]), fmt="%.17g", delimiter=",")
+    with atomic_open(args.output, "wb") as fh:
+        fh.write((",".join(["t", *cols]) + "\n").encode("utf-8"))
+        csvtext.write_rows(fh, np.column_stack([res.t, res.values]))   # "%.17g", in C
     xcols = [i for i, c in enumerate(cols) if c.startswith("x[")]
     summary = {"output": str(args.output), "fmu": str(args.fmu), "fmi": fmi, "step": res.step,
                "n_outputs": int(res.t.size), "t_end": float(res.t[-1]),
