@@ -3,7 +3,8 @@
 Default: ``simulate`` against the limit and against what a Python user would write, on a
 chain of N links, each linear + cubic + regularised Coulomb (microslip), fixed base, a sine
 on the tip and one on the middle node, t_end = 5 s at h = 5e-4 s, an output every 5 ms, for
-N = 3, 10, 100, 1000.  Printed from one run, each time the minimum over repeats (CPU time):
+N = 3, 10, 100, 1000.  Printed from one run, each time the minimum over repeats (CPU time;
+the contenders interleaved, one call of each per round):
 
 * ``simulate`` (compiled, default settings: energy balance on), the whole call,
 * its core alone (``compiled.run`` on a built model, energy on),
@@ -483,23 +484,31 @@ def limit_main(args: argparse.Namespace) -> None:
         kw = dict(dt=H, output_interval=OUT)
         simulate(boom, load, 2 * OUT, **kw)   # load the core outside the timings
         plan = _plan(boom, load, T_END, "orbit", None, None, H, OUT)
-        t_s, _, r = best_time(lambda b=boom, ld=load: simulate(b, ld, T_END, dt=H,
-                                                               output_interval=OUT), args.repeat)
-        assert r.success and r.method == "compiled", r.message
         model = compiled.CModel(pack(boom))
 
         def core(energy: bool, model=model, plan=plan):
             return compiled.run(model, plan.h, plan.n_steps, plan.driven, plan.f_drv,
                                 plan.out_every, plan.state0, energy=energy)
 
-        t_c, _, _ = best_time(lambda: core(True), args.repeat)
-        t_0, _, _ = best_time(lambda: core(False), args.repeat)
-        lim = limit_runner(lib, boom, plan)
-        t_l, _, out_l = best_time(lim, args.repeat)
         nb = numba_runner(boom, plan)
-        t_n, out_n = np.nan, None
+        runs = {"sim": lambda b=boom, ld=load: simulate(b, ld, T_END, dt=H, output_interval=OUT),
+                "e": lambda: core(True), "0": lambda: core(False),
+                "limit": limit_runner(lib, boom, plan)}
         if nb is not None:
-            t_n, _, out_n = best_time(nb, args.repeat)
+            runs["numba"] = nb
+        # interleaved: each round runs every contender once, so that a host whose speed
+        # drifts over seconds slows them alike; the least of each over the rounds
+        t = {k: np.inf for k in runs}
+        last: dict[str, object] = {}
+        for _ in range(args.repeat):
+            for k, fn in runs.items():
+                c, _, last[k] = best_time(fn, 1)
+                t[k] = min(t[k], c)
+        r = last["sim"]
+        assert r.success and r.method == "compiled", r.message
+        t_s, t_c, t_0, t_l = t["sim"], t["e"], t["0"], t["limit"]
+        out_l = last["limit"]
+        t_n, out_n = t.get("numba", np.nan), last.get("numba")
         final = np.concatenate([r.x[-1], r.v[-1]])
         same_l = np.array_equal(final, out_l[-1])
         same_n = "-" if out_n is None else str(np.array_equal(final, out_n[-1]))
