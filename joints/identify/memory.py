@@ -78,6 +78,12 @@ MIN_CELL = 12
 #: times as multiples of 1 / (2 pi f_dominant)
 PLAY_WIDTHS = (0.005, 0.01, 0.02, 0.04, 0.08, 0.16, 0.32)
 TAU_FACTORS = (0.03, 0.1, 0.3, 1.0, 3.0, 10.0)
+#: the diagnostic's sample budget: a longer record is decimated to about this many samples
+#: (every k-th), keeping at least MIN_PER_CYCLE samples per period of the highest frequency of
+#: its motion (where 99.9 % of the displacement's power lies), so that its loops, cells and
+#: history states are those of the whole record; the noise levels come from every sample
+MAX_SAMPLES = 400_000
+MIN_PER_CYCLE = 100
 #: the memory kinds and the laws fitted for them
 KIND_LAWS = {"hysteresis": "jenkins", "relaxation": "maxwell"}
 LAW_KIND = {"jenkins": "hysteresis", "iwan": "hysteresis", "bouc_wen": "hysteresis",
@@ -265,6 +271,12 @@ def path_force(term: Term, t: ArrayLike, x: ArrayLike) -> Array:
 
 def dominant_frequency(t: Array, x: Array) -> float:
     """Frequency [Hz] of the largest peak of x's spectrum (above the record's lowest bin)."""
+    return motion_band(t, x)[0]
+
+
+def motion_band(t: Array, x: Array) -> tuple[float, float]:
+    """(dominant frequency, band edge) [Hz] of x: the spectrum's largest peak above the
+    lowest bins, and the frequency below which 99.9 % of its power lies."""
     from scipy import fft as sfft
 
     dt = float(np.median(np.diff(t)))
@@ -272,8 +284,23 @@ def dominant_frequency(t: Array, x: Array) -> float:
     n_fft = sfft.next_fast_len(x.size, real=True)
     X = np.abs(sfft.rfft((x - x.mean()) * np.hanning(x.size), n=n_fft))
     f = np.fft.rfftfreq(n_fft, dt)
+    if X.size <= 2:
+        return 0.0, 0.0
     X[:2] = 0.0
-    return float(f[int(np.argmax(X))]) if X.size > 2 else 0.0
+    p = np.cumsum(X * X)
+    edge = float(f[min(int(np.searchsorted(p, 0.999 * p[-1])), f.size - 1)])
+    return float(f[int(np.argmax(X))]), edge
+
+
+def decimation(t: Array, x: Array) -> int:
+    """Every how many samples the diagnostic takes (1 up to :data:`MAX_SAMPLES`)."""
+    k = -(-x.size // MAX_SAMPLES)
+    if k <= 1:
+        return 1
+    dt = float(np.median(np.diff(t)))
+    edge = motion_band(t, x)[1]
+    keep = int(1.0 / (MIN_PER_CYCLE * edge * dt)) if edge > 0 else k
+    return max(1, min(k, keep))
 
 
 def _noise(y: Array, dt: float) -> float:
@@ -327,6 +354,9 @@ class MemoryDiagnostic:
     cross_record : dict or None   with several records: held-out-record share of each family
     loops : tuple of RecordLoop   per record
     frequency : float  [Hz]  dominant frequency of the (first) record
+    stride : int             every how many samples of the record the test took
+        (:data:`MAX_SAMPLES`)
+    n_samples : int          the record's samples
     """
 
     single_valued: bool
@@ -342,6 +372,8 @@ class MemoryDiagnostic:
     cross_record: dict[str, float] | None = None
     loops: tuple[RecordLoop, ...] = field(default=())
     frequency: float = 0.0
+    stride: int = 1
+    n_samples: int = 0
 
     @property
     def warning(self) -> str:
@@ -362,7 +394,9 @@ class MemoryDiagnostic:
         sv = "yes" if self.single_valued else "NO"
         out = [f"memory: map single-valued: {sv} (within-cell scatter {self.scatter:.3g} N, "
                f"noise explains {self.expected:.3g} N, ratio {self.scatter_ratio:.3g}, limit "
-               f"{SCATTER_LIMIT:g}; {self.cells} cells)",
+               f"{SCATTER_LIMIT:g}; {self.cells} cells"
+               + (f"; every {self.stride}th of {self.n_samples:,} samples" if self.stride > 1
+                  else "") + ")",
                f"  loops against state: play operators (hysteresis) explain "
                f"{self.hysteresis_share:.1%} of the residual, Maxwell states (relaxation) "
                f"{self.relaxation_share:.1%}: kind {self.kind}"]
@@ -387,6 +421,7 @@ class MemoryDiagnostic:
                 "hysteresis_share": self.hysteresis_share,
                 "relaxation_share": self.relaxation_share, "kind": self.kind, "rate": self.rate,
                 "cross_record": self.cross_record, "frequency": self.frequency,
+                "stride": self.stride, "n_samples": self.n_samples,
                 "loops": [lp.to_dict() for lp in self.loops], "warning": self.warning}
 
 
@@ -537,6 +572,10 @@ def memory_diagnostic(t: ArrayLike, x: ArrayLike, v: ArrayLike, f_net: ArrayLike
     sx = _noise(x, dt) if given[1] is None else float(given[1])
     sv = _noise(v, dt) if given[2] is None else float(given[2])
     fb = f if baseline is None else f - np.asarray(baseline, float)
+    n_all = x.size
+    step = decimation(t, x)
+    if step > 1:   # the noise levels above are the whole record's
+        t, x, v, f, fb = t[::step], x[::step], v[::step], f[::step], fb[::step]
     res, scatter, expected, cells = _cell_planes(x, v, fb, int(grid), sx, sv, sf,
                                                  None if baseline is None else f)
     ratio = scatter / expected if expected > 0 else math.inf
@@ -555,7 +594,11 @@ def memory_diagnostic(t: ArrayLike, x: ArrayLike, v: ArrayLike, f_net: ArrayLike
     loops = [_loop(t, x, v, f)]
     cross = None
     rate = "undetermined"
-    recs = [(t, x, v, f)] + [_check("memory diagnostic (other record)", *o) for o in others]
+    recs = [(t, x, v, f)]
+    for o in others:
+        ro = _check("memory diagnostic (other record)", *o)
+        k = decimation(ro[0], ro[1])
+        recs.append((ro[0][::k], ro[1][::k], ro[2][::k], ro[3][::k]) if k > 1 else ro)
     loops += [_loop(*r) for r in recs[1:]]
     freqs = [lp.frequency for lp in loops]
     if len(recs) > 1 and max(freqs) > 1.5 * max(min(freqs), 1e-12):
@@ -570,7 +613,7 @@ def memory_diagnostic(t: ArrayLike, x: ArrayLike, v: ArrayLike, f_net: ArrayLike
         rate = "rate-dependent (from the loop's shape; one drive frequency)"
     return MemoryDiagnostic(single, scatter, expected, ratio, {"force": sf, "x": sx, "v": sv},
                             cells, shares["hysteresis"], shares["relaxation"], kind, rate,
-                            cross, tuple(loops), f0)
+                            cross, tuple(loops), f0, step, n_all)
 
 
 def _cross_record(recs: list[tuple[Array, Array, Array, Array]], f0: float) -> dict[str, float]:
