@@ -161,14 +161,14 @@ def test_diagnostic_names_the_memory(kind, expect):
 
 @pytest.mark.parametrize("kind", ["memoryless", "jenkins", "maxwell"])
 def test_diagnostic_on_a_decimated_long_record_says_the_same(kind, monkeypatch):
-    """Beyond its sample budget the test takes every k-th sample, no coarser than 100 samples
+    """Beyond its sample budget the test takes every k-th sample, no coarser than 50 samples
     per period of the displacement's highest frequency: the verdict, the scatter ratio (within
     10 %: fewer samples per cell) and the shares (within 0.05 with memory, 0.1 without) are
     the whole record's."""
     from joints.identify import memory
     from joints.identify.fsmap import net_force
 
-    rec = _record(kind, duration=60.0)   # 120,000 samples; tested on 40,000 below
+    rec = _record(kind, duration=60.0)   # 120,000 samples; tested on 30,000 below
     f = net_force(rec.force, rec.a, MASS)
     base = None
     if kind == "memoryless":
@@ -179,10 +179,10 @@ def test_diagnostic_on_a_decimated_long_record_says_the_same(kind, monkeypatch):
     monkeypatch.setattr(memory, "MAX_SAMPLES", rec.n // 4)
     part = memory.memory_diagnostic(rec.t, rec.x, rec.v, f, baseline=base)
     assert whole.stride == 1 and part.n_samples == rec.n
-    if kind == "maxwell":   # a multisine up to 36.5 Hz at 2 kHz: 100 samples a period forbid it
+    if kind == "maxwell":   # a multisine up to 36.5 Hz at 2 kHz: 50 samples a period forbid it
         assert part.stride == 1
-    else:                   # a 5 Hz drive: 4 would leave 100 a period of the band edge
-        assert part.stride == 3 and f"every 3th of {rec.n:,} samples" in part.lines()[0]
+    else:                   # a 5 Hz drive: the budget asks for 4, 50 a period allow 7
+        assert part.stride == 4 and f"1 sample in 4 of {rec.n:,}" in part.lines()[0]
     assert (part.kind, part.single_valued) == (whole.kind, whole.single_valued), part.lines()
     assert part.scatter_ratio == pytest.approx(whole.scatter_ratio, rel=0.10)
     # without memory the residual is noise and kink: the narrowest play operators follow the

@@ -81,9 +81,11 @@ TAU_FACTORS = (0.03, 0.1, 0.3, 1.0, 3.0, 10.0)
 #: the diagnostic's sample budget: a longer record is decimated to about this many samples
 #: (every k-th), keeping at least MIN_PER_CYCLE samples per period of the highest frequency of
 #: its motion (where 99.9 % of the displacement's power lies), so that its loops, cells and
-#: history states are those of the whole record; the noise levels come from every sample
+#: history states are those of the whole record (a reversal is then caught within
+#: pi^2 / (2 * 50^2) = 0.2 % of the amplitude, under the narrowest play width's 1 %); the
+#: noise levels come from every sample
 MAX_SAMPLES = 400_000
-MIN_PER_CYCLE = 100
+MIN_PER_CYCLE = 50
 #: the memory kinds and the laws fitted for them
 KIND_LAWS = {"hysteresis": "jenkins", "relaxation": "maxwell"}
 LAW_KIND = {"jenkins": "hysteresis", "iwan": "hysteresis", "bouc_wen": "hysteresis",
@@ -395,7 +397,7 @@ class MemoryDiagnostic:
         out = [f"memory: map single-valued: {sv} (within-cell scatter {self.scatter:.3g} N, "
                f"noise explains {self.expected:.3g} N, ratio {self.scatter_ratio:.3g}, limit "
                f"{SCATTER_LIMIT:g}; {self.cells} cells"
-               + (f"; every {self.stride}th of {self.n_samples:,} samples" if self.stride > 1
+               + (f"; 1 sample in {self.stride} of {self.n_samples:,}" if self.stride > 1
                   else "") + ")",
                f"  loops against state: play operators (hysteresis) explain "
                f"{self.hysteresis_share:.1%} of the residual, Maxwell states (relaxation) "
