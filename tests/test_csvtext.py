@@ -8,6 +8,8 @@ must read back to the same doubles and be the same file whichever path wrote it.
 
 from __future__ import annotations
 
+import platform
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -25,6 +27,13 @@ def _same(values: np.ndarray) -> None:
         bad = [(x, s, t) for x, s, t in zip(a[:, 0], c.split("\n"), py.split("\n"), strict=False)
                if s != t]
         raise AssertionError(f"{len(bad)} numbers differ, e.g. {bad[:5]}")
+
+
+@pytest.mark.skipif(platform.machine() not in ("x86_64", "AMD64", "i686", "i386"),
+                    reason="the extended-precision path is for x86's 80-bit long double")
+def test_the_fast_path_is_in_use_on_x86():
+    # the equalities below would hold through snprintf alone: this says they test the fast path
+    assert csvtext.fast_path()
 
 
 def test_special_values_and_edges():

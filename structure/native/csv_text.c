@@ -8,8 +8,10 @@
  * q = |v| 10^p lies in [1e16, 1e17), its error is below 2^-7 (half an ulp at 2^57), so
  * rounding q to an integer is decided unless q is within 1/100 of a half.  Those rare ties
  * and near-ties, powers of ten beyond 10^27, and compilers without such a long double, go
- * to snprintf itself.  The digits are then laid out by the rules of %g: fixed notation for
- * decimal exponents -4 <= X < 17, else d.ddde+XX, trailing zeros removed in both.
+ * to snprintf itself, as does every number when the process runs long double arithmetic at
+ * a lowered precision or another rounding mode (fast_ok).  The digits are then laid out by
+ * the rules of %g: fixed notation for decimal exponents -4 <= X < 17, else d.ddde+XX,
+ * trailing zeros removed in both.
  * Non-finite values are written as Python writes them: nan, inf, -inf. */
 #include <float.h>
 #include <math.h>
@@ -29,8 +31,21 @@ static const long double P10[28] = {
     1e20L, 1e21L, 1e22L, 1e23L, 1e24L, 1e25L, 1e26L, 1e27L};
 #endif
 
-/* "%.17g" of v into out (room for 32 bytes); its length. */
-static int g17(double v, char *out)
+/* 1 when long double arithmetic runs at its full 64-bit precision and rounds to nearest, as
+ * the fast path assumes; a process that lowered the x87 precision (or changed the rounding
+ * mode) gets snprintf for every number. */
+static int fast_ok(void)
+{
+#ifdef FS_FAST_G17
+    volatile long double one = 1.0L, eps = LDBL_EPSILON;
+    return (long double)(one + eps) != one && FLT_ROUNDS == 1;
+#else
+    return 0;
+#endif
+}
+
+/* "%.17g" of v into out (room for 32 bytes); its length.  fast: fast_ok(). */
+static int g17(double v, char *out, int fast)
 {
     char *o = out;
     if (v != v) {
@@ -48,7 +63,7 @@ static int g17(double v, char *out)
         return (int)(o - out) + 3;
     }
 #ifdef FS_FAST_G17
-    {
+    if (fast) {
         const double a = fabs(v);
         uint64_t bits, u;
         int b2, t, e10, p, nd, i, k;
@@ -122,6 +137,7 @@ static int g17(double v, char *out)
     }
 slow:
 #endif
+    (void)fast;
     return snprintf(out, 32, "%.17g", v);
 }
 
@@ -131,10 +147,11 @@ slow:
 long fs_csv_rows(const double *data, long nr, long nc, char *buf, long cap)
 {
     long pos = 0, i, j;
+    const int fast = fast_ok();
     for (i = 0; i < nr; ++i)
         for (j = 0; j < nc; ++j) {
             if (cap - pos < 33) return -1;
-            pos += g17(data[i * nc + j], buf + pos);
+            pos += g17(data[i * nc + j], buf + pos, fast);
             buf[pos++] = j + 1 < nc ? ',' : '\n';
         }
     return pos;
@@ -143,5 +160,11 @@ long fs_csv_rows(const double *data, long nr, long nc, char *buf, long cap)
 /* One number's text, for tests: "%.17g" of v into out (32 bytes); its length. */
 int fs_g17(double v, char *out)
 {
-    return g17(v, out);
+    return g17(v, out, fast_ok());
+}
+
+/* For tests: 1 when the fast path is in use in this process. */
+int fs_g17_fast(void)
+{
+    return fast_ok();
 }

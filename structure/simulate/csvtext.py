@@ -43,7 +43,16 @@ def _lib() -> ctypes.CDLL | None:
     lib.fs_csv_rows.restype = ctypes.c_long
     lib.fs_g17.argtypes = [ctypes.c_double, ctypes.c_char_p]
     lib.fs_g17.restype = ctypes.c_int
+    lib.fs_g17_fast.argtypes = []
+    lib.fs_g17_fast.restype = ctypes.c_int
     return lib
+
+
+def fast_path() -> bool:
+    """True when the C formatter's extended-precision path is in use (x86 with an 80-bit long
+    double at full precision, rounding to nearest); else it formats by ``snprintf``."""
+    lib = _lib()
+    return lib is not None and bool(lib.fs_g17_fast())
 
 
 def compiled() -> bool:
