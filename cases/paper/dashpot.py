@@ -53,13 +53,13 @@ def _model(p: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 class PlanarPath:
     """What a planar fit of one record sees of a law with memory.
 
-    ``h`` [s] the (uniform) sample interval, ``dx`` [m] the displacement's increments, and
-    ``rows`` the rows of the planar fit's pseudo-inverse that give its ``k`` and its ``c``
-    (the fit's other columns, a friction term's, are in the pseudo-inverse).
+    ``t`` [s] the (uniform) sample times, ``x`` [m] the displacement, and ``rows`` the rows
+    of the planar fit's pseudo-inverse that give its ``k`` and its ``c`` (the fit's other
+    columns, a friction term's, are in the pseudo-inverse).
     """
 
-    h: float
-    dx: np.ndarray
+    t: np.ndarray
+    x: np.ndarray
     rows: np.ndarray
 
     @classmethod
@@ -86,19 +86,15 @@ class PlanarPath:
             raise InputError("planar path: every column must be as long as x")
         A = np.column_stack(cols)
         rows = np.linalg.pinv(A)[:2]
-        return cls(h, np.diff(x), np.ascontiguousarray(rows))
+        return cls(t, x, np.ascontiguousarray(rows))
 
     def plane(self, k: float, c: float) -> tuple[float, float]:
         """The planar fit's ``k`` [N/m] and ``c`` [N s/m] of a Maxwell element (``k``
         [N/m] in series with ``c`` [N s/m]) driven along this path from rest: its force is
         integrated exactly for a displacement linear between the samples."""
-        from scipy.signal import lfilter
+        from joints.identify.memory import maxwell_state
 
-        tau = c / k
-        e = math.exp(-self.h / tau)
-        g = k * self.dx * (tau / self.h) * -math.expm1(-self.h / tau)
-        z = np.concatenate([[0.0], lfilter([1.0], [1.0, -e], g)])
-        kp, cp = self.rows @ z
+        kp, cp = self.rows @ (k * maxwell_state(self.t, self.x, c / k))
         return float(kp), float(cp)
 
 

@@ -157,12 +157,6 @@ long fs_csv_rows(const double *data, long nr, long nc, char *buf, long cap)
     return pos;
 }
 
-/* One number's text, for tests: "%.17g" of v into out (32 bytes); its length. */
-int fs_g17(double v, char *out)
-{
-    return g17(v, out, fast_ok());
-}
-
 /* For tests: 1 when the fast path is in use in this process. */
 int fs_g17_fast(void)
 {

@@ -41,8 +41,6 @@ def _lib() -> ctypes.CDLL | None:
     lib.fs_csv_rows.argtypes = [ctypes.c_void_p, ctypes.c_long, ctypes.c_long, ctypes.c_void_p,
                                 ctypes.c_long]
     lib.fs_csv_rows.restype = ctypes.c_long
-    lib.fs_g17.argtypes = [ctypes.c_double, ctypes.c_char_p]
-    lib.fs_g17.restype = ctypes.c_int
     lib.fs_g17_fast.argtypes = []
     lib.fs_g17_fast.restype = ctypes.c_int
     return lib
