@@ -54,7 +54,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Collection, Sequence
+from collections.abc import Callable, Collection, Sequence
 from dataclasses import dataclass
 from typing import Any, cast
 
@@ -63,6 +63,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import least_squares
 
 from joints.errors import InputError, NumericalError
+from joints.identify import sortedsums
 from joints.identify.fsmap import ForceStateMap
 from joints.io.jointfile import TestMass
 from joints.laws.base import term_labels
@@ -440,35 +441,152 @@ def _matvec(A: Array, b: Array) -> Array:
 class _Projector:
     """Residual after the linear parameters are solved for (variable projection).
 
-    The bases of terms without a free nonlinear parameter are computed once.
+    Only the terms with a free nonlinear parameter change from one call to the next, so the
+    rest is reduced once to sufficient statistics: the fixed columns ``F`` (weighted), their
+    least-squares residual ``r0 = y - F beta0``, their Gram matrix ``F^T F`` and ``r0 . r0``.  A
+    call forms the moving columns ``M`` and only the products that involve them (``F^T M``,
+    ``r0 . M``, ``M^T M``): ``n (p_F + p_M) p_M`` operations instead of ``n (p_F + p_M)^2``.
+    Projecting ``r0`` instead of ``y`` gives the same residual (the fixed columns' share is
+    solved for again) and keeps the residual sum of squares ``r0 . r0 - b . delta`` clear of
+    the cancellation it would meet at the scale of ``y . y``.
+
+    The columns live side by side in one column-major array ``W = [F, r0, M]`` (a moving
+    column is written in place, contiguously) and the products run over blocks of
+    ``_GRAM_ROWS`` samples that stay in cache: a tall-skinny product in one call streams the
+    columns from memory once per output entry and was 3-5x slower (measured).
     """
 
     def __init__(self, design: _Design, x: Array, v: Array, y: Array, a: Array | None,
                  w: Array | None):
         self.design, self.x, self.v, self.a = design, x, v, a
         self.sw: Array | None = None if w is None else np.sqrt(w)
-        self.y = y if self.sw is None else y * self.sw
-        moving = {q.term for q in design.nonlinear}
-        self.cache = {i: design.basis(t, x, v) for i, t in enumerate(design.terms)
-                      if i not in moving}
+        yw = y if self.sw is None else y * self.sw
+        self.moving = sorted({q.term for q in design.nonlinear})
+        moving = set(self.moving)
+        # the owner term of every full column (-1: the mass column)
+        owner = np.concatenate([np.full(wd, i) for i, wd in enumerate(design.widths)]
+                               + ([np.array([-1])] if design.with_mass else [])).astype(int)
+        is_moving = np.isin(owner, list(moving))
+        self.m_active = [design.active[design.offsets[i]:design.offsets[i + 1]]
+                         for i in self.moving]
+        fixed = [design.basis(t, x, v) for i, t in enumerate(design.terms) if i not in moving]
+        if design.with_mass:
+            fixed.append(cast(Array, a)[:, None])
+        f_active = design.active[~is_moving]
+        pf, pm = int(f_active.sum()), int(design.active[is_moving].sum())
+        self.pf, self.pm = pf, pm
+        W = np.empty((x.size, pf + 1 + pm), order="F")
+        if pf:
+            W[:, :pf] = np.concatenate(fixed, axis=1)[:, f_active]
+            if self.sw is not None:
+                W[:, :pf] *= self.sw[:, None]
+        F = W[:, :pf]
+        self.FF = _gram(W, 0, pf)[:pf]
+        if pf:
+            W[:, pf] = yw - _matvec(F, _pinv_solve(self.FF, yw @ F))
+        else:
+            W[:, pf] = yw
+        self.W = W
+        self.bf = W[:, pf] @ F
+        self.rr = float(W[:, pf] @ W[:, pf])
         self.nfev = 0
+        self._orders: dict[str, NDArray[np.intp] | None] = {}
+
+    def _fill(self, theta: Array) -> list[tuple[int, int, int]]:
+        """Write the moving columns at ``theta`` into ``W``; (term, first, end) column of each."""
+        d, W = self.design, self.W
+        terms = d.with_theta(theta)
+        col = self.pf + 1
+        spans = []
+        for i, act in zip(self.moving, self.m_active, strict=True):
+            B = d.basis(terms[i], self.x, self.v)
+            c0 = col
+            for j in np.flatnonzero(act):
+                if self.sw is None:
+                    W[:, col] = B[:, j]
+                else:
+                    np.multiply(B[:, j], self.sw, out=W[:, col])
+                col += 1
+            spans.append((i, c0, col))
+        return spans
+
+    def _solve(self, theta: Array) -> tuple[Array, Array, Array]:
+        """(coefficients of F and M on r0, their right side b, their Gram matrix G)."""
+        self.nfev += 1
+        W, pf = self.W, self.pf
+        self._fill(theta)
+        P = _gram(W, pf + 1, W.shape[1])       # [F, r0, M]^T M
+        FM, bm, MM = P[:pf], P[pf], P[pf + 1:]
+        G = np.block([[self.FF, FM], [FM.T, MM]])
+        b = np.concatenate([self.bf, bm])
+        return _pinv_solve(G, b), b, G
+
+    def line(self, theta: Array, i: int) -> Callable[[float], float] | None:
+        """The residual sum of squares as a function of nonlinear parameter ``i`` alone, the
+        others held at ``theta``, from sorted sums (:mod:`joints.identify.sortedsums`); None
+        where that parameter's law has none (or the fit is weighted or smoothed)."""
+        d = self.design
+        q = d.nonlinear[i]
+        term = d.with_theta(theta)[q.term]
+        act = d.linear_active(q)
+        if (self.sw is not None or any(d.smoothing) or not act.any()
+                or not sortedsums.supports(term, q.name)):
+            return None
+        spans = self._fill(theta)
+        own = next((c0, c1) for t, c0, c1 in spans if t == q.term)
+        cols = [j for j in range(self.W.shape[1]) if j != self.pf and not own[0] <= j < own[1]]
+        cols.append(self.pf)
+        order = self._order(term)
+        K = np.empty((self.x.size, len(cols)), order="F")
+        for j, c in enumerate(cols):
+            K[:, j] = self.W[:, c] if order is None else self.W[order, c]
+        self.nfev += 1
+        x, v = (self.x, self.v) if order is None else (self.x[order], self.v[order])
+        return sortedsums.line(term, act, x, v, K, _pinv_solve)
+
+    def _order(self, term: Term) -> NDArray[np.intp] | None:
+        """The permutation that puts the samples in ``term``'s sorted order (None: they are)."""
+        key = sortedsums.sort_key(term, self.x, self.v)
+        kind = type(term).__name__
+        if kind not in self._orders:
+            self._orders[kind] = (None if np.all(key[1:] >= key[:-1])
+                                  else np.argsort(key, kind="stable"))
+        return self._orders[kind]
 
     def __call__(self, theta: Array) -> Array:
-        self.nfev += 1
-        d = self.design
-        A = d.columns(d.with_theta(theta), self.x, self.v, self.a, self.cache)
-        if self.sw is not None:
-            A = A * self.sw[:, None]
-        # normal equations of the column-scaled design, solved by a pseudo-inverse: one BLAS
-        # product instead of LAPACK's SVD, whose many small threaded calls stall under load
-        G = A.T @ A
-        s = np.sqrt(np.diag(G))
-        s[s == 0] = 1.0
-        ev, evec = np.linalg.eigh(G / np.outer(s, s))
-        keep = ev > 1e-12 * ev[-1]
-        b = (self.y @ A) / s
-        beta = (evec[:, keep] @ ((evec[:, keep].T @ b) / ev[keep])) / s
-        return self.y - _matvec(A, beta)
+        """The projected residual (weighted) at nonlinear parameters ``theta``."""
+        beta, _, _ = self._solve(theta)
+        c = np.concatenate([beta[:self.pf], [-1.0], beta[self.pf:]])
+        return cast(Array, -(self.W @ c))
+
+    def rss(self, theta: Array) -> float:
+        """The projected residual's sum of squares, from the Gram sums alone."""
+        beta, b, G = self._solve(theta)
+        return max(self.rr - 2.0 * float(b @ beta) + float(beta @ G @ beta), 0.0)
+
+
+#: samples per block of the projector's Gram products (11 columns of 8192 doubles: 720 kB)
+_GRAM_ROWS = 8192
+
+
+def _gram(W: Array, j0: int, j1: int) -> Array:
+    """``W^T W[:, j0:j1]`` of a column-major tall array, summed over row blocks."""
+    out = np.zeros((W.shape[1], j1 - j0))
+    for i in range(0, W.shape[0], _GRAM_ROWS):
+        blk = W[i:i + _GRAM_ROWS]
+        out += blk.T @ blk[:, j0:j1]
+    return out
+
+
+def _pinv_solve(G: Array, b: Array) -> Array:
+    """``G^+ b`` for a Gram matrix, column-scaled, eigenvalues below 1e-12 of the largest
+    dropped: one small eigendecomposition instead of LAPACK's SVD of the tall design, whose
+    many small threaded calls stall under load."""
+    s = np.sqrt(np.diag(G)).copy()
+    s[s == 0] = 1.0
+    ev, evec = np.linalg.eigh(G / np.outer(s, s))
+    keep = ev > 1e-12 * ev[-1]
+    return cast(Array, (evec[:, keep] @ ((evec[:, keep].T @ (b / s)) / ev[keep])) / s)
 
 
 def _scan_candidates(nl: _Nonlinear, unit: str) -> Array:
@@ -499,12 +617,37 @@ def _search(design: _Design, x: Array, v: Array, y: Array, a: Array | None,
     scale = np.array([q.scale for q in nls], float)
     # the scans use a thinner subsample: they only have to find the right basin
     stride = max(1, x.size // 50_000)
-    scan = _Projector(design, x[::stride], v[::stride], y[::stride],
-                      None if a is None else a[::stride], None if w is None else w[::stride])
+    # in ascending |v| (their sum does not depend on the order): the sorted sums along a
+    # ramp width then need no gather (sortedsums)
+    o = np.argsort(np.abs(v[::stride]), kind="stable")
+    scan = _Projector(design, x[::stride][o], v[::stride][o], y[::stride][o],
+                      None if a is None else a[::stride][o],
+                      None if w is None else w[::stride][o])
 
     def rss(th: Array) -> float:
-        r = scan(th)
-        return float(r @ r)
+        return scan.rss(th)
+
+    def rss_of(th: Array, members: list[int], combos: Array) -> Array:
+        """The scan's residual sums of squares at values ``combos`` (one row per point) of
+        ``members``, the rest held at ``th``: along the last member by sorted sums where its
+        law has them (one line per value of the others), else one projection per point."""
+        out = np.empty(len(combos))
+        todo = np.ones(len(combos), bool)
+        for k in range(len(combos)):
+            if not todo[k]:
+                continue
+            same = todo & np.all(combos[:, :-1] == combos[k, :-1], axis=1)
+            t = th.copy()
+            t[members[:-1]] = combos[k, :-1]
+            f = scan.line(t, members[-1])
+            for j in np.flatnonzero(same):
+                if f is not None:
+                    out[j] = f(float(combos[j, -1]))
+                else:
+                    t[members[-1]] = combos[j, -1]
+                    out[j] = rss(t)
+            todo &= ~same
+        return out
 
     grids = {i: _scan_candidates(nls[i], design.terms[nls[i].term].UNITS.get(nls[i].name, ""))
              for i, q in enumerate(nls) if not q.given}
@@ -519,14 +662,11 @@ def _search(design: _Design, x: Array, v: Array, y: Array, a: Array | None,
         for members in groups.values():
             combos = np.array(np.meshgrid(*(grids[i] for i in members), indexing="ij"))
             combos = combos.reshape(len(members), -1).T
-            scores = []
-            for c in combos:
-                th = theta.copy()
-                th[members] = c
-                scores.append(rss(th))
+            scores = rss_of(theta, members, combos)
             theta[members] = combos[int(np.argmin(scores))]
     # coordinate descent: each parameter to the bottom of its bracket of grid neighbours,
     # the others held, until nothing moves
+    moved = math.inf
     for _round in range(4):
         moved = 0.0
         for i, cands in grids.items():
@@ -536,7 +676,11 @@ def _search(design: _Design, x: Array, v: Array, y: Array, a: Array | None,
             if hi <= lo:
                 continue
 
-            def along(val: float, i: int = i) -> float:
+            f = scan.line(theta, i)
+
+            def along(val: float, i: int = i, f: Callable[[float], float] | None = f) -> float:
+                if f is not None:
+                    return f(val)
                 th = theta.copy()
                 th[i] = val
                 return rss(th)
@@ -549,6 +693,10 @@ def _search(design: _Design, x: Array, v: Array, y: Array, a: Array | None,
         if moved < 1e-4:
             break
 
+    if len(nls) == 1 and stride == 1 and 0 in grids and moved < 1e-4:
+        # one parameter, searched to its bracket's bottom on every sample: LM would polish
+        # the same one-dimensional function again
+        return theta, scan.nfev, ""
     lower = np.array([0.0 if q.name in design.terms[q.term].NONNEGATIVE else -np.inf
                       for q in nls])
     proj = _Projector(design, x, v, y, a, w)

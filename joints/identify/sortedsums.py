@@ -1,0 +1,142 @@
+"""The projected residual along one kink parameter, from sorted sums of the samples.
+
+A deadband's columns are zero inside its gap and a polynomial of ``x - gap`` outside it; a
+microslip ramp's column is ``v / v_slip`` inside the ramp and ``sign(v)`` outside.  So once the
+samples are sorted by ``|x|`` (or ``|v|``), every inner product of such a column with any other
+column is a difference of cumulative sums taken at the sorted position of the gap (or the
+ramp width), with the parameter as a polynomial coefficient:
+
+* deadband, ``u = |x|``, ``s = sign(x)``, over the samples with ``u > gap``: penetration
+  ``pen = x - s gap`` and contact damping ``von = v``, so ``c . pen = sum c x - gap sum c s``,
+  ``pen . pen = sum u^2 - 2 gap sum u + gap^2 n``, ``pen . von = sum x v - gap sum s v``,
+  ``von . von = sum v^2``;
+* a microslip ramp (Coulomb, Stribeck), ``w = |v|``, ``s = sign(v)``: ``shape = s + [w <
+  v_slip] (v / v_slip - s)``, and a column is ``shape h(v)`` (Coulomb ``h = 1``, Stribeck ``1 -
+  e`` and ``e``, ``e = exp(-(v / vs)^2)``, with ``vs`` held), so ``c . shape h = sum c s h +
+  (sum_in c v h) / v_slip - sum_in c s h`` and ``shape h . shape h' = sum s^2 h h' - sum_in s^2
+  h h' + (sum_in v^2 h h') / v_slip^2`` (``sum_in`` over ``w < v_slip``).
+
+A scan of the gap or a one-dimensional search along it then costs a binary search and a
+small solve per value instead of a pass over the samples: the sums are built once per line
+(``O(n m)`` for ``m`` other columns).  Suffix sums are accumulated from the end, so a
+sum over few samples is not the difference of two large ones.  The answer is the residual
+sum of squares that :class:`joints.identify.fit._Projector` computes, to rounding
+(about 1e-12 of it, tested).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import cast
+
+import numpy as np
+from numpy.typing import NDArray
+
+from joints.laws.base import Term
+from joints.laws.terms import Coulomb, Deadband, Stribeck
+
+Array = NDArray[np.float64]
+
+
+def _prefix(a: Array) -> Array:
+    """``out[k] = sum(a[:k])`` along axis 0, with a zero row first (``k = 0``)."""
+    out = np.zeros((a.shape[0] + 1,) + a.shape[1:], order="F")
+    np.cumsum(a, axis=0, out=out[1:])
+    return out
+
+
+def sort_key(term: Term, x: Array, v: Array) -> Array:
+    """The order :func:`line` sums ``term``'s samples in: descending ``|x|`` for a deadband
+    (the samples in contact come first), ascending ``|v|`` for a ramp (those inside it)."""
+    return -np.abs(x) if type(term) is Deadband else np.abs(v)
+
+
+def supports(term: Term, name: str) -> bool:
+    """Whether the residual along ``term``'s parameter ``name`` has sorted sums here."""
+    return ((type(term) is Deadband and name == "gap")
+            or (type(term) in (Coulomb, Stribeck) and name == "v_slip"))
+
+
+def _ramp_factors(term: Term, v: Array) -> Array:
+    """The factors ``h_j(v)`` of a ramp law's columns ``shape(v) h_j(v)``: Coulomb ``[1]``,
+    Stribeck ``[1 - e, e]`` with ``e = exp(-(v / vs)^2)`` (0 for ``vs = 0``), as its basis."""
+    if type(term) is Coulomb:
+        return np.ones((v.size, 1))
+    st = cast(Stribeck, term)
+    e = np.exp(-(v / st.vs) ** 2) if st.vs > 0.0 else np.zeros(v.shape)
+    return np.column_stack([1.0 - e, e])
+
+
+def line(term: Term, active: NDArray[np.bool_], x: Array, v: Array, K: Array,
+         solve: Callable[[Array, Array], Array]) -> Callable[[float], float]:
+    """The residual sum of squares of ``K[:, -1]`` projected on the other columns of ``K``
+    and on ``term``'s active columns, as a function of the term's kink parameter (its gap [m]
+    or ramp width [m/s]).
+
+    Parameters
+    ----------
+    term : Deadband, Coulomb or Stribeck   (:func:`supports`)
+    active : bool array   which of the term's linear columns are fitted
+    x, v : arrays (n,)  [m], [m/s]   the samples, in the order of :func:`sort_key` (ascending)
+    K : array (n, m + 1)   the other columns (held terms and the mass), then the target, which
+        is best already orthogonal to them; column-major is fastest
+    solve : callable   ``solve(G, b)``: the pseudo-inverse solve of a Gram system
+    """
+    m = K.shape[1] - 1
+    KK = K.T @ K
+    OO, Or, rr = KK[:m, :m], KK[:m, m], float(KK[m, m])
+    if type(term) is Deadband:
+        u = np.abs(x)              # descending: the samples in contact, u > gap, come first
+        s = np.sign(x)
+        Px, Ps, Pv = (_prefix(K * c[:, None]) for c in (x, s, v))
+        Pu2, Pu, Pn = _prefix(u * u), _prefix(u), _prefix(np.ones_like(u))
+        Pxv, Psv, Pv2 = _prefix(x * v), _prefix(s * v), _prefix(v * v)
+        neg = -u
+
+        def pieces(gap: float) -> tuple[Array, Array]:
+            k = int(np.searchsorted(neg, -gap, side="left"))     # u > gap
+            KB = np.column_stack([Px[k] - gap * Ps[k], Pv[k]])
+            pp = Pu2[k] - 2.0 * gap * Pu[k] + gap * gap * Pn[k]
+            pv = Pxv[k] - gap * Psv[k]
+            return KB, np.array([[pp, pv], [pv, Pv2[k]]])
+    else:
+        # a ramp (Coulomb, Stribeck): columns s h_j(v), s the ramp's shape; ascending |v|:
+        # the samples inside the ramp, |v| < v_slip, come first
+        H = _ramp_factors(term, v)
+        w = np.abs(v)
+        s = np.sign(v)
+        J = H.shape[1]
+        Ps = [_prefix(K * (s * H[:, j])[:, None]) for j in range(J)]
+        Pv = [_prefix(K * (v * H[:, j])[:, None]) for j in range(J)]
+        HH = [(j, i) for j in range(J) for i in range(J)]
+        Pss = {ji: _prefix(s * s * H[:, ji[0]] * H[:, ji[1]]) for ji in HH}
+        Pvv = {ji: _prefix(v * v * H[:, ji[0]] * H[:, ji[1]]) for ji in HH}
+
+        def pieces(v_slip: float) -> tuple[Array, Array]:
+            k = int(np.searchsorted(w, v_slip, side="left")) if v_slip > 0 else 0
+            inv = 1.0 / v_slip if k else 0.0
+            KB = np.column_stack([P[-1] - P[k] + inv * Q[k] for P, Q in zip(Ps, Pv, strict=True)])
+            BB = np.array([[Pss[j, i][-1] - Pss[j, i][k] + inv * inv * Pvv[j, i][k]
+                            for i in range(J)] for j in range(J)])
+            return KB, BB
+
+    act = np.flatnonzero(active)
+    every = act.size == active.size
+    p = m + act.size
+    G = np.empty((p, p))
+    G[:m, :m] = OO
+    b = np.empty(p)
+    b[:m] = Or
+
+    def rss(value: float) -> float:
+        KB, BB = pieces(value)
+        if not every:
+            KB, BB = KB[:, act], BB[act][:, act]
+        G[:m, m:] = KB[:m]
+        G[m:, :m] = KB[:m].T
+        G[m:, m:] = BB
+        b[m:] = KB[m]
+        z = solve(G, b)
+        return max(rr - 2.0 * float(b @ z) + float(z @ (G @ z)), 0.0)
+
+    return rss
