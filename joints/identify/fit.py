@@ -582,11 +582,14 @@ def _pinv_solve(G: Array, b: Array) -> Array:
     """``G^+ b`` for a Gram matrix, column-scaled, eigenvalues below 1e-12 of the largest
     dropped: one small eigendecomposition instead of LAPACK's SVD of the tall design, whose
     many small threaded calls stall under load."""
-    s = np.sqrt(np.diag(G)).copy()
+    s = np.sqrt(G.diagonal())
     s[s == 0] = 1.0
-    ev, evec = np.linalg.eigh(G / np.outer(s, s))
+    ev, evec = np.linalg.eigh(G / s[:, None] / s)
+    c = (b / s) @ evec
     keep = ev > 1e-12 * ev[-1]
-    return cast(Array, (evec[:, keep] @ ((evec[:, keep].T @ (b / s)) / ev[keep])) / s)
+    if keep.all():
+        return cast(Array, (evec @ (c / ev)) / s)
+    return cast(Array, (evec[:, keep] @ (c[keep] / ev[keep])) / s)
 
 
 def _scan_candidates(nl: _Nonlinear, unit: str) -> Array:
