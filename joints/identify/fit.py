@@ -845,7 +845,8 @@ def _full_hessian_inverse(design: _Design, terms: Sequence[Term], x: Array, v: A
 
 
 def _final(design: _Design, theta: Array, x: Array, v: Array, y: Array, a: Array | None,
-           w: Array | None, chunk: int, blocks: bool, labels: list[str]) -> dict[str, Any]:
+           w: Array | None, chunk: int, blocks: bool, labels: list[str],
+           hessian: bool = True) -> dict[str, Any]:
     terms = design.with_theta(theta)
     n = x.size
     n_blocks = N_BLOCKS if blocks and n >= N_BLOCKS * VALUE_BLOCK_SAMPLES else 1
@@ -894,7 +895,7 @@ def _final(design: _Design, theta: Array, x: Array, v: Array, y: Array, a: Array
     s2 = rss / max(x.size - (P + Q), 1)
     # the sandwich's bread: the full Hessian where there are nonlinear parameters
     Hfull = _full_hessian_inverse(design, terms, x, v, y, a, w, chunk, beta, ZZ, Zy, JJ) \
-        if Q else None
+        if Q and hessian else None
     Hinv = JJinv if Hfull is None else Hfull
     cov_iid = s2 * JJinv if Hfull is None else s2 * (Hfull @ JJ @ Hfull)
     cov = cov_iid
@@ -940,7 +941,7 @@ def _fit(x: Array, v: Array, y: Array, a: Array | None, w: Array | None,
          terms: Sequence[TermSpec] | str, fixed: Collection[str], chunk: int, blocks: bool,
          search_samples: int, method: str,
          valid: tuple[tuple[float, float], tuple[float, float]] | None,
-         smoothing: tuple[float, float] = (0.0, 0.0)) -> SurfaceFit:
+         smoothing: tuple[float, float] = (0.0, 0.0), hessian: bool = True) -> SurfaceFit:
     ts, given = resolve_terms(terms)
     if x.size < 2:
         raise InputError(f"fit: need at least 2 samples, got {x.size}")
@@ -983,7 +984,7 @@ def _fit(x: Array, v: Array, y: Array, a: Array | None, w: Array | None,
     while True:
         labels = [lb for lb, act in zip(labels_lin, design.active, strict=True) if act]
         labels += [f"{tnames[q.term]}.{q.name}" for q in nonlinear]
-        out = _final(design, theta, x, v, y, a, w, chunk, blocks, labels)
+        out = _final(design, theta, x, v, y, a, w, chunk, blocks, labels, hessian)
         beta = out["beta"]
         bad = None
         for j, lb in enumerate(labels[: len(beta)]):
@@ -1052,7 +1053,8 @@ def _fit(x: Array, v: Array, y: Array, a: Array | None, w: Array | None,
 def fit_surface(x: ArrayLike, v: ArrayLike, f: ArrayLike, terms: Sequence[TermSpec] | str,
                 *, a: ArrayLike | None = None, fixed: Collection[str] = (),
                 chunk: int = CHUNK, search_samples: int = SEARCH_SAMPLES,
-                noise: tuple[float, float] | None = None) -> SurfaceFit:
+                noise: tuple[float, float] | None = None,
+                uncertainty: bool = True) -> SurfaceFit:
     """Fit a sum of named terms to force samples over the state (x, v).
 
     Without ``a``:  ``f_t = sum_i basis_i(x_t, v_t; theta_i) . beta_i + r_t``
@@ -1078,6 +1080,10 @@ def fit_surface(x: ArrayLike, v: ArrayLike, f: ArrayLike, terms: Sequence[TermSp
         Standard deviations of the noise on ``x`` and ``v``: deadband corners and friction
         steps are then fitted as the measured map shows them, smoothed by that noise
         (:func:`smoothed_basis`), and their parameters come out as those of the sharp law.
+    uncertainty : bool
+        False: the values, rms and R^2 only, with the Gauss-Newton standard errors for
+        independent residuals (one pass over the samples; no time-block scores, no full
+        Hessian).  For a caller that needs the parameter values alone (model selection).
 
     Returns
     -------
@@ -1104,8 +1110,8 @@ def fit_surface(x: ArrayLike, v: ArrayLike, f: ArrayLike, terms: Sequence[TermSp
                              f"{noise!r}") from None
         if not all(math.isfinite(q) and q >= 0 for q in sm):
             raise InputError(f"fit: noise must be finite and >= 0, got {noise!r}")
-    return _fit(xa, va, fa, aa, None, terms, fixed, int(chunk), True, int(search_samples),
-                "samples", None, sm)
+    return _fit(xa, va, fa, aa, None, terms, fixed, int(chunk), bool(uncertainty),
+                int(search_samples), "samples", None, sm, hessian=bool(uncertainty))
 
 
 def fit_map(fsmap: ForceStateMap, terms: Sequence[TermSpec] | str, *,

@@ -186,7 +186,7 @@ def _fit_nonlinear(terms: list[Term], i: int, d: _Data) -> list[Term] | str:
         return terms
     spec: list[Term | type[Term]] = [type(t) if j == i else t for j, t in enumerate(terms)]
     try:
-        fit = fit_surface(d.x, d.v, d.f, spec, a=d.a)
+        fit = fit_surface(d.x, d.v, d.f, spec, a=d.a, uncertainty=False)
     except (NumericalError, InputError) as exc:
         return str(exc)
     return [t.replace(**{p: getattr(ft, p) for p in t.nonlinear_params})
@@ -272,7 +272,7 @@ def _start(base: Sequence[str], d: _Data) -> list[Term]:
     """The base model's terms; nonlinear parameters fitted to every sample scored."""
     terms, _ = resolve_terms(list(base))
     if any(t.nonlinear_params for t in terms):
-        fit = fit_surface(d.x, d.v, d.f, list(base), a=d.a)
+        fit = fit_surface(d.x, d.v, d.f, list(base), a=d.a, uncertainty=False)
         terms = list(fit.surface.terms)
     return terms
 
