@@ -491,6 +491,7 @@ class _Projector:
         self.rr = float(W[:, pf] @ W[:, pf])
         self.nfev = 0
         self._orders: dict[str, NDArray[np.intp] | None] = {}
+        self._lines: dict[int, tuple[bytes, Callable[[float], float]]] = {}
 
     def _fill(self, theta: Array) -> list[tuple[int, int, int]]:
         """Write the moving columns at ``theta`` into ``W``; (term, first, end) column of each."""
@@ -532,6 +533,11 @@ class _Projector:
         if (self.sw is not None or any(d.smoothing) or not act.any()
                 or not sortedsums.supports(term, q.name)):
             return None
+        # the line depends on the other parameters only: the last one per parameter is kept
+        key = np.delete(theta, i).tobytes()
+        hit = self._lines.get(i)
+        if hit is not None and hit[0] == key:
+            return hit[1]
         spans = self._fill(theta)
         own = next((c0, c1) for t, c0, c1 in spans if t == q.term)
         cols = [j for j in range(self.W.shape[1]) if j != self.pf and not own[0] <= j < own[1]]
@@ -542,7 +548,9 @@ class _Projector:
             K[:, j] = self.W[:, c] if order is None else self.W[order, c]
         self.nfev += 1
         x, v = (self.x, self.v) if order is None else (self.x[order], self.v[order])
-        return sortedsums.line(term, act, x, v, K, _pinv_solve)
+        f = sortedsums.line(term, act, x, v, K, _pinv_solve)
+        self._lines[i] = (key, f)
+        return f
 
     def _order(self, term: Term) -> NDArray[np.intp] | None:
         """The permutation that puts the samples in ``term``'s sorted order (None: they are)."""
@@ -669,7 +677,6 @@ def _search(design: _Design, x: Array, v: Array, y: Array, a: Array | None,
             theta[members] = combos[int(np.argmin(scores))]
     # coordinate descent: each parameter to the bottom of its bracket of grid neighbours,
     # the others held, until nothing moves
-    moved = math.inf
     for _round in range(4):
         moved = 0.0
         for i, cands in grids.items():
@@ -696,10 +703,6 @@ def _search(design: _Design, x: Array, v: Array, y: Array, a: Array | None,
         if moved < 1e-4:
             break
 
-    if len(nls) == 1 and stride == 1 and 0 in grids and moved < 1e-4:
-        # one parameter, searched to its bracket's bottom on every sample: LM would polish
-        # the same one-dimensional function again
-        return theta, scan.nfev, ""
     lower = np.array([0.0 if q.name in design.terms[q.term].NONNEGATIVE else -np.inf
                       for q in nls])
     proj = _Projector(design, x, v, y, a, w)

@@ -137,7 +137,7 @@ class Cubic(Term):
 
     def force(self, x: ArrayLike, v: ArrayLike) -> Array:
         x = _arr(x)
-        return self.k3 * x**3 + 0.0 * _arr(v)
+        return self.k3 * (x * x * x) + 0.0 * _arr(v)    # as the C law; x**3 calls pow
 
     def dfdx(self, x: ArrayLike, v: ArrayLike) -> Array:
         x = _arr(x)
@@ -148,7 +148,7 @@ class Cubic(Term):
 
     def basis(self, x: ArrayLike, v: ArrayLike) -> Array:
         x, _ = np.broadcast_arrays(_arr(x), _arr(v))
-        return (x**3)[..., None]
+        return (x * x * x)[..., None]    # as the C law (x**3 calls pow: 5-8x slower)
 
     def split(self) -> tuple[Term | None, Term | None]:
         return self, None
@@ -725,7 +725,8 @@ class QuadraticStiffness(Term):
         return self, None
 
     def potential(self, d: ArrayLike) -> Array:
-        return self.k2 * _arr(d) ** 3 / 3.0
+        d = _arr(d)
+        return self.k2 * (d * d * d) / 3.0
 
     def secant(self, amplitude: float, omega: float) -> tuple[float, float]:
         return 0.0, 0.0   # k2 A^2 cos^2 has no first harmonic
