@@ -475,13 +475,13 @@ class _Projector:
         f_active = design.active[~is_moving]
         pf, pm = int(f_active.sum()), int(design.active[is_moving].sum())
         self.pf, self.pm = pf, pm
-        W = np.empty((x.size, pf + 1 + pm), order="F")
+        W = np.zeros((x.size, pf + 1 + pm), order="F")
         if pf:
             W[:, :pf] = np.concatenate(fixed, axis=1)[:, f_active]
             if self.sw is not None:
                 W[:, :pf] *= self.sw[:, None]
         F = W[:, :pf]
-        self.FF = _gram(W, 0, pf)[:pf]
+        self.FF = _gram(F, 0, pf)
         if pf:
             W[:, pf] = yw - _matvec(F, _pinv_solve(self.FF, yw @ F))
         else:
@@ -600,13 +600,14 @@ def _pinv_solve(G: Array, b: Array) -> Array:
     return cast(Array, (evec[:, keep] @ (c[keep] / ev[keep])) / s)
 
 
-def _scan_candidates(nl: _Nonlinear, unit: str) -> Array:
-    """Starting values to try: fractions of the data scale of the parameter."""
+def _scan_candidates(nl: _Nonlinear, unit: str, beyond: bool = False) -> Array:
+    """Starting values to try: fractions of the data scale of the parameter (``beyond``:
+    and multiples of it, for a parameter in the term's ``SCAN_BEYOND``)."""
     if unit == "m":  # a gap: where the stiffness rises, anywhere up to 0.9 of the stroke
         return nl.scale * np.linspace(0.05, 0.9, 18)
     if unit == "m/s":  # a microslip ramp: from none to most of the velocity range
         return nl.scale * np.array([0.0, 0.0025, 0.005, 0.01, 0.02, 0.04, 0.08, 0.16, 0.32,
-                                    0.5, 0.7, 0.9])
+                                    0.5, 0.7, 0.9] + ([1.5, 3.0, 10.0] if beyond else []))
     return np.array([nl.start])
 
 
@@ -660,7 +661,8 @@ def _search(design: _Design, x: Array, v: Array, y: Array, a: Array | None,
             todo &= ~same
         return out
 
-    grids = {i: _scan_candidates(nls[i], design.terms[nls[i].term].UNITS.get(nls[i].name, ""))
+    grids = {i: _scan_candidates(q, design.terms[q.term].UNITS.get(q.name, ""),
+                                 q.name in design.terms[q.term].SCAN_BEYOND)
              for i, q in enumerate(nls) if not q.given}
     grids = {i: g for i, g in grids.items() if g.size >= 2}
     # the scanned parameters of one term are scanned together (a law with two nonlinear
@@ -923,7 +925,10 @@ def _final(design: _Design, theta: Array, x: Array, v: Array, y: Array, a: Array
             with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
                 c_iid = cov_iid / np.outer(di, di)
             corr = np.where(bad, np.nan_to_num(c_iid, nan=0.0, posinf=1.0, neginf=-1.0), corr)
-        cov = corr * np.outer(sd, sd)
+        with np.errstate(over="ignore", invalid="ignore"):
+            # a parameter the data leave undetermined (two collinear dampings) has an
+            # unbounded error: inf, not an overflow warning
+            cov = corr * np.outer(sd, sd)
         method = "blocks"
     rms = math.sqrt(rss / nw)
     # variance inflation of each parameter: how much its collinearity with the others

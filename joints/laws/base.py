@@ -152,6 +152,11 @@ class Term:
     C_POWER: ClassVar[str] = ""
     ME_REFUSAL: ClassVar[str] = ""
 
+    #: nonlinear parameters whose scan in a fit reaches past the data's range: a saturation
+    #: speed the motion never reaches is a shape the data can still ask for (a damper that is
+    #: linear plus a faint cubic in v over them), where a ramp width past it is not
+    SCAN_BEYOND: ClassVar[tuple[str, ...]] = ()
+
     std: Mapping[str, float] = field(default_factory=dict, kw_only=True, compare=False)
 
     def __init_subclass__(cls, **kwargs: Any) -> None:

@@ -574,6 +574,7 @@ class SaturatingDamping(Term):
     type: ClassVar[str] = "saturating_damping"
     PARAMS: ClassVar[tuple[str, ...]] = ("cs", "vs")
     LINEAR: ClassVar[tuple[str, ...]] = ("cs",)
+    SCAN_BEYOND: ClassVar[tuple[str, ...]] = ("vs",)
     UNITS: ClassVar[dict[str, str]] = {"cs": "N s/m", "vs": "m/s"}
     NONNEGATIVE: ClassVar[tuple[str, ...]] = ("vs",)
     C_CODE: ClassVar[int] = 13
