@@ -93,7 +93,8 @@ def line(term: Term, active: NDArray[np.bool_], x: Array, v: Array, K: Array,
         Pxv, Psv, Pv2 = _prefix(x * v), _prefix(s * v), _prefix(v * v)
         neg = -u
 
-        def pieces(gap: float) -> tuple[Array, Array]:
+        def pieces(value: float) -> tuple[Array, Array]:
+            gap = value
             k = int(np.searchsorted(neg, -gap, side="left"))     # u > gap
             KB = np.column_stack([Px[k] - gap * Ps[k], Pv[k]])
             pp = Pu2[k] - 2.0 * gap * Pu[k] + gap * gap * Pn[k]
@@ -106,16 +107,17 @@ def line(term: Term, active: NDArray[np.bool_], x: Array, v: Array, K: Array,
         w = np.abs(v)
         s = np.sign(v)
         J = H.shape[1]
-        Ps = [_prefix(K * (s * H[:, j])[:, None]) for j in range(J)]
-        Pv = [_prefix(K * (v * H[:, j])[:, None]) for j in range(J)]
+        Rs = [_prefix(K * (s * H[:, j])[:, None]) for j in range(J)]
+        Rv = [_prefix(K * (v * H[:, j])[:, None]) for j in range(J)]
         HH = [(j, i) for j in range(J) for i in range(J)]
         Pss = {ji: _prefix(s * s * H[:, ji[0]] * H[:, ji[1]]) for ji in HH}
         Pvv = {ji: _prefix(v * v * H[:, ji[0]] * H[:, ji[1]]) for ji in HH}
 
-        def pieces(v_slip: float) -> tuple[Array, Array]:
+        def pieces(value: float) -> tuple[Array, Array]:
+            v_slip = value
             k = int(np.searchsorted(w, v_slip, side="left")) if v_slip > 0 else 0
             inv = 1.0 / v_slip if k else 0.0
-            KB = np.column_stack([P[-1] - P[k] + inv * Q[k] for P, Q in zip(Ps, Pv, strict=True)])
+            KB = np.column_stack([P[-1] - P[k] + inv * Q[k] for P, Q in zip(Rs, Rv, strict=True)])
             BB = np.array([[Pss[j, i][-1] - Pss[j, i][k] + inv * inv * Pvv[j, i][k]
                             for i in range(J)] for j in range(J)])
             return KB, BB
