@@ -105,6 +105,9 @@ def test_evaluation_matches_the_full_form(base):
     # linear terms by their coefficients, slope blocks by FFT moments, the Jacobian as blocks;
     # against the full (Nt, Nt)-capable form that memory laws take
     pb = solve.problem(_chain(base), "earth", 2, 4)
+    # surfaces without internal states take the banded form (every Surface has the
+    # periodic_force method; only one with a memory term uses it)
+    assert not pb.memory
     Q = np.random.default_rng(5).normal(size=(pb.n_dof, pb.basis.n_coeff)) * 1e-3
     w = 2 * np.pi * 9.0
     a = solve.evaluate_point(pb, Q, w, F)

@@ -202,7 +202,7 @@ class Problem:
     @cached_property
     def memory(self) -> bool:
         """Some link's law has internal states (the ``periodic_force`` hook)."""
-        return any(getattr(law, "periodic_force", None) is not None for law, _ in self.groups)
+        return any(periodic_hook(law) is not None for law, _ in self.groups)
 
     @cached_property
     def mass_d2(self) -> Array:
