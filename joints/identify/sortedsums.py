@@ -18,10 +18,12 @@ ramp width), with the parameter as a polynomial coefficient:
 
 A scan of the gap or a one-dimensional search along it then costs a binary search and a
 small solve per value instead of a pass over the samples: the sums are built once per line
-(``O(n m)`` for ``m`` other columns).  Suffix sums are accumulated from the end, so a
-sum over few samples is not the difference of two large ones.  The answer is the residual
-sum of squares that :class:`joints.identify.fit._Projector` computes, to rounding
-(about 1e-12 of it, tested).
+(``O(n m)`` for ``m`` other columns).  The deadband's samples are summed in descending
+``|x|``, so that the few in contact are a prefix, not the difference of two large sums; a
+ramp's are in ascending ``|v|``, its outside sums are totals less prefixes (their rounding,
+about 1e-16 of the totals, is far below what a scan tells apart).  The answer is the
+residual sum of squares that :class:`joints.identify.fit._Projector` computes, to rounding
+(tested within 1e-9 of it).
 """
 
 from __future__ import annotations
