@@ -276,12 +276,13 @@ def dominant_frequency(t: Array, x: Array) -> float:
     return motion_band(t, x)[0]
 
 
-def motion_band(t: Array, x: Array) -> tuple[float, float]:
+def motion_band(t: Array, x: Array, dt: float | None = None) -> tuple[float, float]:
     """(dominant frequency, band edge) [Hz] of x: the spectrum's largest peak above the
-    lowest bins, and the frequency below which 99.9 % of its power lies."""
+    lowest bins, and the frequency below which 99.9 % of its power lies (``dt`` [s]: the
+    sample interval, when the caller has it: else the median of ``diff(t)``)."""
     from scipy import fft as sfft
 
-    dt = float(np.median(np.diff(t)))
+    dt = float(np.median(np.diff(t))) if dt is None else float(dt)
     # zero-padded to a fast length (a record's own length may have a large prime factor)
     n_fft = sfft.next_fast_len(x.size, real=True)
     X = np.abs(sfft.rfft((x - x.mean()) * np.hanning(x.size), n=n_fft))
@@ -294,13 +295,14 @@ def motion_band(t: Array, x: Array) -> tuple[float, float]:
     return float(f[int(np.argmax(X))]), edge
 
 
-def decimation(t: Array, x: Array) -> int:
-    """Every how many samples the diagnostic takes (1 up to :data:`MAX_SAMPLES`)."""
+def decimation(t: Array, x: Array, dt: float | None = None) -> int:
+    """Every how many samples the diagnostic takes (1 up to :data:`MAX_SAMPLES`; ``dt`` [s]
+    as :func:`motion_band` takes it)."""
     k = -(-x.size // MAX_SAMPLES)
     if k <= 1:
         return 1
-    dt = float(np.median(np.diff(t)))
-    edge = motion_band(t, x)[1]
+    dt = float(np.median(np.diff(t))) if dt is None else float(dt)
+    edge = motion_band(t, x, dt)[1]
     keep = int(1.0 / (MIN_PER_CYCLE * edge * dt)) if edge > 0 else k
     return max(1, min(k, keep))
 
@@ -575,7 +577,7 @@ def memory_diagnostic(t: ArrayLike, x: ArrayLike, v: ArrayLike, f_net: ArrayLike
     sv = _noise(v, dt) if given[2] is None else float(given[2])
     fb = f if baseline is None else f - np.asarray(baseline, float)
     n_all = x.size
-    step = decimation(t, x)
+    step = decimation(t, x, dt)
     if step > 1:   # the noise levels above are the whole record's
         t, x, v, f, fb = t[::step], x[::step], v[::step], f[::step], fb[::step]
     res, scatter, expected, cells = _cell_planes(x, v, fb, int(grid), sx, sv, sf,
