@@ -14,7 +14,9 @@ Three parts, each printing times (minimum over ``--repeat`` runs), peak memory a
     :func:`joints.identify.select.select_terms` (the ``--terms auto`` step) on a 40,960-sample
     multisine record over five periods (:func:`multisine_record`), on the prepared
     pipeline record at 10^6 samples, and on the paper study's records (first drive of each
-    experiment, full settings); its choice and the time.
+    experiment, full settings); its choice and the time.  With ``--before`` a checkout, each
+    case runs in fresh processes of both checkouts on the same prepared arrays, interleaved,
+    and the ratio of their least CPU times is printed with whether they chose alike.
 ``kernels``
     ``force_state_map`` against ``numpy.histogram2d``, ``fit_surface`` and NPZ load on a
     synthetic record held in memory (``--n`` samples).
@@ -22,7 +24,7 @@ Three parts, each printing times (minimum over ``--repeat`` runs), peak memory a
 Usage::
 
     python benchmarks/bench_identify.py pipeline [--sizes 100000,1000000,10000000] [--repeat 3]
-    python benchmarks/bench_identify.py auto [--repeat 3]
+    python benchmarks/bench_identify.py auto [--repeat 3] [--before OTHER_CHECKOUT]
     python benchmarks/bench_identify.py kernels [--n 10000000] [--repeat 3]
 
 Records are built once and cached in ``--cache`` (default ``/tmp/forcestate-bench``).  Run
@@ -47,8 +49,28 @@ from typing import Any
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-if str(ROOT) not in sys.path and sys.argv[1:2] != ["_child"]:  # a child imports its --tree
+if str(ROOT) not in sys.path and sys.argv[1:2] not in (["_child"], ["_auto_child"]):
+    # a child imports the checkout it is given (PYTHONPATH)
     sys.path.insert(0, str(ROOT))
+
+def _auto_child(arrays: str) -> None:
+    """``select_terms`` of the checkout on ``PYTHONPATH`` on prepared arrays; prints JSON."""
+    try:
+        from joints.identify.select import select_terms
+    except ImportError:   # a checkout from before the layout by role
+        from joints.select import select_terms  # type: ignore[no-redef]
+    d = np.load(arrays)
+    c0 = time.process_time()
+    sel = select_terms(d["x"], d["v"], d["f"])
+    print("@@" + json.dumps({"cpu": time.process_time() - c0, "terms": list(sel.terms),
+                             "rms": sel.path[-1].rms}))
+
+
+if __name__ == "__main__" and sys.argv[1:2] == ["_auto_child"]:
+    # before any import of joints: the child must take the checkout on its PYTHONPATH alone
+    # (an older checkout lacks joints.io, which would then come from an installed copy)
+    _auto_child(sys.argv[2])
+    raise SystemExit(0)
 
 from joints.io.record import Record  # noqa: E402
 
@@ -299,7 +321,20 @@ def _paper_records(cache: Path) -> list[tuple[str, Path, Path]]:
     return out
 
 
-def auto(repeat: int, cache: Path) -> None:
+def _auto_in(tree: Path, arrays: Path) -> dict[str, Any]:
+    env = {**os.environ, "PYTHONPATH": str(tree), "OMP_NUM_THREADS": "1",
+           "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+    p = subprocess.run([sys.executable, __file__, "_auto_child", str(arrays)],
+                       capture_output=True, text=True, env=env, check=False)
+    lines = [ln for ln in p.stdout.splitlines() if ln.startswith("@@")]
+    if p.returncode != 0 or not lines:
+        raise RuntimeError(f"child in {tree} failed ({p.returncode}): {p.stderr[-2000:]}")
+    return json.loads(lines[-1][2:])
+
+
+def auto(repeat: int, cache: Path, before: Path | None = None) -> None:
+    """Time ``select_terms`` on each case; with ``before``, against that checkout's, both in
+    fresh processes on the same prepared arrays, interleaved, the least CPU time of each."""
     from joints.identify.select import select_terms
     from joints.io.recordio import load_record
 
@@ -311,13 +346,29 @@ def auto(repeat: int, cache: Path) -> None:
     cases.append(("rig record 10^6", big, cal, None))
     for key, p, c in _paper_records(cache):
         cases.append((f"paper {key}", load_record(p), load_record(c), None))
-    print(f"select_terms (--terms auto), {load_note()}")
+    print(f"select_terms (--terms auto), {load_note()}"
+          + ("" if before is None else f"; before = {before}, one thread, CPU time"))
     for name, rec, c, _ in cases:
         x, v, f = _prepared(rec, c)
-        t, sel = best(lambda x=x, v=v, f=f: select_terms(x, v, f), repeat)
-        assert sel is not None
-        print(f"  {name:22s} {x.size:>9,d} samples {t:8.3f} s  -> {' + '.join(sel.terms)}  "
-              f"(held-out rms {sel.path[-1].rms:.6g} N)")
+        if before is None:
+            t, sel = best(lambda x=x, v=v, f=f: select_terms(x, v, f), repeat)
+            assert sel is not None
+            print(f"  {name:22s} {x.size:>9,d} samples {t:8.3f} s  -> {' + '.join(sel.terms)}  "
+                  f"(held-out rms {sel.path[-1].rms:.6g} N)")
+            continue
+        with tempfile.TemporaryDirectory() as d:
+            arrays = Path(d) / "xvf.npz"
+            np.savez(arrays, x=x, v=v, f=f)
+            runs: dict[str, list[dict[str, Any]]] = {"before": [], "now": []}
+            for _ in range(repeat):
+                runs["before"].append(_auto_in(before, arrays))
+                runs["now"].append(_auto_in(ROOT, arrays))
+        tb = min(r["cpu"] for r in runs["before"])
+        tn = min(r["cpu"] for r in runs["now"])
+        same = runs["before"][0]["terms"] == runs["now"][0]["terms"]
+        print(f"  {name:22s} {x.size:>9,d} samples  before {tb:7.3f} s  now {tn:7.3f} s  "
+              f"ratio {tb / tn:5.2f}  {'same choice' if same else 'DIFFERENT choice'}: "
+              f"{' + '.join(runs['now'][0]['terms'])}")
 
 
 # -- kernels ---------------------------------------------------------------------------------
@@ -400,6 +451,8 @@ def main() -> None:
     ap.add_argument("--tree", default=str(ROOT),
                     help="pipeline: the checkout whose code is measured (default: this one), "
                          "for a before/after comparison")
+    ap.add_argument("--before", default=None,
+                    help="auto: a checkout to time against, in the same run (ratio before/now)")
     args = ap.parse_args()
     cache = Path(args.cache)
     if args.part == "pipeline":
@@ -407,7 +460,7 @@ def main() -> None:
                  Path(args.tree))
         print(f"(code measured: {args.tree})")
     elif args.part == "auto":
-        auto(args.repeat, cache)
+        auto(args.repeat, cache, None if args.before is None else Path(args.before))
     else:
         kernels(args.n, args.repeat)
 
