@@ -308,3 +308,18 @@ def test_a_short_record_gets_as_many_time_blocks_as_it_holds(n, method):
     e = np.convolve(np.random.default_rng(n).normal(0.0, 1.0, n), np.ones(20) / 20, mode="same")
     fit = fit_surface(x, v, 9500.0 * x + 3.0 * v + e, ["linear"])
     assert fit.std_method == method
+
+
+def test_values_only_fit_gives_the_same_values():
+    # uncertainty=False (model selection's call) skips the block scores and the full Hessian,
+    # not the search: the same values, rms and R^2, with iid Gauss-Newton standard errors
+    t, x, v = motion(duration=5.0, seed=3)
+    law = Surface((Linear(k=9500.0, c=3.0), Coulomb(fc=2.0, v_slip=0.01)))
+    f = law.force(x, v) + np.random.default_rng(4).normal(0.0, 0.05, x.size)
+    full = fit_surface(x, v, f, ["linear", "coulomb"])
+    quick = fit_surface(x, v, f, ["linear", "coulomb"], uncertainty=False)
+    np.testing.assert_allclose(quick.values, full.values, rtol=1e-9)
+    assert quick.rms == pytest.approx(full.rms, rel=1e-9)
+    assert quick.r2 == pytest.approx(full.r2, rel=1e-9)
+    assert full.std_method == "blocks" and quick.std_method == "iid"
+    assert np.all(np.isfinite(np.diag(quick.cov))) and np.all(np.diag(quick.cov) > 0)

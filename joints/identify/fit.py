@@ -474,7 +474,7 @@ class _Projector:
             fixed.append(cast(Array, a)[:, None])
         f_active = design.active[~is_moving]
         pf, pm = int(f_active.sum()), int(design.active[is_moving].sum())
-        self.pf, self.pm = pf, pm
+        self.pf = pf
         W = np.zeros((x.size, pf + 1 + pm), order="F")
         if pf:
             W[:, :pf] = np.concatenate(fixed, axis=1)[:, f_active]

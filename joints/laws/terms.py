@@ -148,7 +148,7 @@ class Cubic(Term):
 
     def basis(self, x: ArrayLike, v: ArrayLike) -> Array:
         x, _ = np.broadcast_arrays(_arr(x), _arr(v))
-        return (x * x * x)[..., None]    # as the C law (x**3 calls pow: 5-8x slower)
+        return (x * x * x)[..., None]    # as the C law (x**3 calls pow: ~90x slower here)
 
     def split(self) -> tuple[Term | None, Term | None]:
         return self, None
