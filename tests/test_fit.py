@@ -323,3 +323,26 @@ def test_values_only_fit_gives_the_same_values():
     assert quick.r2 == pytest.approx(full.r2, rel=1e-9)
     assert full.std_method == "blocks" and quick.std_method == "iid"
     assert np.all(np.isfinite(np.diag(quick.cov))) and np.all(np.diag(quick.cov) > 0)
+
+
+def test_a_looser_polish_gain_stops_sooner_and_stays_close():
+    # polish_gain ends the LM polish when its first two trial steps gain less than that
+    # share of the residual sum of squares.  On a noisy record the scans and the 1-D search
+    # on every sample already end at the bottom: polish_gain=0 runs LM on to its own
+    # tolerances for nothing (measured: 11 evaluations against 6, identical values), so the
+    # loose gain must give the same fit (1e-9: rounding) for fewer evaluations
+    t, x, v = motion(duration=5.0, seed=5)
+    law = Surface((Linear(k=9500.0, c=3.0), Coulomb(fc=2.0, v_slip=0.01)))
+    f = law.force(x, v) + np.random.default_rng(6).normal(0.0, 0.05, x.size)
+    tight = fit_surface(x, v, f, ["linear", "coulomb"], polish_gain=0.0)
+    loose = fit_surface(x, v, f, ["linear", "coulomb"], polish_gain=0.5)
+    assert loose.nfev < tight.nfev
+    assert loose.rms == pytest.approx(tight.rms, rel=1e-9)
+    np.testing.assert_allclose(loose.values, tight.values, rtol=1e-9)
+
+
+@pytest.mark.parametrize("bad", [-1e-3, 1.0, float("nan"), "1e-4"])
+def test_a_bad_polish_gain_is_refused_by_name(bad):
+    t, x, v = motion(duration=1.0, seed=1)
+    with pytest.raises(InputError, match="polish_gain"):
+        fit_surface(x, v, 9500.0 * x, ["linear", "coulomb"], polish_gain=bad)

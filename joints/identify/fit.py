@@ -492,6 +492,7 @@ class _Projector:
         self.nfev = 0
         self._orders: dict[str, NDArray[np.intp] | None] = {}
         self._lines: dict[int, tuple[bytes, Callable[[float], float]]] = {}
+        self._work: dict[int, dict[str, Array]] = {}
 
     def _fill(self, theta: Array) -> list[tuple[int, int, int]]:
         """Write the moving columns at ``theta`` into ``W``; (term, first, end) column of each."""
@@ -548,7 +549,8 @@ class _Projector:
             K[:, j] = self.W[:, c] if order is None else self.W[order, c]
         self.nfev += 1
         x, v = (self.x, self.v) if order is None else (self.x[order], self.v[order])
-        f = sortedsums.line(term, act, x, v, K, _pinv_solve)
+        # the sums' arrays are reused per parameter: the line they held is replaced here
+        f = sortedsums.line(term, act, x, v, K, _pinv_solve, self._work.setdefault(i, {}))
         self._lines[i] = (key, f)
         return f
 
@@ -612,7 +614,7 @@ def _scan_candidates(nl: _Nonlinear, unit: str, beyond: bool = False) -> Array:
 
 
 def _search(design: _Design, x: Array, v: Array, y: Array, a: Array | None,
-            w: Array | None) -> tuple[Array, int, str]:
+            w: Array | None, polish_gain: float = 1e-6) -> tuple[Array, int, str]:
     """Nonlinear parameters: scans for the basin, a 1-D refinement, then trust-region LM.
 
     The projected residual is not smooth in a gap or a ramp width (every sample that
@@ -671,7 +673,9 @@ def _search(design: _Design, x: Array, v: Array, y: Array, a: Array | None,
     groups: dict[int, list[int]] = {}
     for i in grids:
         groups.setdefault(nls[i].term, []).append(i)
-    for _round in range(2 if len(grids) > 1 else 1):
+    # (a second round only when there are other groups to have moved: with one group it
+    # would score the same combinations again)
+    for _round in range(2 if len(groups) > 1 else 1):
         for members in groups.values():
             combos = np.array(np.meshgrid(*(grids[i] for i in members), indexing="ij"))
             combos = combos.reshape(len(members), -1).T
@@ -709,15 +713,32 @@ def _search(design: _Design, x: Array, v: Array, y: Array, a: Array | None,
                       for q in nls])
     proj = _Projector(design, x, v, y, a, w)
 
+    last: list[tuple[bytes, Array]] = []
+
     def fun(p: Array) -> Array:
-        return proj(p * scale)
+        # least_squares evaluates its start again: the last point's residual is kept
+        key = p.tobytes()
+        if not last or last[0][0] != key:
+            last[:] = [(key, proj(p * scale))]
+        return last[0][1]
 
     p0 = np.maximum(theta / scale, lower)
     r0 = fun(p0)
-    sol = least_squares(fun, p0, bounds=(lower, np.full(len(nls), np.inf)), method="trf",
-                        x_scale=1.0, diff_step=1e-3, xtol=1e-8, ftol=1e-10, max_nfev=200)
-    msg = "" if sol.success else f"nonlinear search: {sol.message}"
-    best = sol.x if 2.0 * sol.cost <= float(r0 @ r0) else p0
+    cost0 = 0.5 * float(r0 @ r0)
+    opts = {"bounds": (lower, np.full(len(nls), np.inf)), "method": "trf", "x_scale": 1.0,
+            "diff_step": 1e-3, "xtol": 1e-8, "ftol": 1e-10}
+    # A probe first: the refined start is most often at the bottom already, to within the
+    # kinks' noise, where the forward-difference step (1e-3) misjudges the slope and every
+    # trial step fails; the trust region would then shrink by 4 per evaluation until xtol
+    # (about 8 evaluations on every sample, for nothing).  Two trial steps that gain less
+    # than ``polish_gain`` of the residual sum of squares (1e-6: a change of 5e-7 in the
+    # rms) end the polish; otherwise the full run goes on from where they got to.
+    sol = least_squares(fun, p0, max_nfev=3, **opts)  # type: ignore[arg-type]
+    msg = ""
+    if cost0 - sol.cost > polish_gain * cost0 and sol.status == 0:
+        sol = least_squares(fun, sol.x, max_nfev=200, **opts)  # type: ignore[arg-type]
+        msg = "" if sol.success else f"nonlinear search: {sol.message}"
+    best = sol.x if sol.cost <= cost0 else p0
     return best * scale, scan.nfev + proj.nfev, msg
 
 
@@ -949,7 +970,8 @@ def _fit(x: Array, v: Array, y: Array, a: Array | None, w: Array | None,
          terms: Sequence[TermSpec] | str, fixed: Collection[str], chunk: int, blocks: bool,
          search_samples: int, method: str,
          valid: tuple[tuple[float, float], tuple[float, float]] | None,
-         smoothing: tuple[float, float] = (0.0, 0.0), hessian: bool = True) -> SurfaceFit:
+         smoothing: tuple[float, float] = (0.0, 0.0), hessian: bool = True,
+         polish_gain: float = 1e-6) -> SurfaceFit:
     ts, given = resolve_terms(terms)
     if x.size < 2:
         raise InputError(f"fit: need at least 2 samples, got {x.size}")
@@ -982,7 +1004,8 @@ def _fit(x: Array, v: Array, y: Array, a: Array | None, w: Array | None,
         stride = max(1, x.size // search_samples)
         sub = slice(None, None, stride)
         theta, nfev, msg = _search(design, x[sub], v[sub], y[sub],
-                                   None if a is None else a[sub], None if w is None else w[sub])
+                                   None if a is None else a[sub], None if w is None else w[sub],
+                                   polish_gain)
         if msg:
             notes.append(msg)
         if stride > 1:
@@ -1062,7 +1085,7 @@ def fit_surface(x: ArrayLike, v: ArrayLike, f: ArrayLike, terms: Sequence[TermSp
                 *, a: ArrayLike | None = None, fixed: Collection[str] = (),
                 chunk: int = CHUNK, search_samples: int = SEARCH_SAMPLES,
                 noise: tuple[float, float] | None = None,
-                uncertainty: bool = True) -> SurfaceFit:
+                uncertainty: bool = True, polish_gain: float = 1e-6) -> SurfaceFit:
     """Fit a sum of named terms to force samples over the state (x, v).
 
     Without ``a``:  ``f_t = sum_i basis_i(x_t, v_t; theta_i) . beta_i + r_t``
@@ -1092,6 +1115,10 @@ def fit_surface(x: ArrayLike, v: ArrayLike, f: ArrayLike, terms: Sequence[TermSp
         False: the values, rms and R^2 only, with the Gauss-Newton standard errors for
         independent residuals (one pass over the samples; no time-block scores, no full
         Hessian).  For a caller that needs the parameter values alone (model selection).
+    polish_gain : float
+        The Levenberg-Marquardt polish of the nonlinear parameters (after their scans and
+        1-D searches) goes on only if its first two trial steps gain more than this
+        fraction of the residual sum of squares (0 <= polish_gain < 1).
 
     Returns
     -------
@@ -1118,8 +1145,11 @@ def fit_surface(x: ArrayLike, v: ArrayLike, f: ArrayLike, terms: Sequence[TermSp
                              f"{noise!r}") from None
         if not all(math.isfinite(q) and q >= 0 for q in sm):
             raise InputError(f"fit: noise must be finite and >= 0, got {noise!r}")
+    if not (isinstance(polish_gain, (int, float)) and 0.0 <= polish_gain < 1.0):
+        raise InputError(f"fit: polish_gain must be a number in [0, 1), got {polish_gain!r}")
     return _fit(xa, va, fa, aa, None, terms, fixed, int(chunk), bool(uncertainty),
-                int(search_samples), "samples", None, sm, hessian=bool(uncertainty))
+                int(search_samples), "samples", None, sm, hessian=bool(uncertainty),
+                polish_gain=float(polish_gain))
 
 
 def fit_map(fsmap: ForceStateMap, terms: Sequence[TermSpec] | str, *,

@@ -61,6 +61,9 @@ MEMORY_CANDIDATES: tuple[str, ...] = tuple(
     cls.type for cls in TERM_TYPES.values() if cls.AUTO and cls.N_STATES)
 #: held-out cut of the rms an added term must make
 MIN_IMPROVEMENT = 0.01
+#: the candidates' nonlinear polish stops at this gain in the residual sum of squares (a
+#: change of 5e-5 in the rms, 200 times below MIN_IMPROVEMENT)
+SELECT_POLISH_GAIN = 1e-4
 #: contiguous time blocks of the cross-validation
 N_FOLDS = 4
 #: selection runs on at most this many (evenly strided) samples: it compares models, the
@@ -186,7 +189,11 @@ def _fit_nonlinear(terms: list[Term], i: int, d: _Data) -> list[Term] | str:
         return terms
     spec: list[Term | type[Term]] = [type(t) if j == i else t for j, t in enumerate(terms)]
     try:
-        fit = fit_surface(d.x, d.v, d.f, spec, a=d.a, uncertainty=False)
+        # the polish stops where it gains less than SELECT_POLISH_GAIN of the residual:
+        # the held-out scores that choose a model move by less than that, far below the
+        # improvement an addition must earn; the chosen model is fitted again in full
+        fit = fit_surface(d.x, d.v, d.f, spec, a=d.a, uncertainty=False,
+                          polish_gain=SELECT_POLISH_GAIN)
     except (NumericalError, InputError) as exc:
         return str(exc)
     return [t.replace(**{p: getattr(ft, p) for p in t.nonlinear_params})

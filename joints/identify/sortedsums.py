@@ -40,10 +40,29 @@ from joints.laws.terms import Coulomb, Deadband, Stribeck
 Array = NDArray[np.float64]
 
 
-def _prefix(a: Array) -> Array:
-    """``out[k] = sum(a[:k])`` along axis 0, with a zero row first (``k = 0``)."""
-    out = np.zeros((a.shape[0] + 1,) + a.shape[1:], order="F")
-    np.cumsum(a, axis=0, out=out[1:])
+def _prefix(K: Array, factors: list[Array], singles: list[Array],
+            work: dict[str, Array] | None) -> Array:
+    """Cumulative sums, all in one column-major array with a zero row first (``out[k, c]``:
+    the sum of column ``c`` over samples ``:k``), of the columns of ``K * f[:, None]`` for
+    each ``f`` in ``factors`` (``K.shape[1]`` columns each, in order), then of each array in
+    ``singles`` (one column each).
+
+    ``work`` (a dict) keeps the two arrays for the next call of the same shape: fresh arrays
+    of this size cost a page fault per 4 kB on every call (measured: 2,700 faults and about
+    9 ms a Stribeck line at 25,000 samples, against 6 ms for the line with them reused)."""
+    n, mk = K.shape
+    cols = mk * len(factors) + len(singles)
+    work = {} if work is None else work
+    tmp, out = work.get("tmp"), work.get("out")
+    if tmp is None or out is None or tmp.shape != (n, cols):
+        tmp = work["tmp"] = np.empty((n, cols), order="F")
+        out = work["out"] = np.empty((n + 1, cols), order="F")
+    for j, f in enumerate(factors):
+        np.multiply(K, f[:, None], out=tmp[:, j * mk:(j + 1) * mk])
+    for j, a in enumerate(singles):
+        tmp[:, mk * len(factors) + j] = a
+    out[0] = 0.0
+    np.cumsum(tmp, axis=0, out=out[1:])
     return out
 
 
@@ -70,7 +89,8 @@ def _ramp_factors(term: Term, v: Array) -> Array:
 
 
 def line(term: Term, active: NDArray[np.bool_], x: Array, v: Array, K: Array,
-         solve: Callable[[Array, Array], Array]) -> Callable[[float], float]:
+         solve: Callable[[Array, Array], Array],
+         work: dict[str, Array] | None = None) -> Callable[[float], float]:
     """The residual sum of squares of ``K[:, -1]`` projected on the other columns of ``K``
     and on ``term``'s active columns, as a function of the term's kink parameter (its gap [m]
     or ramp width [m/s]).
@@ -83,46 +103,58 @@ def line(term: Term, active: NDArray[np.bool_], x: Array, v: Array, K: Array,
     K : array (n, m + 1)   the other columns (held terms and the mass), then the target, which
         is best already orthogonal to them; column-major is fastest
     solve : callable   ``solve(G, b)``: the pseudo-inverse solve of a Gram system
+    work : dict, optional   arrays reused from the last line built with it; that line is
+        then no longer valid (its sums are overwritten)
     """
     m = K.shape[1] - 1
     KK = K.T @ K
     OO, Or, rr = KK[:m, :m], KK[:m, m], float(KK[m, m])
     if type(term) is Deadband:
         u = np.abs(x)              # descending: the samples in contact, u > gap, come first
-        s = np.sign(x)
-        Px, Ps, Pv = (_prefix(K * c[:, None]) for c in (x, s, v))
-        Pu2, Pu, Pn = _prefix(u * u), _prefix(u), _prefix(np.ones_like(u))
-        Pxv, Psv, Pv2 = _prefix(x * v), _prefix(s * v), _prefix(v * v)
+        sgn = np.sign(x)
+        mk = m + 1
+        P = _prefix(K, [x, sgn, v], [u * u, u, np.ones_like(u), x * v, sgn * v, v * v], work)
+        cx, cs, cv = (slice(j * mk, (j + 1) * mk) for j in range(3))
+        u2, u1, n1, xv, sv, v2 = range(3 * mk, 3 * mk + 6)
         neg = -u
 
         def pieces(value: float) -> tuple[Array, Array]:
             gap = value
             k = int(np.searchsorted(neg, -gap, side="left"))     # u > gap
-            KB = np.column_stack([Px[k] - gap * Ps[k], Pv[k]])
-            pp = Pu2[k] - 2.0 * gap * Pu[k] + gap * gap * Pn[k]
-            pv = Pxv[k] - gap * Psv[k]
-            return KB, np.array([[pp, pv], [pv, Pv2[k]]])
+            row = P[k]
+            KB = np.column_stack([row[cx] - gap * row[cs], row[cv]])
+            pp = row[u2] - 2.0 * gap * row[u1] + gap * gap * row[n1]
+            pv = row[xv] - gap * row[sv]
+            return KB, np.array([[pp, pv], [pv, row[v2]]])
     else:
         # a ramp (Coulomb, Stribeck): columns s h_j(v), s the ramp's shape; ascending |v|:
         # the samples inside the ramp, |v| < v_slip, come first
         H = _ramp_factors(term, v)
         w = np.abs(v)
-        s = np.sign(v)
+        sgn = np.sign(v)
         J = H.shape[1]
-        Rs = [_prefix(K * (s * H[:, j])[:, None]) for j in range(J)]
-        Rv = [_prefix(K * (v * H[:, j])[:, None]) for j in range(J)]
-        HH = [(j, i) for j in range(J) for i in range(J)]
-        Pss = {ji: _prefix(s * s * H[:, ji[0]] * H[:, ji[1]]) for ji in HH}
-        Pvv = {ji: _prefix(v * v * H[:, ji[0]] * H[:, ji[1]]) for ji in HH}
+        HH = [(j, i) for j in range(J) for i in range(j, J)]
+        mk = m + 1
+        P = _prefix(K, [sgn * H[:, j] for j in range(J)] + [v * H[:, j] for j in range(J)],
+                    [sgn * sgn * H[:, j] * H[:, i] for j, i in HH]
+                    + [v * v * H[:, j] * H[:, i] for j, i in HH], work)
+        # column positions: KB's outside (s h_j) and inside (v h_j) sums, (m + 1, J); BB's
+        # outside (s^2 h_j h_i) and inside (v^2 h_j h_i) sums, (J, J)
+        ks = np.arange(J * mk).reshape(J, mk).T
+        kv = ks + J * mk
+        pair = np.empty((J, J), dtype=np.intp)
+        for c, (j, i) in enumerate(HH):
+            pair[j, i] = pair[i, j] = 2 * J * mk + c
+        bs, bv = pair, pair + len(HH)
+        total = P[-1]
 
         def pieces(value: float) -> tuple[Array, Array]:
             v_slip = value
             k = int(np.searchsorted(w, v_slip, side="left")) if v_slip > 0 else 0
             inv = 1.0 / v_slip if k else 0.0
-            KB = np.column_stack([P[-1] - P[k] + inv * Q[k] for P, Q in zip(Rs, Rv, strict=True)])
-            BB = np.array([[Pss[j, i][-1] - Pss[j, i][k] + inv * inv * Pvv[j, i][k]
-                            for i in range(J)] for j in range(J)])
-            return KB, BB
+            row = P[k]
+            out = total - row
+            return out[ks] + inv * row[kv], out[bs] + (inv * inv) * row[bv]
 
     act = np.flatnonzero(active)
     every = act.size == active.size
