@@ -733,10 +733,10 @@ def _search(design: _Design, x: Array, v: Array, y: Array, a: Array | None,
     # (about 8 evaluations on every sample, for nothing).  Two trial steps that gain less
     # than ``polish_gain`` of the residual sum of squares (1e-6: a change of 5e-7 in the
     # rms) end the polish; otherwise the full run goes on from where they got to.
-    sol = least_squares(fun, p0, max_nfev=3, **opts)  # type: ignore[arg-type]
+    sol = least_squares(fun, p0, max_nfev=3, **opts)
     msg = ""
     if cost0 - sol.cost > polish_gain * cost0 and sol.status == 0:
-        sol = least_squares(fun, sol.x, max_nfev=200, **opts)  # type: ignore[arg-type]
+        sol = least_squares(fun, sol.x, max_nfev=200, **opts)
         msg = "" if sol.success else f"nonlinear search: {sol.message}"
     best = sol.x if sol.cost <= cost0 else p0
     return best * scale, scan.nfev + proj.nfev, msg
