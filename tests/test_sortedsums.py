@@ -66,6 +66,9 @@ def test_line_equals_projection(case: str, with_mass: bool) -> None:
         r = proj(th)
         assert ref == pytest.approx(float(r @ r), rel=1e-9)
         assert f(float(val)) == pytest.approx(ref, rel=1e-9, abs=1e-12 * proj.rr)
+    # the stacked solve of many values at once (the scans') gives the one-by-one values
+    one = np.array([f(float(val)) for val in values])
+    np.testing.assert_allclose(f.many(values), one, rtol=1e-12, atol=1e-14 * proj.rr)
 
 
 def test_inactive_column_and_unsupported() -> None:
@@ -78,6 +81,8 @@ def test_inactive_column_and_unsupported() -> None:
     assert f is not None
     for gap in (5e-4, 1.2e-3, 2e-3):
         assert f(gap) == pytest.approx(proj.rss(np.array([gap])), rel=1e-9)
+    np.testing.assert_allclose(f.many([5e-4, 1.2e-3, 2e-3]),
+                               [f(5e-4), f(1.2e-3), f(2e-3)], rtol=1e-12)
     proj2, _ = _projector([Linear(), Stribeck(vs=0.02, v_slip=0.01)],
                           [(1, "vs"), (1, "v_slip")], False)
     assert proj2.line(np.array([0.02, 0.01]), 0) is None
@@ -97,3 +102,19 @@ def test_unsorted_samples_are_gathered() -> None:
     assert f1 is not None and f2 is not None
     for gap in (3e-4, 1.1e-3, 1.9e-3):
         assert f1(gap) == pytest.approx(f2(gap), rel=1e-9)
+
+
+def test_stacked_solve_drops_what_the_single_solve_drops() -> None:
+    """A singular Gram matrix in the stack (two equal columns) is solved as the single
+    pseudo-inverse solves it, and the regular ones beside it are untouched."""
+    from joints.identify.fit import _pinv_solve
+    rng = np.random.default_rng(2)
+    A = rng.normal(size=(50, 3))
+    sing = np.column_stack([A[:, 0], A[:, 0], A[:, 2]])
+    Gs = np.stack([A.T @ A, sing.T @ sing, np.zeros((3, 3))])
+    y = rng.normal(size=50)
+    bs = np.stack([A.T @ y, sing.T @ y, np.zeros(3)])
+    z = sortedsums.pinv_solve_many(Gs, bs)
+    for k in range(2):
+        np.testing.assert_allclose(z[k], _pinv_solve(Gs[k], bs[k]), rtol=1e-10, atol=1e-12)
+    assert np.all(z[2] == 0.0)

@@ -54,7 +54,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Callable, Collection, Sequence
+from collections.abc import Collection, Sequence
 from dataclasses import dataclass
 from typing import Any, cast
 
@@ -491,7 +491,7 @@ class _Projector:
         self.rr = float(W[:, pf] @ W[:, pf])
         self.nfev = 0
         self._orders: dict[str, NDArray[np.intp] | None] = {}
-        self._lines: dict[int, tuple[bytes, Callable[[float], float]]] = {}
+        self._lines: dict[int, tuple[bytes, sortedsums.Line]] = {}
         self._work: dict[int, dict[str, Array]] = {}
 
     def _fill(self, theta: Array) -> list[tuple[int, int, int]]:
@@ -523,7 +523,7 @@ class _Projector:
         b = np.concatenate([self.bf, bm])
         return _pinv_solve(G, b), b, G
 
-    def line(self, theta: Array, i: int) -> Callable[[float], float] | None:
+    def line(self, theta: Array, i: int) -> sortedsums.Line | None:
         """The residual sum of squares as a function of nonlinear parameter ``i`` alone, the
         others held at ``theta``, from sorted sums (:mod:`joints.identify.sortedsums`); None
         where that parameter's law has none (or the fit is weighted or smoothed)."""
@@ -654,10 +654,10 @@ def _search(design: _Design, x: Array, v: Array, y: Array, a: Array | None,
             t = th.copy()
             t[members[:-1]] = combos[k, :-1]
             f = scan.line(t, members[-1])
-            for j in np.flatnonzero(same):
-                if f is not None:
-                    out[j] = f(float(combos[j, -1]))
-                else:
+            if f is not None:
+                out[same] = f.many(combos[same, -1])
+            else:
+                for j in np.flatnonzero(same):
                     t[members[-1]] = combos[j, -1]
                     out[j] = rss(t)
             todo &= ~same
@@ -694,7 +694,7 @@ def _search(design: _Design, x: Array, v: Array, y: Array, a: Array | None,
 
             f = scan.line(theta, i)
 
-            def along(val: float, i: int = i, f: Callable[[float], float] | None = f) -> float:
+            def along(val: float, i: int = i, f: sortedsums.Line | None = f) -> float:
                 if f is not None:
                     return f(val)
                 th = theta.copy()

@@ -32,7 +32,7 @@ from collections.abc import Callable
 from typing import cast
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from joints.laws.base import Term
 from joints.laws.terms import Coulomb, Deadband, Stribeck
@@ -66,6 +66,34 @@ def _prefix(K: Array, factors: list[Array], singles: list[Array],
     return out
 
 
+class Line:
+    """The residual sum of squares along one parameter (:func:`line`): ``line(value)`` at
+    one value [m or m/s], ``line.many(values)`` at an array of them (one stacked solve)."""
+
+    __slots__ = ("_one", "many")
+
+    def __init__(self, one: Callable[[float], float], many: Callable[[ArrayLike], Array]):
+        self._one = one
+        self.many = many
+
+    def __call__(self, value: float) -> float:
+        return self._one(value)
+
+
+def pinv_solve_many(G: Array, b: Array) -> Array:
+    """``G_i^+ b_i`` for a stack of Gram matrices ``G`` (k, p, p) and right sides ``b`` (k, p),
+    as :func:`joints.identify.fit._pinv_solve` solves one: column-scaled, eigenvalues below
+    1e-12 of each matrix's largest dropped."""
+    s = np.sqrt(np.diagonal(G, axis1=1, axis2=2)).copy()
+    s[s == 0] = 1.0
+    ev, evec = np.linalg.eigh(G / s[:, :, None] / s[:, None, :])
+    c = np.einsum("ni,nij->nj", b / s, evec)
+    keep = ev > 1e-12 * ev[:, -1:]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        q = np.where(keep, c / ev, 0.0)
+    return cast(Array, np.einsum("nij,nj->ni", evec, q) / s)
+
+
 def sort_key(term: Term, x: Array, v: Array) -> Array:
     """The order :func:`line` sums ``term``'s samples in: descending ``|x|`` for a deadband
     (the samples in contact come first), ascending ``|v|`` for a ramp (those inside it)."""
@@ -90,7 +118,7 @@ def _ramp_factors(term: Term, v: Array) -> Array:
 
 def line(term: Term, active: NDArray[np.bool_], x: Array, v: Array, K: Array,
          solve: Callable[[Array, Array], Array],
-         work: dict[str, Array] | None = None) -> Callable[[float], float]:
+         work: dict[str, Array] | None = None) -> Line:
     """The residual sum of squares of ``K[:, -1]`` projected on the other columns of ``K``
     and on ``term``'s active columns, as a function of the term's kink parameter (its gap [m]
     or ramp width [m/s]).
@@ -118,14 +146,16 @@ def line(term: Term, active: NDArray[np.bool_], x: Array, v: Array, K: Array,
         u2, u1, n1, xv, sv, v2 = range(3 * mk, 3 * mk + 6)
         neg = -u
 
-        def pieces(value: float) -> tuple[Array, Array]:
-            gap = value
-            k = int(np.searchsorted(neg, -gap, side="left"))     # u > gap
+        def pieces(values: Array) -> tuple[Array, Array]:
+            gap = values[:, None]
+            k = np.searchsorted(neg, -values, side="left")     # u > gap
             row = P[k]
-            KB = np.column_stack([row[cx] - gap * row[cs], row[cv]])
-            pp = row[u2] - 2.0 * gap * row[u1] + gap * gap * row[n1]
-            pv = row[xv] - gap * row[sv]
-            return KB, np.array([[pp, pv], [pv, row[v2]]])
+            KB = np.stack([row[:, cx] - gap * row[:, cs], row[:, cv]], axis=2)
+            pp = row[:, u2] - 2.0 * values * row[:, u1] + values * values * row[:, n1]
+            pv = row[:, xv] - values * row[:, sv]
+            BB = np.stack([np.stack([pp, pv], axis=1), np.stack([pv, row[:, v2]], axis=1)],
+                          axis=1)
+            return KB, BB
     else:
         # a ramp (Coulomb, Stribeck): columns s h_j(v), s the ramp's shape; ascending |v|:
         # the samples inside the ramp, |v| < v_slip, come first
@@ -148,13 +178,13 @@ def line(term: Term, active: NDArray[np.bool_], x: Array, v: Array, K: Array,
         bs, bv = pair, pair + len(HH)
         total = P[-1]
 
-        def pieces(value: float) -> tuple[Array, Array]:
-            v_slip = value
-            k = int(np.searchsorted(w, v_slip, side="left")) if v_slip > 0 else 0
-            inv = 1.0 / v_slip if k else 0.0
+        def pieces(values: Array) -> tuple[Array, Array]:
+            k = np.where(values > 0, np.searchsorted(w, values, side="left"), 0)
+            with np.errstate(divide="ignore"):
+                inv = np.where(k > 0, 1.0 / values, 0.0)[:, None, None]
             row = P[k]
             out = total - row
-            return out[ks] + inv * row[kv], out[bs] + (inv * inv) * row[bv]
+            return out[:, ks] + inv * row[:, kv], out[:, bs] + (inv * inv) * row[:, bv]
 
     act = np.flatnonzero(active)
     every = act.size == active.size
@@ -165,7 +195,8 @@ def line(term: Term, active: NDArray[np.bool_], x: Array, v: Array, K: Array,
     b[:m] = Or
 
     def rss(value: float) -> float:
-        KB, BB = pieces(value)
+        KB, BB = pieces(np.array([value], float))
+        KB, BB = KB[0], BB[0]
         if not every:
             KB, BB = KB[:, act], BB[act][:, act]
         G[:m, m:] = KB[:m]
@@ -175,4 +206,22 @@ def line(term: Term, active: NDArray[np.bool_], x: Array, v: Array, K: Array,
         z = solve(G, b)
         return max(rr - 2.0 * float(b @ z) + float(z @ (G @ z)), 0.0)
 
-    return rss
+    def many(values: ArrayLike) -> Array:
+        """``rss`` at every value of an array, the small solves done as one stack."""
+        vals = np.asarray(values, float).reshape(-1)
+        KB, BB = pieces(vals)
+        if not every:
+            KB, BB = KB[:, :, act], BB[:, act][:, :, act]
+        Gs = np.empty((vals.size, p, p))
+        Gs[:, :m, :m] = OO
+        Gs[:, :m, m:] = KB[:, :m]
+        Gs[:, m:, :m] = KB[:, :m].transpose(0, 2, 1)
+        Gs[:, m:, m:] = BB
+        bs = np.empty((vals.size, p))
+        bs[:, :m] = Or
+        bs[:, m:] = KB[:, m]
+        z = pinv_solve_many(Gs, bs)
+        quad = np.einsum("ni,nij,nj->n", z, Gs, z)
+        return np.maximum(rr - 2.0 * np.einsum("ni,ni->n", bs, z) + quad, 0.0)
+
+    return Line(rss, many)
