@@ -207,7 +207,8 @@ class PackedBoom:
     @property
     def term_nstate(self) -> list[int]:
         """Internal states of each term (``N_STATES`` of its law; 0 for memoryless laws)."""
-        return [by_code()[c].N_STATES for c in self.term_type.tolist()]
+        codes = by_code()      # once: it rebuilds its dict on every call
+        return [codes[c].N_STATES for c in self.term_type.tolist()]
 
     @property
     def n_internal(self) -> int:
@@ -232,7 +233,7 @@ class PackedBoom:
 
     def initial_internal(self) -> Array:
         """Internal states at rest (each law's ``initial_state``), in the core's order."""
-        parts = [self.term(k).initial_state() for k in range(self.n_terms)]
+        parts = [self.term(k).initial_state() for k, nz in enumerate(self.term_nstate) if nz]
         return np.concatenate([np.zeros(0), *parts])
 
     def term(self, k: int) -> Any:
@@ -359,9 +360,10 @@ def link_forces(packed: PackedBoom, d: ArrayLike, w: ArrayLike, z: ArrayLike | N
     zall = (np.broadcast_to(packed.initial_internal(), (*d.shape[:-1], packed.n_internal))
             if z is None else np.asarray(z, float))
     off = 0
+    nstate = packed.term_nstate   # once: the list is rebuilt on every access
     for k, (link, code, p) in enumerate(zip(packed.term_link.tolist(), packed.term_type.tolist(),
                                             params, strict=True)):
-        nz = packed.term_nstate[k]
+        nz = nstate[k]
         if nz:
             term = packed.term(k)
             out[..., link] += term.force_state(d[..., link], w[..., link],
