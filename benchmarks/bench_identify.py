@@ -188,7 +188,7 @@ STAGES = (
     ("joints.io.recordio", "load_record", "load NPZ"),
     ("joints.measure.calibration", "calibrate", "calibrate"),
     ("joints.measure.sync", "refine_x_delay", "refine x delay"),
-    ("joints.measure.calibration", "apply_calibration", "apply calibration"),
+    ("joints.measure.calibration", "apply_calibration_owned", "apply calibration"),
     ("joints.measure.channels", "remove_drift", "remove drift"),
     ("joints.identify.pipeline", "select_terms", "select terms (auto)"),
     ("joints.identify.pipeline", "measured_noise", "measured noise"),

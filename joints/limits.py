@@ -65,3 +65,30 @@ def check_memory(nbytes: float, what: str, hint: str = "") -> None:
         raise InputError(f"{what} needs about {gib(nbytes)} of memory, more than the "
                          f"{gib(budget)} allowed (half of this machine's {gib(_physical())})"
                          f"{more}")
+
+
+#: distinct short lengths that push every long transform out of scipy.fft's plan caches
+_PLAN_EVICTION = 32
+
+
+def release_fft_plans() -> None:
+    """Let go of the plans scipy.fft keeps for the last transform lengths it ran.
+
+    pocketfft caches a plan, with its twiddle factors, for each of the last few lengths of
+    each kind of transform: about 8 bytes per sample for every distinct long length, held
+    after the arrays are gone (measured: 80 MB of resident memory left by one ``rfft`` of
+    10^7 samples, 640 MB by one of 9,999,930, 1.3 GB by a type-1 ``dct`` of 10^7).  A few
+    dozen transforms of short distinct lengths of each kind push them out (about 10 ms);
+    the next long transform plans again (tens of ms at 10^7 samples).  The pipeline calls
+    this between its steps.
+    """
+    import numpy as np
+    from scipy import fft
+
+    for k in range(2, 2 + _PLAN_EVICTION):
+        for ones in (np.ones(k), np.ones(k, np.float32)):   # the plans per precision
+            fft.irfft(fft.rfft(ones), n=k)
+            fft.ifft(fft.fft(ones.astype(np.result_type(ones, np.complex64))))
+            for kind in (1, 2, 4):         # the DCT and DST plans: types 1, 2-3 and 4
+                fft.dct(ones, type=kind)
+            fft.dst(ones, type=1)

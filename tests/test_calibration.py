@@ -205,6 +205,20 @@ def test_corrected_record_gives_back_the_clean_channels(free_mass):
     assert np.std(rec0.force - rec0.a) / np.std(rec0.force) > 100 * CAL_FNET_REL
 
 
+def test_owned_application_is_the_same_and_takes_the_record(free_mass):
+    """apply_calibration_owned (the pipeline's, which lets each raw channel go once it is
+    corrected) gives apply_calibration's record bit for bit, and empties the box."""
+    from joints.measure.calibration import apply_calibration_owned
+    rec, _, cal = free_mass
+    ref = apply_calibration(rec, cal)
+    box = [rec]
+    got = apply_calibration_owned(box, cal)
+    assert box == []
+    for ch in ("t", "force", "x", "v", "a"):
+        np.testing.assert_array_equal(getattr(got, ch), getattr(ref, ch))
+    assert got.meta == ref.meta and got.source == ref.source
+
+
 def test_apply_calibration_needs_every_channel(free_mass):
     rec, _, cal = free_mass
     partial = Calibration(delay={"x": 0.0, "a": 1e-4}, gain={"x": 1.0, "a": 1.0},

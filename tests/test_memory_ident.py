@@ -159,6 +159,29 @@ def test_diagnostic_names_the_memory(kind, expect):
             "rate", "loops", "warning"} <= set(js)
 
 
+def test_diagnostic_refuses_a_baseline_of_another_length():
+    from joints.errors import InputError
+    from joints.identify.fsmap import net_force
+    from joints.identify.memory import memory_diagnostic
+
+    rec = _record("memoryless")
+    f = net_force(rec.force, rec.a, MASS)
+    with pytest.raises(InputError, match=rf"baseline.*\({rec.n},\)"):
+        memory_diagnostic(rec.t, rec.x, rec.v, f, baseline=f[:-1])
+
+
+@pytest.mark.parametrize("m", [1, 2, 5, 1000, 4097])
+def test_the_window_in_place_is_numpys_hanning(m):
+    """motion_band forms its Hann window block by block in the FFT buffer: numpy's numbers,
+    bit for bit (blocks of 64 here, so that several meet)."""
+    from joints.identify.memory import _hann_in_place
+
+    y = np.random.default_rng(m).normal(size=m)
+    want = y * np.hanning(m)
+    _hann_in_place(y, block=64)
+    np.testing.assert_array_equal(y, want)
+
+
 @pytest.mark.parametrize("kind", ["memoryless", "jenkins", "maxwell"])
 def test_diagnostic_on_a_decimated_long_record_says_the_same(kind, monkeypatch):
     """Beyond its sample budget the test takes every k-th sample, no coarser than 50 samples

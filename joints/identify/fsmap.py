@@ -213,16 +213,24 @@ def _cell_index(x: Array, v: Array, x_edges: Array, v_edges: Array,
     """
     nx, nv = x_edges.size - 1, v_edges.size - 1
     x0, x1, v0, v1 = x_edges[0], x_edges[-1], v_edges[0], v_edges[-1]
+    if clip:
+        # in place, in floating point (cell numbers are exact integers there), one cast at
+        # the end: two temporaries of n doubles at a time, not four arrays; the states lie
+        # on the grid (fx >= 0), so the floor is the truncation of the integer cast
+        fx = np.subtract(x, x0)
+        fx *= nx / (x1 - x0)
+        np.floor(fx, out=fx)
+        np.minimum(fx, nx - 1, out=fx)
+        fx *= nv
+        fv = np.subtract(v, v0)
+        fv *= nv / (v1 - v0)
+        np.floor(fv, out=fv)
+        np.minimum(fv, nv - 1, out=fv)
+        fx += fv
+        del fv
+        return fx.astype(np.intp)
     fx = (x - x0) * (nx / (x1 - x0))
     fv = (v - v0) * (nv / (v1 - v0))
-    if clip:
-        ix = fx.astype(np.intp)
-        np.minimum(ix, nx - 1, out=ix)
-        iv = fv.astype(np.intp)
-        np.minimum(iv, nv - 1, out=iv)
-        ix *= nv
-        ix += iv
-        return ix
     inside = (x >= x0) & (x <= x1) & (v >= v0) & (v <= v1)
     ix = np.minimum(np.where(inside, fx, 0.0).astype(np.intp), nx - 1)
     iv = np.minimum(np.where(inside, fv, 0.0).astype(np.intp), nv - 1)

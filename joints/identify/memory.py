@@ -276,6 +276,19 @@ def dominant_frequency(t: Array, x: Array) -> float:
     return motion_band(t, x)[0]
 
 
+def _hann_in_place(y: Array, block: int = 1 << 20) -> None:
+    """``y *= np.hanning(y.size)``, the window formed block by block (numpy's formula,
+    ``0.5 + 0.5 cos(pi n / (M - 1))`` at ``n = 1 - M, 3 - M, ..``: the same numbers, bit for
+    bit, without a record-length window and its record-length intermediates)."""
+    m = y.size
+    if m <= 1:
+        return
+    for i0 in range(0, m, block):
+        i1 = min(i0 + block, m)
+        n = (1.0 - m) + 2.0 * np.arange(i0, i1, dtype=float)
+        y[i0:i1] *= 0.5 + 0.5 * np.cos(np.pi * n / (m - 1.0))
+
+
 def motion_band(t: Array, x: Array, dt: float | None = None) -> tuple[float, float]:
     """(dominant frequency, band edge) [Hz] of x: the spectrum's largest peak above the
     lowest bins, and the frequency below which 99.9 % of its power lies (``dt`` [s]: the
@@ -285,7 +298,16 @@ def motion_band(t: Array, x: Array, dt: float | None = None) -> tuple[float, flo
     dt = float(np.median(np.diff(t))) if dt is None else float(dt)
     # zero-padded to a fast length (a record's own length may have a large prime factor)
     n_fft = sfft.next_fast_len(x.size, real=True)
-    X = np.abs(sfft.rfft((x - x.mean()) * np.hanning(x.size), n=n_fft))
+    # (x - mean) * Hann window, formed in the zero-padded buffer itself (the window in
+    # blocks), and the spectrum's magnitude once the complex one is gone: at 10^7 samples
+    # this held four record-length temporaries at once, now two
+    buf = np.zeros(n_fft)
+    np.subtract(x, x.mean(), out=buf[:x.size])
+    _hann_in_place(buf[:x.size])
+    Z = sfft.rfft(buf, overwrite_x=True)
+    del buf
+    X = np.abs(Z)
+    del Z
     f = np.fft.rfftfreq(n_fft, dt)
     if X.size <= 2:
         return 0.0, 0.0
@@ -570,16 +592,22 @@ def memory_diagnostic(t: ArrayLike, x: ArrayLike, v: ArrayLike, f_net: ArrayLike
     MemoryDiagnostic
     """
     t, x, v, f = _check("memory diagnostic", t, x, v, f_net)
-    dt = float(np.median(np.diff(t)))
+    d = np.diff(t)
+    dt = float(np.median(d, overwrite_input=True))   # (the differences are not kept)
+    del d
     given = (None, None, None) if noise is None else tuple(noise)
     sf = _noise(f, dt) if given[0] is None else float(given[0])
     sx = _noise(x, dt) if given[1] is None else float(given[1])
     sv = _noise(v, dt) if given[2] is None else float(given[2])
-    fb = f if baseline is None else f - np.asarray(baseline, float)
     n_all = x.size
+    if baseline is not None and np.shape(baseline) != (n_all,):
+        raise InputError(f"memory diagnostic: baseline must have the samples' shape "
+                         f"({n_all},), got {np.shape(baseline)}")
     step = decimation(t, x, dt)
     if step > 1:   # the noise levels above are the whole record's
-        t, x, v, f, fb = t[::step], x[::step], v[::step], f[::step], fb[::step]
+        t, x, v, f = t[::step], x[::step], v[::step], f[::step]
+    # formed on the samples taken only (at 10^7 samples, 8 bytes a sample less)
+    fb = f if baseline is None else f - np.asarray(baseline, float)[::step]
     res, scatter, expected, cells = _cell_planes(x, v, fb, int(grid), sx, sv, sf,
                                                  None if baseline is None else f)
     ratio = scatter / expected if expected > 0 else math.inf

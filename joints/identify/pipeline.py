@@ -50,6 +50,7 @@ from joints.identify.fsmap import (
 from joints.identify.select import Selection, select_terms
 from joints.io.jointfile import Joint, ParameterCovariance
 from joints.io.record import Record
+from joints.limits import release_fft_plans
 
 Array = NDArray[np.float64]
 Progress = Callable[[str], None] | None
@@ -191,18 +192,35 @@ def prepare(record: Record, calibration: Any = None, drift: bool = True, *,
     -------
     (Record, list of Step)   the record ready to map, and the steps taken
     """
+    return _prepare([record], calibration, drift, refine_delay=refine_delay,
+                    derivatives=derivatives, band=band, warnings=warnings)
+
+
+def _prepare(box: list[Record], calibration: Any = None, drift: bool = True, *,
+             refine_delay: bool = True, derivatives: str = "auto",
+             band: tuple[float, float] | None = None,
+             warnings: list[str] | None = None) -> tuple[Record, list[Step]]:
+    """:func:`prepare` of the record in ``box``, taken out of it: a caller that holds no
+    other reference (:func:`identify`) has the raw record freed as soon as the calibrated
+    one replaces it, not after the drift removal (at 10^7 samples that is 40 bytes per
+    sample less at the drift removal's peak)."""
+    record = box.pop()
     steps: list[Step] = []
     if record.n < 2:
         raise InputError(f"{record.source}: a record needs at least 2 samples, got {record.n}")
     if calibration is not None:
-        from joints.measure.calibration import apply_calibration
+        from joints.measure.calibration import apply_calibration_owned
 
         n0 = record.n
         if refine_delay:
             from joints.measure.sync import refine_x_delay
 
             calibration, sync = refine_x_delay(record, calibration)
-        record = apply_calibration(record, calibration)
+        release_fft_plans()
+        held = [record]
+        del record
+        record = apply_calibration_owned(held, calibration)
+        release_fft_plans()
         q = getattr(calibration, "quality", {}) or {}
         how = (f", {q['method']} fit, reduced chi-square {q['chi2_red']:.3g}"
                if "method" in q and "chi2_red" in q else "")
@@ -216,6 +234,7 @@ def prepare(record: Record, calibration: Any = None, drift: bool = True, *,
         from joints.measure.channels import remove_drift
 
         record = remove_drift(record)
+        release_fft_plans()
         steps.append(Step("drift", "accelerometer drift removed against d2x/dt2"))
     missing = [c for c in ("x", "v", "a") if getattr(record, c) is None]
     if missing:
@@ -353,9 +372,10 @@ def identify(record: Record, mass: float | None = None, calibration: Any = None,
     # the raw record is not needed after this: its noise floors are read first, so that a
     # caller that hands the record over (``identify(load_record(...))``) frees it here
     floors = _raw_floors(record)
-    rec, steps = prepare(record, calibration, drift, refine_delay=refine_delay,
-                         derivatives=derivatives, band=band, warnings=warnings)
+    box = [record]
     del record
+    rec, steps = _prepare(box, calibration, drift, refine_delay=refine_delay,
+                          derivatives=derivatives, band=band, warnings=warnings)
     x, v, a, F = rec.x, rec.v, rec.a, rec.force
     assert x is not None and v is not None and a is not None
 
@@ -415,6 +435,7 @@ def identify(record: Record, mass: float | None = None, calibration: Any = None,
                                      baseline=baseline)
     except (NumericalError, InputError) as exc:
         steps.append(Step("memory", f"memory diagnostic not run: {exc}"))
+    release_fft_plans()
     if diag is not None:
         steps.append(Step("memory", diag.lines()[0]))
         if not diag.single_valued:

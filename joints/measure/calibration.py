@@ -1048,6 +1048,19 @@ def apply_calibration(record: Record, cal: Calibration, *, trim: bool = True) ->
     -------
     Record
     """
+    return apply_calibration_owned([record], cal, trim=trim)
+
+
+def apply_calibration_owned(box: list[Record], cal: Calibration, *,
+                            trim: bool = True) -> Record:
+    """:func:`apply_calibration` of the record in ``box``, taken out of it.
+
+    The channels are corrected one at a time and each raw one is let go once its
+    correction is made, so that a caller holding no other reference to the record
+    (:func:`joints.identify.pipeline.identify`) never holds the raw and the corrected
+    record whole at once (at 10^7 samples, 30 bytes a sample less at this step's peak).
+    """
+    record = box.pop()
     if not isinstance(record, Record):
         raise InputError(f"record: expected a Record, got {type(record).__name__}")
     if not isinstance(cal, Calibration):
@@ -1059,23 +1072,30 @@ def apply_calibration(record: Record, cal: Calibration, *, trim: bool = True) ->
                          f"gain for channel(s) {missing}")
     dt = uniform_dt(record.t, record.source)
     raw = {c: np.asarray(getattr(record, c), dtype=float) for c in present}
+    t, source, meta = record.t, record.source, record.meta
+    del record
     margin = max(shift_margin(cal.delay[c], dt) for c in present)
     if cal.antialias is not None:
         from joints.measure import antialias as aa
 
-        raw = {c: aa.deconvolve(y, dt, cal.antialias) for c, y in raw.items()}
         margin += aa.margin(cal.antialias, dt)
-    changes = {c: _corrected(raw[c], cal, c, dt) for c in present}
+    changes = {}
+    for c in present:
+        y = raw.pop(c)
+        if cal.antialias is not None:
+            y = aa.deconvolve(y, dt, cal.antialias)
+        changes[c] = _corrected(y, cal, c, dt)
+        del y
     note = {"source": cal.source, "reference": cal.reference,
             "delay": {c: cal.delay[c] for c in present},
             "gain": {c: cal.gain[c] for c in present},
             "trimmed_samples": [margin, margin] if trim else [0, 0]}
     if cal.antialias is not None:
         note["antialias_removed"] = filter_to_dict(cal.antialias)
-    out = record.replace(**changes, meta={**record.meta, "calibration": note})
+    out = Record(t, source=source, meta={**meta, "calibration": note}, **changes)
     if trim:
         if 2 * margin >= out.n:
-            raise InputError(f"{record.source}: {out.n} samples are too few to shift by the "
+            raise InputError(f"{source}: {out.n} samples are too few to shift by the "
                              f"calibration's delays ({margin} samples lost at each end)")
         out = out.slice(margin, out.n - margin)
     return out

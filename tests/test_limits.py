@@ -1,0 +1,47 @@
+"""scipy.fft's plans of long transforms are let go (joints.limits.release_fft_plans)."""
+
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+import pytest
+from scipy import fft
+
+from joints.limits import release_fft_plans
+
+
+def _resident() -> float:
+    with open("/proc/self/statm") as fh:
+        return int(fh.read().split()[1]) * 4096.0
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc/self/statm")
+@pytest.mark.parametrize("kind", ["rfft", "rfft32", "dct1"])
+def test_the_plans_of_a_long_transform_are_let_go(kind):
+    # a transform of 2,000,003 samples (a prime: Bluestein, whose plan holds several arrays
+    # of about that length) leaves its plan resident; released, the resident memory comes
+    # back down by more than 4 bytes a sample, 8 MB (measured: 128 MB for the rfft, 64 MB
+    # in single precision, 256 MB for the type-1 DCT)
+    n = 2_000_003
+    x = np.random.default_rng(0).normal(size=n)
+    release_fft_plans()
+    if kind == "rfft":
+        fft.rfft(x)
+    elif kind == "rfft32":
+        fft.rfft(x.astype(np.float32))
+    else:
+        fft.dct(x, type=1)
+    del x
+    held = _resident()
+    release_fft_plans()
+    assert held - _resident() > 0.5 * 8 * n
+
+
+def test_transforms_after_a_release_are_unchanged():
+    x = np.random.default_rng(1).normal(size=4096)
+    before = fft.rfft(x), fft.dct(x, type=2)
+    release_fft_plans()
+    after = fft.rfft(x), fft.dct(x, type=2)
+    for b, a in zip(before, after, strict=True):
+        np.testing.assert_array_equal(a, b)
