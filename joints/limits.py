@@ -78,7 +78,7 @@ def release_fft_plans() -> None:
     each kind of transform: about 8 bytes per sample for every distinct long length, held
     after the arrays are gone (measured: 80 MB of resident memory left by one ``rfft`` of
     10^7 samples, 640 MB by one of 9,999,930, 1.3 GB by a type-1 ``dct`` of 10^7).  A few
-    dozen transforms of short distinct lengths of each kind push them out (about 10 ms);
+    dozen transforms of short distinct lengths of each kind push them out (about 50 ms);
     the next long transform plans again (tens of ms at 10^7 samples).  The pipeline calls
     this between its steps.
     """

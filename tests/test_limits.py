@@ -45,3 +45,14 @@ def test_transforms_after_a_release_are_unchanged():
     after = fft.rfft(x), fft.dct(x, type=2)
     for b, a in zip(before, after, strict=True):
         np.testing.assert_array_equal(a, b)
+
+
+def test_the_pipeline_releases_the_plans_of_long_records_only(monkeypatch):
+    import joints.identify.pipeline as pipeline
+
+    calls: list[int] = []
+    monkeypatch.setattr(pipeline, "release_fft_plans", lambda: calls.append(1))
+    pipeline._release_plans(pipeline.RELEASE_PLANS_FROM - 1)
+    assert calls == []
+    pipeline._release_plans(pipeline.RELEASE_PLANS_FROM)
+    assert calls == [1]

@@ -592,6 +592,10 @@ def memory_diagnostic(t: ArrayLike, x: ArrayLike, v: ArrayLike, f_net: ArrayLike
     MemoryDiagnostic
     """
     t, x, v, f = _check("memory diagnostic", t, x, v, f_net)
+    n_all = x.size
+    if baseline is not None and np.shape(baseline) != (n_all,):
+        raise InputError(f"memory diagnostic: baseline must have the samples' shape "
+                         f"({n_all},), got {np.shape(baseline)}")
     d = np.diff(t)
     dt = float(np.median(d, overwrite_input=True))   # (the differences are not kept)
     del d
@@ -599,10 +603,6 @@ def memory_diagnostic(t: ArrayLike, x: ArrayLike, v: ArrayLike, f_net: ArrayLike
     sf = _noise(f, dt) if given[0] is None else float(given[0])
     sx = _noise(x, dt) if given[1] is None else float(given[1])
     sv = _noise(v, dt) if given[2] is None else float(given[2])
-    n_all = x.size
-    if baseline is not None and np.shape(baseline) != (n_all,):
-        raise InputError(f"memory diagnostic: baseline must have the samples' shape "
-                         f"({n_all},), got {np.shape(baseline)}")
     step = decimation(t, x, dt)
     if step > 1:   # the noise levels above are the whole record's
         t, x, v, f = t[::step], x[::step], v[::step], f[::step]

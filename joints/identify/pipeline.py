@@ -196,13 +196,23 @@ def prepare(record: Record, calibration: Any = None, drift: bool = True, *,
                     derivatives=derivatives, band=band, warnings=warnings)
 
 
+#: records from this length [samples] up have scipy.fft's cached plans released between the
+#: pipeline's steps (8 bytes a sample per cached length: 4 MB here; the release costs ~50 ms)
+RELEASE_PLANS_FROM = 500_000
+
+
+def _release_plans(n: int) -> None:
+    if n >= RELEASE_PLANS_FROM:
+        release_fft_plans()
+
+
 def _prepare(box: list[Record], calibration: Any = None, drift: bool = True, *,
              refine_delay: bool = True, derivatives: str = "auto",
              band: tuple[float, float] | None = None,
              warnings: list[str] | None = None) -> tuple[Record, list[Step]]:
     """:func:`prepare` of the record in ``box``, taken out of it: a caller that holds no
     other reference (:func:`identify`) has the raw record freed as soon as the calibrated
-    one replaces it, not after the drift removal (at 10^7 samples that is 40 bytes per
+    one replaces it, not after the drift removal (measured at 10^7 samples: 32 bytes per
     sample less at the drift removal's peak)."""
     record = box.pop()
     steps: list[Step] = []
@@ -216,11 +226,11 @@ def _prepare(box: list[Record], calibration: Any = None, drift: bool = True, *,
             from joints.measure.sync import refine_x_delay
 
             calibration, sync = refine_x_delay(record, calibration)
-        release_fft_plans()
+        _release_plans(record.n)
         held = [record]
         del record
         record = apply_calibration_owned(held, calibration)
-        release_fft_plans()
+        _release_plans(record.n)
         q = getattr(calibration, "quality", {}) or {}
         how = (f", {q['method']} fit, reduced chi-square {q['chi2_red']:.3g}"
                if "method" in q and "chi2_red" in q else "")
@@ -234,7 +244,7 @@ def _prepare(box: list[Record], calibration: Any = None, drift: bool = True, *,
         from joints.measure.channels import remove_drift
 
         record = remove_drift(record)
-        release_fft_plans()
+        _release_plans(record.n)
         steps.append(Step("drift", "accelerometer drift removed against d2x/dt2"))
     missing = [c for c in ("x", "v", "a") if getattr(record, c) is None]
     if missing:
@@ -435,7 +445,7 @@ def identify(record: Record, mass: float | None = None, calibration: Any = None,
                                      baseline=baseline)
     except (NumericalError, InputError) as exc:
         steps.append(Step("memory", f"memory diagnostic not run: {exc}"))
-    release_fft_plans()
+    _release_plans(rec.n)
     if diag is not None:
         steps.append(Step("memory", diag.lines()[0]))
         if not diag.single_valued:

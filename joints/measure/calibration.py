@@ -1058,7 +1058,8 @@ def apply_calibration_owned(box: list[Record], cal: Calibration, *,
     The channels are corrected one at a time and each raw one is let go once its
     correction is made, so that a caller holding no other reference to the record
     (:func:`joints.identify.pipeline.identify`) never holds the raw and the corrected
-    record whole at once (at 10^7 samples, 30 bytes a sample less at this step's peak).
+    record whole at once (measured at 10^7 samples: 24 bytes a sample less at this step's
+    peak).
     """
     record = box.pop()
     if not isinstance(record, Record):
