@@ -48,8 +48,9 @@ def _prefix(K: Array, factors: list[Array], singles: list[Array],
     ``singles`` (one column each).
 
     ``work`` (a dict) keeps the two arrays for the next call of the same shape: fresh arrays
-    of this size cost a page fault per 4 kB on every call (measured: 2,700 faults and about
-    9 ms a Stribeck line at 25,000 samples, against 6 ms for the line with them reused)."""
+    of this size cost a page fault per 4 kB on every call (measured on a Stribeck line at
+    25,000 samples: 2,750 faults and 14.9 ms, against 600 faults and 8.1 ms with them
+    reused)."""
     n, mk = K.shape
     cols = mk * len(factors) + len(singles)
     work = {} if work is None else work
