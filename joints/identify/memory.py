@@ -277,16 +277,13 @@ def dominant_frequency(t: Array, x: Array) -> float:
 
 
 def _hann_in_place(y: Array, block: int = 1 << 20) -> None:
-    """``y *= np.hanning(y.size)``, the window formed block by block (numpy's formula,
-    ``0.5 + 0.5 cos(pi n / (M - 1))`` at ``n = 1 - M, 3 - M, ..``: the same numbers, bit for
-    bit, without a record-length window and its record-length intermediates)."""
-    m = y.size
-    if m <= 1:
-        return
-    for i0 in range(0, m, block):
-        i1 = min(i0 + block, m)
-        n = (1.0 - m) + 2.0 * np.arange(i0, i1, dtype=float)
-        y[i0:i1] *= 0.5 + 0.5 * np.cos(np.pi * n / (m - 1.0))
+    """``y *= np.hanning(y.size)``, the window formed block by block
+    (:func:`joints.measure.channels.hann_chunk`): no record-length window."""
+    from joints.measure.channels import hann_chunk
+
+    for i0 in range(0, y.size, block):
+        i1 = min(i0 + block, y.size)
+        y[i0:i1] *= hann_chunk(i0, i1, y.size)
 
 
 def motion_band(t: Array, x: Array, dt: float | None = None) -> tuple[float, float]:

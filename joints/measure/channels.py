@@ -417,6 +417,15 @@ def _legendre_chunk(i0: int, i1: int, n: int, degree: int) -> Array:
     return B.T
 
 
+def hann_chunk(i0: int, i1: int, n: int) -> Array:
+    """Samples ``i0:i1`` of ``np.hanning(n)``, bit for bit (numpy's ``0.5 + 0.5 cos(pi k /
+    (n - 1))`` at ``k = 1 - n, 3 - n, ..``), without forming the whole window."""
+    if n <= 1:
+        return np.ones(i1 - i0)
+    k = np.arange(1 - n + 2 * i0, 1 - n + 2 * i1, 2)
+    return 0.5 + 0.5 * np.cos(np.pi * k / (n - 1))
+
+
 def _line_chunk(i0: int, i1: int, n: int, coef: Array) -> Array:
     """Rows ``i0:i1`` ``(i1 - i0, k)`` of the line with Legendre coefficients ``coef``
     ``(2, k)`` (:func:`_poly_coef` of degree 1)."""
@@ -728,9 +737,7 @@ def dominant_frequency(y: ArrayLike, dt: float) -> float:
     buf = np.zeros((nfft, flat.shape[1]), np.float32)
     for i0 in range(0, n, DETREND_CHUNK):
         i1 = min(n, i0 + DETREND_CHUNK)
-        k = np.arange(1 - n + 2 * i0, 1 - n + 2 * i1, 2)
-        win = 0.5 + 0.5 * np.cos(np.pi * k / (n - 1)) if n > 1 else np.ones(1)
-        buf[i0:i1] = (flat[i0:i1] - _line_chunk(i0, i1, n, coef)) * win[:, None]
+        buf[i0:i1] = (flat[i0:i1] - _line_chunk(i0, i1, n, coef)) * hann_chunk(i0, i1, n)[:, None]
     spec = sfft.rfft(buf, axis=0, overwrite_x=True)
     del buf
     p = np.empty(spec.shape)
