@@ -68,6 +68,24 @@ def test_stored_work_is_the_potential_change_of_the_conservative_terms():
                                    atol=ENERGY_POTENTIAL_REL * e.scale())
 
 
+@pytest.mark.parametrize("base", ["fixed", "free"])
+def test_link_displacements_are_the_differences_of_the_padded_positions(base):
+    """The response forms the link states without a padded copy: the same numbers bit for
+    bit as differencing the positions with the base (0 for a fixed one) in front."""
+    from structure.simulate.integrate import _link_displacements
+
+    rng = np.random.default_rng(3)
+    nd, bf = (5, 0) if base == "fixed" else (6, 1)
+    s = rng.standard_normal((40, 2 * nd + 3))
+    s[::7, 0] = -0.0   # a signed zero at the base's link stays as the core forms it
+    x = s[:, :nd] if bf else np.column_stack([np.zeros(s.shape[0]), s[:, :nd]])
+    want = np.diff(x, axis=1)
+    got = _link_displacements(s, nd, bf)
+    assert got.shape == (40, 5)
+    np.testing.assert_array_equal(got, want)
+    assert np.array_equal(np.signbit(got), np.signbit(want))
+
+
 @pytest.mark.parametrize("make", [smooth_boom, nonsmooth_boom])
 def test_dissipated_work_never_decreases(make):
     """c w^2, fc |w|, c2 |w|^3 >= 0 at every RK4 stage, summed with positive weights."""

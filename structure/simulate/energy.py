@@ -120,7 +120,10 @@ def kinetic(masses: ArrayLike, v: ArrayLike) -> Array:
     m = np.asarray(masses, float)
     v = np.asarray(v, float)
     with np.errstate(over="ignore", invalid="ignore"):   # a diverging run's last outputs: inf
-        return 0.5 * np.sum(m * v**2, axis=-1)
+        # m v^2 formed in one temporary (the same operations as m * v**2)
+        mv2 = np.square(v)
+        mv2 *= m
+        return 0.5 * np.sum(mv2, axis=-1)
 
 
 @dataclass(frozen=True, eq=False)
@@ -209,10 +212,15 @@ def stored_energy(laws: Sequence[Surface | Table], d: ArrayLike) -> Array:
     ndarray (n, N)  [J]
     """
     d = np.asarray(d, float)
-    groups: dict[Surface, list[int]] = {}   # links often hold equal laws: one call for each
+    # links often hold one law object, or equal ones: one call for each law (grouped by
+    # object first, so that a long boom hashes each distinct law once)
+    by_id: dict[int, tuple[Surface, list[int]]] = {}
     for j, law in enumerate(laws):
         if isinstance(law, Surface):
-            groups.setdefault(law, []).append(j)
+            by_id.setdefault(id(law), (law, []))[1].append(j)
+    groups: dict[Surface, list[int]] = {}
+    for law, links in by_id.values():
+        groups.setdefault(law, []).extend(links)
     u: Array | None = None
     # a diverging run's last outputs may overflow: inf there, as the integrals give
     with np.errstate(over="ignore", invalid="ignore"):
@@ -222,11 +230,11 @@ def stored_energy(laws: Sequence[Surface | Table], d: ArrayLike) -> Array:
                 continue
             every = len(links) == d.shape[1]   # one law on every link: no gather, no scatter
             dj = d if every else d[:, np.array(links)]
-            uj = parts[0].terms[0].potential(dj)
+            uj = np.array(parts[0].terms[0].potential(dj), float)   # its own array
             for t in parts[0].terms[1:]:
-                uj = uj + t.potential(dj)
+                uj += t.potential(dj)
             if every:
-                u = np.array(uj, float)
+                u = uj
             else:
                 if u is None:
                     u = np.zeros(d.shape)
@@ -251,7 +259,9 @@ def from_accumulators(t: ArrayLike, acc: ArrayLike, kinetic_energy: ArrayLike,
     """
     a = np.asarray(acc, float)
     n = (a.shape[1] - 2) // 3
+    # the per-link blocks are views of the accumulators (no copy of n x N values each);
+    # the stored energy is a new array
     return Energy(np.asarray(t, float), a[:, 0].copy(), a[:, 1].copy(),
                   np.asarray(kinetic_energy, float),
                   np.asarray(potential_energy, float) + a[:, 2 + 2 * n:],
-                  a[:, 2:2 + n].copy(), a[:, 2 + n:2 + 2 * n].copy(), np.asarray(split_known, bool))
+                  a[:, 2:2 + n], a[:, 2 + n:2 + 2 * n], np.asarray(split_known, bool))

@@ -687,6 +687,19 @@ def _failure_message(out: compiled.RunOutput, plan: _Plan) -> str:
     return f"integration failed {when}: {compiled.STATUS.get(out.status, out.status)}"
 
 
+def _link_displacements(s: Array, nd: int, bf: int) -> Array:
+    """Link displacements ``x_j - x_{j-1}`` (n, N) [m] of states ``s`` (n, n_state) [m, m/s].
+
+    A fixed base is at 0 (its link's is ``x_1 - 0.0``, as the core forms it), a free base is
+    state column 0; one array, no padded copy of the positions.
+    """
+    d = np.empty((s.shape[0], nd - bf))
+    if not bf:
+        np.subtract(s[:, 0], 0.0, out=d[:, 0])
+    np.subtract(s[:, 1:nd], s[:, :nd - 1], out=d[:, 1 - bf:])
+    return d
+
+
 def _response(plan: _Plan, out: compiled.RunOutput, method: str, state: str,
               notes: list[str], with_energy: bool) -> Response:
     b = plan.boom
@@ -702,8 +715,7 @@ def _response(plan: _Plan, out: compiled.RunOutput, method: str, state: str,
             if id(lk.law) not in split_of:
                 split_of[id(lk.law)] = energy_mod.split(lk.law) is not None
         known = np.array([split_of[id(lk.law)] for lk in b.links])
-        x = s[:, :nd] if bf else np.column_stack([np.zeros(s.shape[0]), s[:, :nd]])
-        stored = energy_mod.stored_energy([lk.law for lk in b.links], np.diff(x, axis=1))
+        stored = energy_mod.stored_energy([lk.law for lk in b.links], _link_displacements(s, nd, bf))
         en = energy_mod.from_accumulators(t, out.energy, energy_mod.kinetic(masses, s[:, nd:2 * nd]),
                                           stored, known)
     ok = out.status == compiled.FS_OK
