@@ -436,8 +436,10 @@ static void record(const fs_model *m, const double *y, const double *e, long k, 
  * by type, then the second ..), so that each batch is one loop with its law inlined
  * (fs_batch_force, generated from the law registry) and every link sums its terms in their
  * order, as forces() does; the link states d, w and forces f as plain arrays; the RK4
- * stages and the external force fused into one loop over the nodes, the links' work in
- * loops of their own that vectorize (compiled at -O3, structure.simulate.compiled).  The
+ * stages, the external force and the links' dissipated work fused into one loop over the
+ * nodes (compiled at -O3, structure.simulate.compiled), the energy accumulators updated
+ * in place, never copied (measured by callgrind on a 1000-link chain with the energy
+ * balance: 395 -> 372 million instructions for 1000 steps, against 321 without it).  The
  * checks are hoisted out of the steps: a non-finite value, once in the state or the
  * accumulators, stays there (y + anything is not finite), so the driver checks them at each
  * output only, and a failed check (or a table's status) replays the interval from its start
@@ -587,28 +589,12 @@ static int fast_forces(const fs_model *m, fast_plan *P, const double *s, int spl
     return st;
 }
 
-/* acc[i] += wacc * (p[i] * w[i]): a link's work over one RK4 stage (p its force part) */
-static void work_add(int n, double wacc, const double *restrict p, const double *restrict w,
-                     double *restrict acc)
-{
-    int i;
-    for (i = 0; i < n; ++i) acc[i] += wacc * (p[i] * w[i]);
-}
-
-/* out[i] = acc[i] + wacc * (p[i] * w[i]): the last stage, into the step's result */
-static void work_last(int n, double wacc, const double *restrict p, const double *restrict w,
-                      const double *restrict acc, double *restrict out)
-{
-    int i;
-    for (i = 0; i < n; ++i) out[i] = acc[i] + wacc * (p[i] * w[i]);
-}
-
 /* One fast RK4 step of state y (and energy e, or NULL) in place; f0, f1 [n_dof] as rk4's.
  * Returns the tables' status (a non-finite value is left for the caller to find). */
 static int fast_step(const fs_model *m, fast_plan *P, double h, const double *f0,
                      const double *f1, double *y, double *e)
 {
-    const int n = m->n_nodes, bf = m->base_free ? 1 : 0, nd = n_dof(m), ne = fs_n_energy(m);
+    const int n = m->n_nodes, bf = m->base_free ? 1 : 0, nd = n_dof(m);
     const double h2 = 0.5 * h, h3 = h / 3.0, h6 = h / 6.0, g = m->g_eff;
     /* f, w, cd change in fast_forces, acc and yt are read and written: no restrict */
     const double *restrict mass = m->mass, *restrict mg = P->mg;
@@ -620,7 +606,6 @@ static int fast_step(const fs_model *m, fast_plan *P, double h, const double *f0
         q = bf + P->drv[i];
         fm[q] = 0.5 * (f0[q] + f1[q]);
     }
-    if (e) memcpy(ea, e, sizeof(double) * (size_t)ne);
     for (stage = 0; stage < 4; ++stage) {
         const double *ys = stage == 0 ? y : yt;
         const double *fe = stage == 0 ? f0 : (stage == 3 ? f1 : fm);
@@ -628,8 +613,11 @@ static int fast_step(const fs_model *m, fast_plan *P, double h, const double *f0
         const double wacc = (stage == 0 || stage == 3) ? h6 : h3;
         const double wnext = stage < 2 ? h2 : h;
         /* the last stage writes the step's result into y and e (rk4 keeps them in acc); an
-         * accumulator without a rate (gravity off, a link without a table) keeps e's value */
+         * accumulator without a rate (gravity off, a link without a table) keeps e's value.
+         * Stage 0 adds to e itself (es), as rk4's first stage does, so that e is never
+         * copied: the entries of ea without a rate are never read */
         double *xo = stage == 3 ? y : acc, *vo = xo + nd, *eo = stage == 3 ? e : ea;
+        const double *es = stage == 0 ? e : ea;
         const int ts = fast_forces(m, P, ys, e != NULL);
         if (ts != FS_OK) st = ts;
         if (e) {
@@ -639,14 +627,14 @@ static int fast_step(const fs_model *m, fast_plan *P, double h, const double *f0
                 q = bf + P->drv[i];
                 p_ext += fe[q] * vs[q];
             }
-            eo[0] = ea[0] + wacc * p_ext;
+            eo[0] = es[0] + wacc * p_ext;
             if (g != 0.0) {
                 for (i = 0; i < n; ++i) p_grav += mass[i] * vs[bf + i];
-                eo[1] = ea[1] + wacc * (g * p_grav);
+                eo[1] = es[1] + wacc * (g * p_grav);
             }
             for (i = 0; i < P->n_tab; ++i) {
                 const int jt = P->tlink[i];
-                eo[2 + n + jt] = ea[2 + n + jt] + wacc * (P->ft[jt] * w[jt]);
+                eo[2 + n + jt] = es[2 + n + jt] + wacc * (P->ft[jt] * w[jt]);
             }
         }
         if (bf) {
@@ -688,18 +676,21 @@ static int fast_step(const fs_model *m, fast_plan *P, double h, const double *f0
 #define FS_LAST                                                                               \
         xo[q] = acc[q] + wacc * vs[q];                                                        \
         vo[q] = acc[nd + q] + wacc * a;
+/* link i's dissipated work over the stage, in the node loop (the same operations as rk4) */
+#define FS_WORK_SET eo[2 + i] = es[2 + i] + wacc * (cd[i] * w[i]);
+#define FS_WORK_ADD ea[2 + i] += wacc * (cd[i] * w[i]);
         /* FS_FIRST and FS_MIDDLE read v (vs[q]) before they write it (yt[nd + q]) */
-        if (stage == 0) FS_NODE_LOOP(FS_FIRST)
-        else if (stage < 3) FS_NODE_LOOP(FS_MIDDLE)
-        else FS_NODE_LOOP(FS_LAST)
-        /* link i's dissipated work, in a loop of its own (no aliasing: it vectorizes); each
-         * accumulator takes the same operations as in rk4 */
         if (e) {
-            if (stage < 3)
-                work_add(n, wacc, cd, w, ea + 2);
-            else
-                work_last(n, wacc, cd, w, ea + 2, eo + 2);
+            if (stage == 0) FS_NODE_LOOP(FS_FIRST FS_WORK_SET)
+            else if (stage < 3) FS_NODE_LOOP(FS_MIDDLE FS_WORK_ADD)
+            else FS_NODE_LOOP(FS_LAST FS_WORK_SET)
+        } else {
+            if (stage == 0) FS_NODE_LOOP(FS_FIRST)
+            else if (stage < 3) FS_NODE_LOOP(FS_MIDDLE)
+            else FS_NODE_LOOP(FS_LAST)
         }
+#undef FS_WORK_SET
+#undef FS_WORK_ADD
 #undef FS_NODE_LOOP
 #undef FS_FIRST
 #undef FS_MIDDLE

@@ -38,7 +38,7 @@ from structure.simulate.pack import PackedBoom, PackedTable
 Array = NDArray[np.float64]
 
 #: compiler flags of the shared library (part of the cache key): the toolchain's at -O3, whose
-#: vectorized loops (the links' work, the stages) change no bit: no fused multiply-adds, and no
+#: vectorized loops (the link states, the stages) change no bit: no fused multiply-adds, and no
 #: reassociation without -ffast-math
 CFLAGS = (*("-O3" if f == "-O2" else f for f in toolchain.CFLAGS), "-shared")
 LIBS = toolchain.LIBS
