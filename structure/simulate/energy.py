@@ -256,6 +256,11 @@ def from_accumulators(t: ArrayLike, acc: ArrayLike, kinetic_energy: ArrayLike,
     kinetic_energy : array (n,)  [J]
     potential_energy : array (n, N)  [J]   :func:`stored_energy` (stored = it + ``M``)
     split_known : array (N,) bool
+
+    Returns
+    -------
+    Energy
+        Its ``dissipated`` and ``unsplit`` are views of ``acc`` (not copies).
     """
     a = np.asarray(acc, float)
     n = (a.shape[1] - 2) // 3
