@@ -436,10 +436,13 @@ static void record(const fs_model *m, const double *y, const double *e, long k, 
  * by type, then the second ..), so that each batch is one loop with its law inlined
  * (fs_batch_force, generated from the law registry) and every link sums its terms in their
  * order, as forces() does; the link states d, w and forces f as plain arrays; the RK4
- * stages, the external force and the links' dissipated work fused into one loop over the
- * nodes (compiled at -O3, structure.simulate.compiled), the energy accumulators updated
- * in place, never copied (measured by callgrind on a 1000-link chain with the energy
- * balance: 395 -> 372 million instructions for 1000 steps, against 321 without it).  The
+ * stages as loops of their own over restrict arrays, which vectorize (the accelerations,
+ * then the positions' and the velocities' RK4 sums, then the links' dissipated work;
+ * compiled at -O3, structure.simulate.compiled), the energy accumulators updated in place,
+ * never copied.  Measured by callgrind on a 1000-link chain (linear + cubic + Coulomb),
+ * 1000 steps: 345 million instructions with the energy balance, 287 without it, where the
+ * fused-loop limit of benchmarks/boom_limit.c takes 288 (395 and 321 with the node loop
+ * fused and the accumulators copied every step).  The
  * checks are hoisted out of the steps: a non-finite value, once in the state or the
  * accumulators, stays there (y + anything is not finite), so the driver checks them at each
  * output only, and a failed check (or a table's status) replays the interval from its start
@@ -455,7 +458,7 @@ typedef struct {
     int *tlink;                     /* links with a table, in order */
     int *drv;                       /* driven nodes 0..N-1, increasing, once each */
     double *bpar;                   /* entries' parameters, fs_law_nparam each, in batch order */
-    double *d, *w, *f, *cd, *ft, *fm, *mg;  /* [N] link states, forces, dissipative and
+    double *d, *w, *f, *cd, *ft, *fm, *mg, *an;  /* [N] link states, forces, dissipative and
                                              * table parts, m_i g; fm [n_dof] */
     double *acc, *ytmp, *eacc;      /* [ns], [ns], [ne] */
     void *ints, *dbls;
@@ -485,7 +488,7 @@ static int fast_make(const fs_model *m, int n_driven, const int *driven, fast_pl
     /* ints: btype, bstart, bcount (nt + 1 each), blink (nt), tlink (n), drv (n), and
      * scratch cnt (n) and tpos (nt) */
     P->ints = malloc(sizeof(int) * (size_t)(6 * nt + 3 * n + 4));
-    P->dbls = malloc(sizeof(double) * (size_t)(FS_NPARAM * nt + 6 * n + nd + 2 * ns + ne + 1));
+    P->dbls = malloc(sizeof(double) * (size_t)(FS_NPARAM * nt + 7 * n + nd + 2 * ns + ne + 1));
     if (!P->ints || !P->dbls) {
         fast_free(P);
         return -1;
@@ -545,7 +548,8 @@ static int fast_make(const fs_model *m, int n_driven, const int *driven, fast_pl
     P->cd = P->f + n;
     P->ft = P->cd + n;
     P->mg = P->ft + n;
-    P->fm = P->mg + n;
+    P->an = P->mg + n;
+    P->fm = P->an + n;
     P->acc = P->fm + nd;
     P->ytmp = P->acc + ns;
     P->eacc = P->ytmp + ns;
@@ -587,6 +591,62 @@ static int fast_forces(const fs_model *m, fast_plan *P, const double *s, int spl
         P->ft[jt] = 0.0 + fv;
     }
     return st;
+}
+
+/* The node loops of a fast stage, each a loop of its own over restrict arrays, so that it
+ * vectorizes (the same operations per element as rk4, in its order).  Node i's acceleration
+ * a[i] = ((fe[i] + mg[i]) - f[i] + f[i + 1]) / mass[i] (no f[n]). */
+static void node_accel(int n, const double *restrict fe, const double *restrict mg,
+                       const double *restrict f, const double *restrict mass, double *restrict a)
+{
+    int i;
+    for (i = 0; i + 1 < n; ++i) {
+        double net = (fe[i] + mg[i]) - f[i];
+        net += f[i + 1];
+        a[i] = net / mass[i];
+    }
+    if (n > 0) a[n - 1] = ((fe[n - 1] + mg[n - 1]) - f[n - 1]) / mass[n - 1];
+}
+
+/* stage 0: acc = y + wacc k, yt = y + wnext k */
+static void stage_first(int n, double wacc, double wnext, const double *restrict y,
+                        const double *restrict k, double *restrict acc, double *restrict yt)
+{
+    int i;
+    for (i = 0; i < n; ++i) {
+        acc[i] = y[i] + wacc * k[i];
+        yt[i] = y[i] + wnext * k[i];
+    }
+}
+
+/* stages 1 and 2: acc += wacc k, yt = y + wnext k */
+static void stage_middle(int n, double wacc, double wnext, const double *restrict y,
+                         const double *restrict k, double *restrict acc, double *restrict yt)
+{
+    int i;
+    for (i = 0; i < n; ++i) {
+        acc[i] += wacc * k[i];
+        yt[i] = y[i] + wnext * k[i];
+    }
+}
+
+/* the last stage, and a link's work at stage 0 or 3: out = acc + wacc (p w) (p NULL: k = w) */
+static void stage_last(int n, double wacc, const double *restrict acc, const double *restrict p,
+                       const double *restrict k, double *restrict out)
+{
+    int i;
+    if (p)
+        for (i = 0; i < n; ++i) out[i] = acc[i] + wacc * (p[i] * k[i]);
+    else
+        for (i = 0; i < n; ++i) out[i] = acc[i] + wacc * k[i];
+}
+
+/* a link's work at stages 1 and 2: acc += wacc (p w) */
+static void work_middle(int n, double wacc, const double *restrict p, const double *restrict k,
+                        double *restrict acc)
+{
+    int i;
+    for (i = 0; i < n; ++i) acc[i] += wacc * (p[i] * k[i]);
 }
 
 /* One fast RK4 step of state y (and energy e, or NULL) in place; f0, f1 [n_dof] as rk4's.
@@ -652,49 +712,28 @@ static int fast_step(const fs_model *m, fast_plan *P, double h, const double *f0
                 yt[nd] = y[nd] + wnext * a;
             }
         }
-        /* node i is state entry q = bf + i: its rates k_x = v (read before it is written),
-         * k_v = a = ((f_ext + m g) - f_i + f_{i+1}) / m; stage 0 starts from y, the stages
-         * after it add to acc, the last one writes y */
-#define FS_NODE_LOOP(BODY)                                                                    \
-        for (i = 0; i < n; ++i) {                                                             \
-            double net = (fe[bf + i] + mg[i]) - f[i], a;                                      \
-            q = bf + i;                                                                       \
-            if (i + 1 < n) net += f[i + 1];                                                   \
-            a = net / mass[i];                                                                \
-            BODY                                                                              \
-        }
-#define FS_FIRST                                                                              \
-        acc[q] = y[q] + wacc * vs[q];                                                         \
-        acc[nd + q] = y[nd + q] + wacc * a;                                                   \
-        yt[q] = y[q] + wnext * vs[q];                                                         \
-        yt[nd + q] = y[nd + q] + wnext * a;
-#define FS_MIDDLE                                                                             \
-        acc[q] += wacc * vs[q];                                                               \
-        acc[nd + q] += wacc * a;                                                              \
-        yt[q] = y[q] + wnext * vs[q];                                                         \
-        yt[nd + q] = y[nd + q] + wnext * a;
-#define FS_LAST                                                                               \
-        xo[q] = acc[q] + wacc * vs[q];                                                        \
-        vo[q] = acc[nd + q] + wacc * a;
-/* link i's dissipated work over the stage, in the node loop (the same operations as rk4) */
-#define FS_WORK_SET eo[2 + i] = es[2 + i] + wacc * (cd[i] * w[i]);
-#define FS_WORK_ADD ea[2 + i] += wacc * (cd[i] * w[i]);
-        /* FS_FIRST and FS_MIDDLE read v (vs[q]) before they write it (yt[nd + q]) */
-        if (e) {
-            if (stage == 0) FS_NODE_LOOP(FS_FIRST FS_WORK_SET)
-            else if (stage < 3) FS_NODE_LOOP(FS_MIDDLE FS_WORK_ADD)
-            else FS_NODE_LOOP(FS_LAST FS_WORK_SET)
+        /* node i is state entry q = bf + i: its rates k_x = v, k_v = a = ((f_ext + m g) - f_i
+         * + f_{i+1}) / m; stage 0 starts from y, the stages after it add to acc, the last one
+         * writes y.  The positions' rates are read (vs, in yt at stages 1, 2) before the
+         * velocities' entries of yt are written */
+        node_accel(n, fe + bf, mg, f, mass, P->an);
+        if (stage == 0) {
+            stage_first(n, wacc, wnext, y + bf, vs + bf, acc + bf, yt + bf);
+            stage_first(n, wacc, wnext, y + nd + bf, P->an, acc + nd + bf, yt + nd + bf);
+        } else if (stage < 3) {
+            stage_middle(n, wacc, wnext, y + bf, vs + bf, acc + bf, yt + bf);
+            stage_middle(n, wacc, wnext, y + nd + bf, P->an, acc + nd + bf, yt + nd + bf);
         } else {
-            if (stage == 0) FS_NODE_LOOP(FS_FIRST)
-            else if (stage < 3) FS_NODE_LOOP(FS_MIDDLE)
-            else FS_NODE_LOOP(FS_LAST)
+            stage_last(n, wacc, acc + bf, NULL, vs + bf, xo + bf);
+            stage_last(n, wacc, acc + nd + bf, NULL, P->an, vo + bf);
         }
-#undef FS_WORK_SET
-#undef FS_WORK_ADD
-#undef FS_NODE_LOOP
-#undef FS_FIRST
-#undef FS_MIDDLE
-#undef FS_LAST
+        /* link i's dissipated work over the stage (the same operations as rk4) */
+        if (e) {
+            if (stage == 1 || stage == 2)
+                work_middle(n, wacc, cd, w, ea + 2);
+            else
+                stage_last(n, wacc, es + 2, cd, w, eo + 2);
+        }
     }
     return st;
 }
