@@ -440,7 +440,7 @@ static void record(const fs_model *m, const double *y, const double *e, long k, 
  * then the positions' and the velocities' RK4 sums, then the links' dissipated work;
  * compiled at -O3, structure.simulate.compiled), the energy accumulators updated in place,
  * never copied.  Measured by callgrind on a 1000-link chain (linear + cubic + Coulomb),
- * 1000 steps: 345 million instructions with the energy balance, 287 without it, where the
+ * 1000 steps: 337 million instructions with the energy balance, 287 without it, where the
  * fused-loop limit of benchmarks/boom_limit.c takes 288 (395 and 321 with the node loop
  * fused and the accumulators copied every step).  The
  * checks are hoisted out of the steps: a non-finite value, once in the state or the
@@ -460,7 +460,7 @@ typedef struct {
     double *bpar;                   /* entries' parameters, fs_law_nparam each, in batch order */
     double *d, *w, *f, *cd, *ft, *fm, *mg, *an;  /* [N] link states, forces, dissipative and
                                              * table parts, m_i g; fm [n_dof] */
-    double *acc, *ytmp, *eacc;      /* [ns], [ns], [ne] */
+    double *acc, *ytmp, *eacc;      /* [ns], [ns], [2 ne]: the stages' energy sums, in turn */
     void *ints, *dbls;
 } fast_plan;
 
@@ -488,7 +488,7 @@ static int fast_make(const fs_model *m, int n_driven, const int *driven, fast_pl
     /* ints: btype, bstart, bcount (nt + 1 each), blink (nt), tlink (n), drv (n), and
      * scratch cnt (n) and tpos (nt) */
     P->ints = malloc(sizeof(int) * (size_t)(6 * nt + 3 * n + 4));
-    P->dbls = malloc(sizeof(double) * (size_t)(FS_NPARAM * nt + 7 * n + nd + 2 * ns + ne + 1));
+    P->dbls = malloc(sizeof(double) * (size_t)(FS_NPARAM * nt + 7 * n + nd + 2 * ns + 2 * ne + 1));
     if (!P->ints || !P->dbls) {
         fast_free(P);
         return -1;
@@ -630,7 +630,7 @@ static void stage_middle(int n, double wacc, double wnext, const double *restric
     }
 }
 
-/* the last stage, and a link's work at stage 0 or 3: out = acc + wacc (p w) (p NULL: k = w) */
+/* the last stage, and a link's work at every stage: out = acc + wacc (p k) (p NULL: k alone) */
 static void stage_last(int n, double wacc, const double *restrict acc, const double *restrict p,
                        const double *restrict k, double *restrict out)
 {
@@ -639,14 +639,6 @@ static void stage_last(int n, double wacc, const double *restrict acc, const dou
         for (i = 0; i < n; ++i) out[i] = acc[i] + wacc * (p[i] * k[i]);
     else
         for (i = 0; i < n; ++i) out[i] = acc[i] + wacc * k[i];
-}
-
-/* a link's work at stages 1 and 2: acc += wacc (p w) */
-static void work_middle(int n, double wacc, const double *restrict p, const double *restrict k,
-                        double *restrict acc)
-{
-    int i;
-    for (i = 0; i < n; ++i) acc[i] += wacc * (p[i] * k[i]);
 }
 
 /* One fast RK4 step of state y (and energy e, or NULL) in place; f0, f1 [n_dof] as rk4's.
@@ -659,7 +651,8 @@ static int fast_step(const fs_model *m, fast_plan *P, double h, const double *f0
     /* f, w, cd change in fast_forces, acc and yt are read and written: no restrict */
     const double *restrict mass = m->mass, *restrict mg = P->mg;
     const double *f = P->f, *w = P->w, *cd = P->cd;
-    double *acc = P->acc, *ea = P->eacc, *yt = P->ytmp, *fm = P->fm;
+    double *acc = P->acc, *ea = P->eacc, *eb = P->eacc + fs_n_energy(m), *yt = P->ytmp;
+    double *fm = P->fm;
     int i, q, stage, st = FS_OK;
     if (bf) fm[0] = 0.5 * (f0[0] + f1[0]);
     for (i = 0; i < P->n_drv; ++i) {
@@ -672,12 +665,14 @@ static int fast_step(const fs_model *m, fast_plan *P, double h, const double *f0
         const double *vs = ys + nd;
         const double wacc = (stage == 0 || stage == 3) ? h6 : h3;
         const double wnext = stage < 2 ? h2 : h;
-        /* the last stage writes the step's result into y and e (rk4 keeps them in acc); an
-         * accumulator without a rate (gravity off, a link without a table) keeps e's value.
-         * Stage 0 adds to e itself (es), as rk4's first stage does, so that e is never
-         * copied: the entries of ea without a rate are never read */
-        double *xo = stage == 3 ? y : acc, *vo = xo + nd, *eo = stage == 3 ? e : ea;
-        const double *es = stage == 0 ? e : ea;
+        /* the last stage writes the step's result into y and e (rk4 keeps them in acc) */
+        double *xo = stage == 3 ? y : acc, *vo = xo + nd;
+        /* the energy sums pass e -> ea -> eb -> ea -> e, each stage writing a new array from
+         * the last one (es), so that every update is out = in + wacc rate over restrict
+         * arrays, as rk4's: an accumulator without a rate keeps e's value, and the entries
+         * of ea and eb without a rate are never read */
+        double *eo = stage == 3 ? e : (stage == 1 ? eb : ea);
+        const double *es = stage == 0 ? e : (stage == 2 ? eb : ea);
         const int ts = fast_forces(m, P, ys, e != NULL);
         if (ts != FS_OK) st = ts;
         if (e) {
@@ -728,12 +723,7 @@ static int fast_step(const fs_model *m, fast_plan *P, double h, const double *f0
             stage_last(n, wacc, acc + nd + bf, NULL, P->an, vo + bf);
         }
         /* link i's dissipated work over the stage (the same operations as rk4) */
-        if (e) {
-            if (stage == 1 || stage == 2)
-                work_middle(n, wacc, cd, w, ea + 2);
-            else
-                stage_last(n, wacc, es + 2, cd, w, eo + 2);
-        }
+        if (e) stage_last(n, wacc, es + 2, cd, w, eo + 2);
     }
     return st;
 }
