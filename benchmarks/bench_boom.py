@@ -22,6 +22,12 @@ cold compile time of the core (a fresh cache) beside the warm timings.
 
 ``--vs-lsoda``: the compiled and reference paths against ``solve_ivp`` (LSODA) at equal
 accuracy on a 10-joint boom with table and surface joints, and the growth exponent in N.
+
+``--instructions``: the core's ``fs_run`` (with and without the energy balance) and the
+limit's ``limit_run`` as programs of their own (the same chain, load and step, built with
+the core's flags), counted by valgrind's callgrind (instructions executed inside those two
+functions only): a measure that a shared, noisy host does not disturb, with the final states
+compared bit for bit.  Needs valgrind.
 """
 
 from __future__ import annotations
@@ -523,6 +529,147 @@ def limit_main(args: argparse.Namespace) -> None:
         cli_main(max(sizes), args.repeat)
 
 
+CORE_MAIN = r"""
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <math.h>
+#include "boom_core.h"
+/* the chain and load of bench_boom.py through the core's driver fs_run; argv: n, steps,
+ * energy (0/1), output every; prints the final state at %.17g */
+int main(int argc, char **argv)
+{
+    const int n = atoi(argv[1]), en = atoi(argv[3]);
+    const long n_steps = atol(argv[2]), every = atol(argv[4]);
+    const double h = H, pi = 3.14159265358979323846;
+    int nd = n >= 2 ? 2 : 1, drv[2] = {n - 1, n / 2 - 1}, j, code, fail;
+    fs_model m;
+    double *mass = malloc(sizeof(double) * n), *tp = calloc((size_t)3 * n * FS_NPARAM, 8);
+    int *tl = malloc(sizeof(int) * 3 * n), *tt = malloc(sizeof(int) * 3 * n);
+    double *fd = malloc(sizeof(double) * nd * (n_steps + 1)), *st, *e, *os, *of, *oe;
+    long s, n_out = n_steps / every + 1, done;
+    memset(&m, 0, sizeof m);
+    for (j = 0; j < n; ++j) {
+        mass[j] = 1.0 + 0.5 * ((j * 7) % 3);
+        tl[3 * j] = tl[3 * j + 1] = tl[3 * j + 2] = j;
+        tt[3 * j] = FS_LINEAR; tt[3 * j + 1] = FS_CUBIC; tt[3 * j + 2] = FS_COULOMB;
+        tp[3 * j * FS_NPARAM] = K; tp[3 * j * FS_NPARAM + 1] = C;
+        tp[(3 * j + 1) * FS_NPARAM] = K3;
+        tp[(3 * j + 2) * FS_NPARAM] = FC; tp[(3 * j + 2) * FS_NPARAM + 1] = VS;
+    }
+    m.n_nodes = n; m.mass = mass; m.n_terms = 3 * n; m.term_link = tl; m.term_type = tt;
+    m.term_param = tp;
+    for (s = 0; s <= n_steps; ++s) {
+        fd[s * nd] = 20.0 * sin(2 * pi * 8.0 * (s * h));
+        if (nd == 2) fd[s * nd + 1] = 5.0 * sin(2 * pi * 13.0 * (s * h));
+    }
+    st = calloc(fs_n_state(&m), 8); e = calloc(fs_n_energy(&m), 8);
+    os = malloc(8 * (size_t)n_out * fs_n_state(&m)); of = malloc(8 * (size_t)n_out * n);
+    oe = malloc(8 * (size_t)n_out * fs_n_energy(&m));
+    code = fs_run(&m, h, n_steps, nd, drv, fd, every, st, en ? e : NULL, os, of, en ? oe : NULL,
+                  &done, &fail);
+    if (code) return 1;
+    for (j = 0; j < 2 * n; ++j) printf("%.17g\n", st[j]);
+    return 0;
+}
+"""
+
+LIMIT_COUNT_MAIN = r"""
+#include <stdio.h>
+#include <stdlib.h>
+#include <math.h>
+void limit_run(int n, const double *mass, const double *k, const double *c, const double *k3,
+               const double *fc, const double *vs, double h, long n_steps, int n_drv,
+               const int *drv, const double *f_drv, long out_every, double *y, double *out);
+/* the same chain and load through limit_run; argv: n, steps, (unused), output every */
+int main(int argc, char **argv)
+{
+    const int n = atoi(argv[1]);
+    const long n_steps = atol(argv[2]), every = atol(argv[4]);
+    const double h = H, pi = 3.14159265358979323846;
+    double *m = malloc(sizeof(double) * n), *p = malloc(sizeof(double) * 5 * n);
+    double *fd = malloc(sizeof(double) * 2 * (n_steps + 1)), *y = calloc(2 * n, sizeof(double));
+    double *out = malloc(sizeof(double) * 2 * n * (n_steps / every + 1));
+    int drv[2] = {n - 1, n / 2 - 1}, nd = n >= 2 ? 2 : 1, j;
+    long s;
+    for (j = 0; j < n; ++j) {
+        m[j] = 1.0 + 0.5 * ((j * 7) % 3);
+        p[j] = K; p[n + j] = C; p[2 * n + j] = K3; p[3 * n + j] = FC; p[4 * n + j] = VS;
+    }
+    for (s = 0; s <= n_steps; ++s) {
+        fd[s * nd] = 20.0 * sin(2 * pi * 8.0 * (s * h));
+        if (nd == 2) fd[s * nd + 1] = 5.0 * sin(2 * pi * 13.0 * (s * h));
+    }
+    limit_run(n, m, p, p + n, p + 2 * n, p + 3 * n, p + 4 * n, h, n_steps, nd, drv, fd, every, y,
+              out);
+    for (j = 0; j < 2 * n; ++j) printf("%.17g\n", y[j]);
+    return 0;
+}
+"""
+
+
+def _chain_defines() -> list[str]:
+    return [f"-D{k.upper()}={v!r}" for k, v in (("k", CHAIN["k"]), ("c", CHAIN["c"]),
+                                                 ("k3", CHAIN["k3"]), ("fc", CHAIN["fc"]),
+                                                 ("vs", CHAIN["v_slip"]), ("h", H))]
+
+
+def counting_programs(folder: Path) -> tuple[Path, Path]:
+    """The core's driver and the limit as programs (the core's flags, without -shared)."""
+    cc = toolchain.find_compiler()
+    if not cc:
+        raise toolchain.BuildError("no C compiler found")
+    for name, text in core_sources().items():
+        (folder / name).write_bytes(text)
+    (folder / "core_main.c").write_text(CORE_MAIN)
+    (folder / "limit_count_main.c").write_text(LIMIT_COUNT_MAIN)
+    flags = [f for f in compiled.CFLAGS if f != "-shared"]
+    core, lim = folder / "core_count", folder / "limit_count"
+    subprocess.run([cc, *flags, *_chain_defines(), f"-I{folder}", "-o", str(core),
+                    str(folder / "core_main.c"), str(folder / "boom_core.c"), *toolchain.LIBS],
+                   check=True, capture_output=True)
+    subprocess.run([cc, *flags, *_chain_defines(), "-o", str(lim),
+                    str(folder / "limit_count_main.c"), str(LIMIT_C), *toolchain.LIBS],
+                   check=True, capture_output=True)
+    return core, lim
+
+
+def callgrind_count(argv: list[str], function: str) -> tuple[int, str]:
+    """Instructions executed inside ``function`` (callgrind) and the program's output."""
+    r = subprocess.run(["valgrind", "--tool=callgrind", "--callgrind-out-file=/dev/null",
+                        f"--toggle-collect={function}", *argv], capture_output=True, text=True,
+                       check=True)
+    for line in r.stderr.splitlines():
+        if "Collected :" in line:
+            return int(line.split(":")[-1].strip()), r.stdout
+    raise RuntimeError(f"callgrind printed no count for {argv}: {r.stderr[-300:]}")
+
+
+def instructions_main(args: argparse.Namespace) -> None:
+    """Instruction counts of the core (energy on and off) against the limit, per N."""
+    import shutil
+
+    if shutil.which("valgrind") is None:
+        raise SystemExit("bench_boom.py --instructions: valgrind is not installed "
+                         "(apt-get install valgrind)")
+    sizes = [int(s) for s in args.sizes.split(",")]
+    every = round(OUT / H)
+    print(f"chain: every link linear + cubic + regularised Coulomb, fixed base, h = {H:g} s, an "
+          f"output every {every} steps; instructions inside fs_run / limit_run (callgrind)")
+    print(f"{'N':>6} {'steps':>7} {'core e':>14} {'core 0':>14} {'limit':>14} {'e/limit':>8} "
+          f"{'0/limit':>8}  identical (core = limit)")
+    with tempfile.TemporaryDirectory() as tmp:
+        core, lim = counting_programs(Path(tmp))
+        for n in sizes:
+            steps = max(1000, (2_000_000 // n) // every * every)   # about 10^8 instructions
+            argv = [str(n), str(steps), "1", str(every)]
+            c_e, out_e = callgrind_count([str(core), *argv], "fs_run")
+            c_0, _ = callgrind_count([str(core), *argv[:2], "0", argv[3]], "fs_run")
+            c_l, out_l = callgrind_count([str(lim), *argv], "limit_run")
+            print(f"{n:6d} {steps:7d} {c_e:14,d} {c_0:14,d} {c_l:14,d} {c_e / c_l:8.2f} "
+                  f"{c_0 / c_l:8.2f}  {out_e == out_l}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--vs-lsoda", action="store_true",
@@ -534,8 +681,12 @@ def main() -> None:
     ap.add_argument("--dt", type=float, default=2.5e-4,
                     help="--vs-lsoda: fixed step [s] (divides 1 ms)")
     ap.add_argument("--repeat", type=int, default=5, help="best of this many runs")
+    ap.add_argument("--instructions", action="store_true",
+                    help="instruction counts (callgrind) of the core and the limit instead")
     args = ap.parse_args()
-    if args.vs_lsoda:
+    if args.instructions:
+        instructions_main(args)
+    elif args.vs_lsoda:
         lsoda_main(args)
     else:
         limit_main(args)

@@ -335,7 +335,7 @@ def test_chunked_run_reports_failures_where_one_call_does(chunk):
     assert np.array_equal(one.state, cut.state)
 
 
-def _every_law_boom(base: str, g: float, table: bool):
+def _every_law_boom(base: str, g: float, table: bool, repeat: int = 1):
     from joints.laws.surface import Surface
     from joints.laws.terms import Linear, QuadraticStiffness, Stribeck
     from structure.boom import Link
@@ -344,17 +344,20 @@ def _every_law_boom(base: str, g: float, table: bool):
     extra = Link(Surface((Stribeck(fc=2.0, fs=3.0, vs=0.05, v_slip=0.01),
                           Linear(k=1.0e4, c=1.0), QuadraticStiffness(k2=1.0e6))))
     links = b.links if table else (*b.links[:2], b.links[3], b.links[0])
-    return dataclasses.replace(b, masses=(*b.masses, 0.7), links=(*links, extra))
+    return dataclasses.replace(b, masses=(*b.masses, 0.7) * repeat,
+                               links=(*links, extra) * repeat)
 
 
-@pytest.mark.parametrize("base,g,table", [("fixed", 0.0, True), ("free", 9.81, True),
-                                          ("fixed", 9.81, False)])
+@pytest.mark.parametrize("base,g,table,repeat", [
+    ("fixed", 0.0, True, 1), ("free", 9.81, True, 1), ("fixed", 9.81, False, 1),
+    # 10 and 15 nodes: the driver's split node loops (FS_SPLIT_NODES), not the fused one
+    ("free", 9.81, True, 2), ("fixed", 0.0, False, 3)])
 @pytest.mark.parametrize("out_every", [1, 7])
-def test_driver_is_bit_identical_to_the_checked_step(base, g, table, out_every, rng):
+def test_driver_is_bit_identical_to_the_checked_step(base, g, table, repeat, out_every, rng):
     # the driver's fused steps (batches of one law, checks at the outputs) against the
     # checked step fs_step_energy (the core the FMU steps), every law without memory; with
     # a table link the sums start from zero, without one the first terms start them
-    boom = _every_law_boom(base, g, table)
+    boom = _every_law_boom(base, g, table, repeat)
     model = compiled.CModel(pack(boom))
     n_steps, nd = 140, model.packed.n_dof
     fd = rng.normal(0.0, 30.0, (n_steps + 1, 3))

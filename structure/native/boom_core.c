@@ -593,6 +593,12 @@ static int fast_forces(const fs_model *m, fast_plan *P, const double *s, int spl
     return st;
 }
 
+/* chains of this many nodes and more take the split node loops below (measured by
+ * bench_boom.py --instructions and callgrind: the fused loop is cheaper below 6 nodes) */
+#ifndef FS_SPLIT_NODES
+#define FS_SPLIT_NODES 6
+#endif
+
 /* The node loops of a fast stage, each a loop of its own over restrict arrays, so that it
  * vectorizes (the same operations per element as rk4, in its order).  Node i's acceleration
  * a[i] = ((fe[i] + mg[i]) - f[i] + f[i + 1]) / mass[i] (no f[n]). */
@@ -711,6 +717,47 @@ static int fast_step(const fs_model *m, fast_plan *P, double h, const double *f0
          * + f_{i+1}) / m; stage 0 starts from y, the stages after it add to acc, the last one
          * writes y.  The positions' rates are read (vs, in yt at stages 1, 2) before the
          * velocities' entries of yt are written */
+        if (n < FS_SPLIT_NODES) {
+            /* a short chain: one fused loop (its loop overheads dominate the split loops') */
+#define FS_NODE_LOOP(BODY)                                                                    \
+            for (i = 0; i < n; ++i) {                                                         \
+                double net = (fe[bf + i] + mg[i]) - f[i], a;                                  \
+                q = bf + i;                                                                   \
+                if (i + 1 < n) net += f[i + 1];                                               \
+                a = net / mass[i];                                                            \
+                BODY                                                                          \
+            }
+#define FS_FIRST                                                                              \
+            acc[q] = y[q] + wacc * vs[q];                                                     \
+            acc[nd + q] = y[nd + q] + wacc * a;                                               \
+            yt[q] = y[q] + wnext * vs[q];                                                     \
+            yt[nd + q] = y[nd + q] + wnext * a;
+#define FS_MIDDLE                                                                             \
+            acc[q] += wacc * vs[q];                                                           \
+            acc[nd + q] += wacc * a;                                                          \
+            yt[q] = y[q] + wnext * vs[q];                                                     \
+            yt[nd + q] = y[nd + q] + wnext * a;
+#define FS_LAST                                                                               \
+            xo[q] = acc[q] + wacc * vs[q];                                                    \
+            vo[q] = acc[nd + q] + wacc * a;
+#define FS_WORK eo[2 + i] = es[2 + i] + wacc * (cd[i] * w[i]);
+            /* FS_FIRST and FS_MIDDLE read v (vs[q]) before they write it (yt[nd + q]) */
+            if (e) {
+                if (stage == 0) FS_NODE_LOOP(FS_FIRST FS_WORK)
+                else if (stage < 3) FS_NODE_LOOP(FS_MIDDLE FS_WORK)
+                else FS_NODE_LOOP(FS_LAST FS_WORK)
+            } else {
+                if (stage == 0) FS_NODE_LOOP(FS_FIRST)
+                else if (stage < 3) FS_NODE_LOOP(FS_MIDDLE)
+                else FS_NODE_LOOP(FS_LAST)
+            }
+#undef FS_WORK
+#undef FS_NODE_LOOP
+#undef FS_FIRST
+#undef FS_MIDDLE
+#undef FS_LAST
+            continue;
+        }
         node_accel(n, fe + bf, mg, f, mass, P->an);
         if (stage == 0) {
             stage_first(n, wacc, wnext, y + bf, vs + bf, acc + bf, yt + bf);
