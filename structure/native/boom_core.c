@@ -434,7 +434,7 @@ static void record(const fs_model *m, const double *y, const double *e, long k, 
 /* The driver's steps run through a plan made once per call of fs_run: the terms grouped in
  * batches of one type and one position within their link (the first term of every link,
  * by type, then the second ..), so that each batch is one loop with its law inlined
- * (fs_batch_force, generated from the law registry) and every link sums its terms in their
+ * (fs_batch_get, generated from the law registry) and every link sums its terms in their
  * order, as forces() does; the link states d, w and forces f as plain arrays; the RK4
  * stages as loops of their own over restrict arrays, which vectorize (the accelerations,
  * then the positions' and the velocities' RK4 sums, then the links' dissipated work;
@@ -453,6 +453,8 @@ typedef struct {
     int n_batch, n_tab, n_drv;
     int n_first;                    /* batches 0 .. n_first-1 hold every link's first term */
     int *btype, *bstart, *bcount;   /* batch b: its law, first entry, number of entries */
+    fs_batch_fn *bfn;               /* batch b's loop, without (b) and with (n_batch + b)
+                                     * the dissipative part summed */
     int *bpoff;                     /* batch b's parameters at bpar + bpoff[b] */
     int *blink;                     /* entries: link index */
     int *tlink;                     /* links with a table, in order */
@@ -468,6 +470,7 @@ static void fast_free(fast_plan *P)
 {
     free(P->ints);
     free(P->dbls);
+    free(P->bfn);
 }
 
 /* 1 and a plan when the fast step applies (no memory law, no modes); 0 when rk4 must run;
@@ -476,7 +479,7 @@ static int fast_make(const fs_model *m, int n_driven, const int *driven, fast_pl
 {
     const int n = m->n_nodes, nt = m->n_terms, nd = n_dof(m), ns = fs_n_state(m);
     const int ne = fs_n_energy(m);
-    int k, j, pos, type, maxpos = 0, *cnt, *tpos, nb = 0, ne_ = 0, cnt0 = 0, np_ = 0;
+    int b, k, j, pos, type, maxpos = 0, *cnt, *tpos, nb = 0, ne_ = 0, cnt0 = 0, np_ = 0;
     unsigned char present[65] = {0};
     memset(P, 0, sizeof *P);
     if (m->term_mode || n_internal(m) > 0) return 0;
@@ -534,6 +537,16 @@ static int fast_make(const fs_model *m, int n_driven, const int *driven, fast_pl
     for (j = 0; j < n && cnt[j] > 0; ++j) continue;
     if (j == n)
         while (P->n_first < nb && P->bstart[P->n_first] < cnt0) ++P->n_first;
+    /* each batch's loop, looked up once */
+    P->bfn = malloc(sizeof(fs_batch_fn) * (size_t)(2 * nb + 1));
+    if (!P->bfn) {
+        fast_free(P);
+        return -1;
+    }
+    for (b = 0; b < nb; ++b) {
+        P->bfn[b] = fs_batch_get(P->btype[b], b < P->n_first, 0);
+        P->bfn[nb + b] = fs_batch_get(P->btype[b], b < P->n_first, 1);
+    }
     if (m->link_table)
         for (j = 0; j < n; ++j)
             if (m->link_table[j] >= 0) P->tlink[P->n_tab++] = j;
@@ -580,8 +593,8 @@ static int fast_forces(const fs_model *m, fast_plan *P, const double *s, int spl
             for (j = 0; j < n; ++j) cd[j] = 0.0;
     }
     for (b = 0; b < P->n_batch; ++b)
-        fs_batch_force(P->btype[b], b < P->n_first, P->bcount[b], P->blink + P->bstart[b],
-                       P->bpar + P->bpoff[b], d, w, f, split ? cd : NULL);
+        P->bfn[split ? P->n_batch + b : b](P->bcount[b], P->blink + P->bstart[b],
+                                            P->bpar + P->bpoff[b], d, w, f, cd);
     for (b = 0; b < P->n_tab; ++b) {
         double fv = 0.0;
         const int jt = P->tlink[b];

@@ -57,24 +57,25 @@ def _only_zero(code: str, part: str) -> bool:
 
 
 def _batch_fn(laws: list[type[Term]]) -> str:
-    """``fs_batch_force``: one law's case inlined in a loop over its terms (no dispatch)."""
+    """The batch loops: one law's case inlined in a loop over its terms (no dispatch).
+
+    For each memoryless law and each variant (its links' first term or not, with the
+    dissipative part summed or not) a function of its own, ``fs_batch_get`` to look one up
+    once (a plan keeps the pointer), and ``fs_batch_force`` that looks up and calls.
+    """
+    args = ("int n, const int *restrict link, const double *restrict p_all,\n"
+            "    const double *restrict d_all, const double *restrict w_all, double *restrict f,\n"
+            "    double *restrict diss_sum")
     lines = [
         "/* Forces of n memoryless terms of one type, the law's case inlined in one loop: term",
         " * i has its parameters at p_all + fs_law_nparam(type) * i and acts on link link[i], at",
-        " * d[link[i]], w[link[i]]; it adds cons + diss to f[link[i]] and, with diss_sum != NULL,",
-        " * diss to diss_sum[link[i]] (the dissipative part, for the energy balance), in the",
-        " * same floating point operations as fs_term_force under FS_MODE_STATE.  A link takes",
-        " * at most one term of a call (the arrays do not alias).  With first != 0 the terms",
-        " * are their links' first: they set the sums (0.0 + part) instead of adding to them,",
-        " * as adding to sums set to zero would.  Returns 0, or -1 for a type",
-        " * without such a loop (a memory law, an unknown code). */",
-        "static inline int fs_batch_force(int type, int first, int n, const int *restrict link,",
-        "                                 const double *restrict p_all, const double *restrict d_all,",
-        "                                 const double *restrict w_all, double *restrict f,",
-        "                                 double *restrict diss_sum)",
-        "{",
-        "    int i;",
-        "    switch (type) {",
+        " * d[link[i]], w[link[i]]; it adds cons + diss to f[link[i]] and, in the variants with",
+        " * the split, diss to diss_sum[link[i]] (the dissipative part, for the energy balance),",
+        " * in the same floating point operations as fs_term_force under FS_MODE_STATE.  A link",
+        " * takes at most one term of a call (the arrays do not alias).  In the first-term",
+        " * variants the terms are their links' first: they set the sums (0.0 + part) instead",
+        " * of adding to them, as adding to sums set to zero would. */",
+        f"typedef void (*fs_batch_fn)({args});",
     ]
     head = ["const int j_ = link[i];",
             "const double *p = p_all + (size_t)NP_ * i;",
@@ -82,34 +83,67 @@ def _batch_fn(laws: list[type[Term]]) -> str:
             "const int mode = FS_MODE_STATE;",
             "double c_, s_, r, *cons = &c_, *diss = &s_;",
             "(void)d; (void)w; (void)mode; (void)reg; (void)r;"]
+    table = []
     for c in laws:
         if c.N_STATES:
             continue
-        case = textwrap.indent(textwrap.dedent(c.C_CASE).strip("\n"), " " * 12).splitlines()
+        case = textwrap.indent(textwrap.dedent(c.C_CASE).strip("\n"), " " * 8).splitlines()
         # a part the law sets to a literal 0.0 and nowhere else adds nothing: the sums start
         # at +0.0 and never become -0.0, so leaving out "+ 0.0" changes no bit
         zero = {part: _only_zero(c.C_CASE, part) for part in ("cons", "diss")}
         total = ("c_" if zero["diss"] else "s_" if zero["cons"] else "c_ + s_")
-        lines.append(f"    case {enum_name(c)}:  /* {c.type}: {', '.join(c.PARAMS)} */")
+        names = []
         for first in (True, False):
             for split in (True, False):
-                cond = ("first && diss_sum", "first", "diss_sum", "")[2 * (not first) + (not split)]
-                lines.append(f"        {'if' if (first and split) else 'else if' if cond else 'else'}"
-                             + (f" ({cond})" if cond else "") + " for (i = 0; i < n; ++i) {")
-                lines += ["            " + h.replace("NP_", str(len(c.PARAMS))) for h in head]
+                law = enum_name(c).lower().removeprefix("fs_")
+                name = f"fs_batch_{law}_{'first' if first else 'later'}{'_split' if split else ''}"
+                names.append(name)
+                lines.append(f"/* {c.type} ({', '.join(c.PARAMS)}): "
+                             f"{'first' if first else 'later'} terms, "
+                             f"{'with' if split else 'without'} the split */")
+                lines.append(f"static inline void {name}({args})")
+                lines.append("{")
+                lines.append("    int i;")
+                lines.append("    (void)diss_sum;")
+                lines.append("    for (i = 0; i < n; ++i) {")
+                lines += ["        " + h.replace("NP_", str(len(c.PARAMS))) for h in head]
                 lines += case
                 # the first term of every link starts its sums (0.0 + part, as from zero)
                 op = "= 0.0 +" if first else "+="
-                lines.append(f"            f[j_] {op} " + (f"({total});" if first and "+" in total
-                                                          else f"{total};"))
+                lines.append(f"        f[j_] {op} " + (f"({total});" if first and "+" in total
+                                                      else f"{total};"))
                 if split and first:
-                    lines.append("            diss_sum[j_] = " + ("0.0;" if zero["diss"] else
-                                                                "0.0 + s_;"))
+                    lines.append("        diss_sum[j_] = " + ("0.0;" if zero["diss"] else
+                                                            "0.0 + s_;"))
                 elif split and not zero["diss"]:
-                    lines.append("            diss_sum[j_] += s_;")
-                lines.append("        }")
-        lines.append("        return 0;")
-    lines += ["    default:", "        return -1;", "    }", "}"]
+                    lines.append("        diss_sum[j_] += s_;")
+                lines.append("    }")
+                lines.append("}")
+        table.append((c, names))
+    lines += [
+        "/* The batch loop of a law (first: its links' first terms; split: the dissipative part",
+        " * summed too), or NULL for a type without one (a memory law, an unknown code). */",
+        "static inline fs_batch_fn fs_batch_get(int type, int first, int split)",
+        "{",
+        "    const int v = 2 * !first + !split;",
+        "    switch (type) {",
+    ]
+    for c, names in table:
+        lines.append(f"    case {enum_name(c)}: return v == 0 ? {names[0]} : v == 1 ? {names[1]} "
+                     f": v == 2 ? {names[2]} : {names[3]};")
+    lines += ["    default: return 0;", "    }", "}",
+              "/* One batch loop by type (diss_sum NULL: no split); 0, or -1 for a type without",
+              " * one. */",
+              "static inline int fs_batch_force(int type, int first, int n, const int *restrict link,",
+              "                                 const double *restrict p_all, const double *restrict d_all,",
+              "                                 const double *restrict w_all, double *restrict f,",
+              "                                 double *restrict diss_sum)",
+              "{",
+              "    const fs_batch_fn fn = fs_batch_get(type, first, diss_sum != 0);",
+              "    if (!fn) return -1;",
+              "    fn(n, link, p_all, d_all, w_all, f, diss_sum);",
+              "    return 0;",
+              "}"]
     return "\n".join(lines)
 
 
