@@ -460,8 +460,9 @@ typedef struct {
     int *tlink;                     /* links with a table, in order */
     int *drv;                       /* driven nodes 0..N-1, increasing, once each */
     double *bpar;                   /* entries' parameters, fs_law_nparam each, in batch order */
-    double *d, *w, *f, *cd, *ft, *fm, *mg, *an;  /* [N] link states, forces, dissipative and
-                                             * table parts, m_i g; fm [n_dof] */
+    double *d, *w, *f, *cd, *ft, *fm, *mg, *an;  /* [N] link states, forces, dissipative
+                                                  * and table parts, m_i g, the nodes'
+                                                  * accelerations; fm [n_dof] */
     double *acc, *ytmp, *eacc;      /* [ns], [ns], [2 ne]: the stages' energy sums, in turn */
     void *ints, *dbls;
 } fast_plan;
@@ -491,7 +492,8 @@ static int fast_make(const fs_model *m, int n_driven, const int *driven, fast_pl
     /* ints: btype, bstart, bcount (nt + 1 each), blink (nt), tlink (n), drv (n), and
      * scratch cnt (n) and tpos (nt) */
     P->ints = malloc(sizeof(int) * (size_t)(6 * nt + 3 * n + 4));
-    P->dbls = malloc(sizeof(double) * (size_t)(FS_NPARAM * nt + 7 * n + nd + 2 * ns + 2 * ne + 1));
+    P->dbls = malloc(sizeof(double)
+                     * (size_t)(FS_NPARAM * nt + 7 * n + nd + 2 * ns + 2 * ne + 1));
     if (!P->ints || !P->dbls) {
         fast_free(P);
         return -1;
