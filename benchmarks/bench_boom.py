@@ -410,6 +410,13 @@ int main(int argc, char **argv)
 """
 
 
+def _chain_defines() -> list[str]:
+    """The chain's parameters and step as C macros (K, C, K3, FC, VS, H)."""
+    return [f"-D{k.upper()}={v!r}" for k, v in (("k", CHAIN["k"]), ("c", CHAIN["c"]),
+                                                 ("k3", CHAIN["k3"]), ("fc", CHAIN["fc"]),
+                                                 ("vs", CHAIN["v_slip"]), ("h", H))]
+
+
 def limit_program(folder: Path) -> Path:
     """``boom_limit.c`` with a ``main`` that writes the response CSV, built by the toolchain."""
     cc = toolchain.find_compiler()
@@ -418,11 +425,9 @@ def limit_program(folder: Path) -> Path:
     main = folder / "limit_main.c"
     main.write_text(LIMIT_MAIN)
     exe = folder / "boom_limit"
-    defs = [f"-D{k.upper()}={v!r}" for k, v in (("k", CHAIN["k"]), ("c", CHAIN["c"]),
-                                                 ("k3", CHAIN["k3"]), ("fc", CHAIN["fc"]),
-                                                 ("vs", CHAIN["v_slip"]))]
     flags = [f for f in compiled.CFLAGS if f != "-shared"]
-    cmd = [cc, *flags, *defs, "-o", str(exe), str(main), str(LIMIT_C), *toolchain.LIBS]
+    cmd = [cc, *flags, *_chain_defines(), "-o", str(exe), str(main), str(LIMIT_C),
+           *toolchain.LIBS]
     subprocess.run(cmd, check=True, capture_output=True)
     return exe
 
@@ -574,64 +579,21 @@ int main(int argc, char **argv)
 }
 """
 
-LIMIT_COUNT_MAIN = r"""
-#include <stdio.h>
-#include <stdlib.h>
-#include <math.h>
-void limit_run(int n, const double *mass, const double *k, const double *c, const double *k3,
-               const double *fc, const double *vs, double h, long n_steps, int n_drv,
-               const int *drv, const double *f_drv, long out_every, double *y, double *out);
-/* the same chain and load through limit_run; argv: n, steps, (unused), output every */
-int main(int argc, char **argv)
-{
-    const int n = atoi(argv[1]);
-    const long n_steps = atol(argv[2]), every = atol(argv[4]);
-    const double h = H, pi = 3.14159265358979323846;
-    double *m = malloc(sizeof(double) * n), *p = malloc(sizeof(double) * 5 * n);
-    double *fd = malloc(sizeof(double) * 2 * (n_steps + 1)), *y = calloc(2 * n, sizeof(double));
-    double *out = malloc(sizeof(double) * 2 * n * (n_steps / every + 1));
-    int drv[2] = {n - 1, n / 2 - 1}, nd = n >= 2 ? 2 : 1, j;
-    long s;
-    for (j = 0; j < n; ++j) {
-        m[j] = 1.0 + 0.5 * ((j * 7) % 3);
-        p[j] = K; p[n + j] = C; p[2 * n + j] = K3; p[3 * n + j] = FC; p[4 * n + j] = VS;
-    }
-    for (s = 0; s <= n_steps; ++s) {
-        fd[s * nd] = 20.0 * sin(2 * pi * 8.0 * (s * h));
-        if (nd == 2) fd[s * nd + 1] = 5.0 * sin(2 * pi * 13.0 * (s * h));
-    }
-    limit_run(n, m, p, p + n, p + 2 * n, p + 3 * n, p + 4 * n, h, n_steps, nd, drv, fd, every, y,
-              out);
-    for (j = 0; j < 2 * n; ++j) printf("%.17g\n", y[j]);
-    return 0;
-}
-"""
-
-
-def _chain_defines() -> list[str]:
-    return [f"-D{k.upper()}={v!r}" for k, v in (("k", CHAIN["k"]), ("c", CHAIN["c"]),
-                                                 ("k3", CHAIN["k3"]), ("fc", CHAIN["fc"]),
-                                                 ("vs", CHAIN["v_slip"]), ("h", H))]
-
-
 def counting_programs(folder: Path) -> tuple[Path, Path]:
-    """The core's driver and the limit as programs (the core's flags, without -shared)."""
+    """The core's driver as a program (the core's flags, without -shared) and the limit's
+    (:func:`limit_program`)."""
     cc = toolchain.find_compiler()
     if not cc:
         raise toolchain.BuildError("no C compiler found")
     for name, text in core_sources().items():
         (folder / name).write_bytes(text)
     (folder / "core_main.c").write_text(CORE_MAIN)
-    (folder / "limit_count_main.c").write_text(LIMIT_COUNT_MAIN)
     flags = [f for f in compiled.CFLAGS if f != "-shared"]
-    core, lim = folder / "core_count", folder / "limit_count"
+    core = folder / "core_count"
     subprocess.run([cc, *flags, *_chain_defines(), f"-I{folder}", "-o", str(core),
                     str(folder / "core_main.c"), str(folder / "boom_core.c"), *toolchain.LIBS],
                    check=True, capture_output=True)
-    subprocess.run([cc, *flags, *_chain_defines(), "-o", str(lim),
-                    str(folder / "limit_count_main.c"), str(LIMIT_C), *toolchain.LIBS],
-                   check=True, capture_output=True)
-    return core, lim
+    return core, limit_program(folder)
 
 
 def callgrind_count(argv: list[str], function: str) -> tuple[int, str]:
@@ -665,9 +627,14 @@ def instructions_main(args: argparse.Namespace) -> None:
             argv = [str(n), str(steps), "1", str(every)]
             c_e, out_e = callgrind_count([str(core), *argv], "fs_run")
             c_0, _ = callgrind_count([str(core), *argv[:2], "0", argv[3]], "fs_run")
-            c_l, out_l = callgrind_count([str(lim), *argv], "limit_run")
+            csv = Path(tmp) / "limit.csv"
+            c_l, _ = callgrind_count([str(lim), str(n), repr(H), repr(steps * H),
+                                      repr(every * H), str(csv)], "limit_run")
+            # the limit's last row: t, x[1..n], v[1..n], link forces
+            last = np.loadtxt(csv, delimiter=",", skiprows=1)[-1, 1:1 + 2 * n]
+            same = np.array_equal(np.array(out_e.split(), float), last)
             print(f"{n:6d} {steps:7d} {c_e:14,d} {c_0:14,d} {c_l:14,d} {c_e / c_l:8.2f} "
-                  f"{c_0 / c_l:8.2f}  {out_e == out_l}")
+                  f"{c_0 / c_l:8.2f}  {same}")
 
 
 def main() -> None:
