@@ -623,7 +623,7 @@ def instructions_main(args: argparse.Namespace) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         core, lim = counting_programs(Path(tmp))
         for n in sizes:
-            steps = max(1000, (2_000_000 // n) // every * every)   # about 10^8 instructions
+            steps = max(1000, (2_000_000 // n) // every * every)   # ~2e6 link-steps each
             argv = [str(n), str(steps), "1", str(every)]
             c_e, out_e = callgrind_count([str(core), *argv], "fs_run")
             c_0, _ = callgrind_count([str(core), *argv[:2], "0", argv[3]], "fs_run")

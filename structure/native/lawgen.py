@@ -60,8 +60,8 @@ def _batch_fn(laws: list[type[Term]]) -> str:
     """The batch loops: one law's case inlined in a loop over its terms (no dispatch).
 
     For each memoryless law and each variant (its links' first term or not, with the
-    dissipative part summed or not) a function of its own, ``fs_batch_get`` to look one up
-    once (a plan keeps the pointer), and ``fs_batch_force`` that looks up and calls.
+    dissipative part summed or not) a function of its own, and ``fs_batch_get`` to look one
+    up once (a plan keeps the pointer).
     """
     args = ("int n, const int *restrict link, const double *restrict p_all,\n"
             "    const double *restrict d_all, const double *restrict w_all, double *restrict f,\n"
@@ -104,7 +104,8 @@ def _batch_fn(laws: list[type[Term]]) -> str:
                 lines.append(f"static inline void {name}({args})")
                 lines.append("{")
                 lines.append("    int i;")
-                lines.append("    (void)diss_sum;")
+                if not split or (not first and zero["diss"]):   # diss_sum not written
+                    lines.append("    (void)diss_sum;")
                 lines.append("    for (i = 0; i < n; ++i) {")
                 lines += ["        " + h.replace("NP_", str(len(c.PARAMS))) for h in head]
                 lines += case
@@ -131,19 +132,7 @@ def _batch_fn(laws: list[type[Term]]) -> str:
     for c, names in table:
         lines.append(f"    case {enum_name(c)}: return v == 0 ? {names[0]} : v == 1 ? {names[1]} "
                      f": v == 2 ? {names[2]} : {names[3]};")
-    lines += ["    default: return 0;", "    }", "}",
-              "/* One batch loop by type (diss_sum NULL: no split); 0, or -1 for a type without",
-              " * one. */",
-              "static inline int fs_batch_force(int type, int first, int n, const int *restrict link,",
-              "                                 const double *restrict p_all, const double *restrict d_all,",
-              "                                 const double *restrict w_all, double *restrict f,",
-              "                                 double *restrict diss_sum)",
-              "{",
-              "    const fs_batch_fn fn = fs_batch_get(type, first, diss_sum != 0);",
-              "    if (!fn) return -1;",
-              "    fn(n, link, p_all, d_all, w_all, f, diss_sum);",
-              "    return 0;",
-              "}"]
+    lines += ["    default: return 0;", "    }", "}"]
     return "\n".join(lines)
 
 
